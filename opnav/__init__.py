@@ -1,0 +1,3 @@
+"""opnav: learning robot navigation by operant conditioning, as swappable plugins."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,3 @@
+from opnav.cli import main
+
+main()

@@ -1,0 +1,1 @@
+"""The framework: interfaces, specs, hooks, registry, config, runner and run records."""

@@ -1,0 +1,256 @@
+"""Run configuration, validated in two passes.
+
+Pass 1 validates the run envelope (`RunConfig`): seed, episodes, the procedure, and one
+`ComponentRef(name, options)` per slot of Fig. 2. Pass 2 looks each name up in the registry
+and validates its options with that component's own config model, so a plugin installed
+later is validated exactly like a built-in. A run is composed from the defaults, then a TOML
+file, then command-line flags; every error is one line naming the dotted field.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from opnav.core.errors import ConfigError
+from opnav.core.registry import Entry, Registry
+from opnav.core.specs import ComponentConfig
+
+#: slot -> component kind, in the data-flow order of Fig. 2 (also the seed-stream order).
+SLOTS: dict[str, str] = {
+    "world": "world",
+    "sensor": "sensor",
+    "state_editor": "state-editor",
+    "tendency": "tendency",
+    "evaluator": "evaluator",
+    "learner": "learner",
+    "selector": "selector",
+}
+
+DEFAULTS: dict[str, str] = {
+    "world": "arena",
+    "sensor": "sonar-16",
+    "state_editor": "table1",
+    "tendency": "entropy",
+    "evaluator": "paper",
+    "learner": "sigmoid-q",
+    "selector": "boltzmann",
+}
+
+
+class ComponentRef(BaseModel):
+    """One slot: a component name and its (not yet validated) options.
+
+    In TOML a slot is a table whose `name` picks the component and whose other keys are its
+    options, or a bare string naming the component.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_table(cls, data: Any) -> Any:
+        if isinstance(data, str):
+            return {"name": data}
+        if isinstance(data, dict) and "options" not in data:
+            rest = {k: v for k, v in data.items() if k != "name"}
+            return {"name": data.get("name"), "options": rest} if "name" in data else data
+        return data
+
+
+class ProcedureConfig(ComponentConfig):
+    """The learning procedure of Sec. III-F."""
+
+    episodes: int = Field(20, ge=1, description="training rounds (Sec. IV-B: twenty)")
+    evaluate: bool = Field(True, description="after training, one greedy episode from the start")
+    epsilon: float = Field(0.01, gt=0, description="Step 8: a round converges when max |dQ| < epsilon")
+    stop_at_convergence: bool = Field(False, description="end training at the first converged round (Step 9)")
+    stuck_window: int = Field(100, ge=0, description="episodes without learning end as stuck when the robot stays ...")
+    stuck_radius: float = Field(0.3, gt=0, description="... within this many metres of where it was stuck_window steps before (0 window: off)")
+
+
+class RunConfig(BaseModel):
+    """The run envelope: everything but the components' own options."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    seed: int = Field(0, ge=0, description="root seed, split into one stream per slot")
+    out: str = Field("runs", description="directory that receives the run directory")
+    name: str | None = Field(None, description="run directory name (default: derived, never overwritten)")
+    procedure: ProcedureConfig = Field(default_factory=ProcedureConfig)
+    world: ComponentRef = ComponentRef(name=DEFAULTS["world"])
+    sensor: ComponentRef = ComponentRef(name=DEFAULTS["sensor"])
+    state_editor: ComponentRef = ComponentRef(name=DEFAULTS["state_editor"])
+    tendency: ComponentRef = ComponentRef(name=DEFAULTS["tendency"])
+    evaluator: ComponentRef = ComponentRef(name=DEFAULTS["evaluator"])
+    learner: ComponentRef = ComponentRef(name=DEFAULTS["learner"])
+    selector: ComponentRef = ComponentRef(name=DEFAULTS["selector"])
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """A validated run: the envelope and, per slot, the registry entry and its options."""
+
+    run: RunConfig
+    components: dict[str, tuple[Entry, ComponentConfig]]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved config, in the TOML shape a user writes."""
+        out: dict[str, Any] = {"seed": self.run.seed, "out": self.run.out}
+        if self.run.name:
+            out["name"] = self.run.name
+        out["procedure"] = self.run.procedure.model_dump(mode="json")
+        for slot, (entry, options) in self.components.items():
+            out[slot] = {"name": entry.spec.name, **_drop_none(options.model_dump(mode="json"))}
+        return out
+
+
+def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in d.items() if v is not None}
+
+
+# ---------------------------------------------------------------- composing
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a config file; a syntax error becomes one line naming the file and position."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path}: not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {path}: invalid TOML: {exc}") from None
+
+
+def parse_value(raw: str) -> Any:
+    """A flag value as TOML (`2`, `true`, `[1, 2]`, `"x"`), or the raw text when it is not TOML."""
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+def compose(
+    file_data: dict[str, Any] | None = None,
+    components: dict[str, str | None] | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
+    **top: Any,
+) -> dict[str, Any]:
+    """Defaults <- file <- slot flags <- `-o key=value` <- top-level flags, as plain data.
+
+    A slot flag naming a different component than the file drops the file's options for
+    that slot: they belonged to the other component.
+    """
+    data: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in (file_data or {}).items()}
+    for slot, name in (components or {}).items():
+        if name is None:
+            continue
+        current = data.get(slot)
+        current_name = current.get("name") if isinstance(current, dict) else current
+        data[slot] = dict(current) if isinstance(current, dict) and current_name == name else {}
+        data[slot]["name"] = name
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"-o {item}: expected KEY=VALUE, e.g. -o selector.t0=2")
+        *path, leaf = key.split(".")
+        node = data
+        for part in path:
+            child = node.get(part)
+            if isinstance(child, str):
+                child = {"name": child}
+            if child is None:
+                child = {"name": DEFAULTS[part]} if part in DEFAULTS else {}
+            node[part] = child = dict(child)
+            node = child
+        node[leaf] = parse_value(raw)
+    if top.get("episodes") is not None:
+        data.setdefault("procedure", {})
+        data["procedure"] = {**data["procedure"], "episodes": top.pop("episodes")}
+    data.update({k: v for k, v in top.items() if v is not None})
+    return data
+
+
+def resolve(data: dict[str, Any], registry: Registry) -> Resolved:
+    """Validate composed data (both passes); raises ConfigError with one line.
+
+    With no selector chosen, a learner that names its own (APF wants `greedy`) gets it.
+    """
+    if "selector" not in data:
+        data = {**data, "selector": _preferred_selector(data, registry)}
+    try:
+        run = RunConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_error(exc, "", RunConfig)) from None
+    components: dict[str, tuple[Entry, ComponentConfig]] = {}
+    for slot, kind in SLOTS.items():
+        ref: ComponentRef = getattr(run, slot)
+        try:
+            entry = registry.get(kind, ref.name)
+        except ConfigError as exc:
+            raise ConfigError(f"{slot}: {exc}") from None
+        try:
+            options = entry.spec.config.model_validate(ref.options)
+        except ValidationError as exc:
+            raise ConfigError(format_error(exc, slot, entry.spec.config, entry.spec.name)) from None
+        components[slot] = (entry, options)
+    return Resolved(run, components)
+
+
+def _preferred_selector(data: dict[str, Any], registry: Registry) -> str:
+    learner = data.get("learner", DEFAULTS["learner"])
+    name = learner.get("name") if isinstance(learner, dict) else learner
+    try:
+        preferred = registry.get("learner", str(name)).spec.selector
+    except ConfigError:
+        preferred = None  # pass 2 reports the unknown learner
+    return preferred or DEFAULTS["selector"]
+
+
+def format_error(exc: ValidationError, prefix: str, model: type[BaseModel], component: str = "") -> str:
+    """One line per pydantic error, joined: `selector.t0: must be > 0 (got -1)`."""
+    parts = []
+    for err in exc.errors():
+        loc = [str(p) for p in err["loc"]]
+        if prefix:
+            loc = [prefix, *(p for p in loc if p != "options")]
+        field = ".".join(loc) or prefix or "config"
+        parts.append(f"{field}: {_message(err, model, component)}")
+    return "; ".join(parts)
+
+
+def _message(err: dict[str, Any], model: type[BaseModel], component: str) -> str:
+    if err["type"] == "extra_forbidden":
+        leaf = str(err["loc"][-1])
+        owner = _model_at(model, err["loc"][:-1])
+        known = sorted(owner.model_fields) if owner else []
+        close = difflib.get_close_matches(leaf, known, n=1)
+        what = f"not an option of {component}" if component else "unknown key"
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        return f"{what}{hint} (valid: {', '.join(known) or 'none'})"
+    value = err.get("input")
+    got = ""
+    if not isinstance(value, dict):
+        got = " (got nan)" if isinstance(value, float) and math.isnan(value) else f" (got {value!r})"
+    return f"{err['msg'].lower()}{got}"
+
+
+def _model_at(model: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
+    for part in loc:
+        if part == "options":
+            continue
+        field = model.model_fields.get(str(part))
+        ann = field.annotation if field else None
+        if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
+            return None
+        model = ann
+    return model

@@ -1,0 +1,177 @@
+"""The interfaces of the paper's Fig. 2, one small ABC per module.
+
+Data flow of one step (Sec. III-F, Steps 2-7)::
+
+    World --pose--> SensingModel --Percept--> StateEditor --state--> LearningCore
+      ^                                          |                     | values
+      |                                  TendencyCell            ActionSelector
+      +------------------------ action <------------------------------+
+    Evaluator(Percept before, Percept after) --V--> LearningCore.update
+
+Every component is built by its spec's factory as ``factory(config, context)``; see
+`opnav.core.specs`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from opnav.core.types import Percept, Pose, StepResult, Transition
+
+Polygon = tuple[tuple[float, float], ...]
+
+
+class World(ABC):
+    """An arena with static obstacles, a robot, a start and a goal.
+
+    `reset()` puts the robot at the start; `step(a)` turns by `actions[a]` radians and moves
+    `step_length` metres forward. A blocked move leaves the robot in place (collided=True).
+    """
+
+    actions: tuple[float, ...]
+    step_length: float
+    robot_radius: float
+    goal_radius: float
+    max_steps: int
+    start: Pose
+    goal: tuple[float, float]
+    bounds: tuple[float, float, float, float]
+    obstacles: tuple[Polygon, ...]
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.actions)
+
+    @property
+    @abstractmethod
+    def pose(self) -> Pose:
+        """The current pose; raises RuntimeError before the first `reset()`."""
+
+    @abstractmethod
+    def reset(self) -> Pose:
+        """Put the robot at the start and return its pose."""
+
+    @abstractmethod
+    def step(self, action: int) -> StepResult:
+        """Apply action index `action` (ValueError when out of range)."""
+
+    @abstractmethod
+    def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
+        """Distance from (x, y) to the first obstacle along each absolute angle, capped at `max_range`."""
+
+    def close(self) -> None:
+        """Release resources; safe to call twice."""
+
+
+class SensingModel(ABC):
+    """Turns the world around the robot into a `Percept` (Sec. III-A, Fig. 3)."""
+
+    min_range: float
+    max_range: float
+
+    @abstractmethod
+    def sense(self, world: World) -> Percept:
+        """Read the sensors at the world's current pose."""
+
+
+class StateEditor(ABC):
+    """Maps a percept to one of `n_states` discrete states (Sec. III-A, Table I)."""
+
+    n_states: int
+
+    @abstractmethod
+    def encode(self, percept: Percept) -> int:
+        """The state index of `percept`, in [0, n_states)."""
+
+    def describe(self, state: int) -> dict[str, int]:
+        """The level of each state variable of `state`, for reports."""
+        return {"state": state}
+
+
+@dataclass(frozen=True)
+class TendencyReport:
+    """What a tendency cell says at the end of a round: statistics, and states it deleted."""
+
+    stats: dict[str, float] = field(default_factory=dict)
+    deleted: tuple[int, ...] = ()
+
+
+class TendencyCell(ABC):
+    """Weighs how settled each state's choice of action is (Sec. III-C, eq. 1)."""
+
+    def begin_round(self) -> None:
+        """Called at the start of each training round."""
+
+    @abstractmethod
+    def observe(self, state: int, percept: Percept) -> None:
+        """Record that the robot met `state` (Step 2 / Step 4)."""
+
+    @abstractmethod
+    def end_round(self, policy: Callable[[int, Percept], np.ndarray]) -> TendencyReport:
+        """Close a round; `policy(state, percept)` gives the current action probabilities."""
+
+
+class Evaluator(ABC):
+    """The evaluation signal V of one action, from the percepts before and after (eq. 2-6)."""
+
+    @abstractmethod
+    def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
+        """V for the transition `before` -> `after`."""
+
+
+class ActionSelector(ABC):
+    """Chooses an action index from action values (Sec. III-E)."""
+
+    greedy_limit: bool = False
+    """True when the selector tends to argmax as its randomness goes to zero."""
+
+    @abstractmethod
+    def probabilities(self, values: np.ndarray) -> np.ndarray:
+        """Selection probabilities over the last axis of `values`, at the current time."""
+
+    @abstractmethod
+    def select(self, values: np.ndarray) -> int:
+        """Draw an action for `values` and advance the selector's clock by one step."""
+
+    def report(self) -> dict[str, float]:
+        """Per-round extras for `episodes.jsonl` (e.g. the temperature)."""
+        return {}
+
+
+class LearningCore(ABC):
+    """Action values for a state, and their update from a transition (Sec. III-D)."""
+
+    trainable: bool = True
+
+    @abstractmethod
+    def values(self, state: int, percept: Percept) -> np.ndarray:
+        """Action values of `state` (tabular cores) or `percept` (function approximators)."""
+
+    @abstractmethod
+    def update(self, transition: Transition, selector: ActionSelector) -> float:
+        """Learn from `transition`; returns |Q_{t+1}(s, a) - Q_t(s, a)| (Step 8's test)."""
+
+    def forget(self, state: int) -> None:
+        """Reset what is known of `state` (used when a tendency cell deletes it)."""
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Learned parameters as named arrays (saved as `.npz`, never pickled)."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore what `state_dict()` returned; ValueError when shapes do not match."""
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a factory may need besides its own config: its random stream and built neighbours."""
+
+    rng: np.random.Generator
+    world: World | None = None
+    sensor: SensingModel | None = None
+    n_states: int | None = None
+    n_actions: int | None = None

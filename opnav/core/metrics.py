@@ -1,0 +1,87 @@
+"""Navigation metrics shared by every evaluation (documented in docs/metrics.md)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from opnav.core.types import EpisodeStats
+
+
+def smoothness(trajectory: Sequence[Sequence[float]]) -> float:
+    """Sum of |heading change| in radians along a trajectory of (x, y, heading)."""
+    total = 0.0
+    for (_, _, a), (_, _, b) in zip(trajectory, trajectory[1:]):
+        total += abs(math.remainder(b - a, math.tau))
+    return total
+
+
+def spl(success: bool, optimal: float | None, path: float) -> float | None:
+    """Success weighted by path length (Anderson et al. 2018): S * l / max(p, l)."""
+    if optimal is None or not math.isfinite(optimal):
+        return None
+    if not success:
+        return 0.0
+    return optimal / max(path, optimal) if optimal > 0 else 1.0
+
+
+def converged_round(episodes: Sequence[EpisodeStats], epsilon: float) -> int | None:
+    """Step 8's criterion: the first training round whose max |dQ| is below epsilon."""
+    for e in episodes:
+        if e.phase == "train" and e.extras.get("max_dq", math.inf) < epsilon:
+            return e.episode
+    return None
+
+
+def episode_metrics(e: EpisodeStats, max_steps: int, optimal: float | None) -> dict[str, Any]:
+    """The stable per-episode metric names of docs/metrics.md."""
+    stuck = bool(e.extras.get("stuck", False))
+    timeout = not e.reached and not stuck and e.steps >= max_steps
+    ratio = e.path_length / optimal if (e.reached and optimal and math.isfinite(optimal)) else None
+    s = spl(e.reached, optimal, e.path_length)
+    return {
+        "success": e.reached,
+        "collisions": e.collisions,
+        "timeout": timeout,
+        "stuck": stuck,
+        "steps": e.steps,
+        "path_length": round(e.path_length, 6),
+        "optimal_length": None if optimal is None else round(optimal, 6),
+        "length_ratio": None if ratio is None else round(ratio, 6),
+        "spl": None if s is None else round(s, 6),
+        "smoothness": e.extras.get("smoothness"),
+    }
+
+
+def summarize(
+    episodes: Sequence[EpisodeStats],
+    max_steps: int,
+    epsilon: float,
+    optimal: float | None,
+    *,
+    complete: bool,
+    wall_s: float,
+) -> dict[str, Any]:
+    """The run's `summary.json`: training statistics and the greedy evaluation's metrics."""
+    train = [e for e in episodes if e.phase == "train"]
+    evals = [e for e in episodes if e.phase == "eval"]
+    steps = sum(e.steps for e in episodes)
+    summary: dict[str, Any] = {
+        "complete": complete,
+        "episodes": len(train),
+        "wall_s": round(wall_s, 3),
+        "steps_total": steps,
+        "steps_per_s": round(steps / wall_s, 1) if wall_s > 0 else None,
+        "training": {
+            "success_rate": round(sum(e.reached for e in train) / len(train), 6) if train else None,
+            "collisions": sum(e.collisions for e in train),
+            "steps_first": train[0].steps if train else None,
+            "steps_last": train[-1].steps if train else None,
+            "rounds_to_converge": converged_round(train, epsilon),
+            "first_success": next((e.episode for e in train if e.reached), None),
+        },
+    }
+    if evals:
+        summary["evaluation"] = episode_metrics(evals[-1], max_steps, optimal)
+    return summary

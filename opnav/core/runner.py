@@ -1,0 +1,301 @@
+"""The runner: builds the components of a resolved config and runs the procedure of Sec. III-F.
+
+One root seed is split with `numpy.random.SeedSequence` into one stream per slot (in the fixed
+order of `SLOTS`), so swapping one module leaves every other module's random draws unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from opnav.core import records
+from opnav.core.config import SLOTS, Resolved
+from opnav.core.errors import OpnavError
+from opnav.core.interfaces import (
+    ActionSelector,
+    BuildContext,
+    Evaluator,
+    LearningCore,
+    SensingModel,
+    StateEditor,
+    TendencyCell,
+    World,
+)
+from opnav.core.metrics import smoothness, summarize
+from opnav.core.registry import Registry
+from opnav.core.specs import NoOptions
+from opnav.core.types import EpisodeStats, Percept, Transition
+
+#: the stream after the slots' streams: the evaluation selector's.
+EVAL_STREAM = len(SLOTS)
+
+
+def slot_streams(seed: int) -> dict[str, np.random.Generator]:
+    """One independent generator per slot, plus `"evaluation"`, from one root seed."""
+    children = np.random.SeedSequence(seed).spawn(len(SLOTS) + 1)
+    names = [*SLOTS, "evaluation"]
+    return {name: np.random.default_rng(child) for name, child in zip(names, children)}
+
+
+@dataclass
+class Components:
+    world: World
+    sensor: SensingModel
+    state_editor: StateEditor
+    tendency: TendencyCell
+    evaluator: Evaluator
+    learner: LearningCore
+    selector: ActionSelector
+    evaluation_selector: ActionSelector
+
+
+def build(resolved: Resolved, registry: Registry) -> Components:
+    """Build every slot in data-flow order, each with its own random stream."""
+    rngs = slot_streams(resolved.run.seed)
+    c = resolved.components
+
+    def make(slot: str, **ctx: Any) -> Any:
+        entry, options = c[slot]
+        return entry.spec.build(options, BuildContext(rng=rngs[slot], **ctx))
+
+    world = make("world")
+    sensor = make("sensor", world=world)
+    editor = make("state_editor", world=world, sensor=sensor)
+    tendency = make("tendency", n_states=editor.n_states, n_actions=world.n_actions)
+    evaluator = make("evaluator", world=world, sensor=sensor)
+    shape = dict(world=world, sensor=sensor, n_states=editor.n_states, n_actions=world.n_actions)
+    learner = make("learner", **shape)
+    selector = make("selector", n_actions=world.n_actions)
+    greedy = registry.get("selector", "greedy").spec
+    evaluation = greedy.build(NoOptions(), BuildContext(rng=rngs["evaluation"], n_actions=world.n_actions))
+    return Components(world, sensor, editor, tendency, evaluator, learner, selector, evaluation)
+
+
+@dataclass
+class Episode:
+    stats: EpisodeStats
+    trajectory: list[tuple[float, float, float]] = field(repr=False)
+
+
+def run_episode(
+    comp: Components,
+    index: int,
+    *,
+    learn: bool,
+    selector: ActionSelector | None = None,
+    stuck_window: int = 0,
+    stuck_radius: float = 0.0,
+) -> Episode:
+    """One round: from the start until the goal or the world's step budget (Steps 2-7).
+
+    A collision keeps Q and goes on (Step 7); while learning, every transition updates the
+    learning core and the tendency cell sees every state met. An episode without learning
+    (an evaluation, or a controller such as APF) ends as `stuck` when the robot stays within
+    `stuck_radius` of where it was `stuck_window` steps before: trapped or oscillating.
+    """
+    world, sensor, editor, learner = comp.world, comp.sensor, comp.state_editor, comp.learner
+    evaluate, tendency = comp.evaluator.evaluate, comp.tendency
+    selector = selector or comp.selector
+    learn = learn and learner.trainable
+    t0 = time.perf_counter()
+    pose = world.reset()
+    percept = sensor.sense(world)
+    state = editor.encode(percept)
+    trajectory = [(pose.x, pose.y, pose.heading)]
+    last_percept: dict[int, Percept] = {}
+    if learn:
+        tendency.begin_round()
+    steps = collisions = 0
+    path = ret = max_dq = 0.0
+    reached = stuck = False
+    watch_stuck = stuck_window > 0 and not learn
+    for steps in range(1, world.max_steps + 1):
+        if learn:
+            tendency.observe(state, percept)
+            last_percept[state] = percept
+        action = selector.select(learner.values(state, percept))
+        result = world.step(action)
+        next_percept = sensor.sense(world)
+        next_state = editor.encode(next_percept)
+        value = evaluate(percept, next_percept, result)
+        if learn:
+            dq = learner.update(
+                Transition(state, percept, action, value, next_state, next_percept, result.reached), selector
+            )
+            if not math.isfinite(dq):
+                raise OpnavError(f"learned values became non-finite in round {index}, step {steps}: stopped")
+            max_dq = max(max_dq, dq)
+        collisions += result.collided
+        path += result.moved
+        ret += value
+        pose = result.pose
+        trajectory.append((pose.x, pose.y, pose.heading))
+        percept, state = next_percept, next_state
+        if result.reached:
+            reached = True
+            break
+        if watch_stuck and steps >= stuck_window:
+            x, y, _ = trajectory[-1 - stuck_window]
+            if math.hypot(pose.x - x, pose.y - y) < stuck_radius:
+                stuck = True
+                break
+    extras: dict[str, Any] = {"stuck": stuck}
+    if learn:
+        tendency.observe(state, percept)
+        last_percept[state] = percept
+        policy = _policy(learner, selector, last_percept)
+        report = tendency.end_round(policy)
+        for s in report.deleted:
+            learner.forget(s)
+        extras.update(report.stats)
+        extras["max_dq"] = round(max_dq, 9)
+    extras["smoothness"] = round(smoothness(trajectory), 6)
+    extras.update(selector.report())
+    stats = EpisodeStats(
+        episode=index,
+        phase="train" if learn else "eval",
+        steps=steps,
+        collisions=collisions,
+        reached=reached,
+        path_length=path,
+        ret=ret,
+        wall_s=time.perf_counter() - t0,
+        extras=extras,
+    )
+    return Episode(stats, trajectory)
+
+
+def _policy(
+    learner: LearningCore, selector: ActionSelector, last_percept: dict[int, Percept]
+) -> Callable[[int, Percept], np.ndarray]:
+    def policy(state: int, percept: Percept | None = None) -> np.ndarray:
+        return selector.probabilities(learner.values(state, percept or last_percept.get(state)))
+
+    return policy
+
+
+def default_run_name(resolved: Resolved) -> str:
+    c = resolved.components
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return f"{stamp}-{c['learner'][0].spec.name}-{c['selector'][0].spec.name}-s{resolved.run.seed}"
+
+
+def optimal_length(world: World) -> float:
+    """The oracle's shortest collision-free path from the start to the goal disc (metres).
+
+    The goal counts as reached within `goal_radius`, so the optimum ends that far short of
+    the goal point. An unreachable goal refuses the world before anything is trained.
+    """
+    from opnav.core.errors import WorldError
+    from opnav.oracle import polygon_shortest_path
+
+    result = polygon_shortest_path(
+        world.obstacles, world.bounds, world.robot_radius, (world.start.x, world.start.y), world.goal
+    )
+    if not result.reachable:
+        raise WorldError(
+            f"world: the goal {world.goal} cannot be reached from the start by a robot of radius "
+            f"{world.robot_radius} m: no collision-free path exists"
+        )
+    return max(0.0, result.length - world.goal_radius)
+
+
+class Reporter:
+    """Receives a run's progress; the CLI's rich reporter subclasses it. Not a per-step API."""
+
+    def start(self, run_dir: Path, resolved: Resolved, episodes: int) -> None: ...
+
+    def episode(self, stats: EpisodeStats) -> None: ...
+
+    def end(self, summary: dict[str, Any]) -> None: ...
+
+
+@dataclass
+class RunResult:
+    run_dir: Path
+    summary: dict[str, Any]
+    episodes: list[EpisodeStats]
+
+
+def execute(resolved: Resolved, registry: Registry, reporter: Reporter | None = None) -> RunResult:
+    """Train for `procedure.episodes` rounds, then evaluate greedily; write the run directory.
+
+    Ctrl-C keeps every finished episode and marks the summary incomplete, then re-raises.
+    """
+    reporter = reporter or Reporter()
+    proc = resolved.run.procedure
+    comp = build(resolved, registry)
+    optimal = optimal_length(comp.world)
+    run_dir = records.make_run_dir(resolved.run.out, resolved.run.name or default_run_name(resolved))
+    records.write_atomic(run_dir / "config.toml", records.to_toml(resolved.to_dict()))
+    records.write_json(run_dir / "versions.json", records.versions(registry.distributions))
+    hook = registry.pm.hook
+    run = RunContext(resolved, comp, run_dir)
+    hook.opnav_run_start(run=run)
+    reporter.start(run_dir, resolved, proc.episodes)
+    episodes: list[EpisodeStats] = []
+    trajectories: dict[str, list] = {}
+    complete = False
+    watch = {"stuck_window": proc.stuck_window, "stuck_radius": proc.stuck_radius}
+    t0 = time.perf_counter()
+    try:
+        for i in range(1, proc.episodes + 1):
+            ep = run_episode(comp, i, learn=True, **watch)
+            episodes.append(ep.stats)
+            trajectories["first" if i == 1 else "last"] = ep.trajectory
+            _write_episodes(run_dir, episodes)
+            reporter.episode(ep.stats)
+            hook.opnav_episode_end(run=run, stats=ep.stats)
+            if proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon:
+                break
+        if proc.evaluate:
+            ep = run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch)
+            episodes.append(ep.stats)
+            trajectories["eval"] = ep.trajectory
+            _write_episodes(run_dir, episodes)
+            reporter.episode(ep.stats)
+            hook.opnav_episode_end(run=run, stats=ep.stats)
+        complete = True
+    finally:
+        summary = summarize(
+            episodes,
+            comp.world.max_steps,
+            proc.epsilon,
+            optimal,
+            complete=complete,
+            wall_s=time.perf_counter() - t0,
+        )
+        records.write_json(run_dir / "trajectory.json", {k: [list(map(_r6, p)) for p in v] for k, v in trajectories.items()})
+        if comp.learner.trainable:
+            records.save_checkpoint(run_dir / "checkpoint.npz", comp.learner.state_dict())
+        records.write_json(run_dir / "summary.json", summary)
+        hook.opnav_run_end(run=run, summary=summary)
+        reporter.end(summary)
+        comp.world.close()
+    return RunResult(run_dir, summary, episodes)
+
+
+@dataclass
+class RunContext:
+    """What the lifecycle hooks receive."""
+
+    resolved: Resolved
+    components: Components
+    run_dir: Path
+
+
+def _r6(x: float) -> float:
+    return round(float(x), 6)
+
+
+def _write_episodes(run_dir: Path, episodes: list[EpisodeStats]) -> None:
+    lines = "".join(json.dumps(e.as_record(), sort_keys=True, allow_nan=False) + "\n" for e in episodes)
+    records.write_atomic(run_dir / "episodes.jsonl", lines)

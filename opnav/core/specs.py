@@ -1,0 +1,111 @@
+"""Spec dataclasses: what a registration hook returns, one class per kind of component.
+
+A spec names a component, says how to build it (`factory`, a callable or a lazy
+``"module:attr"`` string so that listing `neural-q` never imports torch) and which pydantic
+model validates its options (`config`, with ``extra="forbid"``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from pydantic import BaseModel, ConfigDict
+
+from opnav.core.errors import PluginError
+
+_NAME = re.compile(r"^[a-z][a-z0-9]*(-[a-z0-9]+)*$")
+
+
+class ComponentConfig(BaseModel):
+    """Base of every component's options: unknown keys are errors, values are re-validated."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+
+class NoOptions(ComponentConfig):
+    """For components without options."""
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    kind: ClassVar[str] = "component"
+    name: str
+    factory: Callable[..., Any] | str
+    config: type[ComponentConfig] = NoOptions
+    summary: str = ""
+    aliases: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for n in (self.name, *self.aliases):
+            if not _NAME.match(n):
+                raise PluginError(f"{self.kind} name {n!r} is not lower-kebab-case (e.g. 'sonar-16')")
+        if not (isinstance(self.config, type) and issubclass(self.config, BaseModel)):
+            raise PluginError(f"{self.kind} {self.name!r}: config must be a pydantic model class")
+        if self.config.model_config.get("extra") != "forbid":
+            raise PluginError(f"{self.kind} {self.name!r}: config {self.config.__name__} must set extra='forbid'")
+
+    def build(self, options: ComponentConfig, context: Any) -> Any:
+        """Import the factory if it is a lazy string, and call it."""
+        factory = self.factory
+        if isinstance(factory, str):
+            module, _, attr = factory.partition(":")
+            factory = getattr(importlib.import_module(module), attr)
+        return factory(options, context)
+
+
+@dataclass(frozen=True)
+class WorldSpec(ComponentSpec):
+    kind: ClassVar[str] = "world"
+
+
+@dataclass(frozen=True)
+class SensorSpec(ComponentSpec):
+    kind: ClassVar[str] = "sensor"
+
+
+@dataclass(frozen=True)
+class StateEditorSpec(ComponentSpec):
+    kind: ClassVar[str] = "state-editor"
+
+
+@dataclass(frozen=True)
+class TendencySpec(ComponentSpec):
+    kind: ClassVar[str] = "tendency"
+
+
+@dataclass(frozen=True)
+class EvaluatorSpec(ComponentSpec):
+    kind: ClassVar[str] = "evaluator"
+
+
+@dataclass(frozen=True)
+class LearnerSpec(ComponentSpec):
+    """A learning core. `selector` is the selector a run uses when none is named
+    (a non-trainable controller such as APF wants `greedy`)."""
+
+    kind: ClassVar[str] = "learner"
+    selector: str | None = None
+
+
+@dataclass(frozen=True)
+class SelectorSpec(ComponentSpec):
+    kind: ClassVar[str] = "selector"
+
+
+#: kind -> (hook name, spec class), in the data-flow order of Fig. 2.
+KINDS: dict[str, tuple[str, type[ComponentSpec]]] = {
+    spec.kind: (hook, spec)
+    for hook, spec in (
+        ("opnav_register_worlds", WorldSpec),
+        ("opnav_register_sensors", SensorSpec),
+        ("opnav_register_state_editors", StateEditorSpec),
+        ("opnav_register_tendencies", TendencySpec),
+        ("opnav_register_evaluators", EvaluatorSpec),
+        ("opnav_register_learners", LearnerSpec),
+        ("opnav_register_selectors", SelectorSpec),
+    )
+}

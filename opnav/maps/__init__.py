@@ -1,0 +1,1 @@
+"""Readers for published map benchmarks (MovingAI grid maps and scenarios)."""

@@ -1,0 +1,13 @@
+"""opnav's own plugins; they register exactly like third-party ones."""
+
+BUILTIN_PLUGINS: tuple[str, ...] = (
+    "opnav.plugins.arena",
+    "opnav.plugins.sonar",
+    "opnav.plugins.table1",
+    "opnav.plugins.entropy",
+    "opnav.plugins.evaluation",
+    "opnav.plugins.sigmoid_q",
+    "opnav.plugins.q_learning",
+    "opnav.plugins.boltzmann",
+    "opnav.plugins.selectors",
+)

@@ -1,0 +1,71 @@
+"""Action selector `boltzmann`: Boltzmann (softmax) selection with annealing (Sec. III-E, eq. 9).
+
+p(a_k | s) = exp(Q(s, a_k) / T) / sum_a exp(Q(s, a) / T),   T = T0 * t^(-1/phi)
+
+t counts the actions selected so far during training, starting at t = 1 for the first one
+(the paper's t = 0 would make T infinite), across rounds: the temperature keeps falling from
+one round to the next. T never drops below `t_min`, so probabilities stay defined; as T
+tends to 0 the selection tends to argmax (Theorem 1). Computed as a shifted log-sum-exp, so
+Q = 1e6 does not overflow.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import ActionSelector, BuildContext
+from opnav.core.specs import ComponentConfig, SelectorSpec
+
+
+class BoltzmannConfig(ComponentConfig):
+    t0: float = Field(1.0, gt=0, description="initial temperature T0 (not given in the paper; see docs/paper-mapping.md)")
+    phi: float = Field(2.0, gt=0, description="annealing speed phi: T = T0 t^(-1/phi) (not given in the paper)")
+    t_min: float = Field(1e-3, gt=0, description="temperature floor")
+
+
+def softmax(values: np.ndarray, temperature: float) -> np.ndarray:
+    """Eq. 9 over the last axis, stable for any finite values."""
+    z = (values - values.max(axis=-1, keepdims=True)) / temperature
+    e = np.exp(z)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def draw(rng: np.random.Generator, p: np.ndarray) -> int:
+    """One index drawn from probabilities `p` (one uniform number per draw)."""
+    c = np.cumsum(p)
+    return min(int(np.searchsorted(c, rng.random() * c[-1], side="right")), len(p) - 1)
+
+
+class Boltzmann(ActionSelector):
+    greedy_limit = True
+
+    def __init__(self, c: BoltzmannConfig, rng: np.random.Generator) -> None:
+        self.t0, self.phi, self.t_min = c.t0, c.phi, c.t_min
+        self.rng = rng
+        self.t = 1
+        self.temperature = self.t0
+
+    def probabilities(self, values: np.ndarray) -> np.ndarray:
+        return softmax(np.asarray(values, dtype=float), self.temperature)
+
+    def select(self, values: np.ndarray) -> int:
+        self.temperature = max(self.t_min, self.t0 * self.t ** (-1.0 / self.phi))
+        self.t += 1
+        return draw(self.rng, self.probabilities(values))
+
+    def report(self) -> dict[str, float]:
+        return {"temperature": round(self.temperature, 9)}
+
+
+@hookimpl
+def opnav_register_selectors():
+    return [
+        SelectorSpec(
+            name="boltzmann",
+            factory=lambda c, ctx: Boltzmann(c, ctx.rng),
+            config=BoltzmannConfig,
+            summary="eq. 9: softmax over Q at temperature T = T0 t^(-1/phi), annealed per step",
+        )
+    ]

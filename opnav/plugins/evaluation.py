@@ -1,0 +1,76 @@
+"""Evaluator `paper`: the evaluation signal V of Sec. III-D (eq. 2-6).
+
+The case is picked by the nearest obstacle after the action, d_obs = min(d_l, d_f, d_r)
+of the new percept (the situation the action led to):
+
+1. d_obs >= d_max (nothing within sensing range), eq. 4:
+   V = -beta1 sign(dd_tar) dd_tar^2 - beta2 sign(dtheta) dtheta^2
+2. d_min < d_obs < d_max, eq. 6:
+   V = beta3 sign(dd_obs) dd_obs^2 - beta4 sign(dd_tar) dd_tar^2
+3. d_obs <= d_min, or the move was blocked: V = -1.
+
+dd_x = x(t+1) - x(t) in metres; dtheta = |theta(t+1)| - |theta(t)| in radians, so turning
+towards the target (eq. 2: dtheta < 0) and approaching it (eq. 3: dd_tar < 0) are rewarded,
+and moving away from the nearest obstacle (eq. 5) is rewarded in case 2.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import Field, model_validator
+
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import Evaluator
+from opnav.core.specs import ComponentConfig, EvaluatorSpec
+from opnav.core.types import Percept, StepResult
+
+
+class PaperEvaluatorConfig(ComponentConfig):
+    beta1: float = Field(0.65, gt=0, lt=1, description="eq. 4 weight of the target-distance change")
+    beta2: float = Field(0.36, gt=0, lt=1, description="eq. 4 weight of the bearing change")
+    beta3: float = Field(0.72, gt=0, lt=1, description="eq. 6 weight of the obstacle-distance change")
+    beta4: float = Field(0.44, gt=0, lt=1, description="eq. 6 weight of the target-distance change")
+    d_min: float = Field(0.1, ge=0, description="dangerous distance, m: V = -1 at or below it")
+    d_max: float = Field(5.0, gt=0, description="safe distance, m: eq. 4 at or beyond it")
+    punishment: float = Field(-1.0, le=0, description="V below d_min or on collision")
+
+    @model_validator(mode="after")
+    def _order(self) -> PaperEvaluatorConfig:
+        if self.d_min >= self.d_max:
+            raise ValueError(f"d_min ({self.d_min}) must be below d_max ({self.d_max})")
+        return self
+
+
+def signed_square(x: float) -> float:
+    """sign(x) * x^2, the shape shared by every term of eq. 4 and eq. 6."""
+    return math.copysign(x * x, x)
+
+
+class PaperEvaluator(Evaluator):
+    def __init__(self, c: PaperEvaluatorConfig) -> None:
+        self.c = c
+
+    def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
+        c = self.c
+        d_obs = after.obstacle_distance
+        if result.collided or d_obs <= c.d_min:
+            return c.punishment
+        dd_tar = after.target_distance - before.target_distance
+        if d_obs >= c.d_max:
+            dtheta = abs(after.target_bearing) - abs(before.target_bearing)
+            return -c.beta1 * signed_square(dd_tar) - c.beta2 * signed_square(dtheta)
+        dd_obs = d_obs - before.obstacle_distance
+        return c.beta3 * signed_square(dd_obs) - c.beta4 * signed_square(dd_tar)
+
+
+@hookimpl
+def opnav_register_evaluators():
+    return [
+        EvaluatorSpec(
+            name="paper",
+            factory=lambda config, context: PaperEvaluator(config),
+            config=PaperEvaluatorConfig,
+            summary="eq. 2-6: three cases by the nearest obstacle, beta = 0.65/0.36/0.72/0.44, V = -1 below d_min",
+        )
+    ]

@@ -1,0 +1,94 @@
+"""Learning core `sigmoid-q` (alias `paper`): Q-learning with the rate of eq. 8 (Sec. III-D).
+
+eq. 7:  Q(s, a) <- (1 - g) Q(s, a) + g [V + eta max_a' Q(s', a')]
+eq. 8:  g = gamma(p) = 1 / (1 + exp[(p(t) - p(t+1)) / p(t)])
+
+p(t) is the selector's probability of the pair (s, a) before the update and p(t+1) the one
+after it. Eq. 8 is circular: p(t+1) depends on Q(t+1), which depends on g. Two resolutions
+(`p_next`):
+
+- ``predict`` (default): p(t+1) is the probability the pair would have after an update at
+  the sigmoid's neutral rate g = 1/2; g then follows from eq. 8 and is applied. One extra
+  evaluation of the selector per step.
+- ``solve``: g is the fixed point g = gamma(p(t+1; g)), found by bisection (g - gamma is
+  increasing in g, so the root is unique).
+
+When the probability rises (p(t+1) > p(t)) the rate exceeds 1/2, and it is below 1/2 when the
+probability falls; g always lies in (1/(1+e), 1).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field
+
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import ActionSelector, BuildContext
+from opnav.core.specs import ComponentConfig, LearnerSpec
+from opnav.core.types import Transition
+from opnav.plugins.tabular import TabularCore
+
+
+class SigmoidQConfig(ComponentConfig):
+    eta: float = Field(0.14, ge=0, lt=1, description="discount factor eta of eq. 7 (Sec. IV-A: 0.14)")
+    q_init: float = Field(0.0, description="initial Q, equal for every action so p(0) = 1/r (Step 1)")
+    p_next: Literal["predict", "solve"] = Field("predict", description="how eq. 8's p(t+1) is obtained (see module doc)")
+
+
+def gamma(p_now: float, p_next: float) -> float:
+    """Eq. 8's learning-rate function."""
+    x = (p_now - p_next) / p_now
+    return 1.0 / (1.0 + math.exp(x)) if x < 700 else 0.0
+
+
+class SigmoidQ(TabularCore):
+    def __init__(self, n_states: int, n_actions: int, c: SigmoidQConfig) -> None:
+        super().__init__(n_states, n_actions, c.q_init)
+        self.eta = c.eta
+        self.solve = c.p_next == "solve"
+
+    def rate(self, state: int, action: int, target: float, selector: ActionSelector) -> float:
+        """gamma(p) for moving Q(state, action) towards `target` (eq. 8)."""
+        row = self.q[state].copy()
+        q_now = row[action]
+        p_now = float(selector.probabilities(row)[action])
+
+        def p_after(g: float) -> float:
+            row[action] = (1.0 - g) * q_now + g * target
+            return float(selector.probabilities(row)[action])
+
+        if p_now <= 0.0:
+            return 0.5
+        if not self.solve:
+            return gamma(p_now, p_after(0.5))
+        lo, hi = 0.0, 1.0
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            if mid - gamma(p_now, p_after(mid)) > 0:
+                hi = mid
+            else:
+                lo = mid
+        return 0.5 * (lo + hi)
+
+    def update(self, t: Transition, selector: ActionSelector) -> float:
+        target = self.target(t.value, t.next_state, t.done, self.eta)
+        g = self.rate(t.state, t.action, target, selector)
+        old = self.q[t.state, t.action]
+        new = (1.0 - g) * old + g * target
+        self.q[t.state, t.action] = new
+        return abs(new - old)
+
+
+@hookimpl
+def opnav_register_learners():
+    return [
+        LearnerSpec(
+            name="sigmoid-q",
+            aliases=("paper",),
+            factory=lambda c, ctx: SigmoidQ(ctx.n_states, ctx.n_actions, c),
+            config=SigmoidQConfig,
+            summary="eq. 7-8: tabular Q whose rate is a sigmoid of the change of the pair's probability",
+        )
+    ]

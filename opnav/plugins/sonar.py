@@ -1,0 +1,98 @@
+"""Sensing model `sonar-16`: 16 range sensors on the robot's rim (Sec. III-A, Fig. 3).
+
+Each sonar is one ray from the robot centre through its mounting angle; its reading is the
+distance from the rim to the first obstacle, clipped to [min_range, max_range] (a sonar
+cannot tell distances below its minimum, and reports nothing beyond its maximum). The
+sonars are grouped into left / front / right by their mounting angle, each group reporting
+its minimum: d_rob_obs_l, d_rob_obs_f, d_rob_obs_r. The target's distance and signed
+bearing come from the world's pose and goal.
+
+The default layout is the Pioneer ring (front 90, 50, 30, 10, -10, -30, -50, -90; rear
+-90, -130, -150, -170, 170, 150, 130, 90 degrees): neighbouring sonars are 20 or 40 degrees
+apart, as the paper says.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import BuildContext, SensingModel, World
+from opnav.core.specs import ComponentConfig, SensorSpec
+from opnav.core.types import Percept
+
+PIONEER_RING = (90, 50, 30, 10, -10, -30, -50, -90, -90, -130, -150, -170, 170, 150, 130, 90)
+
+
+class SonarConfig(ComponentConfig):
+    angles_deg: tuple[float, ...] = Field(PIONEER_RING, min_length=1, description="mounting angles, 0 = ahead, positive = left")
+    min_range: float = Field(0.1, ge=0, description="shortest distance a sonar reports, m (paper: 100 mm)")
+    max_range: float = Field(5.0, gt=0, description="longest distance a sonar reports, m (paper: 5000 mm)")
+    front_deg: float = Field(30.0, gt=0, description="front group: |angle| <= front_deg")
+    side_deg: float = Field(135.0, gt=0, le=180, description="left group: front_deg < angle <= side_deg; right: mirrored")
+
+    @model_validator(mode="after")
+    def _check(self) -> SonarConfig:
+        if self.min_range >= self.max_range:
+            raise ValueError(f"min_range ({self.min_range}) must be below max_range ({self.max_range})")
+        if self.front_deg >= self.side_deg:
+            raise ValueError(f"front_deg ({self.front_deg}) must be below side_deg ({self.side_deg})")
+        for group, test in (("front", self._front), ("left", self._left), ("right", self._right)):
+            if not any(test(a) for a in self.angles_deg):
+                raise ValueError(f"no sonar falls in the {group} group; change angles_deg, front_deg or side_deg")
+        return self
+
+    def _front(self, a: float) -> bool:
+        return abs(a) <= self.front_deg
+
+    def _left(self, a: float) -> bool:
+        return self.front_deg < a <= self.side_deg
+
+    def _right(self, a: float) -> bool:
+        return -self.side_deg <= a < -self.front_deg
+
+
+class Sonar16(SensingModel):
+    def __init__(self, config: SonarConfig) -> None:
+        self.config = config
+        self.angles = np.radians(np.asarray(config.angles_deg, dtype=float))
+        self.min_range, self.max_range = config.min_range, config.max_range
+        degs = config.angles_deg
+        self.groups = tuple(
+            np.array([i for i, a in enumerate(degs) if test(a)])
+            for test in (config._left, config._front, config._right)
+        )
+
+    def read(self, world: World) -> np.ndarray:
+        """Each sonar's reading at the current pose, metres from the rim, clipped."""
+        pose = world.pose
+        r = world.robot_radius
+        dist = world.cast_rays(pose.x, pose.y, pose.heading + self.angles, self.max_range + r) - r
+        return np.clip(dist, self.min_range, self.max_range)
+
+    def sense(self, world: World) -> Percept:
+        ranges = self.read(world)
+        left, front, right = (float(ranges[g].min()) for g in self.groups)
+        pose = world.pose
+        gx, gy = world.goal
+        bearing = math.remainder(math.atan2(gy - pose.y, gx - pose.x) - pose.heading, math.tau)
+        return Percept(left, front, right, math.hypot(gx - pose.x, gy - pose.y), bearing, tuple(ranges.tolist()))
+
+
+def build_sonar(config: SonarConfig, context: BuildContext) -> Sonar16:
+    return Sonar16(config)
+
+
+@hookimpl
+def opnav_register_sensors():
+    return [
+        SensorSpec(
+            name="sonar-16",
+            factory=build_sonar,
+            config=SonarConfig,
+            summary="16 sonars, 0.1-5 m, grouped into left/front/right minima, plus target distance and bearing",
+        )
+    ]

@@ -1,0 +1,109 @@
+"""State editors `table1` and `table1-signed` (Sec. III-A, Table I).
+
+The state is s = (d_rob_obs_l, d_rob_obs_f, d_rob_obs_r, d_rob_tar, theta), each variable
+cut into levels by ascending edges; a value on an edge belongs to the upper level (levels
+are [a, b) intervals). With Table I's edges every variable has 5 levels: 5^5 = 3125 states.
+Values below the first edge (including below d_min) fall in the first level, values above
+the last in the last level.
+
+`table1` uses |theta|, as the paper does, so a target 40 degrees to the left and one 40
+degrees to the right are the same state. `table1-signed` keeps the side: theta gets the
+mirrored levels (-180..-140, ..., -30..30, ..., 140..180), 9 of them, 5625 states.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+
+from pydantic import Field, field_validator
+
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import BuildContext, StateEditor
+from opnav.core.specs import ComponentConfig, StateEditorSpec
+from opnav.core.types import Percept
+
+
+class Table1Config(ComponentConfig):
+    obstacle_edges: tuple[float, ...] = Field((0.5, 1.5, 2.5, 4.0), min_length=1, description="level edges of d_rob_obs in m (Table I)")
+    target_edges: tuple[float, ...] = Field((0.5, 2.0, 4.0, 6.0), min_length=1, description="level edges of d_rob_tar in m (Table I)")
+    theta_edges_deg: tuple[float, ...] = Field((30.0, 70.0, 100.0, 140.0), min_length=1, description="level edges of |theta| in degrees (Table I)")
+
+    @field_validator("obstacle_edges", "target_edges", "theta_edges_deg")
+    @classmethod
+    def _ascending(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if any(b <= a for a, b in zip(v, v[1:])):
+            raise ValueError(f"edges must be strictly ascending (got {list(v)})")
+        if v[0] <= 0:
+            raise ValueError(f"edges must be positive (got {list(v)})")
+        return v
+
+
+class Table1(StateEditor):
+    """(d_l, d_f, d_r, d_tar, |theta|) -> one index, mixed radix, theta fastest."""
+
+    signed = False
+
+    def __init__(self, config: Table1Config) -> None:
+        self.obstacle_edges = config.obstacle_edges
+        self.target_edges = config.target_edges
+        self.theta_edges = tuple(math.radians(e) for e in config.theta_edges_deg)
+        magnitude_levels = len(self.theta_edges) + 1
+        self.radix = (
+            len(self.obstacle_edges) + 1,
+            len(self.obstacle_edges) + 1,
+            len(self.obstacle_edges) + 1,
+            len(self.target_edges) + 1,
+            2 * magnitude_levels - 1 if self.signed else magnitude_levels,
+        )
+        self.n_states = math.prod(self.radix)
+
+    def levels(self, p: Percept) -> tuple[int, int, int, int, int]:
+        ob = self.obstacle_edges
+        theta = bisect_right(self.theta_edges, abs(p.target_bearing))
+        if self.signed:
+            # Mirror the |theta| levels about the middle one, which spans both sides of 0.
+            half = len(self.theta_edges)
+            theta = half + theta if p.target_bearing >= 0 else half - theta
+        return (
+            bisect_right(ob, p.left),
+            bisect_right(ob, p.front),
+            bisect_right(ob, p.right),
+            bisect_right(self.target_edges, p.target_distance),
+            theta,
+        )
+
+    def encode(self, percept: Percept) -> int:
+        index = 0
+        for level, base in zip(self.levels(percept), self.radix):
+            index = index * base + level
+        return index
+
+    def describe(self, state: int) -> dict[str, int]:
+        names = ("d_left", "d_front", "d_right", "d_target", "theta")
+        out = {}
+        for name, base in zip(reversed(names), reversed(self.radix)):
+            state, out[name] = divmod(state, base)
+        return {n: out[n] for n in names}
+
+
+class Table1Signed(Table1):
+    signed = True
+
+
+@hookimpl
+def opnav_register_state_editors():
+    return [
+        StateEditorSpec(
+            name="table1",
+            factory=lambda config, context: Table1(config),
+            config=Table1Config,
+            summary="Table I: (d_l, d_f, d_r, d_tar, |theta|), 5 levels each, 3125 states",
+        ),
+        StateEditorSpec(
+            name="table1-signed",
+            factory=lambda config, context: Table1Signed(config),
+            config=Table1Config,
+            summary="Table I with the target's side kept: theta in 9 signed levels, 5625 states",
+        ),
+    ]

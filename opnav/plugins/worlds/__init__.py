@@ -1,0 +1,1 @@
+"""Shipped world files (polygon TOML), chosen by name with `world.scenario`."""

@@ -1,0 +1,107 @@
+"""Terminal rendering with rich: run progress, component and plugin listings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from opnav.core.config import Resolved
+from opnav.core.registry import Registry
+from opnav.core.runner import Reporter
+from opnav.core.specs import KINDS
+from opnav.core.types import EpisodeStats
+
+
+class RichReporter(Reporter):
+    """A progress bar over the rounds and one compact line per episode."""
+
+    def __init__(self, console: Console | None = None, quiet: bool = False) -> None:
+        self.console = console or Console()
+        self.quiet = quiet
+        self.progress: Progress | None = None
+
+    def start(self, run_dir: Path, resolved: Resolved, episodes: int) -> None:
+        names = ", ".join(f"{slot}={e.spec.name}" for slot, (e, _) in resolved.components.items())
+        self.console.print(f"[bold]opnav run[/] seed={resolved.run.seed} {names}")
+        self.console.print(f"run directory: {run_dir}")
+        self.progress = Progress(
+            TextColumn("rounds"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=self.console, transient=True
+        )
+        self.progress.start()
+        self.task = self.progress.add_task("rounds", total=episodes)
+
+    def episode(self, stats: EpisodeStats) -> None:
+        x = stats.extras
+        parts = [
+            f"{stats.phase} {stats.episode:>3}",
+            f"steps {stats.steps:>5}",
+            f"collisions {stats.collisions:>4}",
+            "[green]reached[/]" if stats.reached else "[red]not reached[/]",
+            f"path {stats.path_length:6.2f} m",
+        ]
+        if "entropy" in x:
+            parts.append(f"entropy {x['entropy']:.3f}")
+        if "temperature" in x:
+            parts.append(f"T {x['temperature']:.3g}")
+        if not self.quiet:
+            self.console.print("  ".join(parts))
+        if self.progress is not None and stats.phase == "train":
+            self.progress.advance(self.task)
+
+    def end(self, summary: dict[str, Any]) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+        t = summary["training"]
+        state = "complete" if summary["complete"] else "[red]incomplete[/]"
+        self.console.print(
+            f"{state}: {summary['episodes']} rounds, success rate {t['success_rate']}, "
+            f"{summary['steps_total']} steps in {summary['wall_s']} s ({summary['steps_per_s']} steps/s)"
+        )
+        ev = summary.get("evaluation")
+        if ev:
+            self.console.print(
+                f"greedy evaluation: {'reached' if ev['success'] else 'not reached'}, collisions {ev['collisions']}, "
+                f"path {ev['path_length']} m (optimal {ev['optimal_length']} m), SPL {ev['spl']}"
+            )
+
+
+def print_components(registry: Registry, kind: str | None, verbose: bool, console: Console | None = None) -> None:
+    console = console or Console()
+    kinds = [kind] if kind else list(KINDS)
+    for k in kinds:
+        table = Table(title=f"{k}s", title_justify="left", show_lines=verbose)
+        for col in ("name", "aliases", "plugin", "summary", "options"):
+            table.add_column(col, overflow="fold")
+        for name in registry.names(k):
+            entry = registry.get(k, name)
+            spec = entry.spec
+            table.add_row(name, ", ".join(spec.aliases), entry.plugin, spec.summary, _options(spec.config, verbose))
+        console.print(table)
+
+
+def _options(model, verbose: bool) -> str:
+    lines = []
+    for name, field in model.model_fields.items():
+        ann = getattr(field.annotation, "__name__", None) or str(field.annotation).replace("typing.", "")
+        line = f"{name}: {ann} = {field.get_default(call_default_factory=True)!r}"
+        if verbose and field.description:
+            line += f"  - {field.description}"
+        lines.append(line)
+    return "\n".join(lines) or "-"
+
+
+def print_plugins(registry: Registry, console: Console | None = None) -> None:
+    console = console or Console()
+    table = Table(title="plugins", title_justify="left")
+    for col in ("plugin", "distribution", "hooks"):
+        table.add_column(col, overflow="fold")
+    for name, plugin in sorted(registry.pm.list_name_plugin(), key=lambda p: p[0]):
+        hooks = sorted(h.name for h in registry.pm.get_hookcallers(plugin) or ())
+        table.add_row(name, registry.distributions.get(name, "?"), ", ".join(hooks))
+    console.print(table)
+    for line in registry.problems:
+        console.print(f"[yellow]skipped:[/] {line}")
