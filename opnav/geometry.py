@@ -34,8 +34,6 @@ def polygon_problem(poly: Sequence[Point]) -> str | None:
     n = len(poly)
     if n < 3:
         return f"has {n} vertices; a polygon needs at least 3"
-    if abs(signed_area(poly)) < 1e-12:
-        return "has zero area"
     edges = [(poly[i], poly[(i + 1) % n]) for i in range(n)]
     for i in range(n):
         for j in range(i + 1, n):
@@ -43,6 +41,8 @@ def polygon_problem(poly: Sequence[Point]) -> str | None:
                 continue
             if segments_intersect(*edges[i], *edges[j]):
                 return f"is self-intersecting (edges {i} and {j} cross)"
+    if abs(signed_area(poly)) < 1e-12:
+        return "has zero area"
     return None
 
 

@@ -194,9 +194,44 @@ def _clean_polygon(vertices: Sequence[Sequence[float]], index: int, eps: float) 
     if len(kept) < 3:
         raise WorldError(f"obstacle {index}: needs at least three non-collinear vertices")
     poly = np.array(kept)
+    _check_simple(poly, index, eps)
     x, y = poly[:, 0], poly[:, 1]
     area = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
     return poly if area > 0 else poly[::-1].copy()
+
+
+def _check_simple(poly: np.ndarray, index: int, eps: float) -> None:
+    """Raise `WorldError` if two non-adjacent edges of the polygon cross or touch.
+
+    Ear clipping and the inner-seam logic assume a simple polygon; a bow tie would be
+    triangulated into something meaningless without this check.
+    """
+    n = len(poly)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    i, j = np.triu_indices(n, k=2)
+    keep = (j - i) != n - 1  # edge n-1 is adjacent to edge 0
+    i, j = i[keep], j[keep]
+    if len(i) == 0:
+        return
+    p, q, u, v = a[i], b[i], a[j], b[j]
+
+    def orient(o: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        return (s[:, 0] - o[:, 0]) * (t[:, 1] - o[:, 1]) - (s[:, 1] - o[:, 1]) * (t[:, 0] - o[:, 0])
+
+    def point_segment(x: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        st = t - s
+        f = np.clip(np.einsum("ij,ij->i", x - s, st) / np.einsum("ij,ij->i", st, st), 0.0, 1.0)
+        return np.hypot(*(s + f[:, None] * st - x).T)
+
+    crossing = (orient(p, q, u) * orient(p, q, v) < 0) & (orient(u, v, p) * orient(u, v, q) < 0)
+    gap = np.minimum.reduce(
+        [point_segment(p, u, v), point_segment(q, u, v), point_segment(u, p, q), point_segment(v, p, q)]
+    )
+    bad = np.flatnonzero(crossing | (gap <= eps))
+    if len(bad):
+        raise WorldError(
+            f"obstacle {index} intersects itself (edges {i[bad[0]]} and {j[bad[0]]} meet)"
+        )
 
 
 def _in_triangle(q: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, eps: float) -> bool:
@@ -232,7 +267,7 @@ def _triangulate(poly: np.ndarray, index: int, eps: float) -> list[list[int]]:
             del remaining[t]
             break
         else:
-            raise WorldError(f"obstacle {index}: cannot triangulate it; does it intersect itself?")
+            raise WorldError(f"obstacle {index}: ear clipping found no ear to cut")
     triangles.append(remaining)
     return triangles
 

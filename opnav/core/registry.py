@@ -15,6 +15,7 @@ import importlib
 import importlib.metadata as md
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import pluggy
@@ -73,9 +74,14 @@ def _split_env(var: str) -> list[str] | None:
     return [p.strip() for p in raw.split(",") if p.strip()]
 
 
-def plugin_manager(*, load_entry_points: bool = True, strict: bool | None = None) -> tuple[pluggy.PluginManager, dict[str, str], list[str]]:
-    """Build the plugin manager; returns it, plugin -> distribution (name==version), problems."""
-    strict = os.environ.get("OPNAV_STRICT_PLUGINS", "") not in ("", "0") if strict is None else strict
+def plugin_manager(
+    *, load_entry_points: bool = True, strict: bool = False, extra_plugins: Sequence[object] = ()
+) -> tuple[pluggy.PluginManager, dict[str, str], list[str]]:
+    """Build the plugin manager; returns it, plugin -> distribution (name==version), problems.
+
+    `extra_plugins` (objects with hook implementations) register after the built-ins, as
+    trusted code: for tests and programs that compose opnav in-process.
+    """
     pm = pluggy.PluginManager("opnav")
     pm.add_hookspecs(hookspecs)
     dists: dict[str, str] = {}
@@ -83,6 +89,8 @@ def plugin_manager(*, load_entry_points: bool = True, strict: bool | None = None
     for module in BUILTIN_PLUGINS:
         pm.register(importlib.import_module(module), name=module)
         dists[module] = f"opnav=={_version('opnav')}"
+    for plugin in extra_plugins:
+        dists[pm.register(plugin) or ""] = "(in-process)"
     pm.check_pending()
     if not load_entry_points:
         return pm, dists, problems
@@ -104,10 +112,12 @@ def plugin_manager(*, load_entry_points: bool = True, strict: bool | None = None
     return pm, dists, problems
 
 
-def build_registry(*, load_entry_points: bool = True, strict: bool | None = None) -> Registry:
+def build_registry(
+    *, load_entry_points: bool = True, strict: bool | None = None, extra_plugins: Sequence[object] = ()
+) -> Registry:
     """Collect every plugin's specs into a Registry; duplicate names name both providers."""
     strict = os.environ.get("OPNAV_STRICT_PLUGINS", "") not in ("", "0") if strict is None else strict
-    pm, dists, problems = plugin_manager(load_entry_points=load_entry_points, strict=strict)
+    pm, dists, problems = plugin_manager(load_entry_points=load_entry_points, strict=strict, extra_plugins=extra_plugins)
     entries: dict[str, dict[str, Entry]] = {k: {} for k in KINDS}
     aliases: dict[str, dict[str, str]] = {k: {} for k in KINDS}
     for kind, (hook, spec_cls) in KINDS.items():
@@ -120,7 +130,7 @@ def build_registry(*, load_entry_points: bool = True, strict: bool | None = None
                     if not isinstance(spec, spec_cls):
                         raise PluginError(f"{hook} returned {type(spec).__name__}, expected {spec_cls.__name__}")
             except Exception as exc:
-                if plugin in BUILTIN_PLUGINS:
+                if plugin in BUILTIN_PLUGINS or dists.get(plugin) == "(in-process)":
                     raise
                 _problem(problems, strict, f"plugin '{plugin}' skipped in {hook}: {type(exc).__name__}: {_first_line(exc)}")
                 continue

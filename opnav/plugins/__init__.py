@@ -10,4 +10,7 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "opnav.plugins.q_learning",
     "opnav.plugins.boltzmann",
     "opnav.plugins.selectors",
+    "opnav.plugins.apf",
+    "opnav.plugins.neural_q",
+    "opnav.plugins.check_command",
 )

@@ -1,4 +1,4 @@
-"""Evaluator `paper`: the evaluation signal V of Sec. III-D (eq. 2-6).
+"""Evaluators `paper` (the evaluation signal V of Sec. III-D, eq. 2-6) and `progress`.
 
 The case is picked by the nearest obstacle after the action, d_obs = min(d_l, d_f, d_r)
 of the new percept (the situation the action led to):
@@ -12,6 +12,12 @@ of the new percept (the situation the action led to):
 dd_x = x(t+1) - x(t) in metres; dtheta = |theta(t+1)| - |theta(t)| in radians, so turning
 towards the target (eq. 2: dtheta < 0) and approaching it (eq. 3: dd_tar < 0) are rewarded,
 and moving away from the nearest obstacle (eq. 5) is rewarded in case 2.
+
+`progress` is not the paper's: it keeps case 3 and replaces eq. 4 and eq. 6 by the progress
+towards the target, V = k (d_tar(t) - d_tar(t+1)), plus a reward on reaching the goal. The
+paper's signal squares its terms, so approaching by one 0.1 m step earns 0.44 * 0.01 while
+stepping 0.1 m away from an obstacle earns 0.72 * 0.01: the goal barely counts (see
+docs/paper-mapping.md). `progress` exists so an ablation can show that difference.
 """
 
 from __future__ import annotations
@@ -64,6 +70,25 @@ class PaperEvaluator(Evaluator):
         return c.beta3 * signed_square(dd_obs) - c.beta4 * signed_square(dd_tar)
 
 
+class ProgressConfig(ComponentConfig):
+    k: float = Field(1.0, gt=0, description="reward per metre of progress towards the target")
+    goal_reward: float = Field(1.0, ge=0, description="added when the step reaches the goal")
+    d_min: float = Field(0.1, ge=0, description="dangerous distance, m: V = punishment at or below it")
+    punishment: float = Field(-1.0, le=0, description="V below d_min or on collision")
+
+
+class ProgressEvaluator(Evaluator):
+    def __init__(self, c: ProgressConfig) -> None:
+        self.c = c
+
+    def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
+        c = self.c
+        if result.collided or after.obstacle_distance <= c.d_min:
+            return c.punishment
+        progress = c.k * (before.target_distance - after.target_distance)
+        return progress + (c.goal_reward if result.reached else 0.0)
+
+
 @hookimpl
 def opnav_register_evaluators():
     return [
@@ -72,5 +97,11 @@ def opnav_register_evaluators():
             factory=lambda config, context: PaperEvaluator(config),
             config=PaperEvaluatorConfig,
             summary="eq. 2-6: three cases by the nearest obstacle, beta = 0.65/0.36/0.72/0.44, V = -1 below d_min",
-        )
+        ),
+        EvaluatorSpec(
+            name="progress",
+            factory=lambda config, context: ProgressEvaluator(config),
+            config=ProgressConfig,
+            summary="not the paper's: progress towards the target per metre, goal bonus, V = -1 below d_min",
+        ),
     ]

@@ -1,0 +1,30 @@
+# Two entry points do all set-up on a fresh machine (Python >= 3.11 as python3):
+#   make paper  - install opnav and run the paper's method on the paper scenario
+#   make test   - install opnav with the test and torch extras, run the whole test suite
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+CONTRIB := plugins-contrib/opnav-wallfollow
+
+.PHONY: paper test
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(VENV)/.core: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e .
+	touch $@
+
+# torch is pinned to the local CPU build and installed before anything that depends on it.
+$(VENV)/.test: pyproject.toml $(CONTRIB)/pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet -e '.[test,torch]'
+	$(BIN)/pip install --quiet -e $(CONTRIB)
+	touch $@
+
+paper: $(VENV)/.core
+	$(BIN)/opnav run --learner paper --selector boltzmann --config examples/paper.toml
+
+test: $(VENV)/.test
+	$(BIN)/python -m pytest tests $(CONTRIB)/tests

@@ -1,0 +1,251 @@
+"""Learning core `neural-q`: Q-learning with a neural network instead of the Q table.
+
+The target of eq. 7 is kept, V + eta max_a' Q(s', a'), but Q is a multilayer perceptron
+trained the DQN way (V. Mnih et al., "Human-level control through deep reinforcement
+learning", Nature 518, 2015):
+
+- input (`input`): the continuous percept -- every sonar range over the sensor's maximum,
+  the target distance over `distance_scale`, and sin / cos of the target bearing -- or the
+  one-hot Table I state, which makes the network a (smoothed) Q table;
+- experience replay: transitions go to a ring buffer of `buffer_size` (numpy arrays);
+  every `update_every` steps, once `warmup` transitions are stored, one minibatch of
+  `batch_size` is drawn uniformly;
+- a target network, a copy of the online one refreshed every `target_sync` updates, gives
+  max_a' Q(s', a') (no future at the goal);
+- Huber loss between Q(s, a) and the target, minimised by Adam.
+
+`update` returns |Q_{t+1}(s, a) - Q_t(s, a)| of the transition's own pair across the
+gradient step, the quantity of Step 8's test; steps without a gradient step change nothing
+and return 0. A network cannot forget a single state, so Step 4's deletion (`forget`)
+leaves it unchanged.
+
+torch is imported only when the core is built: listing components never imports it, and
+without torch building fails with one line. Runs are deterministic on CPU for a seed: the
+weights are initialised and the minibatches drawn from the core's own numpy stream (torch's
+global generator is never used), and torch runs on `threads` threads (a process-wide
+setting), with no operation whose CPU result depends on scheduling.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from opnav.core.errors import ConfigError
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import ActionSelector, BuildContext, LearningCore
+from opnav.core.specs import ComponentConfig, LearnerSpec
+from opnav.core.types import Percept, Transition
+
+if TYPE_CHECKING:
+    import torch
+
+MISSING_TORCH = "learner neural-q needs torch: pip install 'opnav[torch]'"
+
+
+class NeuralQConfig(ComponentConfig):
+    input: Literal["percept", "state"] = Field(
+        "percept", description="network input: the normalised continuous percept, or the one-hot Table I state"
+    )
+    hidden: tuple[int, ...] = Field((64, 64), description="widths of the hidden layers (ReLU); () is a linear Q")
+    eta: float = Field(0.9, ge=0, lt=1, description="discount factor, as eq. 7's eta")
+    learning_rate: float = Field(1e-3, gt=0, description="Adam step size")
+    batch_size: int = Field(32, ge=1, description="transitions per minibatch")
+    buffer_size: int = Field(20_000, ge=1, description="replay buffer capacity in transitions (oldest overwritten)")
+    warmup: int = Field(500, ge=1, description="transitions stored before the first gradient step")
+    update_every: int = Field(1, ge=1, description="environment steps per gradient step")
+    target_sync: int = Field(250, ge=1, description="gradient steps between copies of the online network into the target")
+    huber_delta: float = Field(1.0, gt=0, description="Huber loss: quadratic below this |TD error|, linear above")
+    distance_scale: float | None = Field(
+        None, gt=0, description="m; the target distance is divided by it (default: the arena's diagonal)"
+    )
+    threads: int = Field(1, ge=1, description="torch CPU threads (process-wide; 1 is deterministic and fastest here)")
+
+
+def require_torch() -> Any:
+    """The torch module, or a one-line ConfigError when it is not installed."""
+    try:
+        import torch
+    except ImportError:
+        raise ConfigError(MISSING_TORCH) from None
+    return torch
+
+
+class PerceptInput:
+    """Percept -> (ranges / max_range, d_tar / distance_scale, sin theta, cos theta)."""
+
+    def __init__(self, n_ranges: int, max_range: float, distance_scale: float) -> None:
+        self.width = self.row_width = n_ranges + 3
+        self.max_range, self.distance_scale = max_range, distance_scale
+
+    def row(self, state: int, percept: Percept) -> np.ndarray:
+        out = np.empty(self.width, dtype=np.float32)
+        out[:-3] = np.asarray(percept.ranges) / self.max_range
+        theta = percept.target_bearing
+        out[-3:] = (percept.target_distance / self.distance_scale, math.sin(theta), math.cos(theta))
+        return out
+
+    def tensor(self, torch: Any, rows: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(rows)
+
+
+class StateInput:
+    """State index -> one-hot vector; the buffer keeps the index, not the vector."""
+
+    row_width = 1
+
+    def __init__(self, n_states: int) -> None:
+        self.width = n_states
+
+    def row(self, state: int, percept: Percept) -> np.ndarray:
+        return np.array([state], dtype=np.float32)
+
+    def tensor(self, torch: Any, rows: np.ndarray) -> torch.Tensor:
+        index = torch.from_numpy(rows[:, 0].astype(np.int64))
+        return torch.nn.functional.one_hot(index, self.width).to(torch.float32)
+
+
+class ReplayBuffer:
+    """A ring buffer of transitions in preallocated numpy arrays."""
+
+    def __init__(self, capacity: int, row_width: int) -> None:
+        self.obs = np.zeros((capacity, row_width), dtype=np.float32)
+        self.next_obs = np.zeros((capacity, row_width), dtype=np.float32)
+        self.action = np.zeros(capacity, dtype=np.int64)
+        self.value = np.zeros(capacity, dtype=np.float32)
+        self.done = np.zeros(capacity, dtype=np.float32)
+        self.capacity, self.size, self.head = capacity, 0, 0
+
+    def add(self, obs: np.ndarray, action: int, value: float, next_obs: np.ndarray, done: bool) -> None:
+        i = self.head
+        self.obs[i], self.action[i], self.value[i], self.next_obs[i], self.done[i] = obs, action, value, next_obs, done
+        self.head = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
+        i = rng.integers(self.size, size=n)
+        return self.obs[i], self.action[i], self.value[i], self.next_obs[i], self.done[i]
+
+
+class NeuralQ(LearningCore):
+    """An MLP Q(s, .) with replay, a target network, Huber loss and Adam (module doc)."""
+
+    def __init__(self, c: NeuralQConfig, encoder: PerceptInput | StateInput, n_actions: int, rng: np.random.Generator) -> None:
+        torch = self.torch = require_torch()
+        torch.set_num_threads(c.threads)
+        self.c, self.encoder, self.rng = c, encoder, rng
+        widths = (encoder.width, *c.hidden, n_actions)
+        self.online, self.target = self._mlp(widths), self._mlp(widths)
+        self._init_weights()
+        self.target.load_state_dict(self.online.state_dict())
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=c.learning_rate)
+        self.loss = torch.nn.HuberLoss(delta=c.huber_delta)
+        self.buffer = ReplayBuffer(c.buffer_size, encoder.row_width)
+        self.steps = self.updates = 0
+
+    def _mlp(self, widths: tuple[int, ...]) -> torch.nn.Sequential:
+        nn = self.torch.nn
+        layers: list[Any] = []
+        for fan_in, fan_out in zip(widths, widths[1:]):
+            layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
+        return nn.Sequential(*layers[:-1])
+
+    def _init_weights(self) -> None:
+        """torch's default Linear initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), drawn from our own stream."""
+        with self.torch.no_grad():
+            for layer in self.online:
+                if isinstance(layer, self.torch.nn.Linear):
+                    bound = 1.0 / math.sqrt(layer.in_features)
+                    for p in (layer.weight, layer.bias):
+                        p.copy_(self.torch.from_numpy(self.rng.uniform(-bound, bound, size=tuple(p.shape)).astype(np.float32)))
+
+    def _q(self, net: torch.nn.Sequential, rows: np.ndarray) -> torch.Tensor:
+        return net(self.encoder.tensor(self.torch, rows))
+
+    def values(self, state: int, percept: Percept) -> np.ndarray:
+        with self.torch.no_grad():
+            q = self._q(self.online, self.encoder.row(state, percept)[None])
+        return q[0].numpy().astype(float)
+
+    def update(self, transition: Transition, selector: ActionSelector) -> float:
+        t, c, torch = transition, self.c, self.torch
+        row = self.encoder.row(t.state, t.percept)[None]
+        self.buffer.add(row[0], t.action, t.value, self.encoder.row(t.next_state, t.next_percept), t.done)
+        self.steps += 1
+        if self.buffer.size < max(c.warmup, c.batch_size) or self.steps % c.update_every:
+            return 0.0
+        obs, action, value, next_obs, done = self.buffer.sample(self.rng, c.batch_size)
+        with torch.no_grad():
+            future = self._q(self.target, next_obs).max(dim=1).values
+            target = torch.from_numpy(value) + c.eta * (1.0 - torch.from_numpy(done)) * future
+            before = float(self._q(self.online, row)[0, t.action])
+        chosen = self._q(self.online, obs).gather(1, torch.from_numpy(action)[:, None])[:, 0]
+        loss = self.loss(chosen, target)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.updates += 1
+        if self.updates % c.target_sync == 0:
+            self.target.load_state_dict(self.online.state_dict())
+        with torch.no_grad():
+            after = float(self._q(self.online, row)[0, t.action])
+        return abs(after - before)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The online and target weights as plain float32 arrays (`online.0.weight`, `target.0.bias`, ...)."""
+        return {
+            f"{name}.{key}": value.detach().numpy().copy()
+            for name, net in (("online", self.online), ("target", self.target))
+            for key, value in net.state_dict().items()
+        }
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        mine = self.state_dict()
+        if set(state) != set(mine):
+            missing, extra = sorted(set(mine) - set(state)), sorted(set(state) - set(mine))
+            raise ValueError(f"neural-q checkpoint: missing {missing or 'nothing'}, unexpected {extra or 'nothing'}")
+        for key, value in state.items():
+            if np.shape(value) != mine[key].shape:
+                raise ValueError(f"neural-q checkpoint: {key} has shape {np.shape(value)}, expected {mine[key].shape}")
+        for name, net in (("online", self.online), ("target", self.target)):
+            prefix = f"{name}."
+            net.load_state_dict(
+                {k[len(prefix):]: self.torch.from_numpy(np.asarray(v, dtype=np.float32).copy()) for k, v in state.items() if k.startswith(prefix)}
+            )
+
+
+def build_neural_q(config: NeuralQConfig, context: BuildContext) -> NeuralQ:
+    """Build the core; the percept input reads one percept at the start to size the network."""
+    require_torch()
+    if context.n_actions is None:
+        raise ConfigError("learner neural-q needs the number of actions")
+    if config.input == "state":
+        if context.n_states is None:
+            raise ConfigError("learner neural-q with input = 'state' needs a state editor")
+        encoder: PerceptInput | StateInput = StateInput(context.n_states)
+    else:
+        world, sensor = context.world, context.sensor
+        if world is None or sensor is None:
+            raise ConfigError("learner neural-q with input = 'percept' needs the world and the sensor")
+        # The sensing interface does not say how many beams a percept holds; reading one tells.
+        world.reset()
+        n_ranges = len(sensor.sense(world).ranges)
+        x0, y0, x1, y1 = world.bounds
+        scale = config.distance_scale or math.hypot(x1 - x0, y1 - y0)
+        encoder = PerceptInput(n_ranges, sensor.max_range, scale)
+    return NeuralQ(config, encoder, context.n_actions, context.rng)
+
+
+@hookimpl
+def opnav_register_learners():
+    return [
+        LearnerSpec(
+            name="neural-q",
+            factory=build_neural_q,
+            config=NeuralQConfig,
+            summary="eq. 7's target with an MLP Q (torch): replay buffer, target network, Huber loss, Adam",
+        )
+    ]

@@ -1,0 +1,156 @@
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from opnav.core.errors import PluginError, UnknownComponentError
+from opnav.core.hookspecs import hookimpl
+from opnav.core.registry import build_registry
+from opnav.core.specs import LearnerSpec, NoOptions, SelectorSpec, WorldSpec
+from opnav.plugins.arena import build_arena
+
+
+def test_builtins_register_every_kind(registry):
+    assert "arena" in registry.names("world")
+    assert "sonar-16" in registry.names("sensor")
+    assert registry.get("learner", "paper").spec.name == "sigmoid-q"
+
+
+def test_unknown_name_suggests_the_closest_and_lists_the_rest(registry):
+    with pytest.raises(UnknownComponentError) as err:
+        registry.get("learner", "sigmoid-g")
+    msg = str(err.value)
+    assert "did you mean 'sigmoid-q'?" in msg and "q-learning" in msg
+    assert isinstance(err.value, LookupError) and not isinstance(err.value, KeyError)
+
+
+def test_unknown_kind(registry):
+    with pytest.raises(UnknownComponentError, match="unknown component kind 'planner'"):
+        registry.names("planner")
+
+
+class DuplicateArena:
+    @hookimpl
+    def opnav_register_worlds(self):
+        return [WorldSpec(name="arena", factory=build_arena)]
+
+
+def test_duplicate_name_names_both_providers():
+    with pytest.raises(PluginError) as err:
+        build_registry(load_entry_points=False, extra_plugins=[DuplicateArena()])
+    assert "opnav.plugins.arena" in str(err.value) and "registered twice" in str(err.value)
+
+
+class AliasClash:
+    @hookimpl
+    def opnav_register_learners(self):
+        return [LearnerSpec(name="my-q", aliases=("paper",), factory=lambda c, ctx: None)]
+
+
+def test_alias_clash_is_a_duplicate():
+    with pytest.raises(PluginError, match="'paper' is registered twice"):
+        build_registry(load_entry_points=False, extra_plugins=[AliasClash()])
+
+
+def test_spec_names_must_be_kebab_case():
+    with pytest.raises(PluginError, match="lower-kebab"):
+        SelectorSpec(name="My_Selector", factory=lambda c, ctx: None)
+
+
+def _dist(tmp_path: Path, name: str, entry: str, module_source: str | None = None) -> None:
+    """A minimal installed distribution (dist-info on sys.path) with one opnav entry point."""
+    info = tmp_path / f"{name}-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[opnav]\n{name} = {entry}\n")
+    if module_source is not None:
+        (tmp_path / f"{entry}.py").write_text(textwrap.dedent(module_source))
+
+
+@pytest.fixture
+def plugin_dir(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for var in ("OPNAV_LOAD_PLUGINS", "OPNAV_DISABLE_PLUGINS", "OPNAV_STRICT_PLUGINS"):
+        monkeypatch.delenv(var, raising=False)
+    return tmp_path
+
+
+def test_broken_entry_point_is_reported_in_one_line_and_skipped(plugin_dir):
+    _dist(plugin_dir, "brokenplug", "no_such_module_anywhere")
+    reg = build_registry()
+    (line,) = [p for p in reg.problems if "brokenplug" in p]
+    assert "ModuleNotFoundError" in line and "\n" not in line
+    assert "arena" in reg.names("world")
+
+
+def test_strict_mode_makes_a_broken_plugin_fatal(plugin_dir):
+    _dist(plugin_dir, "brokenplug", "no_such_module_anywhere")
+    with pytest.raises(PluginError, match="brokenplug"):
+        build_registry(strict=True)
+
+
+def test_strict_mode_from_the_environment(plugin_dir, monkeypatch):
+    _dist(plugin_dir, "brokenplug", "no_such_module_anywhere")
+    monkeypatch.setenv("OPNAV_STRICT_PLUGINS", "1")
+    with pytest.raises(PluginError):
+        build_registry()
+
+
+def test_load_plugins_empty_means_builtins_only(plugin_dir, monkeypatch):
+    _dist(plugin_dir, "brokenplug", "no_such_module_anywhere")
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    assert not [p for p in build_registry().problems if "brokenplug" in p]
+
+
+def test_disable_plugins_blocks_by_name(plugin_dir, monkeypatch):
+    _dist(plugin_dir, "brokenplug", "no_such_module_anywhere")
+    monkeypatch.setenv("OPNAV_DISABLE_PLUGINS", "other, brokenplug")
+    assert not [p for p in build_registry().problems if "brokenplug" in p]
+
+
+GOOD = """
+from opnav.core.hookspecs import hookimpl
+from opnav.core.specs import SelectorSpec, NoOptions
+from opnav.plugins.selectors import Greedy
+
+@hookimpl
+def opnav_register_selectors():
+    return [SelectorSpec(name="first-best", factory=lambda c, ctx: Greedy(ctx.rng), config=NoOptions)]
+"""
+
+
+def test_a_working_entry_point_registers_its_components(plugin_dir):
+    _dist(plugin_dir, "goodplug", "goodplug_mod", GOOD)
+    reg = build_registry()
+    entry = reg.get("selector", "first-best")
+    assert entry.plugin == "goodplug" and entry.distribution == "goodplug==0.1"
+
+
+def test_misspelled_hook_is_caught_by_check_pending(plugin_dir):
+    _dist(plugin_dir, "typoplug", "typoplug_mod", GOOD.replace("opnav_register_selectors", "opnav_register_selector"))
+    reg = build_registry()
+    (line,) = [p for p in reg.problems if "typoplug" in p]
+    assert "opnav_register_selector" in line
+    assert "first-best" not in reg.names("selector")
+
+
+def test_plugin_raising_while_registering_is_skipped(plugin_dir):
+    _dist(plugin_dir, "raiseplug", "raiseplug_mod", GOOD.replace("return [", "raise RuntimeError('boom'); return ["))
+    reg = build_registry()
+    (line,) = [p for p in reg.problems if "raiseplug" in p]
+    assert "RuntimeError: boom" in line and "opnav_register_selectors" in line
+
+
+def test_spec_of_the_wrong_kind_is_skipped(plugin_dir):
+    source = GOOD.replace("SelectorSpec(name=", "__import__('opnav.core.specs').core.specs.WorldSpec(name=")
+    _dist(plugin_dir, "kindplug", "kindplug_mod", source)
+    reg = build_registry()
+    (line,) = [p for p in reg.problems if "kindplug" in p]
+    assert "returned WorldSpec, expected SelectorSpec" in line
+
+
+def test_no_options_config_forbids_unknown_keys():
+    with pytest.raises(Exception):
+        NoOptions.model_validate({"x": 1})
