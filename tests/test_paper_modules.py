@@ -287,3 +287,14 @@ def test_progress_evaluator():
     reached = StepResult(Pose(0, 0, 0), collided=False, reached=True, moved=0.1)
     assert e.evaluate(percept(dist=0.4), percept(dist=0.3), reached) == pytest.approx(1.2)
     assert e.evaluate(percept(), percept(), BLOCKED) == -1.0
+
+
+def test_case_by_before_and_theta_in_degrees():
+    before = percept(5, 5, 5, dist=3.0, bearing=0.5)
+    after = percept(4.0, 5, 5, dist=2.9, bearing=0.4)
+    # after the move an obstacle is within range (case 2); before it, none was (case 1)
+    assert ev().evaluate(before, after, MOVED) == pytest.approx(0.72 * -1.0 - 0.44 * -(0.1**2))
+    deg = math.degrees(-0.1)
+    assert ev(case_by="before", theta_unit="deg").evaluate(before, after, MOVED) == pytest.approx(
+        -0.65 * -(0.1**2) - 0.36 * -(deg**2)
+    )

@@ -1,7 +1,8 @@
 """Evaluators `paper` (the evaluation signal V of Sec. III-D, eq. 2-6) and `progress`.
 
 The case is picked by the nearest obstacle after the action, d_obs = min(d_l, d_f, d_r)
-of the new percept (the situation the action led to):
+of the new percept, the situation the action led to (`case_by = "before"` picks it from the
+percept the action was chosen in):
 
 1. d_obs >= d_max (nothing within sensing range), eq. 4:
    V = -beta1 sign(dd_tar) dd_tar^2 - beta2 sign(dtheta) dtheta^2
@@ -23,6 +24,7 @@ docs/paper-mapping.md). `progress` exists so an ablation can show that differenc
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -40,6 +42,8 @@ class PaperEvaluatorConfig(ComponentConfig):
     d_min: float = Field(0.1, ge=0, description="dangerous distance, m: V = -1 at or below it")
     d_max: float = Field(5.0, gt=0, description="safe distance, m: eq. 4 at or beyond it")
     punishment: float = Field(-1.0, le=0, description="V below d_min or on collision")
+    case_by: Literal["after", "before"] = Field("after", description="which percept's nearest obstacle picks the case")
+    theta_unit: Literal["rad", "deg"] = Field("rad", description="unit of dtheta in eq. 4 (degrees make it dwarf every other term)")
 
     @model_validator(mode="after")
     def _order(self) -> PaperEvaluatorConfig:
@@ -59,14 +63,17 @@ class PaperEvaluator(Evaluator):
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         c = self.c
-        d_obs = after.obstacle_distance
-        if result.collided or d_obs <= c.d_min:
+        d_after = after.obstacle_distance
+        d_case = d_after if c.case_by == "after" else before.obstacle_distance
+        if result.collided or d_after <= c.d_min or d_case <= c.d_min:
             return c.punishment
         dd_tar = after.target_distance - before.target_distance
-        if d_obs >= c.d_max:
+        if d_case >= c.d_max:
             dtheta = abs(after.target_bearing) - abs(before.target_bearing)
+            if c.theta_unit == "deg":
+                dtheta = math.degrees(dtheta)
             return -c.beta1 * signed_square(dd_tar) - c.beta2 * signed_square(dtheta)
-        dd_obs = d_obs - before.obstacle_distance
+        dd_obs = d_after - before.obstacle_distance
         return c.beta3 * signed_square(dd_obs) - c.beta4 * signed_square(dd_tar)
 
 

@@ -141,8 +141,8 @@ class NeuralQ(LearningCore):
         self.online, self.target = self._mlp(widths), self._mlp(widths)
         self._init_weights()
         self.target.load_state_dict(self.online.state_dict())
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=c.learning_rate)
-        self.loss = torch.nn.HuberLoss(delta=c.huber_delta)
+        # fused: one kernel for every parameter, the cheapest Adam step on CPU for a network this small.
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=c.learning_rate, fused=True)
         self.buffer = ReplayBuffer(c.buffer_size, encoder.row_width)
         self.steps = self.updates = 0
 
@@ -181,9 +181,13 @@ class NeuralQ(LearningCore):
         with torch.no_grad():
             future = self._q(self.target, next_obs).max(dim=1).values
             target = torch.from_numpy(value) + c.eta * (1.0 - torch.from_numpy(done)) * future
-            before = float(self._q(self.online, row)[0, t.action])
-        chosen = self._q(self.online, obs).gather(1, torch.from_numpy(action)[:, None])[:, 0]
-        loss = self.loss(chosen, target)
+        # The transition's own row rides along in the forward pass to give Q_t(s, a) for free;
+        # it is left out of the loss so the minibatch stays uniform.
+        rows = np.concatenate([obs, row])
+        actions = torch.from_numpy(np.append(action, t.action))[:, None]
+        chosen = self._q(self.online, rows).gather(1, actions)[:, 0]
+        before = float(chosen[-1].detach())
+        loss = torch.nn.functional.huber_loss(chosen[:-1], target, delta=c.huber_delta)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()

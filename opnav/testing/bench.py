@@ -1,0 +1,326 @@
+"""What a conformance check runs on: the component under test (`Subject`), the neighbours it is
+built among (`Bench`), and the sample data fed to it (walks, transitions, boundary percepts).
+
+Every component is built exactly as the runner builds it: ``spec.build(options,
+BuildContext(...))`` with its slot's stream of `opnav.core.runner.slot_streams`, its
+neighbours built before it in the data-flow order of Fig. 2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any
+from unittest import mock
+
+import numpy as np
+
+from opnav.core import registry as core_registry
+from opnav.core.config import DEFAULTS, SLOTS
+from opnav.core.interfaces import BuildContext, SensingModel, World
+from opnav.core.registry import Registry
+from opnav.core.runner import Components, slot_streams
+from opnav.core.specs import ComponentConfig, ComponentSpec, NoOptions
+from opnav.core.types import Percept, Pose, StepResult, Transition
+import opnav.testing.fakes as fakes
+
+#: kind -> slot, the inverse of `opnav.core.config.SLOTS`.
+SLOT_OF: dict[str, str] = {kind: slot for slot, kind in SLOTS.items()}
+
+#: The seed of the kit's own draws (random actions of a walk, transition values...): fixed,
+#: and separate from every component's stream.
+KIT_SEED = 20120817
+
+Choice = tuple[ComponentSpec, Mapping[str, Any]]
+"""A component for a slot: its spec and its (not yet validated) options."""
+
+
+@dataclass(frozen=True)
+class Bench:
+    """The neighbours a component is checked among, one `(spec, options)` per slot.
+
+    The defaults are the kit's deterministic fakes (`opnav.testing.fakes`); the default world
+    is the tiny world of the "better than random" check. A sensor that needs a real arena
+    can be checked on one::
+
+        Bench(world=(get_registry().get("world", "arena").spec, {"scenario": "open"}))
+    """
+
+    world: Choice = (fakes.ROOM, {})
+    sensor: Choice = (fakes.RAYS, {})
+    state_editor: Choice = (fakes.SECTORS, {})
+    tendency: Choice = (fakes.NO_TENDENCY, {})
+    evaluator: Choice = (fakes.PROGRESS, {})
+
+
+@dataclass
+class Rig:
+    """The components of one build: the subject in its slot, bench components around it.
+
+    Slots the subject's kind does not need stay None.
+    """
+
+    subject: Any
+    world: World
+    sensor: SensingModel | None = None
+    parts: dict[str, Any] = field(default_factory=dict)
+
+    def components(self) -> Components:
+        """The runner's view of a learner's rig, for `opnav.core.runner.run_episode`."""
+        p = self.parts
+        return Components(
+            p["world"], p["sensor"], p["state_editor"], p["tendency"], p["evaluator"], p["learner"], p["selector"], p["evaluation"]
+        )
+
+
+#: What each kind needs built before it (beyond the world, always built: it gives n_actions).
+_NEEDS: dict[str, tuple[str, ...]] = {
+    "world": (),
+    "sensor": ("sensor",),
+    "state-editor": ("sensor", "state_editor"),
+    "tendency": ("sensor", "state_editor", "tendency"),
+    "evaluator": ("sensor", "evaluator"),
+    "learner": ("sensor", "state_editor", "tendency", "evaluator", "learner", "selector"),
+    "selector": ("selector",),
+}
+
+
+@dataclass(frozen=True)
+class Subject:
+    """A component under test, with everything its checks need.
+
+    `limit_options` are merged over `options` for the greedy-limit check of a selector that
+    claims one (`greedy_limit = True`); None leaves that check skipped. `train_episodes` is
+    the training budget of a trainable learner in the "better than random" check.
+    `registry` resolves a learner's preferred selector (and `greedy` / `random`).
+    """
+
+    spec: ComponentSpec
+    registry: Registry
+    options: Mapping[str, Any] = field(default_factory=dict)
+    limit_options: Mapping[str, Any] | None = None
+    bench: Bench = field(default_factory=Bench)
+    train_episodes: int = 30
+    seed: int = 0
+
+    @property
+    def kind(self) -> str:
+        return self.spec.kind
+
+    @property
+    def slot(self) -> str:
+        return SLOT_OF[self.kind]
+
+    def config(self, extra: Mapping[str, Any] | None = None) -> ComponentConfig:
+        """The subject's options, validated by its own config model (raises ValidationError)."""
+        return self.spec.config.model_validate({**self.options, **(extra or {})})
+
+    def build(
+        self,
+        seed: int | None = None,
+        *,
+        streams: dict[str, np.random.Generator] | None = None,
+        extra_options: Mapping[str, Any] | None = None,
+    ) -> Rig:
+        """Build the subject among its bench neighbours, each with its slot's stream."""
+        streams = streams if streams is not None else slot_streams(self.seed if seed is None else seed)
+        choices: dict[str, Choice] = {
+            "world": self.bench.world,
+            "sensor": self.bench.sensor,
+            "state_editor": self.bench.state_editor,
+            "tendency": self.bench.tendency,
+            "evaluator": self.bench.evaluator,
+        }
+        if self.kind == "learner":
+            choices["selector"] = (self.training_selector(), {})
+        choices[self.slot] = (self.spec, {**self.options, **(extra_options or {})})
+        parts: dict[str, Any] = {}
+
+        def make(slot: str, **ctx: Any) -> Any:
+            spec, options = choices[slot]
+            parts[slot] = spec.build(spec.config.model_validate(options), BuildContext(rng=streams[slot], **ctx))
+            return parts[slot]
+
+        needs = _NEEDS[self.kind]
+        world = make("world")
+        sensor = make("sensor", world=world) if "sensor" in needs else None
+        editor = make("state_editor", world=world, sensor=sensor) if "state_editor" in needs else None
+        n_states = editor.n_states if editor is not None else None
+        if "tendency" in needs:
+            make("tendency", n_states=n_states, n_actions=world.n_actions)
+        if "evaluator" in needs:
+            make("evaluator", world=world, sensor=sensor)
+        if "learner" in needs:
+            make("learner", world=world, sensor=sensor, n_states=n_states, n_actions=world.n_actions)
+        if "selector" in needs:
+            make("selector", n_actions=world.n_actions)
+        if self.kind == "learner":
+            # The runner's evaluation selector; never drawn from by the checks that watch streams.
+            parts["evaluation"] = self.selector_spec("greedy").build(NoOptions(), BuildContext(rng=streams["evaluation"], n_actions=world.n_actions))
+        return Rig(parts[self.slot], world, sensor, parts)
+
+    def selector_spec(self, name: str) -> ComponentSpec:
+        return self.registry.get("selector", name).spec
+
+    def training_selector(self) -> ComponentSpec:
+        """The selector a run gives this learner when none is named (its own, else the default)."""
+        preferred = getattr(self.spec, "selector", None)
+        return self.selector_spec(preferred or DEFAULTS["selector"])
+
+
+# ---------------------------------------------------------------- registries
+
+
+@contextmanager
+def _with_plugins(plugins: tuple[object, ...]) -> Iterator[None]:
+    real = core_registry.plugin_manager
+
+    def plugin_manager(**kwargs: Any):
+        pm, dists, problems = real(**kwargs)
+        for plugin in plugins:
+            name = getattr(plugin, "__name__", type(plugin).__name__)
+            pm.register(plugin, name=name)
+            dists[name] = "test"
+        pm.check_pending()
+        return pm, dists, problems
+
+    # build_registry builds its own plugin manager and takes no extra plugins, so the kit
+    # wraps the function it calls (see the kit's report: build_registry(plugins=...) would do).
+    with mock.patch.object(core_registry, "plugin_manager", plugin_manager):
+        yield
+
+
+def registry_with(*plugins: object, load_entry_points: bool = False, strict: bool = True) -> Registry:
+    """A registry of opnav's built-ins plus `plugins` (modules or objects with hookimpls).
+
+    Lets a plugin be tested before it is installed; `load_entry_points=True` adds the
+    installed third-party plugins too. Strict by default: a broken plugin raises.
+    """
+    with _with_plugins(plugins):
+        return core_registry.build_registry(load_entry_points=load_entry_points, strict=strict)
+
+
+_CACHE: dict[tuple, Registry] = {}
+
+
+def shared_registry(plugins: tuple[object, ...] = ()) -> Registry:
+    """`registry_with(*plugins, load_entry_points=True)`, built once per process and plugin set."""
+    key = tuple(id(p) for p in plugins)
+    if key not in _CACHE:
+        _CACHE[key] = registry_with(*plugins, load_entry_points=True, strict=False)
+    return _CACHE[key]
+
+
+def subject_for(
+    kind: str,
+    name: str,
+    registry: Registry,
+    **fields: Any,
+) -> Subject:
+    """The Subject for the registered component `kind`/`name` (UnknownComponentError if none)."""
+    return Subject(registry.get(kind, name).spec, registry, **fields)
+
+
+# ---------------------------------------------------------------- sample data
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of a walk: the pose and percept before (None without a sensor), the action,
+    the result, the world's `pose` right after the step and the percept after."""
+
+    pose: Pose
+    before: Percept | None
+    action: int
+    result: StepResult
+    reported: Pose
+    after: Percept | None
+
+
+def walk(world: World, sensor: SensingModel | None, steps: int, seed: int = KIT_SEED) -> list[Step]:
+    """`steps` random actions from `reset()`, starting again whenever the goal is reached."""
+    rng = np.random.default_rng(seed)
+    pose = world.reset()
+    before = sensor.sense(world) if sensor else None
+    out = []
+    for _ in range(steps):
+        action = int(rng.integers(world.n_actions))
+        result = world.step(action)
+        reported = world.pose
+        after = sensor.sense(world) if sensor else None
+        out.append(Step(pose, before, action, result, reported, after))
+        pose = result.pose
+        if result.reached:
+            pose = world.reset()
+            after = sensor.sense(world) if sensor else None
+        before = after
+    return out
+
+
+def transitions(rig: Rig, steps: int, seed: int = KIT_SEED) -> list[Transition]:
+    """Transitions of a random walk on the rig's world, with random values in [-1, 1].
+
+    States come from the rig's state editor; every tenth value is the punishment -1 of a
+    collision, so both signs and the extremes are learned from.
+    """
+    rng = np.random.default_rng(seed + 1)
+    encode = rig.parts["state_editor"].encode
+    out = []
+    for i, s in enumerate(walk(rig.world, rig.sensor, steps, seed)):
+        value = -1.0 if i % 10 == 9 else float(rng.uniform(-1.0, 1.0))
+        out.append(Transition(encode(s.before), s.before, s.action, value, encode(s.after), s.after, s.result.reached))
+    return out
+
+
+def boundary_values(editor: object, max_range: float) -> list[float]:
+    """Distances a state editor must place: 0, a 0.05 m grid up to twice `max_range` (k/20
+    is the very float a config's round edge such as 0.35 or 1.5 parses to), every edge the
+    editor exposes (attributes named ``*edges``) with its floating-point neighbours, and
+    huge values."""
+    values = {0.0, 1e9, 1e300}
+    values.update(k / 20 for k in range(int(40 * max_range) + 1))
+    for edge in exposed_edges(editor):
+        values.update((edge, math.nextafter(edge, -math.inf), math.nextafter(edge, math.inf)))
+    return sorted(values)
+
+
+def boundary_bearings(editor: object) -> list[float]:
+    """Bearings a state editor must place: +-pi, 0, +-pi/2, tiny, and +- every exposed edge."""
+    values = {0.0, -0.0, math.pi, -math.pi, math.pi / 2, -math.pi / 2, 1e-300, -1e-300}
+    values.update(math.nextafter(math.pi, 0.0) * s for s in (1, -1))
+    for edge in exposed_edges(editor):
+        if 0 < edge <= math.pi:
+            values.update((edge, -edge, math.nextafter(edge, 0.0), -math.nextafter(edge, 0.0)))
+    return sorted(values)
+
+
+def exposed_edges(editor: object) -> list[float]:
+    """Every finite number in the editor's attributes whose name ends in ``edges``."""
+    out = []
+    for name, value in vars(editor).items():
+        if name.endswith("edges") and isinstance(value, (tuple, list)):
+            out.extend(float(v) for v in value if isinstance(v, (int, float)) and math.isfinite(v))
+    return out
+
+
+def boundary_percepts(editor: object, max_range: float = 5.0) -> list[Percept]:
+    """Percepts whose variables sit on level edges and at the extremes, one variable at a time
+    over a neutral base percept, plus every variable at once at its extreme."""
+    distances = boundary_values(editor, max_range)
+    bearings = boundary_bearings(editor)
+    base = Percept(1.0, 1.0, 1.0, 1.0, 0.3)
+    out = []
+    for field_name in ("left", "front", "right", "target_distance"):
+        out.extend(_replace(base, **{field_name: d}) for d in distances)
+    out.extend(_replace(base, target_bearing=b) for b in bearings)
+    for d in (0.0, 1e300):
+        out.extend(Percept(d, d, d, d, b) for b in (-math.pi, 0.0, math.pi))
+    return out
+
+
+def _replace(p: Percept, **kw: float) -> Percept:
+    data = {k: getattr(p, k) for k in ("left", "front", "right", "target_distance", "target_bearing")}
+    data.update(kw)
+    return Percept(**data)
