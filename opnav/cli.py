@@ -7,7 +7,6 @@ failures, 130 after Ctrl-C; `--debug` shows the traceback instead.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 from typing import Any
 
 import click

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
-
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from opnav.core.config import Resolved
 from opnav.core.registry import Registry
-from opnav.core.runner import Reporter
+from opnav.core.runner import Outcome, Reporter
 from opnav.core.specs import KINDS
 from opnav.core.types import EpisodeStats
 
@@ -24,10 +22,12 @@ class RichReporter(Reporter):
         self.quiet = quiet
         self.progress: Progress | None = None
 
-    def start(self, run_dir: Path, resolved: Resolved, episodes: int) -> None:
+    def start(self, resolved: Resolved, run_dir: Path | None) -> None:
         names = ", ".join(f"{slot}={e.spec.name}" for slot, (e, _) in resolved.components.items())
         self.console.print(f"[bold]opnav run[/] seed={resolved.run.seed} {names}")
-        self.console.print(f"run directory: {run_dir}")
+        if run_dir is not None:
+            self.console.print(f"run directory: {run_dir}")
+        episodes = resolved.run.procedure.episodes
         self.progress = Progress(
             TextColumn("rounds"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=self.console, transient=True
         )
@@ -52,9 +52,10 @@ class RichReporter(Reporter):
         if self.progress is not None and stats.phase == "train":
             self.progress.advance(self.task)
 
-    def end(self, summary: dict[str, Any]) -> None:
+    def end(self, outcome: Outcome) -> None:
         if self.progress is not None:
             self.progress.stop()
+        summary = outcome.summary
         t = summary["training"]
         state = "complete" if summary["complete"] else "[red]incomplete[/]"
         self.console.print(

@@ -1,4 +1,10 @@
-"""Navigation metrics shared by every evaluation (documented in docs/metrics.md)."""
+"""Navigation metrics shared by every evaluation; every name and unit is in docs/metrics.md.
+
+Per episode: success, collisions, timeout, stuck, steps, path length, optimal length,
+length ratio, SPL and smoothness. Per run (training): success rate, first success and two
+convergence criteria -- Step 8's (max |dQ| below epsilon) and a behavioural one (the round
+from which every later round reaches the goal).
+"""
 
 from __future__ import annotations
 
@@ -10,7 +16,11 @@ from opnav.core.types import EpisodeStats
 
 
 def smoothness(trajectory: Sequence[Sequence[float]]) -> float:
-    """Sum of |heading change| in radians along a trajectory of (x, y, heading)."""
+    """Sum of |heading change| in radians along a trajectory of (x, y, heading).
+
+    Each change is wrapped to [-pi, pi] first, so crossing +-pi counts as the short turn.
+    Turns made while a blocked move kept the robot in place count too.
+    """
     total = 0.0
     for (_, _, a), (_, _, b) in zip(trajectory, trajectory[1:]):
         total += abs(math.remainder(b - a, math.tau))
@@ -18,7 +28,8 @@ def smoothness(trajectory: Sequence[Sequence[float]]) -> float:
 
 
 def spl(success: bool, optimal: float | None, path: float) -> float | None:
-    """Success weighted by path length (Anderson et al. 2018): S * l / max(p, l)."""
+    """Success weighted by path length (P. Anderson et al., "On evaluation of embodied
+    navigation agents", 2018): S * l / max(p, l); None when no optimal length is known."""
     if optimal is None or not math.isfinite(optimal):
         return None
     if not success:
@@ -32,6 +43,21 @@ def converged_round(episodes: Sequence[EpisodeStats], epsilon: float) -> int | N
         if e.phase == "train" and e.extras.get("max_dq", math.inf) < epsilon:
             return e.episode
     return None
+
+
+def settled_round(episodes: Sequence[EpisodeStats]) -> int | None:
+    """Behavioural criterion: the first training round from which every later training
+    round reaches the goal (the start of the final run of successes); None when the last
+    training round failed."""
+    first = None
+    for e in episodes:
+        if e.phase != "train":
+            continue
+        if not e.reached:
+            first = None
+        elif first is None:
+            first = e.episode
+    return first
 
 
 def episode_metrics(e: EpisodeStats, max_steps: int, optimal: float | None) -> dict[str, Any]:
@@ -63,7 +89,7 @@ def summarize(
     complete: bool,
     wall_s: float,
 ) -> dict[str, Any]:
-    """The run's `summary.json`: training statistics and the greedy evaluation's metrics."""
+    """The run's `summary.json`: training statistics and the last evaluation's metrics."""
     train = [e for e in episodes if e.phase == "train"]
     evals = [e for e in episodes if e.phase == "eval"]
     steps = sum(e.steps for e in episodes)
@@ -78,8 +104,9 @@ def summarize(
             "collisions": sum(e.collisions for e in train),
             "steps_first": train[0].steps if train else None,
             "steps_last": train[-1].steps if train else None,
-            "rounds_to_converge": converged_round(train, epsilon),
             "first_success": next((e.episode for e in train if e.reached), None),
+            "rounds_to_converge_dq": converged_round(train, epsilon),
+            "rounds_to_converge_success": settled_round(train),
         },
     }
     if evals:

@@ -209,13 +209,117 @@ def optimal_length(world: World) -> float:
 
 
 class Reporter:
-    """Receives a run's progress; the CLI's rich reporter subclasses it. Not a per-step API."""
+    """Receives a run's progress: the run writer and the CLI's rich reporter. Not per step."""
 
-    def start(self, run_dir: Path, resolved: Resolved, episodes: int) -> None: ...
+    def start(self, resolved: Resolved, run_dir: Path | None) -> None: ...
 
     def episode(self, stats: EpisodeStats) -> None: ...
 
-    def end(self, summary: dict[str, Any]) -> None: ...
+    def end(self, outcome: Outcome) -> None: ...
+
+
+@dataclass
+class Outcome:
+    """Everything a run produced, in memory: what the run directory is written from."""
+
+    resolved: Resolved
+    episodes: list[EpisodeStats]
+    trajectories: dict[str, list[tuple[float, float, float]]]
+    summary: dict[str, Any]
+    checkpoint: dict[str, np.ndarray] | None
+
+
+@dataclass
+class RunContext:
+    """What the lifecycle hooks receive."""
+
+    resolved: Resolved
+    components: Components
+    run_dir: Path | None
+
+
+def train(
+    resolved: Resolved, registry: Registry, reporters: tuple[Reporter, ...] = (), run_dir: Path | None = None
+) -> Outcome:
+    """Train for `procedure.episodes` rounds, then evaluate greedily (Sec. III-F, Sec. IV-B).
+
+    Every reporter sees each episode as it ends and the outcome at the end, also after
+    Ctrl-C or a failure (the summary then says `complete: false`), before the exception
+    propagates.
+    """
+    proc = resolved.run.procedure
+    comp = build(resolved, registry)
+    optimal = optimal_length(comp.world)
+    hook = registry.pm.hook
+    context = RunContext(resolved, comp, run_dir)
+    hook.opnav_run_start(run=context)
+    for r in reporters:
+        r.start(resolved, run_dir)
+    episodes: list[EpisodeStats] = []
+    trajectories: dict[str, list] = {}
+    watch = {"stuck_window": proc.stuck_window, "stuck_radius": proc.stuck_radius}
+    complete = False
+    t0 = time.perf_counter()
+
+    def finished(ep: Episode, key: str) -> None:
+        episodes.append(ep.stats)
+        trajectories[key] = ep.trajectory
+        for r in reporters:
+            r.episode(ep.stats)
+        hook.opnav_episode_end(run=context, stats=ep.stats)
+
+    try:
+        for i in range(1, proc.episodes + 1):
+            ep = run_episode(comp, i, learn=True, **watch)
+            finished(ep, "first" if i == 1 else "last")
+            if proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon:
+                break
+        if proc.evaluate:
+            finished(run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch), "eval")
+        complete = True
+    finally:
+        wall = time.perf_counter() - t0
+        summary = summarize(episodes, comp.world.max_steps, proc.epsilon, optimal, complete=complete, wall_s=wall)
+        checkpoint = comp.learner.state_dict() if comp.learner.trainable else None
+        outcome = Outcome(resolved, episodes, trajectories, summary, checkpoint)
+        hook.opnav_run_end(run=context, summary=summary)
+        for r in reporters:
+            r.end(outcome)
+        comp.world.close()
+    return outcome
+
+
+class RunWriter(Reporter):
+    """Writes a run directory, each file atomically: episodes.jsonl after every episode."""
+
+    def __init__(self, run_dir: Path, registry: Registry) -> None:
+        self.run_dir = run_dir
+        self.registry = registry
+        self.episodes: list[EpisodeStats] = []
+
+    def start(self, resolved: Resolved, run_dir: Path | None) -> None:
+        records.write_atomic(self.run_dir / "config.toml", records.to_toml(resolved.to_dict()))
+        records.write_json(self.run_dir / "versions.json", records.versions(self.registry.distributions))
+
+    def episode(self, stats: EpisodeStats) -> None:
+        self.episodes.append(stats)
+        records.write_atomic(self.run_dir / "episodes.jsonl", episodes_jsonl(self.episodes))
+
+    def end(self, outcome: Outcome) -> None:
+        write_outcome(self.run_dir, outcome)
+
+
+def episodes_jsonl(episodes: list[EpisodeStats]) -> str:
+    return "".join(json.dumps(e.as_record(), sort_keys=True, allow_nan=False) + "\n" for e in episodes)
+
+
+def write_outcome(run_dir: Path, outcome: Outcome) -> None:
+    """The end-of-run files; `summary.json` last, so its presence means the rest is there."""
+    traj = {k: [[round(float(x), 6) for x in p] for p in v] for k, v in outcome.trajectories.items()}
+    records.write_json(run_dir / "trajectory.json", traj)
+    if outcome.checkpoint is not None:
+        records.save_checkpoint(run_dir / "checkpoint.npz", outcome.checkpoint)
+    records.write_json(run_dir / "summary.json", outcome.summary)
 
 
 @dataclass
@@ -226,76 +330,8 @@ class RunResult:
 
 
 def execute(resolved: Resolved, registry: Registry, reporter: Reporter | None = None) -> RunResult:
-    """Train for `procedure.episodes` rounds, then evaluate greedily; write the run directory.
-
-    Ctrl-C keeps every finished episode and marks the summary incomplete, then re-raises.
-    """
-    reporter = reporter or Reporter()
-    proc = resolved.run.procedure
-    comp = build(resolved, registry)
-    optimal = optimal_length(comp.world)
+    """Train, evaluate and write a fresh run directory under `run.out` (see `train`)."""
     run_dir = records.make_run_dir(resolved.run.out, resolved.run.name or default_run_name(resolved))
-    records.write_atomic(run_dir / "config.toml", records.to_toml(resolved.to_dict()))
-    records.write_json(run_dir / "versions.json", records.versions(registry.distributions))
-    hook = registry.pm.hook
-    run = RunContext(resolved, comp, run_dir)
-    hook.opnav_run_start(run=run)
-    reporter.start(run_dir, resolved, proc.episodes)
-    episodes: list[EpisodeStats] = []
-    trajectories: dict[str, list] = {}
-    complete = False
-    watch = {"stuck_window": proc.stuck_window, "stuck_radius": proc.stuck_radius}
-    t0 = time.perf_counter()
-    try:
-        for i in range(1, proc.episodes + 1):
-            ep = run_episode(comp, i, learn=True, **watch)
-            episodes.append(ep.stats)
-            trajectories["first" if i == 1 else "last"] = ep.trajectory
-            _write_episodes(run_dir, episodes)
-            reporter.episode(ep.stats)
-            hook.opnav_episode_end(run=run, stats=ep.stats)
-            if proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon:
-                break
-        if proc.evaluate:
-            ep = run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch)
-            episodes.append(ep.stats)
-            trajectories["eval"] = ep.trajectory
-            _write_episodes(run_dir, episodes)
-            reporter.episode(ep.stats)
-            hook.opnav_episode_end(run=run, stats=ep.stats)
-        complete = True
-    finally:
-        summary = summarize(
-            episodes,
-            comp.world.max_steps,
-            proc.epsilon,
-            optimal,
-            complete=complete,
-            wall_s=time.perf_counter() - t0,
-        )
-        records.write_json(run_dir / "trajectory.json", {k: [list(map(_r6, p)) for p in v] for k, v in trajectories.items()})
-        if comp.learner.trainable:
-            records.save_checkpoint(run_dir / "checkpoint.npz", comp.learner.state_dict())
-        records.write_json(run_dir / "summary.json", summary)
-        hook.opnav_run_end(run=run, summary=summary)
-        reporter.end(summary)
-        comp.world.close()
-    return RunResult(run_dir, summary, episodes)
-
-
-@dataclass
-class RunContext:
-    """What the lifecycle hooks receive."""
-
-    resolved: Resolved
-    components: Components
-    run_dir: Path
-
-
-def _r6(x: float) -> float:
-    return round(float(x), 6)
-
-
-def _write_episodes(run_dir: Path, episodes: list[EpisodeStats]) -> None:
-    lines = "".join(json.dumps(e.as_record(), sort_keys=True, allow_nan=False) + "\n" for e in episodes)
-    records.write_atomic(run_dir / "episodes.jsonl", lines)
+    reporters = (RunWriter(run_dir, registry),) + ((reporter,) if reporter else ())
+    outcome = train(resolved, registry, reporters, run_dir)
+    return RunResult(run_dir, outcome.summary, outcome.episodes)

@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector, BuildContext
+from opnav.core.interfaces import ActionSelector
 from opnav.core.specs import ComponentConfig, SelectorSpec
 
 

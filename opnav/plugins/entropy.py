@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import BuildContext, TendencyCell, TendencyReport
+from opnav.core.interfaces import TendencyCell, TendencyReport
 from opnav.core.specs import ComponentConfig, TendencySpec
 from opnav.core.types import Percept
 

@@ -25,7 +25,7 @@ from typing import Literal
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector, BuildContext
+from opnav.core.interfaces import ActionSelector
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Transition
 from opnav.plugins.tabular import TabularCore

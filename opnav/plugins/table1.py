@@ -19,7 +19,7 @@ from bisect import bisect_right
 from pydantic import Field, field_validator
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import BuildContext, StateEditor
+from opnav.core.interfaces import StateEditor
 from opnav.core.specs import ComponentConfig, StateEditorSpec
 from opnav.core.types import Percept
 

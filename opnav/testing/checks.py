@@ -692,7 +692,12 @@ def check_learner_finite_after_updates(subject: Subject) -> None:
 @check("checkpoint", "learner")
 def check_learner_checkpoint(subject: Subject) -> None:
     """state_dict -> save_checkpoint -> load_checkpoint -> load_state_dict into a fresh build
-    gives identical arrays and values; arrays of the wrong shape raise ValueError."""
+    gives identical arrays and values; arrays of the wrong shape raise ValueError.
+
+    A trainable core must answer as the trained one did. A non-trainable core learned
+    nothing, so its checkpoint carries no behaviour: restored, it must answer as a fresh
+    build does (its per-episode memory, if any, is not a learned parameter).
+    """
     trained = subject.build(3)
     _train(trained, 300)
     saved = trained.subject.state_dict()
@@ -703,20 +708,20 @@ def check_learner_checkpoint(subject: Subject) -> None:
         path = Path(tmp) / "checkpoint.npz"
         records.save_checkpoint(path, saved)
         loaded = records.load_checkpoint(path)
-    fresh = subject.build(4)
-    fresh.subject.load_state_dict(loaded)
-    again = fresh.subject.state_dict()
+    restored = subject.build(4).subject
+    restored.load_state_dict(loaded)
+    again = restored.state_dict()
     if sorted(again) != sorted(saved):
         fail(f"state_dict keys after the round trip are {sorted(again)}, saved {sorted(saved)}")
     for key in saved:
         if again[key].shape != saved[key].shape or not np.array_equal(again[key], saved[key], equal_nan=True):
             fail(f"state_dict()[{key!r}] differs after the round trip")
-    queries = [(t.state, t.percept) for t in transitions(trained, 100, seed=KIT_SEED + 2)]
-    for state, percept in queries:
-        a = np.asarray(trained.subject.values(state, percept), dtype=float)
-        b = np.asarray(fresh.subject.values(state, percept), dtype=float)
+    reference, what = (trained.subject, "the trained core's") if restored.trainable else (subject.build(4).subject, "a fresh build's")
+    for t in transitions(trained, 100, seed=KIT_SEED + 2):
+        a = np.asarray(reference.values(t.state, t.percept), dtype=float)
+        b = np.asarray(restored.values(t.state, t.percept), dtype=float)
         if not np.array_equal(a, b, equal_nan=True):
-            fail(f"values({state}, ...) after the round trip are {b.tolist()}, before {a.tolist()}: the checkpoint loses values")
+            fail(f"values({t.state}, ...) after the round trip are {b.tolist()}, {what} {a.tolist()}: the checkpoint loses values")
     for key, value in saved.items():
         bad = {**saved, key: np.zeros((*value.shape, 2))}
         try:
