@@ -144,3 +144,25 @@ def test_unknown_scenario_lists_the_shipped_ones():
 def test_cells_are_scaled():
     s = parse_scenario({"units": "cells", "cell_size": 0.5, "size": [10, 10], "start": [2, 2], "goal": [8, 8]}, "t")
     assert s.size == (5.0, 5.0) and s.goal == (4.0, 4.0)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_fast_casts_match_pymunk_queries(monkeypatch, compiled):
+    from opnav import raycast
+    from opnav.geometry import distance_to_polygon
+
+    if compiled:
+        pytest.importorskip("numba", reason="the compiled caster needs the 'fast' extra")
+    monkeypatch.setattr(raycast, "_KERNEL", None)
+    monkeypatch.setenv("OPNAV_NO_NUMBA", "0" if compiled else "1")
+    w = arena()
+    assert w.caster.compiled is compiled
+    rng = np.random.default_rng(0)
+    checked = 0
+    while checked < 300:
+        x, y = rng.uniform(0.3, 13.7), rng.uniform(0.3, 9.7)
+        if min(distance_to_polygon((x, y), p) for p in w.obstacles) < w.robot_radius:
+            continue
+        angles = rng.uniform(-math.pi, math.pi, 16)
+        assert w.cast_rays(x, y, angles, 5.25) == pytest.approx(w.cast_rays_pymunk(x, y, angles, 5.25), abs=1e-9)
+        checked += 1

@@ -55,6 +55,10 @@ class TestPaperEvaluator(EvaluatorConformance):
     kind_name = "paper"
 
 
+class TestProgressEvaluator(EvaluatorConformance):
+    kind_name = "progress"
+
+
 class TestSigmoidQ(LearnerConformance):
     kind_name = "sigmoid-q"
 
@@ -88,7 +92,6 @@ class TestBoltzmann(SelectorConformance):
 
 class TestGreedy(SelectorConformance):
     kind_name = "greedy"
-    limit_options = {}
 
 
 class TestEpsilonGreedy(SelectorConformance):

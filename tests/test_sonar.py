@@ -53,7 +53,7 @@ def test_bearing_is_signed_positive_to_the_left(box_world):
 def test_groups_follow_the_sector_bounds():
     s = Sonar16(SonarConfig())
     deg = np.degrees(s.angles)
-    left, front, right = (set(np.round(deg[g]).tolist()) for g in s.groups)
+    left, front, right = (set(np.round(deg[list(g)]).tolist()) for g in s.groups)
     assert front == {-30, -10, 10, 30}
     assert left == {50, 90, 130} and right == {-50, -90, -130}
 

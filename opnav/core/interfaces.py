@@ -15,7 +15,7 @@ Every component is built by its spec's factory as ``factory(config, context)``; 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -132,6 +132,10 @@ class ActionSelector(ABC):
     @abstractmethod
     def probabilities(self, values: np.ndarray) -> np.ndarray:
         """Selection probabilities over the last axis of `values`, at the current time."""
+
+    def probability(self, values: Sequence[float], action: int) -> float:
+        """The probability of one action; selectors override it when that is cheaper."""
+        return float(self.probabilities(np.asarray(values, dtype=float))[action])
 
     @abstractmethod
     def select(self, values: np.ndarray) -> int:

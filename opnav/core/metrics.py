@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import pairwise
 from typing import Any
 
 from opnav.core.types import EpisodeStats
@@ -22,7 +23,7 @@ def smoothness(trajectory: Sequence[Sequence[float]]) -> float:
     Turns made while a blocked move kept the robot in place count too.
     """
     total = 0.0
-    for (_, _, a), (_, _, b) in zip(trajectory, trajectory[1:]):
+    for (_, _, a), (_, _, b) in pairwise(trajectory):
         total += abs(math.remainder(b - a, math.tau))
     return total
 

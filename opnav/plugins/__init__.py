@@ -12,5 +12,9 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "opnav.plugins.selectors",
     "opnav.plugins.apf",
     "opnav.plugins.neural_q",
+    "opnav.plugins.oracle_command",
     "opnav.plugins.check_command",
+    "opnav.plugins.sweep_command",
+    "opnav.plugins.report_command",
+    "opnav.plugins.eval_command",
 )

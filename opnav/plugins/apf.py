@@ -22,7 +22,9 @@ The known failure modes are left in on purpose: the heading swings when attracti
 repulsion alternate (Fig. 9a), and where the forces cancel, e.g. at the bottom of a concave
 obstacle between the robot and the goal (`world.scenario = "u-trap"`, Fig. 9b), the robot
 circles or oscillates in place until the runner's stuck detection (`procedure.stuck_window`,
-`procedure.stuck_radius`) ends the episode as `stuck`.
+`procedure.stuck_radius`) ends the episode as `stuck`. On the reconstructed `paper` arena the
+default gains pass between the obstacles along a swinging path; a weaker repulsion
+(k_rep = 0.2) is trapped among them: which failure shows depends on the gains.
 
 `apf-escape` is the same field plus an escape strategy, so the two can be compared: when no
 progress towards the goal is made for `patience` steps, it follows the wall of the nearest
@@ -56,7 +58,7 @@ class ApfConfig(ComponentConfig):
     repulsion: float = Field(
         0.5,
         ge=0,
-        description="repulsive gain k_rep, force units times m^2 (default: one beam at 0.5 m balances the full attraction k_att d*)",
+        description="repulsive gain k_rep, force units times m^2 (with the other defaults, one beam reading 0.5 m balances the full attraction k_att d*)",
     )
     influence: float = Field(
         1.0, gt=0, description="influence distance rho_0 in m from the robot's rim: beams reading rho_0 or more do not repel"
@@ -168,8 +170,8 @@ class EscapingPotentialField(PotentialField):
         """Heading (robot frame) along the nearest obstacle's wall, `follow_distance` off it.
 
         The tangent is the nearest beam's angle turned by 90 degrees towards `side`; the
-        distance error bends it towards or away from the wall, by at most 45 degrees. With
-        no wall in range the robot turns towards the side the wall was kept on.
+        distance error bends it towards or away from the wall by 2 rad per metre, at most 45
+        degrees. With no wall in range the robot turns towards the side the wall was kept on.
         """
         rho = np.asarray(percept.ranges, dtype=float)
         i = int(rho.argmin())

@@ -27,6 +27,7 @@ from opnav.core.interfaces import BuildContext, Polygon, World
 from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Pose, StepResult
 from opnav.geometry import distance_to_polygon, polygon_problem, signed_area
+from opnav.raycast import RayCaster, Segments
 
 _OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
 _ROBOT_CATEGORY = 0b10
@@ -155,6 +156,7 @@ class Arena(World):
         self._check_free("goal", self.goal)
         self.space = pymunk.Space()
         self._build_space()
+        self.caster = RayCaster(Segments.from_space(self.space, _OBSTACLE))
         self._pose: Pose | None = None
 
     def _check_free(self, what: str, p: tuple[float, float]) -> None:
@@ -209,6 +211,11 @@ class Arena(World):
         return StepResult(self._pose, collided=False, reached=reached, moved=self.step_length)
 
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
+        """Exact casts against the space's static segments (`opnav.raycast`)."""
+        return self.caster.cast(x, y, angles, max_range)
+
+    def cast_rays_pymunk(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
+        """The same casts through pymunk's public `segment_query_first`, one query per ray: the reference."""
         out = np.full(len(angles), float(max_range))
         query = self.space.segment_query_first
         for i, a in enumerate(angles):

@@ -6,10 +6,14 @@ t counts the actions selected so far during training, starting at t = 1 for the 
 (the paper's t = 0 would make T infinite), across rounds: the temperature keeps falling from
 one round to the next. T never drops below `t_min`, so probabilities stay defined; as T
 tends to 0 the selection tends to argmax (Theorem 1). Computed as a shifted log-sum-exp, so
-Q = 1e6 does not overflow.
+Q = 1e6 does not overflow. The per-step paths (`select`, `probability`) use plain floats:
+for five actions that is several times faster than numpy, with the same numbers.
 """
 
 from __future__ import annotations
+
+import math
+from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field
@@ -32,10 +36,21 @@ def softmax(values: np.ndarray, temperature: float) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def draw(rng: np.random.Generator, p: np.ndarray) -> int:
-    """One index drawn from probabilities `p` (one uniform number per draw)."""
-    c = np.cumsum(p)
-    return min(int(np.searchsorted(c, rng.random() * c[-1], side="right")), len(p) - 1)
+def draw(rng: np.random.Generator, weights: Sequence[float]) -> int:
+    """One index drawn with probability proportional to `weights` (one uniform number per draw)."""
+    u = rng.random() * sum(weights)
+    acc = 0.0
+    for i, w in enumerate(weights):
+        acc += w
+        if u < acc:
+            return i
+    return len(weights) - 1
+
+
+def _weights(values: Sequence[float], temperature: float) -> list[float]:
+    """exp((Q - max Q) / T): eq. 9's numerators, shifted so the largest is 1."""
+    m = max(values)
+    return [math.exp((v - m) / temperature) for v in values]
 
 
 class Boltzmann(ActionSelector):
@@ -50,10 +65,14 @@ class Boltzmann(ActionSelector):
     def probabilities(self, values: np.ndarray) -> np.ndarray:
         return softmax(np.asarray(values, dtype=float), self.temperature)
 
+    def probability(self, values: Sequence[float], action: int) -> float:
+        weights = _weights(values, self.temperature)
+        return weights[action] / sum(weights)
+
     def select(self, values: np.ndarray) -> int:
-        self.temperature = max(self.t_min, self.t0 * self.t ** (-1.0 / self.phi))
+        self.temperature = t = max(self.t_min, self.t0 * self.t ** (-1.0 / self.phi))
         self.t += 1
-        return draw(self.rng, self.probabilities(values))
+        return draw(self.rng, _weights(values.tolist(), t))
 
     def report(self) -> dict[str, float]:
         return {"temperature": round(self.temperature, 9)}

@@ -1,1 +1,91 @@
-"""(being written)"""
+"""The `opnav check` command: the conformance kit (`opnav.testing`) on one installed component,
+without pytest.
+
+Prints one line per check (pass, FAIL with its message, or skip with its reason) and ends
+with ``N passed, N failed`` (``, N skipped`` when some were). Exit status 0 when nothing
+failed, 1 otherwise, 2 for an unknown kind or name or bad options.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+from pydantic import ValidationError
+
+from opnav.core.config import SLOTS, compose, format_error
+from opnav.core.errors import ConfigError
+from opnav.core.hookspecs import hookimpl
+
+_SLOT_OF = {kind: slot for slot, kind in SLOTS.items()}
+_MARK = {"passed": ("pass", "green"), "failed": ("FAIL", "red"), "skipped": ("skip", "yellow")}
+
+
+def parse_options(items: tuple[str, ...], flag: str, kind: str, name: str) -> dict:
+    """`KEY=VALUE` items (values read as TOML, dotted keys nest) as a component's options."""
+    for item in items:
+        key, sep, _ = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"{flag} {item}: expected KEY=VALUE, e.g. {flag} t0=2")
+    slot = _SLOT_OF[kind]
+    options = compose(None, {slot: name}, [f"{slot}.{item.strip()}" for item in items])[slot]
+    options.pop("name")
+    return options
+
+
+def parse_skips(items: tuple[str, ...]) -> dict[str, str]:
+    """`CHECK=REASON` items; a skip without a reason is refused."""
+    skips = {}
+    for item in items:
+        name, _, reason = item.partition("=")
+        if not reason.strip():
+            raise ConfigError(f"--skip {item}: expected CHECK=REASON; a skipped check needs a reason")
+        skips[name.strip()] = reason.strip()
+    return skips
+
+
+@click.command("check")
+@click.argument("kind")
+@click.argument("name")
+@click.option("-o", "--option", "options", multiple=True, metavar="KEY=VALUE", help="An option of the component, e.g. -o t0=2.")
+@click.option("--limit", "limit", multiple=True, metavar="KEY=VALUE", help="Options putting a selector at its greedy limit, e.g. --limit t0=1e-6.")
+@click.option("--skip", "skips", multiple=True, metavar="CHECK=REASON", help="Skip a check, giving the reason.")
+@click.option("--slow", is_flag=True, help="Include the slow checks (learning better than random).")
+def check(kind: str, name: str, options: tuple[str, ...], limit: tuple[str, ...], skips: tuple[str, ...], slow: bool) -> None:
+    """Run the conformance checks on the installed component NAME of KIND.
+
+    KIND is one of: world, sensor, state-editor, tendency, evaluator, learner, selector.
+    """
+    from opnav.core.registry import get_registry
+    from opnav.testing import Subject, run_checks
+    from opnav.testing.checks import validate_skips
+
+    registry = get_registry()
+    entry = registry.get(kind, name)
+    spec = entry.spec
+    chosen = parse_options(options, "-o", kind, spec.name)
+    limit_options = parse_options(limit, "--limit", kind, spec.name) if limit else None
+    try:
+        spec.config.model_validate({**chosen, **(limit_options or {})})
+    except ValidationError as exc:
+        raise ConfigError(format_error(exc, _SLOT_OF[kind], spec.config, spec.name)) from None
+    skip_checks = parse_skips(skips)
+    try:
+        validate_skips(kind, skip_checks)
+    except ValueError as exc:
+        raise ConfigError(f"--skip: {exc}") from None
+    subject = Subject(spec, registry, chosen, limit_options=limit_options)
+    click.echo(f"opnav check {kind} '{spec.name}' from plugin {entry.plugin} ({entry.distribution})")
+    report = run_checks(subject, slow=slow, skip_checks=skip_checks)
+    for result in report.results:
+        mark, colour = _MARK[result.status]
+        detail = f": {result.message}" if result.message else ""
+        click.echo(f"  {click.style(mark, fg=colour)}  {result.name}{detail}")
+    click.echo(report.summary())
+    if not report.ok:
+        sys.exit(1)
+
+
+@hookimpl
+def opnav_register_commands(cli):
+    cli.add_command(check)

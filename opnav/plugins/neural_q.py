@@ -29,10 +29,11 @@ setting), with no operation whose CPU result depends on scheduling.
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, PositiveInt
 
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
@@ -50,7 +51,7 @@ class NeuralQConfig(ComponentConfig):
     input: Literal["percept", "state"] = Field(
         "percept", description="network input: the normalised continuous percept, or the one-hot Table I state"
     )
-    hidden: tuple[int, ...] = Field((64, 64), description="widths of the hidden layers (ReLU); () is a linear Q")
+    hidden: tuple[PositiveInt, ...] = Field((64, 64), description="widths of the hidden layers (ReLU); () is a linear Q")
     eta: float = Field(0.9, ge=0, lt=1, description="discount factor, as eq. 7's eta")
     learning_rate: float = Field(1e-3, gt=0, description="Adam step size")
     batch_size: int = Field(32, ge=1, description="transitions per minibatch")
@@ -98,6 +99,9 @@ class StateInput:
     row_width = 1
 
     def __init__(self, n_states: int) -> None:
+        # The buffer is float32, which holds every integer below 2^24 exactly.
+        if n_states > 2**24:
+            raise ConfigError(f"learner neural-q with input = 'state': {n_states} states is more than one-hot input supports (2^24)")
         self.width = n_states
 
     def row(self, state: int, percept: Percept) -> np.ndarray:
@@ -149,7 +153,7 @@ class NeuralQ(LearningCore):
     def _mlp(self, widths: tuple[int, ...]) -> torch.nn.Sequential:
         nn = self.torch.nn
         layers: list[Any] = []
-        for fan_in, fan_out in zip(widths, widths[1:]):
+        for fan_in, fan_out in pairwise(widths):
             layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
         return nn.Sequential(*layers[:-1])
 

@@ -33,7 +33,7 @@ class Greedy(ActionSelector):
         return argmax_set(values)
 
     def select(self, values: np.ndarray) -> int:
-        return draw(self.rng, self.probabilities(values))
+        return draw(self.rng, self.probabilities(values).tolist())
 
 
 class EpsilonGreedyConfig(ComponentConfig):
@@ -54,7 +54,7 @@ class EpsilonGreedy(Greedy):
         return (1.0 - self.epsilon) * argmax_set(values) + self.epsilon / n
 
     def select(self, values: np.ndarray) -> int:
-        action = draw(self.rng, self.probabilities(values))
+        action = draw(self.rng, self.probabilities(values).tolist())
         self.epsilon = max(self.floor, self.epsilon * self.decay)
         return action
 

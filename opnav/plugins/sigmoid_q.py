@@ -51,13 +51,13 @@ class SigmoidQ(TabularCore):
 
     def rate(self, state: int, action: int, target: float, selector: ActionSelector) -> float:
         """gamma(p) for moving Q(state, action) towards `target` (eq. 8)."""
-        row = self.q[state].copy()
+        row = self.q[state].tolist()
         q_now = row[action]
-        p_now = float(selector.probabilities(row)[action])
+        p_now = selector.probability(row, action)
 
         def p_after(g: float) -> float:
             row[action] = (1.0 - g) * q_now + g * target
-            return float(selector.probabilities(row)[action])
+            return selector.probability(row, action)
 
         if p_now <= 0.0:
             return 0.5

@@ -62,24 +62,24 @@ class Sonar16(SensingModel):
         self.min_range, self.max_range = config.min_range, config.max_range
         degs = config.angles_deg
         self.groups = tuple(
-            np.array([i for i, a in enumerate(degs) if test(a)])
-            for test in (config._left, config._front, config._right)
+            tuple(i for i, a in enumerate(degs) if test(a)) for test in (config._left, config._front, config._right)
         )
 
-    def read(self, world: World) -> np.ndarray:
+    def read(self, world: World) -> list[float]:
         """Each sonar's reading at the current pose, metres from the rim, clipped."""
         pose = world.pose
         r = world.robot_radius
-        dist = world.cast_rays(pose.x, pose.y, pose.heading + self.angles, self.max_range + r) - r
-        return np.clip(dist, self.min_range, self.max_range)
+        lo, hi = self.min_range, self.max_range
+        dist = world.cast_rays(pose.x, pose.y, pose.heading + self.angles, hi + r).tolist()
+        return [lo if d - r < lo else (hi if d - r > hi else d - r) for d in dist]
 
     def sense(self, world: World) -> Percept:
         ranges = self.read(world)
-        left, front, right = (float(ranges[g].min()) for g in self.groups)
+        left, front, right = (min([ranges[i] for i in g]) for g in self.groups)
         pose = world.pose
         gx, gy = world.goal
         bearing = math.remainder(math.atan2(gy - pose.y, gx - pose.x) - pose.heading, math.tau)
-        return Percept(left, front, right, math.hypot(gx - pose.x, gy - pose.y), bearing, tuple(ranges.tolist()))
+        return Percept(left, front, right, math.hypot(gx - pose.x, gy - pose.y), bearing, tuple(ranges))
 
 
 def build_sonar(config: SonarConfig, context: BuildContext) -> Sonar16:

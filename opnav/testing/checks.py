@@ -155,9 +155,9 @@ def validate_skips(kind: str, skip_checks: Mapping[str, str]) -> None:
     known = {c.name for c in checks_for(kind)}
     for name, reason in skip_checks.items():
         if name not in known:
-            raise ValueError(f"skip_checks: '{name}' is not a {kind} check (known: {', '.join(sorted(known))})")
+            raise ValueError(f"'{name}' is not a {kind} check (known: {', '.join(sorted(known))})")
         if not isinstance(reason, str) or not reason.strip():
-            raise ValueError(f"skip_checks['{name}']: a skipped check needs a reason")
+            raise ValueError(f"'{name}': a skipped check needs a reason")
 
 
 def run_check(check_: Check, subject: Subject, *, skip_checks: Mapping[str, str] | None = None, slow: bool = True) -> CheckResult:
@@ -794,12 +794,18 @@ def _check_distribution(sel: ActionSelector, when: str, n: int) -> None:
                 tied = row_p[row_v == value]
                 if np.ptp(tied) > 1e-12:
                     fail(f"{when}, values {name}: tied actions get different probabilities {row_p.tolist()}")
+        if values.ndim == 1:
+            # The per-step path: a plain list of floats, as the learning cores pass it.
+            one = [sel.probability(values.tolist(), a) for a in range(n)]
+            if not np.allclose(one, p, rtol=0, atol=1e-12):
+                fail(f"{when}, values {name}: probability(values, a) gives {one}, probabilities(values) {p.tolist()}")
 
 
 @check("probabilities", "selector")
 def check_selector_probabilities(subject: Subject) -> None:
-    """Probabilities are valid (finite, >= 0, sum to 1, equal for ties) for ties, huge (1e6),
-    tiny (1e-300) and batched values, before and after 1000 selections."""
+    """Probabilities are valid (finite, >= 0, sum to 1, equal for ties, `probability` agreeing
+    with `probabilities`) for ties, huge (1e6), tiny (1e-300) and batched values, before and
+    after 1000 selections."""
     rig = subject.build()
     sel, n = rig.subject, rig.world.n_actions
     _check_distribution(sel, "before any selection", n)
@@ -825,12 +831,28 @@ def check_selector_select(subject: Subject) -> None:
 
 @check("greedy_limit", "selector")
 def check_selector_greedy_limit(subject: Subject) -> None:
-    """A selector claiming greedy_limit is greedy with its limit options (e.g. a tiny temperature)."""
+    """A selector claiming greedy_limit is greedy with its limit options (e.g. a tiny temperature).
+
+    Without limit options the claim is checked on the options as given: greedy there passes;
+    otherwise the claim cannot be told apart from a selector that needs its limit options,
+    and the check is skipped saying so.
+    """
     if not subject.build().subject.greedy_limit:
         raise NotApplicable("the selector does not claim a greedy limit (greedy_limit = False)")
+    problem = _not_greedy(subject, subject.limit_options or {})
+    if problem is None:
+        return
     if subject.limit_options is None:
-        raise NotApplicable("it claims greedy_limit, but no limit options were given (limit_options / --limit KEY=VALUE)")
-    rig = subject.build(extra_options=subject.limit_options)
+        raise NotApplicable(
+            "it claims greedy_limit but is not greedy with its options as given; name the options of its limit "
+            "(limit_options / --limit KEY=VALUE, e.g. a tiny temperature) to check the claim"
+        )
+    fail(problem)
+
+
+def _not_greedy(subject: Subject, limit_options: Mapping[str, Any]) -> str | None:
+    """Why the selector built with `limit_options` merged in is not greedy, or None."""
+    rig = subject.build(extra_options=limit_options)
     sel, n = rig.subject, rig.world.n_actions
     rng = np.random.default_rng(KIT_SEED)
     for _ in range(100):
@@ -840,7 +862,8 @@ def check_selector_greedy_limit(subject: Subject) -> None:
         p = np.asarray(sel.probabilities(v), dtype=float)
         a = sel.select(v)
         if p[best] < 1.0 - 1e-6 or a != best:
-            fail(
-                f"with options {dict(subject.limit_options)} merged in, values {np.round(v, 3).tolist()} give probabilities "
+            return (
+                f"with options {dict(limit_options)} merged in, values {np.round(v, 3).tolist()} give probabilities "
                 f"{np.round(p, 6).tolist()} and select() = {a}: not greedy (argmax {best})"
             )
+    return None

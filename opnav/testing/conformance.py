@@ -57,7 +57,10 @@ class Conformance:
             for c in checks_for(cls.kind):
                 setattr(cls, f"test_{c.name}", _test_method(c))
         else:
-            validate_skips(cls.kind, cls.skip_checks)
+            try:
+                validate_skips(cls.kind, cls.skip_checks)
+            except ValueError as exc:
+                raise ValueError(f"{cls.__name__}.skip_checks: {exc}") from None
 
     @classmethod
     def conformance_subject(cls) -> Subject:
@@ -82,9 +85,10 @@ class Conformance:
 
 def _test_method(c: Check) -> Callable[[Conformance], None]:
     def test(self: Conformance) -> None:
-        result = run_check(c, type(self).conformance_subject(), skip_checks=type(self).skip_checks)
+        cls = type(self)
+        result = run_check(c, cls.conformance_subject(), skip_checks=cls.skip_checks)
         if result.status == "skipped":
-            pytest.skip(result.message)
+            pytest.skip(f"{cls.kind} '{cls.kind_name}' {c.name}: {result.message}")
         if result.status == "failed":
             if isinstance(result.error, CheckFailed):
                 pytest.fail(f"{c.name}: {result.message}", pytrace=False)

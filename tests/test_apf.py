@@ -1,0 +1,185 @@
+"""`apf` and `apf-escape`: the field itself, the open arena, the U trap and the paper's arena.
+
+What APF does on each shipped world, with the default gains (measured; the numbers below
+are asserted loosely so that small arena changes do not break them):
+
+- `open`: reaches the goal straight away, 83 steps, 8.3 m for an optimum of 8.19 m; it
+  zig-zags by +-10 degrees all the way (smoothness ~14 rad), because no turn of the action
+  set points exactly at the goal.
+- `u-trap`: pulled into the pocket of the U and trapped there (Fig. 9b's failure), looping
+  between the walls; `apf-escape` follows the wall out and reaches the goal.
+- `paper`: reaches the goal along a swinging path about 1.3 times the optimum (Fig. 9a);
+  with a weaker repulsion (k_rep = 0.2) it is trapped in the pocket between obstacles 2, 5
+  and 6 instead: which of the two happens depends on the gains.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from opnav.core import config as cfg
+from opnav.core.errors import ConfigError
+from opnav.core.interfaces import BuildContext
+from opnav.core.metrics import episode_metrics
+from opnav.core.runner import Components, build, execute, optimal_length, run_episode
+from opnav.core.types import Percept, Transition
+from opnav.plugins.apf import ApfConfig, PotentialField, build_apf, steer
+from opnav.plugins.arena import ArenaConfig, build_arena
+from opnav.plugins.sonar import SonarConfig, build_sonar
+
+# The robot must move 0.1 m on every step and turns at most 30 degrees, so a trapped robot
+# loops over a patch about 0.4-0.8 m across. The runner's default stuck_radius (0.3 m) only
+# catches such a loop when the window happens to end at the same phase of it; 1 m catches
+# it at any phase (see the report on runner.run_episode).
+TRAP_RADIUS = "procedure.stuck_radius=1.0"
+
+
+def components(registry, learner: str, scenario: str, *overrides: str) -> tuple[Components, cfg.Resolved]:
+    data = cfg.compose(None, {"learner": learner}, [f"world.scenario={scenario}", *overrides])
+    resolved = cfg.resolve(data, registry)
+    return build(resolved, registry), resolved
+
+
+def drive(registry, learner: str, scenario: str, *overrides: str):
+    """One episode as the runner's training loop runs it for a non-trainable learner."""
+    comp, resolved = components(registry, learner, scenario, *overrides)
+    proc = resolved.run.procedure
+    ep = run_episode(comp, 1, learn=True, stuck_window=proc.stuck_window, stuck_radius=proc.stuck_radius)
+    return ep, episode_metrics(ep.stats, comp.world.max_steps, optimal_length(comp.world))
+
+
+def percept(bearing: float, ranges: list[float], distance: float = 5.0) -> Percept:
+    return Percept(min(ranges), min(ranges), min(ranges), distance, bearing, tuple(ranges))
+
+
+@pytest.fixture
+def parts():
+    """The open arena and the sonar ring, which `apf` reads its turns and beams from."""
+    ctx = BuildContext(np.random.default_rng(0))
+    return build_arena(ArenaConfig(scenario="open"), ctx), build_sonar(SonarConfig(), ctx)
+
+
+def make_field(parts, **options) -> PotentialField:
+    world, sensor = parts
+    return build_apf(ApfConfig(**options), BuildContext(np.random.default_rng(0), world, sensor))
+
+
+def beams(parts, near: dict[int, float] | None = None) -> list[float]:
+    """Every beam at the sensor's maximum (nothing sensed) but the first at each angle of
+    `near` (degrees -> reading in m)."""
+    _, sensor = parts
+    ranges = [sensor.max_range] * len(sensor.angles)
+    degrees = [round(float(a)) for a in np.degrees(sensor.angles)]
+    for angle, reading in (near or {}).items():
+        ranges[degrees.index(angle)] = reading
+    return ranges
+
+
+def test_apf_runs_greedy_and_learns_nothing(registry):
+    comp, resolved = components(registry, "apf", "open")
+    assert resolved.components["selector"][0].spec.name == "greedy"
+    assert comp.learner.trainable is False
+    p = percept(0.0, [5.0] * 16)
+    assert comp.learner.update(Transition(0, p, 0, 1.0, 0, p, False), comp.selector) == 0.0
+    assert comp.learner.state_dict() == {}
+
+
+def test_steer_scores_the_wrapped_angle_to_the_force():
+    actions = np.radians([30.0, 10.0, 0.0, -10.0, -30.0])
+    np.testing.assert_allclose(steer(actions, math.radians(40)), -np.radians([10, 30, 40, 50, 70]))
+    # Behind the robot: +-30 degrees tie at 150 degrees off, the others are worse.
+    np.testing.assert_allclose(steer(actions, math.pi), -np.radians([150, 170, 180, 170, 150]))
+
+
+def test_without_obstacles_the_force_points_at_the_goal(parts):
+    field = make_field(parts)
+    assert int(np.argmax(field.values(0, percept(math.radians(25), beams(parts))))) == 0  # +30 is closest to +25
+    # A beam at the sensor's maximum saw nothing, so it does not repel even inside rho_0.
+    wide = make_field(parts, influence=20.0)
+    fx, fy = wide.force(percept(math.radians(25), beams(parts)))
+    assert math.atan2(fy, fx) == pytest.approx(math.radians(25))
+
+
+def test_repulsion_follows_the_khatib_gradient(parts):
+    field = make_field(parts)
+    c = field.c
+    fx, fy = field.force(percept(0.0, beams(parts, {10: 0.3}), distance=10.0))
+    push = c.repulsion * (1 / 0.3 - 1 / c.influence) / 0.3**2
+    assert fx == pytest.approx(c.attraction * c.conic_distance - push * math.cos(math.radians(10)))
+    assert fy == pytest.approx(-push * math.sin(math.radians(10)))
+    # An obstacle close on the right pushes the robot to the left.
+    values = field.values(0, percept(0.0, beams(parts, {-90: 0.2})))
+    assert field.actions[int(np.argmax(values))] > 0
+
+
+def test_needs_the_world_and_a_sensor_with_beam_angles(parts):
+    world, _ = parts
+
+    class Blind:
+        max_range = 5.0
+
+    with pytest.raises(ConfigError, match="beam angles"):
+        build_apf(ApfConfig(), BuildContext(np.random.default_rng(0), world, Blind()))
+    with pytest.raises(ConfigError, match="needs the world and the sensor"):
+        build_apf(ApfConfig(), BuildContext(np.random.default_rng(0)))
+
+
+def test_reaches_the_goal_in_the_open_arena(registry):
+    _, m = drive(registry, "apf", "open")
+    assert m["success"] and not m["stuck"] and m["collisions"] == 0
+    assert m["length_ratio"] < 1.05
+    assert m["steps"] == 83
+
+
+def test_is_trapped_in_the_u(registry):
+    ep, m = drive(registry, "apf", "u-trap", TRAP_RADIUS)
+    assert m["stuck"] and not m["success"] and not m["timeout"]
+    assert m["steps"] < 200
+    # Once inside the pocket (x 4.5..6.5, y 4..6) it never leaves it.
+    xy = np.array([(x, y) for x, y, _ in ep.trajectory])
+    inside = np.flatnonzero(xy[:, 0] > 4.75)
+    after = xy[inside[0]:]
+    assert (after[:, 0] > 4.5).all() and (after[:, 0] < 6.5).all()
+    assert (after[:, 1] > 4.0).all() and (after[:, 1] < 6.0).all()
+
+
+def test_in_the_u_with_the_runners_default_window_it_never_reaches_the_goal(registry):
+    _, m = drive(registry, "apf", "u-trap")
+    assert not m["success"] and (m["stuck"] or m["timeout"])
+
+
+def test_on_the_paper_arena(registry):
+    _, m = drive(registry, "apf", "paper", TRAP_RADIUS)
+    assert m["success"] and not m["stuck"]
+    assert 1.15 < m["length_ratio"] < 1.5  # the swinging, longer path of Fig. 9a
+    _, weak = drive(registry, "apf", "paper", TRAP_RADIUS, "learner.repulsion=0.2")
+    assert weak["stuck"] and not weak["success"]  # Fig. 9b: a local minimum among obstacles
+
+
+def test_escape_variant_gets_out_of_the_u(registry):
+    _, m = drive(registry, "apf-escape", "u-trap", TRAP_RADIUS)
+    assert m["success"] and not m["stuck"] and m["collisions"] == 0
+    assert m["length_ratio"] < 2.5
+
+
+def test_escape_variant_is_plain_apf_when_nothing_stalls(registry):
+    plain, _ = drive(registry, "apf", "open")
+    escaping, _ = drive(registry, "apf-escape", "open")
+    assert escaping.trajectory == plain.trajectory
+
+
+def test_escape_variant_refuses_unreachable_progress(registry):
+    data = cfg.compose(None, {"learner": "apf-escape"}, ["learner.patience=2", "learner.min_progress=0.5"])
+    with pytest.raises(ConfigError, match="min_progress"):
+        build(cfg.resolve(data, registry), registry)
+
+
+def test_run_writes_the_metrics(registry, tmp_path):
+    data = cfg.compose(None, {"learner": "apf"}, ["world.scenario=open"], episodes=1, out=str(tmp_path))
+    result = execute(cfg.resolve(data, registry), registry)
+    ev = result.summary["evaluation"]
+    assert ev["success"] and ev["spl"] == pytest.approx(8.185281 / 8.3, abs=1e-3)
+    assert not (result.run_dir / "checkpoint.npz").exists()
