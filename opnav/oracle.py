@@ -26,8 +26,6 @@ __all__ = ["PathResult", "grid_shortest_path", "path_length", "polygon_shortest_
 
 SQRT2 = math.sqrt(2.0)
 
-Point = tuple[float, float]
-
 
 @dataclass(frozen=True)
 class PathResult:
@@ -250,13 +248,11 @@ def _triangulate(poly: np.ndarray, index: int, eps: float) -> list[list[int]]:
         m = len(remaining)
         for t in range(m):
             a, b, c = remaining[t - 1], remaining[t], remaining[(t + 1) % m]
-            turn = _turn_sine(poly[a], poly[b], poly[c])
-            if abs(turn) <= 1e-12:
-                # Clipping made b flat: it lies on the edge a-c, drop it without a triangle.
-                del remaining[t]
-                break
-            if turn < 0:
-                continue  # reflex tip
+            # A reflex tip is no ear, nor is a tip clipping has made flat: cutting it would
+            # leave a vertex inside an edge of a later triangle, where the seam between
+            # pieces could no longer be told from the outline. Another ear always exists.
+            if _turn_sine(poly[a], poly[b], poly[c]) <= 1e-12:
+                continue
             if any(
                 _in_triangle(poly[q], poly[a], poly[b], poly[c], eps)
                 for q in remaining
@@ -510,13 +506,16 @@ def polygon_shortest_path(
     path ever comes closer than `radius` to an obstacle. The path is then the shortest
     in the visibility graph whose nodes are start, goal and the inflated vertices in free
     space, searched by A* with edges computed when a node is expanded. Touching or
-    grazing an obstacle counts as free.
+    grazing an obstacle counts as free; so, for a point robot (radius 0) only, does the
+    zero-width seam between two obstacles that share an edge (give one polygon instead).
 
     Accuracy: the k-gon lies between the disc of radius r and that of radius
     R = r / cos(pi / k), so the length is bracketed by the exact lengths for obstacles
     inflated by r and by R: exact(r) <= length <= exact(R). It thus converges to the
     exact length from above as `arc_segments` grows, with an error of the order of
     r * (1 / cos(pi / k) - 1) (about r * pi^2 / (2 k^2)) per corner the path wraps.
+    Multiplying `arc_segments` by an integer never lengthens the path: the finer polygon's
+    tangent lines include the coarser one's, so it lies inside it.
     The same approximation means a start or goal closer than R (but not r) to a corner
     can be refused; more arc segments help then.
 

@@ -58,9 +58,9 @@ class RichReporter(Reporter):
         summary = outcome.summary
         t = summary["training"]
         state = "complete" if summary["complete"] else "[red]incomplete[/]"
+        rounds = f"{summary['episodes']} rounds, success rate {t['success_rate']}, " if summary["episodes"] else ""
         self.console.print(
-            f"{state}: {summary['episodes']} rounds, success rate {t['success_rate']}, "
-            f"{summary['steps_total']} steps in {summary['wall_s']} s ({summary['steps_per_s']} steps/s)"
+            f"{state}: {rounds}{summary['steps_total']} steps in {summary['wall_s']} s ({summary['steps_per_s']} steps/s)"
         )
         ev = summary.get("evaluation")
         if ev:

@@ -7,10 +7,12 @@ are asserted loosely so that small arena changes do not break them):
   zig-zags by +-10 degrees all the way (smoothness ~14 rad), because no turn of the action
   set points exactly at the goal.
 - `u-trap`: pulled into the pocket of the U and trapped there (Fig. 9b's failure), looping
-  between the walls; `apf-escape` follows the wall out and reaches the goal.
+  between the walls; `apf-escape` follows the wall out, on either side, and reaches the goal
+  in about 140-150 steps.
 - `paper`: reaches the goal along a swinging path about 1.3 times the optimum (Fig. 9a);
   with a weaker repulsion (k_rep = 0.2) it is trapped in the pocket between obstacles 2, 5
-  and 6 instead: which of the two happens depends on the gains.
+  and 6 instead: which of the two happens depends on the gains. Among those dense obstacles
+  `apf-escape` gets out only sometimes: following the nearest wall jumps between obstacles.
 """
 
 from __future__ import annotations
@@ -29,13 +31,6 @@ from opnav.core.types import Percept, Transition
 from opnav.plugins.apf import ApfConfig, PotentialField, build_apf, steer
 from opnav.plugins.arena import ArenaConfig, build_arena
 from opnav.plugins.sonar import SonarConfig, build_sonar
-
-# The robot must move 0.1 m on every step and turns at most 30 degrees, so a trapped robot
-# loops over a patch about 0.4-0.8 m across. The runner's default stuck_radius (0.3 m) only
-# catches such a loop when the window happens to end at the same phase of it; 1 m catches
-# it at any phase (see the report on runner.run_episode).
-TRAP_RADIUS = "procedure.stuck_radius=1.0"
-
 
 def components(registry, learner: str, scenario: str, *overrides: str) -> tuple[Components, cfg.Resolved]:
     data = cfg.compose(None, {"learner": learner}, [f"world.scenario={scenario}", *overrides])
@@ -115,14 +110,7 @@ def test_repulsion_follows_the_khatib_gradient(parts):
     assert field.actions[int(np.argmax(values))] > 0
 
 
-def test_needs_the_world_and_a_sensor_with_beam_angles(parts):
-    world, _ = parts
-
-    class Blind:
-        max_range = 5.0
-
-    with pytest.raises(ConfigError, match="beam angles"):
-        build_apf(ApfConfig(), BuildContext(np.random.default_rng(0), world, Blind()))
+def test_needs_the_world_and_the_sensor():
     with pytest.raises(ConfigError, match="needs the world and the sensor"):
         build_apf(ApfConfig(), BuildContext(np.random.default_rng(0)))
 
@@ -135,7 +123,9 @@ def test_reaches_the_goal_in_the_open_arena(registry):
 
 
 def test_is_trapped_in_the_u(registry):
-    ep, m = drive(registry, "apf", "u-trap", TRAP_RADIUS)
+    # The robot must move 0.1 m every step and turns at most 30 degrees, so a trapped robot
+    # loops over a patch about 0.4 m across: inside the default 0.5 m of its centroid.
+    ep, m = drive(registry, "apf", "u-trap")
     assert m["stuck"] and not m["success"] and not m["timeout"]
     assert m["steps"] < 200
     # Once inside the pocket (x 4.5..6.5, y 4..6) it never leaves it.
@@ -146,23 +136,31 @@ def test_is_trapped_in_the_u(registry):
     assert (after[:, 1] > 4.0).all() and (after[:, 1] < 6.0).all()
 
 
-def test_in_the_u_with_the_runners_default_window_it_never_reaches_the_goal(registry):
-    _, m = drive(registry, "apf", "u-trap")
-    assert not m["success"] and (m["stuck"] or m["timeout"])
+def test_trapped_in_the_dense_world(registry):
+    _, m = drive(registry, "apf", "dense")  # Fig. 9(b)
+    assert m["stuck"] and not m["success"]
 
 
 def test_on_the_paper_arena(registry):
-    _, m = drive(registry, "apf", "paper", TRAP_RADIUS)
+    _, m = drive(registry, "apf", "paper")
     assert m["success"] and not m["stuck"]
     assert 1.15 < m["length_ratio"] < 1.5  # the swinging, longer path of Fig. 9a
-    _, weak = drive(registry, "apf", "paper", TRAP_RADIUS, "learner.repulsion=0.2")
+    _, weak = drive(registry, "apf", "paper", "learner.repulsion=0.2")
     assert weak["stuck"] and not weak["success"]  # Fig. 9b: a local minimum among obstacles
 
 
-def test_escape_variant_gets_out_of_the_u(registry):
-    _, m = drive(registry, "apf-escape", "u-trap", TRAP_RADIUS)
-    assert m["success"] and not m["stuck"] and m["collisions"] == 0
-    assert m["length_ratio"] < 2.5
+@pytest.mark.parametrize("radius", ["procedure.stuck_radius=0.5", "procedure.stuck_radius=1.0"])
+def test_escape_variant_gets_out_of_the_u_on_either_side(registry, radius):
+    comp, resolved = components(registry, "apf-escape", "u-trap", radius)
+    proc, optimal = resolved.run.procedure, optimal_length(comp.world)
+    sides = set()
+    for i in range(1, 7):
+        ep = run_episode(comp, i, learn=False, stuck_window=proc.stuck_window, stuck_radius=proc.stuck_radius)
+        m = episode_metrics(ep.stats, comp.world.max_steps, optimal)
+        assert m["success"] and not m["stuck"] and m["collisions"] == 0, (i, m)
+        assert m["length_ratio"] < 2.5
+        sides.add(comp.learner.side)
+    assert sides == {-1.0, 1.0}  # both wall-following directions were drawn, and both get out
 
 
 def test_escape_variant_is_plain_apf_when_nothing_stalls(registry):

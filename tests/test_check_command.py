@@ -114,7 +114,7 @@ def test_bad_input_is_one_line_and_exit_2(args: tuple[str, ...], message: str) -
 
 def test_installed_command_line() -> None:
     """The real `opnav` entry point, through the plugin command hook."""
-    run = subprocess.run([sys.executable, "-m", "opnav", "check", "selector", "greedy"], capture_output=True, text=True, timeout=60)
+    run = subprocess.run([sys.executable, "-m", "opnav", "check", "selector", "greedy"], capture_output=True, text=True, timeout=60, check=False)
     assert run.returncode == 0, run.stderr
     assert "  pass  greedy_limit" in run.stdout
     assert run.stdout.strip().splitlines()[-1] == "7 passed, 0 failed"

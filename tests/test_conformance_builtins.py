@@ -3,6 +3,8 @@ a built-in registered without a class here fails `test_every_builtin_has_a_confo
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import pytest
 
 from opnav.core.registry import build_registry
@@ -28,7 +30,7 @@ class TestArena(WorldConformance):
 
 class TestArenaOpen(WorldConformance):
     kind_name = "arena"
-    options = {"scenario": "open"}
+    options: ClassVar = {"scenario": "open"}
 
 
 class TestSonar16(SensorConformance):
@@ -65,7 +67,7 @@ class TestSigmoidQ(LearnerConformance):
 
 class TestSigmoidQSolve(LearnerConformance):
     kind_name = "sigmoid-q"
-    options = {"p_next": "solve"}
+    options: ClassVar = {"p_next": "solve"}
 
 
 class TestQLearning(LearnerConformance):
@@ -87,7 +89,7 @@ class TestNeuralQ(LearnerConformance):
 
 class TestBoltzmann(SelectorConformance):
     kind_name = "boltzmann"
-    limit_options = {"t0": 1e-6}
+    limit_options: ClassVar = {"t0": 1e-6}
 
 
 class TestGreedy(SelectorConformance):
@@ -96,7 +98,7 @@ class TestGreedy(SelectorConformance):
 
 class TestEpsilonGreedy(SelectorConformance):
     kind_name = "epsilon-greedy"
-    limit_options = {"epsilon": 0.0}
+    limit_options: ClassVar = {"epsilon": 0.0}
 
 
 class TestRandom(SelectorConformance):

@@ -119,7 +119,7 @@ def test_summarize():
             "steps_first": 100,
             "steps_last": 40,
             "first_success": 2,
-            "rounds_to_converge_dq": 3,
+            "rounds_to_converge": 3,
             "rounds_to_converge_success": 4,
         },
         "evaluation": {
@@ -142,5 +142,5 @@ def test_summarize_without_episodes():
     summary = summarize([], 100, 0.01, None, complete=False, wall_s=0.0)
     assert summary["episodes"] == 0 and summary["steps_per_s"] is None and "evaluation" not in summary
     assert summary["training"]["success_rate"] is None
-    assert summary["training"]["rounds_to_converge_dq"] is None
+    assert summary["training"]["rounds_to_converge"] is None
     assert summary["training"]["rounds_to_converge_success"] is None

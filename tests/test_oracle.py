@@ -274,6 +274,17 @@ def test_polygon_point_robot_cannot_slip_along_an_inner_diagonal() -> None:
     assert result.length == pytest.approx(2 * math.sqrt(5), abs=1e-12)
 
 
+def test_polygon_point_robot_cannot_slide_along_a_seam_in_line_with_edges() -> None:
+    # An inverted T: the stem's base (1, 1)-(2, 1) is a seam between the convex pieces,
+    # in line with the bar's top edges on which a point robot may slide. Sliding along
+    # y = 1 from one side to the other would go through the stem: the way is under the bar.
+    tee = [(0, 0), (4, 0), (4, 1), (2, 1), (2, 3), (1, 3), (1, 1), (0, 1)]
+    result = polygon_shortest_path([tee], (-5, -5, 9, 9), 0.0, (-1, 1), (5, 1))
+    assert result.length == pytest.approx(2 * SQRT2 + 4, abs=1e-12)
+    grazing = polygon_shortest_path([tee], (-5, -5, 9, 9), 0.0, (-1, 1), (1, 1))
+    assert grazing.length == pytest.approx(2.0, abs=1e-12)
+
+
 def test_polygon_walls_are_obstacles() -> None:
     # A bar from the bottom wall to y = 8 in a 10 x 10 room: the robot goes over it.
     bar = [(4, 0), (6, 0), (6, 8), (4, 8)]
@@ -346,7 +357,12 @@ def test_polygon_bad_ends(start, goal, pattern) -> None:
     [
         ([[(0, 0), (1, 1), (2, 2)]], BIG, 0.1, "obstacle 0: needs at least three non-collinear"),
         ([[(0, 0), (1, 0)]], BIG, 0.1, "obstacle 0: needs at least three"),
-        ([[(0, 0), (2, 2), (2, 0), (0, 2)]], BIG, 0.1, r"obstacle 0 intersects itself \(edges 0 and 2 meet\)"),
+        (
+            [[(0, 0), (2, 2), (2, 0), (0, 2)]],
+            BIG,
+            0.1,
+            r"obstacle 0 intersects itself \(edges 0 and 2 meet\)",
+        ),
         ([], (0, 0, 0, 1), 0.1, "bounds must be finite with xmin < xmax"),
         ([], (0, 0, 1, 1), 0.6, "does not fit inside the bounds"),
         ([], BIG, -1.0, "radius must be finite and non-negative"),
@@ -358,13 +374,17 @@ def test_polygon_bad_world(obstacles, bounds, radius, pattern) -> None:
 
 
 def star_world(seed: int, count: int = 11, vertices: int = 10) -> list[list[tuple[float, float]]]:
-    """`count` random star-shaped (so simple, mostly non-convex) polygons in a 20 m room."""
+    """`count` random star-shaped (so simple, mostly non-convex) polygons in a 20 m room;
+    they may overlap each other."""
     rng = np.random.default_rng(seed)
     world = []
     for centre in rng.uniform(3.0, 17.0, size=(count, 2)):
-        angles = np.sort(rng.uniform(0.0, 2 * math.pi, vertices))
+        # Jittered but with every angular gap below pi, so the polygon stays star-shaped.
+        angles = (np.arange(vertices) + rng.uniform(0.0, 0.8, vertices)) * (2 * math.pi / vertices)
         radii = rng.uniform(0.4, 1.3, vertices)
-        world.append([(centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)) for a, r in zip(angles, radii)])
+        world.append(
+            [(centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)) for a, r in zip(angles, radii)]
+        )
     return world
 
 
@@ -379,7 +399,7 @@ def test_polygon_random_worlds_keep_clearance_and_are_fast(seed: int) -> None:
     assert result.reachable
     assert clearance(result.path, world) >= radius - 1e-9
     assert result.length >= math.dist(start, goal)
-    # Finer arcs can only move the inflated boundary towards the exact one.
+    # 128 is a multiple of 16: the finer arc polygon lies inside the coarser one.
     fine = polygon_shortest_path(world, (0, 0, 20, 20), radius, start, goal, arc_segments=128)
     assert fine.length <= result.length + 1e-9
     assert elapsed < 2.0

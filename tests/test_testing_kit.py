@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
@@ -34,7 +34,6 @@ from opnav.testing import (
     ConformanceError,
     EvaluatorConformance,
     LearnerConformance,
-    SelectorConformance,
     SensorConformance,
     StateEditorConformance,
     Subject,
@@ -47,7 +46,17 @@ from opnav.testing import (
     registry_with,
     run_checks,
 )
-from opnav.testing.fakes import NoTendency, Progress, ProgressConfig, Rays, RaysConfig, Room, RoomConfig, Sectors, SectorsConfig
+from opnav.testing.fakes import (
+    NoTendency,
+    Progress,
+    ProgressConfig,
+    Rays,
+    RaysConfig,
+    Room,
+    RoomConfig,
+    Sectors,
+    SectorsConfig,
+)
 
 REGISTRY = registry_with(fakes)
 
@@ -345,7 +354,7 @@ CASES = [
     Case("values", learner("too-wide", TooWide), "has shape (6,), expected (5,)"),
     Case("finite_after_updates", learner("exploding", Exploding), "became non-finite"),
     Case("checkpoint", learner("lossy-checkpoint", LossyCheckpoint), "the checkpoint loses values"),
-    Case("checkpoint", learner("shape-blind", ShapeBlind), "load_state_dict accepted 'q' of shape (16, 5, 2)"),
+    Case("checkpoint", learner("shape-blind", ShapeBlind), "load_state_dict with 'q' of shape (16, 5, 2) (expected (16, 5)) did not raise ValueError"),
     Case("better_than_random", learner("lazy", Lazy), "greedy episodes after 30 training rounds"),
     Case("deterministic", learner("global-init", GlobalInit), "two builds with seed 7 disagree"),
     Case("rng_isolation", learner("selector-thief", SelectorThief), "drew from the random stream of slot(s) selector"),
@@ -415,7 +424,7 @@ class TestQLearningOnArena(LearnerConformance):
         world=(REGISTRY.get("world", "arena").spec, {"scenario": "open", "max_steps": 200}),
         sensor=(REGISTRY.get("sensor", "sonar-16").spec, {}),
     )
-    skip_checks = {"better_than_random": "the open arena's goal is 8.5 m away: too far for the tiny budget"}
+    skip_checks: ClassVar = {"better_than_random": "the open arena's goal is 8.5 m away: too far for the tiny budget"}
 
 
 # ---------------------------------------------------------------- the pytest layer and the report
@@ -455,7 +464,7 @@ def test_skipped_checks_show_their_reason() -> None:
     class Skipping(WorldConformance):
         kind_name = "fake-room"
         plugins = (fakes,)
-        skip_checks = {"cast_rays": "rays are tested elsewhere"}
+        skip_checks: ClassVar = {"cast_rays": "rays are tested elsewhere"}
 
     with pytest.raises(pytest.skip.Exception, match="world 'fake-room' cast_rays: rays are tested elsewhere"):
         Skipping().test_cast_rays()

@@ -73,8 +73,8 @@ class ProcedureConfig(ComponentConfig):
     evaluate: bool = Field(True, description="after training, one greedy episode from the start")
     epsilon: float = Field(0.01, gt=0, description="Step 8: a round converges when max |dQ| < epsilon")
     stop_at_convergence: bool = Field(False, description="end training at the first converged round (Step 9)")
-    stuck_window: int = Field(100, ge=0, description="episodes without learning end as stuck when the robot stays ...")
-    stuck_radius: float = Field(0.3, gt=0, description="... within this many metres of where it was stuck_window steps before (0 window: off)")
+    stuck_window: int = Field(100, ge=0, description="episodes without learning end as stuck when the last stuck_window positions ... (0: off)")
+    stuck_radius: float = Field(0.5, gt=0, description="... all lie within this many metres of their centroid")
 
 
 class RunConfig(BaseModel):

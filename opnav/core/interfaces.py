@@ -68,10 +68,15 @@ class World(ABC):
 
 
 class SensingModel(ABC):
-    """Turns the world around the robot into a `Percept` (Sec. III-A, Fig. 3)."""
+    """Turns the world around the robot into a `Percept` (Sec. III-A, Fig. 3).
+
+    `angles` are the beams' directions relative to the heading (radians, positive = left),
+    in the order of `Percept.ranges`.
+    """
 
     min_range: float
     max_range: float
+    angles: np.ndarray
 
     @abstractmethod
     def sense(self, world: World) -> Percept:
@@ -150,6 +155,9 @@ class LearningCore(ABC):
     """Action values for a state, and their update from a transition (Sec. III-D)."""
 
     trainable: bool = True
+
+    def begin_episode(self) -> None:
+        """Called after each reset of the world, before the episode's first step."""
 
     @abstractmethod
     def values(self, state: int, percept: Percept) -> np.ndarray:

@@ -106,7 +106,7 @@ def summarize(
             "steps_first": train[0].steps if train else None,
             "steps_last": train[-1].steps if train else None,
             "first_success": next((e.episode for e in train if e.reached), None),
-            "rounds_to_converge_dq": converged_round(train, epsilon),
+            "rounds_to_converge": converged_round(train, epsilon),
             "rounds_to_converge_success": settled_round(train),
         },
     }

@@ -32,7 +32,7 @@ from opnav.core.interfaces import (
 from opnav.core.metrics import smoothness, summarize
 from opnav.core.registry import Registry
 from opnav.core.specs import NoOptions
-from opnav.core.types import EpisodeStats, Percept, Transition
+from opnav.core.types import EpisodeStats, Transition
 
 #: the stream after the slots' streams: the evaluation selector's.
 EVAL_STREAM = len(SLOTS)
@@ -107,10 +107,10 @@ def run_episode(
     learn = learn and learner.trainable
     t0 = time.perf_counter()
     pose = world.reset()
+    learner.begin_episode()
     percept = sensor.sense(world)
     state = editor.encode(percept)
     trajectory = [(pose.x, pose.y, pose.heading)]
-    last_percept: dict[int, Percept] = {}
     if learn:
         tendency.begin_round()
     steps = collisions = 0
@@ -120,7 +120,6 @@ def run_episode(
     for steps in range(1, world.max_steps + 1):
         if learn:
             tendency.observe(state, percept)
-            last_percept[state] = percept
         action = selector.select(learner.values(state, percept))
         result = world.step(action)
         next_percept = sensor.sense(world)
@@ -142,17 +141,13 @@ def run_episode(
         if result.reached:
             reached = True
             break
-        if watch_stuck and steps >= stuck_window:
-            x, y, _ = trajectory[-1 - stuck_window]
-            if math.hypot(pose.x - x, pose.y - y) < stuck_radius:
-                stuck = True
-                break
+        if watch_stuck and steps >= stuck_window and steps % 10 == 0 and _confined(trajectory, stuck_window, stuck_radius):
+            stuck = True
+            break
     extras: dict[str, Any] = {"stuck": stuck}
     if learn:
         tendency.observe(state, percept)
-        last_percept[state] = percept
-        policy = _policy(learner, selector, last_percept)
-        report = tendency.end_round(policy)
+        report = tendency.end_round(lambda s, p: selector.probabilities(learner.values(s, p)))
         for s in report.deleted:
             learner.forget(s)
         extras.update(report.stats)
@@ -173,13 +168,9 @@ def run_episode(
     return Episode(stats, trajectory)
 
 
-def _policy(
-    learner: LearningCore, selector: ActionSelector, last_percept: dict[int, Percept]
-) -> Callable[[int, Percept], np.ndarray]:
-    def policy(state: int, percept: Percept | None = None) -> np.ndarray:
-        return selector.probabilities(learner.values(state, percept or last_percept.get(state)))
-
-    return policy
+def _confined(trajectory: list[tuple[float, float, float]], window: int, radius: float) -> bool:
+    pts = np.asarray(trajectory[-window:])[:, :2]
+    return float(np.max(np.hypot(*(pts - pts.mean(axis=0)).T))) < radius
 
 
 def default_run_name(resolved: Resolved) -> str:
@@ -193,13 +184,24 @@ def optimal_length(world: World) -> float:
 
     The goal counts as reached within `goal_radius`, so the optimum ends that far short of
     the goal point. An unreachable goal refuses the world before anything is trained.
+
+    A world built from an occupancy map (an arena whose `scenario.grid` is set) is searched
+    on that grid inflated by the robot radius (`opnav.maps.occupancy.shortest_path`): the
+    visibility graph of its hundreds of rectangles would take minutes. Polygon worlds use
+    the exact `polygon_shortest_path`.
     """
     from opnav.core.errors import WorldError
-    from opnav.oracle import polygon_shortest_path
 
-    result = polygon_shortest_path(
-        world.obstacles, world.bounds, world.robot_radius, (world.start.x, world.start.y), world.goal
-    )
+    start = (world.start.x, world.start.y)
+    grid = getattr(getattr(world, "scenario", None), "grid", None)
+    if grid is not None:
+        from opnav.maps.occupancy import shortest_path
+
+        result = shortest_path(grid, world.robot_radius, start, world.goal)
+    else:
+        from opnav.oracle import polygon_shortest_path
+
+        result = polygon_shortest_path(world.obstacles, world.bounds, world.robot_radius, start, world.goal)
     if not result.reachable:
         raise WorldError(
             f"world: the goal {world.goal} cannot be reached from the start by a robot of radius "
@@ -239,17 +241,24 @@ class RunContext:
 
 
 def train(
-    resolved: Resolved, registry: Registry, reporters: tuple[Reporter, ...] = (), run_dir: Path | None = None
+    resolved: Resolved,
+    registry: Registry,
+    reporters: tuple[Reporter, ...] = (),
+    make_run_dir: Callable[[], Path] | None = None,
 ) -> Outcome:
     """Train for `procedure.episodes` rounds, then evaluate greedily (Sec. III-F, Sec. IV-B).
 
-    Every reporter sees each episode as it ends and the outcome at the end, also after
-    Ctrl-C or a failure (the summary then says `complete: false`), before the exception
-    propagates.
+    A controller that does not learn (APF) skips training: it is evaluated once. The run
+    directory, if any, is made only once the components are built and the world is known
+    to be solvable. Every reporter sees each episode as it ends and the outcome at the end,
+    also after Ctrl-C or a failure (the summary then says `complete: false`), before the
+    exception propagates.
     """
     proc = resolved.run.procedure
     comp = build(resolved, registry)
     optimal = optimal_length(comp.world)
+    run_dir = make_run_dir() if make_run_dir else None
+    rounds = proc.episodes if comp.learner.trainable else 0
     hook = registry.pm.hook
     context = RunContext(resolved, comp, run_dir)
     hook.opnav_run_start(run=context)
@@ -269,12 +278,12 @@ def train(
         hook.opnav_episode_end(run=context, stats=ep.stats)
 
     try:
-        for i in range(1, proc.episodes + 1):
+        for i in range(1, rounds + 1):
             ep = run_episode(comp, i, learn=True, **watch)
             finished(ep, "first" if i == 1 else "last")
             if proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon:
                 break
-        if proc.evaluate:
+        if proc.evaluate or not rounds:
             finished(run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch), "eval")
         complete = True
     finally:
@@ -292,12 +301,14 @@ def train(
 class RunWriter(Reporter):
     """Writes a run directory, each file atomically: episodes.jsonl after every episode."""
 
-    def __init__(self, run_dir: Path, registry: Registry) -> None:
-        self.run_dir = run_dir
+    def __init__(self, registry: Registry) -> None:
         self.registry = registry
+        self.run_dir: Path | None = None
         self.episodes: list[EpisodeStats] = []
 
     def start(self, resolved: Resolved, run_dir: Path | None) -> None:
+        assert run_dir is not None, "RunWriter needs a run directory"
+        self.run_dir = run_dir
         records.write_atomic(self.run_dir / "config.toml", records.to_toml(resolved.to_dict()))
         records.write_json(self.run_dir / "versions.json", records.versions(self.registry.distributions))
 
@@ -331,7 +342,8 @@ class RunResult:
 
 def execute(resolved: Resolved, registry: Registry, reporter: Reporter | None = None) -> RunResult:
     """Train, evaluate and write a fresh run directory under `run.out` (see `train`)."""
-    run_dir = records.make_run_dir(resolved.run.out, resolved.run.name or default_run_name(resolved))
-    reporters = (RunWriter(run_dir, registry),) + ((reporter,) if reporter else ())
-    outcome = train(resolved, registry, reporters, run_dir)
-    return RunResult(run_dir, outcome.summary, outcome.episodes)
+    writer = RunWriter(registry)
+    reporters = (writer,) + ((reporter,) if reporter else ())
+    name = resolved.run.name or default_run_name(resolved)
+    outcome = train(resolved, registry, reporters, lambda: records.make_run_dir(resolved.run.out, name))
+    return RunResult(writer.run_dir, outcome.summary, outcome.episodes)

@@ -29,8 +29,8 @@ default gains pass between the obstacles along a swinging path; a weaker repulsi
 `apf-escape` is the same field plus an escape strategy, so the two can be compared: when no
 progress towards the goal is made for `patience` steps, it follows the wall of the nearest
 obstacle (kept on a side drawn from its own random stream) until it is `leave_margin` closer
-to the goal than when the escape began, then returns to the field -- the leave rule of the
-Bug family (V. Lumelsky and A. Stepanov, Algorithmica 2, 1987).
+to the goal than it ever was while stalled, then returns to the field -- the leave rule of
+the Bug family (V. Lumelsky and A. Stepanov, Algorithmica 2, 1987).
 """
 
 from __future__ import annotations
@@ -68,10 +68,17 @@ class ApfConfig(ComponentConfig):
 class ApfEscapeConfig(ApfConfig):
     """The field, plus the wall-following escape of `apf-escape`."""
 
-    patience: int = Field(40, ge=1, description="steps: an escape begins when the goal came less than min_progress closer over this many steps")
+    patience: int = Field(
+        25,
+        ge=1,
+        description="steps: an escape begins when the goal came less than min_progress closer over this many steps "
+        "(keep it well below procedure.stuck_window, so the escape has time to carry the robot away)",
+    )
     min_progress: float = Field(0.3, gt=0, description="m of goal distance that must be gained every `patience` steps")
     follow_distance: float = Field(0.4, gt=0, description="m from the rim that wall-following keeps to the nearest obstacle")
-    leave_margin: float = Field(0.2, ge=0, description="m: the escape ends once the goal is this much closer than when it began")
+    leave_margin: float = Field(
+        0.2, ge=0, description="m: the escape ends once the goal is this much closer than it ever was in the stalled stretch"
+    )
     max_escape_steps: int = Field(400, ge=1, description="steps: an escape that has not ended by then gives up and returns to the field")
 
 
@@ -120,10 +127,8 @@ class PotentialField(LearningCore):
 class EscapingPotentialField(PotentialField):
     """`apf-escape`: the field, and a wall-following escape when progress stalls.
 
-    Stateful: each `values()` call is one control step (the runner calls it once per step).
-    A learning core is not told when an episode begins, so a new one is recognised by the
-    goal distance jumping by more than one step length between two calls, which no move
-    can do.
+    Stateful: each `values()` call is one control step (the runner calls it once per step);
+    `begin_episode()` forgets the previous episode.
     """
 
     def __init__(
@@ -132,31 +137,32 @@ class EscapingPotentialField(PotentialField):
         actions: tuple[float, ...],
         angles: np.ndarray,
         max_range: float,
-        step_length: float,
         rng: np.random.Generator,
     ) -> None:
         super().__init__(c, actions, angles, max_range)
         self.angles = np.asarray(angles, dtype=float)
         self.max_range = max_range
-        self.step_length = step_length
         self.rng = rng
         self.recent: deque[float] = deque(maxlen=c.patience + 1)
-        self.escape_from: float | None = None  # goal distance when the escape began
+        self.escape_from: float | None = None  # best goal distance before the escape began
         self.escape_steps = 0
         self.side = 1.0  # +1: obstacle kept on the right (turning left around it), -1: on the left
+
+    def begin_episode(self) -> None:
+        self.recent.clear()
+        self.escape_from = None
 
     def values(self, state: int, percept: Percept) -> np.ndarray:
         c: ApfEscapeConfig = self.c
         d = percept.target_distance
-        if self.recent and abs(d - self.recent[-1]) > self.step_length * (1.0 + 1e-9):
-            self.recent.clear()
-            self.escape_from = None
         self.recent.append(d)
         if self.escape_from is None:
             stalled = len(self.recent) == self.recent.maxlen and self.recent[0] - d < c.min_progress
             if not stalled:
                 return self.field_values(percept)
-            self.escape_from, self.escape_steps = d, 0
+            # The best distance of the stalled stretch, not the current one: the robot loops
+            # in the trap, and leaving as soon as it is back at the near end would re-enter it.
+            self.escape_from, self.escape_steps = min(self.recent), 0
             self.side = 1.0 if self.rng.random() < 0.5 else -1.0
         self.escape_steps += 1
         if d < self.escape_from - c.leave_margin or self.escape_steps > c.max_escape_steps:
@@ -186,10 +192,7 @@ def _field_inputs(name: str, context: BuildContext) -> tuple[tuple[float, ...], 
     world, sensor = context.world, context.sensor
     if world is None or sensor is None:
         raise ConfigError(f"learner {name} needs the world and the sensor to be built first")
-    angles = getattr(sensor, "angles", None)
-    if angles is None:
-        raise ConfigError(f"learner {name} needs a sensor that exposes its beam angles (`angles`, radians), e.g. sonar-16")
-    return world.actions, np.asarray(angles, dtype=float), float(sensor.max_range)
+    return world.actions, np.asarray(sensor.angles, dtype=float), float(sensor.max_range)
 
 
 def build_apf(config: ApfConfig, context: BuildContext) -> PotentialField:
@@ -204,7 +207,7 @@ def build_apf_escape(config: ApfEscapeConfig, context: BuildContext) -> Escaping
             f"learner.min_progress: {config.min_progress} m can never be gained in patience = {config.patience} "
             f"steps of {step} m; lower it below {config.patience * step:g} m"
         )
-    return EscapingPotentialField(config, actions, angles, max_range, step, context.rng)
+    return EscapingPotentialField(config, actions, angles, max_range, context.rng)
 
 
 @hookimpl

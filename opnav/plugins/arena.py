@@ -15,6 +15,7 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pymunk
@@ -29,13 +30,21 @@ from opnav.core.types import Pose, StepResult
 from opnav.geometry import distance_to_polygon, polygon_problem, signed_area
 from opnav.raycast import RayCaster, Segments
 
+if TYPE_CHECKING:
+    from opnav.maps.occupancy import OccupancyGrid
+
 _OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
 _ROBOT_CATEGORY = 0b10
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A polygon world file, in metres."""
+    """A world file, in metres: a polygon TOML file, or an occupancy map whose occupied
+    cells became merged rectangles.
+
+    `grid` is that map's occupancy grid (its cells, resolution and map-frame origin), so
+    the oracle can search it instead of the rectangles; None for polygon worlds.
+    """
 
     name: str
     description: str
@@ -46,15 +55,30 @@ class Scenario:
     goal: tuple[float, float]
     obstacles: tuple[Polygon, ...]
     source: str
+    grid: OccupancyGrid | None = None
 
 
 def shipped_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in resources.files("opnav.plugins.worlds").iterdir() if p.name.endswith(".toml"))
 
 
-def load_scenario(name_or_path: str) -> Scenario:
-    """Read and validate a world file: a shipped scenario name or a path to a TOML file."""
+def load_scenario(name_or_path: str, config: ArenaConfig | None = None) -> Scenario:
+    """Read and validate a world file: a shipped scenario name, a polygon TOML file, or an
+    occupancy map by its suffix, `.yaml`/`.yml` (ROS map_server) or `.map` (MovingAI).
+
+    `config` gives the options of map worlds (`map_resolution`, `scen`, `scen_index`; its
+    `start`/`goal` take precedence over the map's); see `opnav.maps.occupancy`.
+    """
+    from opnav.maps.occupancy import MAP_SUFFIXES, load_grid_scenario
+
+    config = config or ArenaConfig()
     path = Path(name_or_path)
+    if path.suffix.lower() in MAP_SUFFIXES:
+        return load_grid_scenario(
+            path, resolution=config.map_resolution, scen=config.scen, scen_index=config.scen_index, start=config.start, goal=config.goal
+        )
+    if config.map_resolution is not None or config.scen is not None:
+        raise WorldError(f"world.map_resolution and world.scen are for map files (.yaml, .yml, .map), not for '{name_or_path}'")
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
             raise WorldError(f"world file {path}: not found")
@@ -120,7 +144,9 @@ def parse_scenario(data: dict, source: str) -> Scenario:
 
 
 class ArenaConfig(ComponentConfig):
-    scenario: str = Field("paper", description="shipped scenario name or path to a polygon TOML file")
+    scenario: str = Field(
+        "paper", description="shipped scenario name, path to a polygon TOML file, or a map: ROS .yaml/.yml or MovingAI .map (docs/interop.md)"
+    )
     robot_radius: float = Field(0.25, gt=0, description="robot disc radius in m (paper figures: ~0.5 m across)")
     step_length: float = Field(0.1, gt=0, description="distance moved per action in m (Sec. III-B)")
     turns_deg: tuple[float, ...] = Field(
@@ -130,9 +156,14 @@ class ArenaConfig(ComponentConfig):
     )
     goal_radius: float = Field(0.3, gt=0, description="the goal is reached when the robot centre is this close (m)")
     max_steps: int = Field(1000, ge=1, description="round budget in steps (see docs/paper-mapping.md)")
-    start: tuple[float, float] | None = Field(None, description="override the scenario's start (m)")
-    goal: tuple[float, float] | None = Field(None, description="override the scenario's goal (m)")
+    start: tuple[float, float] | None = Field(None, description="override the scenario's start (m; for maps, arena frame: lower-left corner at 0, 0)")
+    goal: tuple[float, float] | None = Field(None, description="override the scenario's goal (m; for maps, arena frame)")
     start_heading_deg: float | None = Field(None, description="override the scenario's start heading (degrees)")
+    map_resolution: float | None = Field(
+        None, gt=0, description="metres per cell of a MovingAI .map world (default 1.0, so one-cell doors fit the robot); ROS maps give theirs"
+    )
+    scen: str | None = Field(None, description="MovingAI .scen file: its task scen_index gives the start and goal cells of a map world")
+    scen_index: int = Field(0, ge=0, description="task of `scen`, 0 = its first task line")
 
 
 class Arena(World):

@@ -19,6 +19,10 @@ gradient step, the quantity of Step 8's test; steps without a gradient step chan
 and return 0. A network cannot forget a single state, so Step 4's deletion (`forget`)
 leaves it unchanged.
 
+`eta` defaults to 0.9, not the tabular cores' 0.14 (set `learner.eta = 0.14` to match them):
+on the open arena with a goal 3.5 m away, after 20 rounds with `epsilon-greedy`, the greedy
+evaluation reached the goal for 5 seeds of 5 with 0.9 and for 4 of 5 with 0.14.
+
 torch is imported only when the core is built: listing components never imports it, and
 without torch building fails with one line. Runs are deterministic on CPU for a seed: the
 weights are initialised and the minibatches drawn from the core's own numpy stream (torch's
@@ -141,33 +145,44 @@ class NeuralQ(LearningCore):
         torch = self.torch = require_torch()
         torch.set_num_threads(c.threads)
         self.c, self.encoder, self.rng = c, encoder, rng
-        widths = (encoder.width, *c.hidden, n_actions)
-        self.online, self.target = self._mlp(widths), self._mlp(widths)
-        self._init_weights()
-        self.target.load_state_dict(self.online.state_dict())
+        # Plain (weight, bias) tensors rather than nn.Modules: at this size the modules' call
+        # overhead is a sizeable part of an update.
+        self.online = self._init_layers((encoder.width, *c.hidden, n_actions))
+        self.target = [(w.detach().clone(), b.detach().clone()) for w, b in self.online]
         # fused: one kernel for every parameter, the cheapest Adam step on CPU for a network this small.
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=c.learning_rate, fused=True)
+        self.optimizer = torch.optim.Adam([p for layer in self.online for p in layer], lr=c.learning_rate, fused=True)
         self.buffer = ReplayBuffer(c.buffer_size, encoder.row_width)
         self.steps = self.updates = 0
 
-    def _mlp(self, widths: tuple[int, ...]) -> torch.nn.Sequential:
-        nn = self.torch.nn
-        layers: list[Any] = []
+    def _init_layers(self, widths: tuple[int, ...]) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """torch's default Linear initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)) for weights
+        and biases, drawn from the core's own numpy stream."""
+        layers = []
         for fan_in, fan_out in pairwise(widths):
-            layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
-        return nn.Sequential(*layers[:-1])
+            bound = 1.0 / math.sqrt(fan_in)
+            w, b = (
+                self.torch.from_numpy(self.rng.uniform(-bound, bound, size=shape).astype(np.float32)).requires_grad_()
+                for shape in ((fan_out, fan_in), (fan_out,))
+            )
+            layers.append((w, b))
+        return layers
 
-    def _init_weights(self) -> None:
-        """torch's default Linear initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), drawn from our own stream."""
-        with self.torch.no_grad():
-            for layer in self.online:
-                if isinstance(layer, self.torch.nn.Linear):
-                    bound = 1.0 / math.sqrt(layer.in_features)
-                    for p in (layer.weight, layer.bias):
-                        p.copy_(self.torch.from_numpy(self.rng.uniform(-bound, bound, size=tuple(p.shape)).astype(np.float32)))
+    def _q(self, layers: list[tuple[torch.Tensor, torch.Tensor]], rows: np.ndarray) -> torch.Tensor:
+        """Q(rows, .): ReLU between the layers, linear output."""
+        linear = self.torch.nn.functional.linear
+        x = self.encoder.tensor(self.torch, rows)
+        for w, b in layers[:-1]:
+            x = linear(x, w, b).relu()
+        return linear(x, *layers[-1])
 
-    def _q(self, net: torch.nn.Sequential, rows: np.ndarray) -> torch.Tensor:
-        return net(self.encoder.tensor(self.torch, rows))
+    def _tensors(self) -> dict[str, torch.Tensor]:
+        """Every weight by its checkpoint name: `online.0.weight`, ..., `target.2.bias`."""
+        return {
+            f"{name}.{i}.{kind}": tensor
+            for name, layers in (("online", self.online), ("target", self.target))
+            for i, layer in enumerate(layers)
+            for kind, tensor in zip(("weight", "bias"), layer)
+        }
 
     def values(self, state: int, percept: Percept) -> np.ndarray:
         with self.torch.no_grad():
@@ -182,47 +197,42 @@ class NeuralQ(LearningCore):
         if self.buffer.size < max(c.warmup, c.batch_size) or self.steps % c.update_every:
             return 0.0
         obs, action, value, next_obs, done = self.buffer.sample(self.rng, c.batch_size)
+        discount = torch.from_numpy(c.eta * (1.0 - done))
         with torch.no_grad():
-            future = self._q(self.target, next_obs).max(dim=1).values
-            target = torch.from_numpy(value) + c.eta * (1.0 - torch.from_numpy(done)) * future
+            target = torch.from_numpy(value).addcmul_(discount, self._q(self.target, next_obs).amax(dim=1))
         # The transition's own row rides along in the forward pass to give Q_t(s, a) for free;
         # it is left out of the loss so the minibatch stays uniform.
-        rows = np.concatenate([obs, row])
         actions = torch.from_numpy(np.append(action, t.action))[:, None]
-        chosen = self._q(self.online, rows).gather(1, actions)[:, 0]
+        chosen = self._q(self.online, np.concatenate([obs, row])).gather(1, actions)[:, 0]
         before = float(chosen[-1].detach())
         loss = torch.nn.functional.huber_loss(chosen[:-1], target, delta=c.huber_delta)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
         self.updates += 1
-        if self.updates % c.target_sync == 0:
-            self.target.load_state_dict(self.online.state_dict())
         with torch.no_grad():
+            if self.updates % c.target_sync == 0:
+                for (tw, tb), (w, b) in zip(self.target, self.online):
+                    tw.copy_(w)
+                    tb.copy_(b)
             after = float(self._q(self.online, row)[0, t.action])
         return abs(after - before)
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """The online and target weights as plain float32 arrays (`online.0.weight`, `target.0.bias`, ...)."""
-        return {
-            f"{name}.{key}": value.detach().numpy().copy()
-            for name, net in (("online", self.online), ("target", self.target))
-            for key, value in net.state_dict().items()
-        }
+        return {key: tensor.detach().numpy().copy() for key, tensor in self._tensors().items()}
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        mine = self.state_dict()
-        if set(state) != set(mine):
-            missing, extra = sorted(set(mine) - set(state)), sorted(set(state) - set(mine))
+        tensors = self._tensors()
+        if set(state) != set(tensors):
+            missing, extra = sorted(set(tensors) - set(state)), sorted(set(state) - set(tensors))
             raise ValueError(f"neural-q checkpoint: missing {missing or 'nothing'}, unexpected {extra or 'nothing'}")
         for key, value in state.items():
-            if np.shape(value) != mine[key].shape:
-                raise ValueError(f"neural-q checkpoint: {key} has shape {np.shape(value)}, expected {mine[key].shape}")
-        for name, net in (("online", self.online), ("target", self.target)):
-            prefix = f"{name}."
-            net.load_state_dict(
-                {k[len(prefix):]: self.torch.from_numpy(np.asarray(v, dtype=np.float32).copy()) for k, v in state.items() if k.startswith(prefix)}
-            )
+            if np.shape(value) != tuple(tensors[key].shape):
+                raise ValueError(f"neural-q checkpoint: {key} has shape {np.shape(value)}, expected {tuple(tensors[key].shape)}")
+        with self.torch.no_grad():
+            for key, tensor in tensors.items():
+                tensor.copy_(self.torch.from_numpy(np.asarray(state[key], dtype=np.float32)))
 
 
 def build_neural_q(config: NeuralQConfig, context: BuildContext) -> NeuralQ:
@@ -238,9 +248,7 @@ def build_neural_q(config: NeuralQConfig, context: BuildContext) -> NeuralQ:
         world, sensor = context.world, context.sensor
         if world is None or sensor is None:
             raise ConfigError("learner neural-q with input = 'percept' needs the world and the sensor")
-        # The sensing interface does not say how many beams a percept holds; reading one tells.
-        world.reset()
-        n_ranges = len(sensor.sense(world).ranges)
+        n_ranges = len(sensor.angles)
         x0, y0, x1, y1 = world.bounds
         scale = config.distance_scale or math.hypot(x1 - x0, y1 - y0)
         encoder = PerceptInput(n_ranges, sensor.max_range, scale)

@@ -1,1 +1,76 @@
-"""(being written)"""
+"""The `opnav sweep` command: run an ablation sweep file, resumably, then aggregate it."""
+
+from __future__ import annotations
+
+import click
+
+from opnav.core.hookspecs import hookimpl
+
+
+@click.command("sweep")
+@click.argument("sweep_file", metavar="SWEEP.toml", type=click.Path(dir_okay=False))
+@click.option("--out", default=None, help="Sweep directory (default: the file's sweep.out, else runs/<name>).")
+@click.option("--backend", default="local", show_default=True, type=click.Choice(["local", "serial", "ray"]), help="Where runs execute.")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Parallel runs (default: CPU count).")
+@click.option("--address", default=None, help="Ray cluster address (--backend ray; default: start a local one).")
+@click.option("--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Retries of a run whose worker died.")
+@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Replace the file's seeds by seeds 0..N-1.")
+@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training rounds of the base.")
+@click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set a base option, e.g. world.max_steps=30.")
+@click.option("--dry-run", is_flag=True, help="Validate and list the runs; run nothing.")
+@click.option("-q", "--quiet", is_flag=True, help="No line per finished run.")
+def sweep(
+    sweep_file: str,
+    out: str | None,
+    backend: str,
+    workers: int | None,
+    address: str | None,
+    retries: int,
+    seeds: int | None,
+    episodes: int | None,
+    overrides: tuple[str, ...],
+    dry_run: bool,
+    quiet: bool,
+) -> None:
+    """Run every point of SWEEP.toml over its seeds; finished runs are skipped.
+
+    Writes SWEEP_OUT/runs/<id>/ per run (written by this process only, summary.json last),
+    then aggregate.csv and aggregate.json. Ctrl-C keeps every finished run; run the same
+    command again to resume. Exit status: 0 when every run finished, 1 when some failed,
+    2 for a bad sweep file, 130 after Ctrl-C.
+    """
+    from rich.console import Console
+
+    from opnav.core.errors import OpnavError
+    from opnav.core.registry import get_registry
+    from opnav.sweep import aggregate
+    from opnav.sweep.backends import make_backend
+    from opnav.sweep.design import load_plan
+    from opnav.sweep.engine import is_finished, run_sweep
+
+    console = Console()
+    registry = get_registry()
+    plan = load_plan(sweep_file, registry, out=out, seeds=seeds, overrides=overrides, episodes=episodes)
+    runner = make_backend(backend, workers, retries, address)
+    if dry_run:
+        for point in plan.points:
+            for run in point.runs:
+                state = "finished" if is_finished(plan.run_dir(run)) else "to run"
+                click.echo(f"{run.id}  {point.label}  seed {run.seed}  {state}")
+        click.echo(f"{len(plan.runs)} runs in {len(plan.points)} points; sweep directory {plan.out}")
+        return
+    # Workers rebuild the registry the way get_registry() built this one.
+    outcome = run_sweep(plan, runner, registry, console=console, quiet=quiet, load_entry_points=True)
+    agg = aggregate.aggregate(plan.out)
+    aggregate.print_aggregate(agg, console)
+    csv_path, json_path = aggregate.write_aggregate(plan.out, agg)
+    console.print(f"wrote {csv_path} and {json_path} ({outcome.written} runs run now, {outcome.skipped} found finished)")
+    if outcome.failures:
+        first_id, first = next(iter(outcome.failures.items()))
+        raise OpnavError(f"{len(outcome.failures)} run(s) failed, e.g. {first_id}: {first}; rerun to retry them")
+
+
+@hookimpl
+def opnav_register_commands(cli: click.Group) -> None:
+    """Add `sweep` to the `opnav` command group."""
+    cli.add_command(sweep)

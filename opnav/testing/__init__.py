@@ -39,17 +39,7 @@ from opnav.testing.checks import (
     checks_for,
     run_check,
     run_checks,
-)
-
-_PYTEST_CLASSES = (
-    "Conformance",
-    "WorldConformance",
-    "SensorConformance",
-    "StateEditorConformance",
-    "TendencyConformance",
-    "EvaluatorConformance",
-    "LearnerConformance",
-    "SelectorConformance",
+    validate_skips,
 )
 
 __all__ = [
@@ -58,10 +48,18 @@ __all__ = [
     "Check",
     "CheckFailed",
     "CheckResult",
+    "Conformance",
     "ConformanceError",
+    "EvaluatorConformance",
+    "LearnerConformance",
     "NotApplicable",
     "Report",
+    "SelectorConformance",
+    "SensorConformance",
+    "StateEditorConformance",
     "Subject",
+    "TendencyConformance",
+    "WorldConformance",
     "check_component",
     "check_evaluator",
     "check_learner",
@@ -76,8 +74,10 @@ __all__ = [
     "run_check",
     "run_checks",
     "subject_for",
-    *_PYTEST_CLASSES,
+    "validate_skips",
 ]
+
+_PYTEST_CLASSES = frozenset(name for name in __all__ if name.endswith("Conformance"))
 
 
 def __getattr__(name: str) -> Any:

@@ -24,7 +24,7 @@ from opnav.core.registry import Registry
 from opnav.core.runner import Components, slot_streams
 from opnav.core.specs import ComponentConfig, ComponentSpec, NoOptions
 from opnav.core.types import Percept, Pose, StepResult, Transition
-import opnav.testing.fakes as fakes
+from opnav.testing import fakes
 
 #: kind -> slot, the inverse of `opnav.core.config.SLOTS`.
 SLOT_OF: dict[str, str] = {kind: slot for slot, kind in SLOTS.items()}

@@ -15,6 +15,7 @@ module leaves every other module's draws unchanged) nor numpy's or Python's glob
 
 from __future__ import annotations
 
+import inspect
 import math
 import numbers
 import random
@@ -46,7 +47,15 @@ from opnav.core.registry import Registry
 from opnav.core.runner import run_episode, slot_streams
 from opnav.core.specs import _NAME, KINDS, ComponentSpec, LearnerSpec, NoOptions
 from opnav.core.types import Percept, Pose, StepResult
-from opnav.testing.bench import KIT_SEED, Rig, Subject, boundary_percepts, shared_registry, transitions, walk
+from opnav.testing.bench import (
+    KIT_SEED,
+    Rig,
+    Subject,
+    boundary_percepts,
+    shared_registry,
+    transitions,
+    walk,
+)
 
 
 class CheckFailed(AssertionError):
@@ -124,7 +133,8 @@ class Check:
 
     @property
     def doc(self) -> str:
-        return (self.func.__doc__ or "").strip().splitlines()[0]
+        """The first paragraph of the check function's docstring, on one line."""
+        return " ".join(inspect.getdoc(self.func).split("\n\n")[0].split())
 
     def applies_to(self, kind: str) -> bool:
         return not self.kinds or kind in self.kinds
@@ -174,7 +184,7 @@ def run_check(check_: Check, subject: Subject, *, skip_checks: Mapping[str, str]
         return CheckResult(check_.name, "skipped", str(exc), time.perf_counter() - t0)
     except CheckFailed as exc:
         return CheckResult(check_.name, "failed", str(exc), time.perf_counter() - t0, exc)
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - whatever the component raises is the finding
         text = str(exc).strip()
         detail = f": {text.splitlines()[0]}" if text else ""
         return CheckResult(check_.name, "failed", f"raised {type(exc).__name__}{detail}", time.perf_counter() - t0, exc)
@@ -238,6 +248,17 @@ check_selector = _kind_checker("selector")
 
 def fail(message: str) -> NoReturn:
     raise CheckFailed(message)
+
+
+def expect_raise(expected: type[Exception], what: str, call: Callable[..., object], *args: Any) -> None:
+    """Fail unless `call(*args)` raises `expected`."""
+    try:
+        call(*args)
+    except expected:
+        return
+    except Exception as exc:  # noqa: BLE001 - any other exception is the finding
+        fail(f"{what} raised {type(exc).__name__}, expected {expected.__name__}")
+    fail(f"{what} did not raise {expected.__name__}")
 
 
 def _finite(x: Any) -> bool:
@@ -406,10 +427,7 @@ def check_spec(subject: Subject) -> None:
         fail(f"the options as written to config.toml do not validate again: {format_error(exc, kind, model, spec.name)}")
     if again != config:
         fail(f"options change in a JSON round trip: {config!r} -> {again!r}")
-    try:
-        model.model_json_schema()
-    except Exception as exc:
-        fail(f"config {model.__name__}.model_json_schema() raised {type(exc).__name__}: {exc}")
+    model.model_json_schema()  # `opnav config schema` needs it; run_check reports what it raises
     if isinstance(spec, LearnerSpec) and spec.selector is not None and spec.selector not in subject.registry.names("selector"):
         fail(f"preferred selector '{spec.selector}' is not registered")
 
@@ -528,14 +546,7 @@ def check_world_invalid_action(subject: Subject) -> None:
     w = _world(subject)
     pose = w.reset()
     for action in (-1, w.n_actions, w.n_actions + 7):
-        try:
-            w.step(action)
-        except ValueError:
-            pass
-        except Exception as exc:
-            fail(f"step({action}) with {w.n_actions} actions raised {type(exc).__name__}, expected ValueError")
-        else:
-            fail(f"step({action}) with {w.n_actions} actions did not raise ValueError")
+        expect_raise(ValueError, f"step({action}) with {w.n_actions} actions", w.step, action)
         if w.pose != pose:
             fail(f"the rejected step({action}) moved the robot from {pose} to {w.pose}")
 
@@ -544,14 +555,7 @@ def check_world_invalid_action(subject: Subject) -> None:
 def check_world_step_before_reset(subject: Subject) -> None:
     """step() and pose before the first reset() raise RuntimeError."""
     for what, call in (("step(0)", lambda w: w.step(0)), ("pose", lambda w: w.pose)):
-        w = _world(subject)
-        try:
-            call(w)
-        except RuntimeError:
-            continue
-        except Exception as exc:
-            fail(f"{what} before reset() raised {type(exc).__name__}, expected RuntimeError")
-        fail(f"{what} before reset() did not raise RuntimeError")
+        expect_raise(RuntimeError, f"{what} before reset()", call, _world(subject))
 
 
 @check("close_twice", "world")
@@ -724,13 +728,8 @@ def check_learner_checkpoint(subject: Subject) -> None:
             fail(f"values({t.state}, ...) after the round trip are {b.tolist()}, {what} {a.tolist()}: the checkpoint loses values")
     for key, value in saved.items():
         bad = {**saved, key: np.zeros((*value.shape, 2))}
-        try:
-            subject.build(5).subject.load_state_dict(bad)
-        except ValueError:
-            continue
-        except Exception as exc:
-            fail(f"load_state_dict with {key!r} of the wrong shape raised {type(exc).__name__}, expected ValueError")
-        fail(f"load_state_dict accepted {key!r} of shape {bad[key].shape} (expected {value.shape}) without a ValueError")
+        what = f"load_state_dict with {key!r} of shape {bad[key].shape} (expected {value.shape})"
+        expect_raise(ValueError, what, subject.build(5).subject.load_state_dict, bad)
 
 
 @check("better_than_random", "learner", slow=True)

@@ -23,7 +23,13 @@ from typing import Any, ClassVar
 import pytest
 
 from opnav.testing.bench import Bench, Subject, shared_registry, subject_for
-from opnav.testing.checks import Check, CheckFailed, checks_for, run_check, validate_skips
+from opnav.testing.checks import (
+    Check,
+    CheckFailed,
+    checks_for,
+    run_check,
+    validate_skips,
+)
 
 
 class Conformance:

@@ -24,8 +24,24 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import BuildContext, Evaluator, SensingModel, StateEditor, TendencyCell, TendencyReport, World
-from opnav.core.specs import ComponentConfig, EvaluatorSpec, NoOptions, SensorSpec, StateEditorSpec, TendencySpec, WorldSpec
+from opnav.core.interfaces import (
+    BuildContext,
+    Evaluator,
+    SensingModel,
+    StateEditor,
+    TendencyCell,
+    TendencyReport,
+    World,
+)
+from opnav.core.specs import (
+    ComponentConfig,
+    EvaluatorSpec,
+    NoOptions,
+    SensorSpec,
+    StateEditorSpec,
+    TendencySpec,
+    WorldSpec,
+)
 from opnav.core.types import Percept, Pose, StepResult
 
 # ---------------------------------------------------------------- world

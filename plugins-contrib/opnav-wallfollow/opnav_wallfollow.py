@@ -14,11 +14,14 @@ scores each action by how close its turn comes to the heading the controller wan
   Algorithmica 2, 1987): it stops the robot leaving the boundary where it started, which
   is what traps a pure go-to-goal controller in a concave obstacle.
 
-Everything comes from the percept: "clear" means every beam within `cone_deg` of the target
-bearing reads more than the lesser of the target distance and `lookahead` (sensors that
-expose their beam angles as `angles`, such as sonar-16), or the left / front / right group
-that contains the bearing does (other sensors); the wall distance is that side's group
-reading. The robot has no odometry, so Bug2's M-line is replaced by the distance rule.
+Everything comes from the percept and the sensor's beam angles (`angles`, radians, in the
+order of `Percept.ranges`; sonar-16 exposes them): the way towards the target is clear when
+every beam within `cone_deg` of the target bearing reads more than the lesser of the target
+distance and `lookahead`. The boundary is followed along the tangent at the nearest beam,
+bent towards or away from it by the error to `wall_distance`; a boundary that falls
+farther than `wall_distance + lookahead` is let go. The robot has no odometry, so Bug2's
+M-line is replaced by the distance rule. A blocked move leaves the target distance exactly
+unchanged, which no free move does: that is the controller's bumper.
 
 The controller is stateful: each `values()` call is one control step (the runner calls it
 once per step). A learning core is not told when an episode begins, so a new one is
@@ -37,7 +40,7 @@ from pydantic import Field
 
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector, BuildContext, LearningCore, SensingModel
+from opnav.core.interfaces import ActionSelector, BuildContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Transition
 
@@ -50,11 +53,10 @@ LEFT, RIGHT = 1.0, -1.0
 class WallFollowConfig(ComponentConfig):
     side: Literal["left", "right", "auto"] = Field(
         "auto",
-        description="side the obstacle is kept on while following; auto: turn towards the target's side "
-        "(towards the more open side when the target is dead ahead)",
+        description="side the obstacle is kept on while following; auto: the side where obstacles are nearer "
+        "when it is met (the robot turns towards the more open side)",
     )
-    clearance: float = Field(0.5, gt=0, description="m from the rim: an obstacle nearer than this ahead blocks the way")
-    lookahead: float = Field(1.0, gt=0, description="m: the way towards the target is clear when nothing is nearer than this (or than the target)")
+    lookahead: float = Field(1.0, gt=0, description="m from the rim: the way towards the target is clear when nothing is nearer (or the target is)")
     cone_deg: float = Field(25.0, gt=0, le=90, description="half-width in degrees of the cone around the target bearing that must be clear")
     wall_distance: float = Field(0.4, gt=0, description="m from the rim kept to the followed boundary")
     gain: float = Field(1.5, gt=0, description="rad per m of wall-distance error: how hard the robot steers back to wall_distance")
@@ -71,14 +73,13 @@ class WallFollow(LearningCore):
 
     trainable = False
 
-    def __init__(self, c: WallFollowConfig, actions: tuple[float, ...], step_length: float, sensor: SensingModel) -> None:
+    def __init__(self, c: WallFollowConfig, actions: tuple[float, ...], step_length: float, angles: np.ndarray) -> None:
         self.c = c
         self.actions = np.asarray(actions, dtype=float)
         self.step_length = step_length
-        angles = getattr(sensor, "angles", None)
-        self.angles = None if angles is None else np.asarray(angles, dtype=float)
+        self.angles = angles
         self.cone = math.radians(c.cone_deg)
-        self.side = 0.0  # 0: going to the goal; LEFT / RIGHT: following, obstacle on that side
+        self.side = 0.0  # 0: going to the goal; LEFT / RIGHT: following, the obstacle on that side
         self.hit_distance = math.inf
         self.last_distance: float | None = None
 
@@ -87,54 +88,51 @@ class WallFollow(LearningCore):
 
     def wanted(self, p: Percept) -> float:
         """The turn (radians, positive left) of this control step; updates the mode."""
-        d = p.target_distance
-        if self.last_distance is not None and abs(d - self.last_distance) > 1.5 * self.step_length:
-            self.side = 0.0  # a new episode
+        d, last = p.target_distance, self.last_distance
+        if last is not None and abs(d - last) > 1.5 * self.step_length:
+            self.side, last = 0.0, None  # a new episode
         self.last_distance = d
-        clear = self.clear_towards(p)
-        if self.side and clear and d < self.hit_distance - self.c.leave_margin:
-            self.side = 0.0
+        bumped = last is not None and d == last
+        ranges = np.asarray(p.ranges, dtype=float)
+        towards = np.abs(wrap(self.angles - p.target_bearing)) <= self.cone
+        clear = not bumped and bool(np.all(ranges[towards] > min(d, self.c.lookahead)))
+        nearest = int(ranges.argmin())
+        if self.side:
+            closer = d < self.hit_distance - self.c.leave_margin
+            lost = ranges[nearest] > self.c.wall_distance + self.c.lookahead
+            if (clear and closer) or lost:
+                self.side = 0.0
         if not self.side:
             if clear:
                 return p.target_bearing
-            self.side, self.hit_distance = self.choose_side(p), d
-        return self.follow(p)
+            self.side, self.hit_distance = self.choose_side(ranges), d
+        # The tangent at the nearest beam, obstacle on `side`, bent towards it when too far
+        # and away from it, as far as it goes, after a bump.
+        error = -math.inf if bumped else ranges[nearest] - self.c.wall_distance
+        bend = float(np.clip(self.c.gain * error, -math.pi / 4, math.pi / 4))
+        return float(wrap(self.angles[nearest] - self.side * (math.pi / 2 - bend)))
 
-    def clear_towards(self, p: Percept) -> bool:
-        """Whether nothing lies nearer than min(target distance, lookahead) towards the target."""
-        need = min(p.target_distance, self.c.lookahead)
-        if self.angles is not None and len(self.angles) == len(p.ranges):
-            near = np.abs(wrap(self.angles - p.target_bearing)) <= self.cone
-            return bool(near.any()) and float(np.min(np.asarray(p.ranges)[near])) > need
-        b = p.target_bearing
-        group = p.front if abs(b) <= self.cone else (p.left if b > 0 else p.right)
-        return group > need
-
-    def choose_side(self, p: Percept) -> float:
-        """The side to keep the obstacle on: turning towards the target keeps it on the other."""
+    def choose_side(self, ranges: np.ndarray) -> float:
+        """The side to keep the obstacle on: in auto, the side where obstacles are nearer, so
+        the robot turns towards the more open one."""
         if self.c.side != "auto":
             return LEFT if self.c.side == "left" else RIGHT
-        if abs(p.target_bearing) > self.cone / 2:
-            return RIGHT if p.target_bearing > 0 else LEFT
-        return RIGHT if p.left >= p.right else LEFT
-
-    def follow(self, p: Percept) -> float:
-        """Turn away from the wall when blocked ahead, else steer to hold `wall_distance`."""
-        away = -self.side
-        if p.front < self.c.clearance:
-            return away * math.pi / 2
-        wall = p.left if self.side == LEFT else p.right
-        error = wall - self.c.wall_distance  # > 0: too far, turn towards the wall
-        return float(np.clip(self.c.gain * error, -math.pi / 4, math.pi / 4)) * self.side
+        left = np.min(ranges[self.angles > 0], initial=math.inf)
+        right = np.min(ranges[self.angles < 0], initial=math.inf)
+        return LEFT if left < right else RIGHT
 
     def update(self, transition: Transition, selector: ActionSelector) -> float:
         return 0.0
 
 
 def build_wall_follow(config: WallFollowConfig, context: BuildContext) -> WallFollow:
-    if context.world is None or context.sensor is None:
+    world, sensor = context.world, context.sensor
+    if world is None or sensor is None:
         raise ConfigError("learner wall-follow needs the world and the sensor to be built first")
-    return WallFollow(config, context.world.actions, context.world.step_length, context.sensor)
+    angles = getattr(sensor, "angles", None)
+    if angles is None:
+        raise ConfigError("learner wall-follow needs a sensor that exposes its beam angles (`angles`, radians), e.g. sonar-16")
+    return WallFollow(config, world.actions, world.step_length, np.asarray(angles, dtype=float))
 
 
 @hookimpl

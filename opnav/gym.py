@@ -1,0 +1,134 @@
+"""A Gymnasium environment over an opnav world: `opnav/Arena-v0`.
+
+The environment composes a run exactly as `opnav run` does (defaults <- a config dict or
+TOML file <- `-o` style overrides, validated by `opnav.core.config.resolve`) and builds it
+with the runner's per-slot seed streams. Of the paper's Fig. 2 it uses the world, the
+sensing model, optionally the state editor, and the evaluator; the learning core and the
+selectors are the agent's business.
+
+- actions: `Discrete(world.n_actions)`, the world's turns (the arena's a1..a5);
+- observations, `observation="percept"` (default): a float32 `Box` of the sensor's raw
+  ranges (16 for `sonar-16`, within [min_range, max_range] m), the target distance (within
+  [0, the arena's diagonal] m) and the sine and cosine of the target bearing;
+  `observation="state"`: `Discrete(n_states)`, the state editor's index (Table I);
+- reward: the evaluator's V for each transition (eq. 2-6 for `paper`);
+- `terminated` when the goal is reached, `truncated` after `world.max_steps` steps;
+- `reset(seed=s)` rebuilds the components from root seed s (the run's `seed` until then),
+  so every slot's random stream restarts as in a run with that seed.
+
+Gymnasium is an optional extra, imported by this module only (never by `import opnav`)::
+
+    import gymnasium
+    from opnav.gym import register
+    env = gymnasium.make(register(), config="run.toml", overrides=["world.scenario=open"])
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from opnav.core import config as cfg
+from opnav.core.config import Resolved
+from opnav.core.registry import Registry, get_registry
+from opnav.core.runner import Components, build
+from opnav.core.types import Percept
+
+__all__ = ["ENV_ID", "OpnavEnv", "register", "resolve_config"]
+
+ENV_ID = "opnav/Arena-v0"
+
+Observation = Literal["percept", "state"]
+
+
+def register() -> str:
+    """Register `ENV_ID` with gymnasium, once; returns the id for `gymnasium.make`."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="opnav.gym:OpnavEnv")
+    return ENV_ID
+
+
+def resolve_config(
+    config: Mapping[str, Any] | str | Path | None = None, overrides: Sequence[str] = (), registry: Registry | None = None
+) -> Resolved:
+    """A run config as `opnav run` composes it: a dict or TOML path, then `KEY=VALUE` overrides."""
+    data = cfg.load_toml(config) if isinstance(config, (str, Path)) else dict(config or {})
+    return cfg.resolve(cfg.compose(data, None, tuple(overrides)), registry or get_registry())
+
+
+class OpnavEnv(gymnasium.Env):
+    """One composed opnav world as a Gymnasium environment (see the module docstring)."""
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(
+        self,
+        config: Mapping[str, Any] | str | Path | None = None,
+        overrides: Sequence[str] = (),
+        observation: Observation = "percept",
+        registry: Registry | None = None,
+    ) -> None:
+        if observation not in ("percept", "state"):
+            raise ValueError(f"observation must be 'percept' or 'state' (got {observation!r})")
+        self.registry = registry or get_registry()
+        self.resolved = resolve_config(config, overrides, self.registry)
+        self.observation = observation
+        self.components = self._build(self.resolved.run.seed)
+        world, sensor = self.components.world, self.components.sensor
+        self.action_space = spaces.Discrete(world.n_actions)
+        if observation == "state":
+            self.observation_space = spaces.Discrete(self.components.state_editor.n_states)
+        else:
+            world.reset()
+            beams = len(sensor.sense(world).ranges)
+            x0, y0, x1, y1 = world.bounds
+            low = [sensor.min_range] * beams + [0.0, -1.0, -1.0]
+            high = [sensor.max_range] * beams + [math.hypot(x1 - x0, y1 - y0), 1.0, 1.0]
+            self.observation_space = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
+        self._percept: Percept | None = None
+        self._steps = 0
+
+    def _build(self, seed: int) -> Components:
+        run = self.resolved.run.model_copy(update={"seed": seed})
+        return build(Resolved(run, self.resolved.components), self.registry)
+
+    def _observe(self, percept: Percept) -> np.ndarray | int:
+        if self.observation == "state":
+            return int(self.components.state_editor.encode(percept))
+        bearing = percept.target_bearing
+        return np.array([*percept.ranges, percept.target_distance, math.sin(bearing), math.cos(bearing)], dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self.components.world.close()
+            self.components = self._build(seed)
+        world = self.components.world
+        pose = world.reset()
+        self._percept = self.components.sensor.sense(world)
+        self._steps = 0
+        return self._observe(self._percept), {"pose": (pose.x, pose.y, pose.heading)}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self._percept is None:
+            raise RuntimeError("opnav env: step() before reset()")
+        c = self.components
+        result = c.world.step(int(action))
+        percept = c.sensor.sense(c.world)
+        reward = float(c.evaluator.evaluate(self._percept, percept, result))
+        self._percept = percept
+        self._steps += 1
+        terminated = result.reached
+        truncated = not terminated and self._steps >= c.world.max_steps
+        pose = result.pose
+        info = {"pose": (pose.x, pose.y, pose.heading), "collided": result.collided, "is_success": result.reached}
+        return self._observe(percept), reward, terminated, truncated, info
+
+    def close(self) -> None:
+        self.components.world.close()

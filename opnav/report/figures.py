@@ -1,0 +1,222 @@
+"""The report's figures, drawn with matplotlib's object API on the Agg canvas.
+
+No pyplot: figures are plain `Figure` objects, so nothing global (backend, current figure)
+is touched and a report can be built inside any program. Each function returns the encoded
+image (PNG, or GIF for the animation).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.animation import PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon, Rectangle
+
+from opnav.core.interfaces import World
+from opnav.sweep.aggregate import mean_ci
+
+Trajectory = Sequence[Sequence[float]]
+
+#: trajectory key in trajectory.json -> panel title.
+PANELS = {"first": "first round", "last": "last round", "eval": "greedy episode"}
+COLORS = {"first": "tab:orange", "last": "tab:blue", "eval": "tab:green"}
+DPI = 100
+
+
+def _figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _png(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def _train(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [e for e in episodes if e["phase"] == "train"]
+
+
+# ---------------------------------------------------------------- one run
+
+
+def steps_per_round(episodes: Sequence[dict[str, Any]], max_steps: int | None) -> bytes:
+    """Steps (filled: reached the goal) and collisions per training round; the greedy episode dashed."""
+    train = _train(episodes)
+    evals = [e for e in episodes if e["phase"] == "eval"]
+    fig = _figure(7, 4.2)
+    ax_steps, ax_coll = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+    x = [e["episode"] for e in train]
+    ax_steps.plot(x, [e["steps"] for e in train], color="tab:blue", lw=1)
+    for reached, face in ((True, "tab:blue"), (False, "white")):
+        pts = [(e["episode"], e["steps"]) for e in train if e["reached"] == reached]
+        if pts:
+            label = "reached the goal" if reached else "did not reach the goal"
+            ax_steps.scatter(*zip(*pts), facecolor=face, edgecolor="tab:blue", zorder=3, label=label)
+    if evals:
+        ev = evals[-1]
+        state = "reached" if ev["reached"] else "not reached"
+        ax_steps.axhline(ev["steps"], color="tab:green", ls="--", label=f"greedy episode ({state})")
+    if max_steps:
+        ax_steps.axhline(max_steps, color="0.6", ls=":", lw=1, label="round budget")
+    ax_steps.set_ylabel("steps")
+    ax_steps.set_title("steps per round")
+    ax_steps.legend(fontsize="small", loc="best")
+    ax_coll.bar(x, [e["collisions"] for e in train], color="tab:red")
+    ax_coll.set_ylabel("collisions")
+    ax_coll.set_xlabel("training round")
+    return _png(fig)
+
+
+def entropy_per_round(episodes: Sequence[dict[str, Any]], n_actions: int | None) -> bytes | None:
+    """Mean state entropy per training round (eq. 1); None when the run recorded none."""
+    train = [e for e in _train(episodes) if e.get("entropy") is not None]
+    if not train:
+        return None
+    fig = _figure(7, 3.2)
+    ax = fig.subplots()
+    x = [e["episode"] for e in train]
+    ax.plot(x, [e["entropy"] for e in train], marker="o", label="states met in the round")
+    if any(e.get("entropy_visited") is not None for e in train):
+        ax.plot(x, [e.get("entropy_visited") for e in train], marker=".", ls="--", label="active states met so far")
+    if n_actions:
+        ax.axhline(math.log2(n_actions), color="0.6", ls=":", label=f"maximum, log2({n_actions})")
+    ax.set_xlabel("training round")
+    ax.set_ylabel("entropy (bits)")
+    ax.set_title("entropy per round")
+    ax.legend(fontsize="small")
+    return _png(fig)
+
+
+def draw_world(ax: Any, world: World | None) -> None:
+    """Obstacles, walls, start and goal disc on `ax`, in metres."""
+    if world is None:
+        ax.set_aspect("equal")
+        return
+    x0, y0, x1, y1 = world.bounds
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="0.2", lw=1.5))
+    for poly in world.obstacles:
+        ax.add_patch(Polygon(poly, closed=True, fc="0.65", ec="0.35"))
+    ax.add_patch(Circle(world.goal, world.goal_radius, fc="tab:green", alpha=0.35, ec="tab:green"))
+    ax.plot([world.start.x], [world.start.y], marker="s", color="k", ms=5)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+
+
+def trajectories(trajs: dict[str, Trajectory], world: World | None) -> bytes:
+    """The first and last training rounds and the greedy episode, one panel each, on the world."""
+    keys = [k for k in PANELS if k in trajs]
+    fig = _figure(4.2 * len(keys), 3.6)
+    axes = np.atleast_1d(fig.subplots(1, len(keys)))
+    for ax, key in zip(axes, keys):
+        draw_world(ax, world)
+        pts = np.asarray(trajs[key], dtype=float)
+        ax.plot(pts[:, 0], pts[:, 1], color=COLORS[key], lw=1)
+        ax.plot(pts[-1, 0], pts[-1, 1], marker="o", color=COLORS[key])
+        ax.set_title(f"{PANELS[key]} ({len(pts) - 1} steps)")
+        ax.set_xlabel("x (m)")
+    axes[0].set_ylabel("y (m)")
+    return _png(fig)
+
+
+def animation(traj: Trajectory, world: World | None, robot_radius: float, frames: int = 80, fps: int = 12) -> bytes:
+    """A GIF of one episode: the robot disc, its heading and its trail, `frames` frames at most."""
+    pts = np.asarray(traj, dtype=float)
+    stride = max(1, math.ceil(len(pts) / frames))
+    indices = [*range(0, len(pts), stride)]
+    if indices[-1] != len(pts) - 1:
+        indices.append(len(pts) - 1)
+    fig = _figure(5.6, 4.2)
+    ax = fig.subplots()
+    draw_world(ax, world)
+    ax.set_title("greedy episode")
+    (trail,) = ax.plot([], [], color="tab:green", lw=1)
+    robot = ax.add_patch(Circle((pts[0, 0], pts[0, 1]), robot_radius, fc="tab:blue", ec="k"))
+    (heading,) = ax.plot([], [], color="k", lw=1.5)
+    label = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize="small")
+    writer = PillowWriter(fps=fps)
+    # PillowWriter writes to a path; write it beside nothing we keep, then hand back bytes.
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "episode.gif"
+        with writer.saving(fig, str(path), dpi=70):
+            for i in indices:
+                x, y, h = pts[i]
+                trail.set_data(pts[: i + 1, 0], pts[: i + 1, 1])
+                robot.center = (x, y)
+                reach = 2 * robot_radius
+                heading.set_data([x, x + reach * math.cos(h)], [y, y + reach * math.sin(h)])
+                label.set_text(f"step {i}")
+                writer.grab_frame()
+        return path.read_bytes()
+
+
+# ---------------------------------------------------------------- a sweep
+
+
+def ablation_bars(agg: dict[str, Any]) -> bytes:
+    """One panel per metric: each point's mean with its 95% interval; the base in orange."""
+    metrics = agg["metrics"]
+    points = agg["points"]
+    cols = 4
+    rows = math.ceil(len(metrics) / cols)
+    fig = _figure(3.6 * cols, 0.9 + 0.32 * len(points) * rows + 0.6 * rows)
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharey=True)).ravel()
+    labels = [p["label"] for p in points]
+    y = np.arange(len(points))
+    for ax, (key, title) in zip(axes, metrics.items()):
+        stats = [p["metrics"][key] for p in points]
+        means = [s["mean"] if s["mean"] is not None else np.nan for s in stats]
+        lo = [s["mean"] - s["ci_low"] if s["ci_low"] is not None else 0 for s in stats]
+        hi = [s["ci_high"] - s["mean"] if s["ci_high"] is not None else 0 for s in stats]
+        colors = ["tab:orange" if not p["levels"] else "tab:blue" for p in points]
+        ax.barh(y, means, xerr=[lo, hi], color=colors, capsize=3, ecolor="k")
+        if all(s["mean"] is None for s in stats):
+            ax.text(0.5, 0.5, "no run has this metric", transform=ax.transAxes, ha="center", color="0.4")
+        ax.set_title(title, fontsize="small")
+        ax.tick_params(labelsize="small")
+    for ax in axes[len(metrics):]:
+        ax.set_visible(False)
+    for ax in axes[::cols]:
+        ax.set_yticks(y, labels)
+    axes[0].invert_yaxis()
+    return _png(fig)
+
+
+def learning_curves(curves: dict[str, list[list[dict[str, Any]]]]) -> bytes:
+    """Steps and entropy per training round, mean over seeds with a 95% band, one line per point."""
+    fig = _figure(11, 4)
+    ax_steps, ax_h = fig.subplots(1, 2)
+    for label, runs in curves.items():
+        for ax, key in ((ax_steps, "steps"), (ax_h, "entropy")):
+            by_round: dict[int, list[float]] = {}
+            for episodes in runs:
+                for e in _train(episodes):
+                    if e.get(key) is not None:
+                        by_round.setdefault(e["episode"], []).append(e[key])
+            if not by_round:
+                continue
+            x = sorted(by_round)
+            stats = [mean_ci(by_round[r]) for r in x]
+            (line,) = ax.plot(x, [s.mean for s in stats], label=label, lw=1.2)
+            band = [(s.ci_low, s.ci_high) for s in stats]
+            if all(b[0] is not None for b in band):
+                ax.fill_between(x, [b[0] for b in band], [b[1] for b in band], color=line.get_color(), alpha=0.15)
+    ax_steps.set_title("steps per round (mean, 95% CI)")
+    ax_steps.set_xlabel("training round")
+    ax_steps.set_ylabel("steps")
+    ax_h.set_title("entropy per round (mean, 95% CI)")
+    ax_h.set_xlabel("training round")
+    ax_h.set_ylabel("entropy (bits)")
+    ax_steps.legend(fontsize="x-small")
+    return _png(fig)

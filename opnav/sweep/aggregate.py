@@ -1,0 +1,212 @@
+"""Per design point, over seeds: mean and 95% confidence interval of each sweep metric.
+
+The interval is mean +- t(0.975, n-1) * sd / sqrt(n), Student's t with the sample standard
+deviation; one seed gives a mean and no interval. A metric a run does not have (the path
+ratio of a failed greedy episode, the convergence round of a run that never converged) is
+left out of that metric's mean, and `n` says how many runs it is over.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from rich import box
+from rich.console import Console
+from rich.table import Table
+
+from opnav.core import records
+from opnav.core.errors import OpnavError
+
+#: t(0.975, df) for df = 1..30, the two-sided 95% quantiles of Student's t.
+T975 = (
+    12.706204736, 4.302652730, 3.182446305, 2.776445105, 2.570581836,
+    2.446911851, 2.364624252, 2.306004135, 2.262157163, 2.228138852,
+    2.200985160, 2.178812830, 2.160368656, 2.144786688, 2.131449546,
+    2.119905299, 2.109815578, 2.100922040, 2.093024054, 2.085963447,
+    2.079613845, 2.073873068, 2.068657610, 2.063898562, 2.059538553,
+    2.055529439, 2.051830516, 2.048407142, 2.045229642, 2.042272456,
+)  # fmt: skip
+Z975 = 1.959963984540054
+
+
+def t_quantile_975(df: int) -> float:
+    """t(0.975, df): the table up to 30 degrees of freedom, then the Cornish-Fisher
+    expansion around the normal quantile (error below 1e-5 beyond 30)."""
+    if df < 1:
+        raise ValueError(f"degrees of freedom must be >= 1 (got {df})")
+    if df <= len(T975):
+        return T975[df - 1]
+    z = Z975
+    return (
+        z
+        + (z**3 + z) / (4 * df)
+        + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+        + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3)
+    )
+
+
+@dataclass(frozen=True)
+class Stat:
+    """Mean and 95% interval of one metric over `n` runs (None where undefined)."""
+
+    n: int
+    mean: float | None
+    sd: float | None
+    ci_low: float | None
+    ci_high: float | None
+
+
+def mean_ci(values: Sequence[float | None]) -> Stat:
+    """Mean, sample standard deviation and t interval of the values that are not None."""
+    xs = [float(v) for v in values if v is not None]
+    n = len(xs)
+    if n == 0:
+        return Stat(0, None, None, None, None)
+    mean = math.fsum(xs) / n
+    if n == 1:
+        return Stat(1, mean, None, None, None)
+    sd = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1))
+    half = t_quantile_975(n - 1) * sd / math.sqrt(n)
+    return Stat(n, mean, sd, mean - half, mean + half)
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A number read from a run's summary.json at `path`."""
+
+    key: str
+    label: str
+    short: str
+    path: tuple[str, ...]
+
+    def read(self, summary: dict[str, Any]) -> float | None:
+        node: Any = summary
+        for part in self.path:
+            node = node.get(part) if isinstance(node, dict) else None
+        return None if node is None else float(node)
+
+
+#: what a sweep compares; names and definitions in docs/metrics.md.
+METRICS: tuple[Metric, ...] = (
+    Metric("train_success", "training success rate", "train ok", ("training", "success_rate")),
+    Metric("greedy_success", "greedy success rate", "greedy ok", ("evaluation", "success")),
+    Metric("length_ratio", "path-length ratio (greedy)", "len ratio", ("evaluation", "length_ratio")),
+    Metric("spl", "SPL (greedy)", "SPL", ("evaluation", "spl")),
+    Metric("rounds_to_converge", "rounds to converge (max |dQ| < epsilon)", "conv dQ", ("training", "rounds_to_converge")),
+    Metric("rounds_to_converge_success", "rounds to converge (success from then on)", "conv ok", ("training", "rounds_to_converge_success")),
+    Metric("train_collisions", "collisions during training", "collisions", ("training", "collisions")),
+    Metric("wall_s", "wall time (s)", "wall s", ("wall_s",)),
+)
+
+
+def read_manifest(sweep_dir: Path) -> dict[str, Any]:
+    path = Path(sweep_dir) / "sweep.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise OpnavError(f"{sweep_dir}: not a sweep directory (no sweep.json)") from None
+
+
+def read_summary(run_dir: Path) -> dict[str, Any] | None:
+    """A finished run's summary; None while the run is not finished (no summary.json)."""
+    try:
+        return json.loads((run_dir / "summary.json").read_text())
+    except FileNotFoundError:
+        return None
+
+
+def aggregate(sweep_dir: Path) -> dict[str, Any]:
+    """`aggregate.json`: the manifest's points with each metric's Stat over finished runs."""
+    sweep_dir = Path(sweep_dir)
+    manifest = read_manifest(sweep_dir)
+    points = []
+    for point in manifest["points"]:
+        summaries = [s for r in point["runs"] if (s := read_summary(sweep_dir / "runs" / r["id"])) is not None]
+        points.append(
+            {
+                "label": point["label"],
+                "levels": point["levels"],
+                "same_as": point["same_as"],
+                "runs": len(point["runs"]),
+                "finished": len(summaries),
+                "metrics": {m.key: asdict(mean_ci([m.read(s) for s in summaries])) for m in METRICS},
+            }
+        )
+    return {
+        "sweep": manifest["name"],
+        "design": manifest["design"],
+        "seeds": manifest["seeds"],
+        "confidence": 0.95,
+        "metrics": {m.key: m.label for m in METRICS},
+        "complete": all(p["finished"] == p["runs"] for p in points),
+        "points": points,
+    }
+
+
+def to_csv(agg: dict[str, Any]) -> str:
+    """One row per point: its levels, run counts, and n / mean / interval per metric."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    stats = ("n", "mean", "ci_low", "ci_high")
+    writer.writerow(["point", "levels", "runs", "finished", *(f"{m}_{s}" for m in agg["metrics"] for s in stats)])
+    for p in agg["points"]:
+        levels = "; ".join(f"{k}={v}" for k, v in p["levels"].items())
+        cells = [_cell(p["metrics"][m][s]) for m in agg["metrics"] for s in stats]
+        writer.writerow([p["label"], levels, p["runs"], p["finished"], *cells])
+    return buf.getvalue()
+
+
+def _cell(value: float | None) -> str:
+    return "" if value is None else f"{value:.6g}"
+
+
+def write_aggregate(sweep_dir: Path, agg: dict[str, Any]) -> tuple[Path, Path]:
+    """Write aggregate.csv and aggregate.json into the sweep directory, each atomically."""
+    csv_path, json_path = Path(sweep_dir) / "aggregate.csv", Path(sweep_dir) / "aggregate.json"
+    records.write_atomic(csv_path, to_csv(agg))
+    records.write_json(json_path, agg)
+    return csv_path, json_path
+
+
+def _num(x: float, digits: int = 3) -> str:
+    return f"{x:.0f}" if abs(x) >= 10**digits else f"{x:.{digits}g}"
+
+
+def format_stat(stat: dict[str, Any], finished: int) -> str:
+    """`mean ±half-width` (so a narrow column wraps at the ±), with the count when some finished runs lack the metric."""
+    if stat["mean"] is None:
+        return "-"
+    text = _num(stat["mean"])
+    if stat["ci_high"] is not None:
+        text += f" ±{_num((stat['ci_high'] - stat['ci_low']) / 2, 2)}"
+    if stat["n"] < finished:
+        text += f" n={stat['n']}"
+    return text
+
+
+def print_aggregate(agg: dict[str, Any], console: Console | None = None) -> None:
+    """The aggregate as a rich table: one row per point, mean±95% half-width per metric."""
+    console = console or Console()
+    shorts = {m.key: m.short for m in METRICS}
+    table = Table(
+        title=f"sweep {agg['sweep']}: {agg['design']}, {len(agg['seeds'])} seeds, mean±95% CI",
+        title_justify="left",
+        caption="; ".join(f"{p['label']} = {', '.join(p['same_as'])}" for p in agg["points"] if p["same_as"]) or None,
+        caption_justify="left",
+        box=box.SIMPLE_HEAD,
+    )
+    table.add_column("point", overflow="fold", min_width=8)
+    table.add_column("runs", justify="right", no_wrap=True)
+    for key in agg["metrics"]:
+        table.add_column(shorts.get(key, key), justify="right")
+    for p in agg["points"]:
+        cells = [format_stat(p["metrics"][m], p["finished"]) for m in agg["metrics"]]
+        table.add_row(p["label"], f"{p['finished']}/{p['runs']}", *cells)
+    console.print(table)

@@ -1,0 +1,263 @@
+"""Where a sweep's runs execute: `serial` (this process), `local` (a process pool), `ray`.
+
+Workers only compute: each resolves its run's config with its own registry, calls
+`runner.train()` with no run directory and sends back a `Finished`. The parent writes every
+result (see `opnav.sweep.engine`), so a worker that dies cannot leave half a result behind.
+A config and its seed fix every random draw, so every backend gives the same episodes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from abc import ABC, abstractmethod
+from collections import deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from opnav.core.errors import ConfigError
+from opnav.core.types import EpisodeStats
+
+MISSING_RAY = "--backend ray needs ray: pip install 'opnav[ray]'"
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run to execute: its id and resolved config as plain data."""
+
+    id: str
+    config: dict[str, Any]
+    load_entry_points: bool = True
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A run's `Outcome` without its `Resolved`, whose specs may hold unpicklable factories
+    (lambdas); the parent pairs it with its own."""
+
+    episodes: list[EpisodeStats]
+    trajectories: dict[str, list[tuple[float, float, float]]]
+    summary: dict[str, Any]
+    checkpoint: dict[str, np.ndarray] | None
+
+
+TaskFn = Callable[[Task], Finished]
+
+_REGISTRIES: dict[bool, Any] = {}
+
+
+def execute_task(task: Task) -> Finished:
+    """Resolve and train one run in this process (the worker side of every backend)."""
+    from opnav.core import config as cfg
+    from opnav.core.registry import build_registry
+    from opnav.core.runner import train
+
+    registry = _REGISTRIES.get(task.load_entry_points)
+    if registry is None:
+        registry = _REGISTRIES[task.load_entry_points] = build_registry(load_entry_points=task.load_entry_points)
+    outcome = train(cfg.resolve(task.config, registry), registry)
+    return Finished(outcome.episodes, outcome.trajectories, outcome.summary, outcome.checkpoint)
+
+
+class Listener(Protocol):
+    """What a backend tells the sweep as runs end; called in the parent's main thread."""
+
+    def done(self, task: Task, result: Finished) -> None: ...
+
+    def failed(self, task: Task, message: str) -> None: ...
+
+    def retry(self, task: Task, message: str) -> None: ...
+
+
+def one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}".rstrip(": ")
+
+
+class Backend(ABC):
+    """Runs tasks and reports each one's end to a listener.
+
+    An exception raised by a run is final (the same config would raise again); a run lost
+    with its worker is retried up to `retries` times. KeyboardInterrupt stops every worker
+    and propagates; what was reported before stays reported.
+    """
+
+    name: str
+
+    def __init__(self, workers: int = 1, retries: int = 2, fn: TaskFn = execute_task) -> None:
+        self.workers = max(1, workers)
+        self.retries = retries
+        self.fn = fn
+
+    @abstractmethod
+    def run(self, tasks: Sequence[Task], listener: Listener) -> None: ...
+
+
+class SerialBackend(Backend):
+    """One run after another in this process: no pool, no retries (nothing to lose)."""
+
+    name = "serial"
+
+    def run(self, tasks: Sequence[Task], listener: Listener) -> None:
+        for task in tasks:
+            try:
+                result = self.fn(task)
+            except Exception as exc:
+                listener.failed(task, one_line(exc))
+                continue
+            listener.done(task, result)
+
+
+def _ignore_sigint() -> None:
+    # A Ctrl-C in the terminal reaches the whole process group; the parent alone decides
+    # what stops, so the workers do not each print a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class LocalBackend(Backend):
+    """A process pool on this machine that survives a dead worker.
+
+    A worker killed (-9, out of memory, a crash in native code) breaks a
+    `ProcessPoolExecutor` for good: every run in flight fails with `BrokenProcessPool`.
+    The pool is then rebuilt and the lost runs resubmitted. At most `workers` runs are in
+    flight, so every run lost in a break was really executing, and is charged one retry.
+    """
+
+    name = "local"
+
+    def _pool(self) -> ProcessPoolExecutor:
+        # spawn: each worker starts from a clean interpreter, not a fork of a parent whose
+        # threads (rich's refresh, the pool's manager) may hold locks.
+        context = multiprocessing.get_context("spawn")
+        return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_ignore_sigint)
+
+    def run(self, tasks: Sequence[Task], listener: Listener) -> None:
+        queue = deque(tasks)
+        losses: dict[str, int] = {}
+        pool = self._pool()
+        inflight: dict[Future, Task] = {}
+        try:
+            while queue or inflight:
+                while queue and len(inflight) < self.workers:
+                    task = queue.popleft()
+                    inflight[pool.submit(self.fn, task)] = task
+                finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                if any(isinstance(f.exception(), BrokenProcessPool) for f in finished):
+                    # The break fails every future still in flight, within moments.
+                    finished, _ = wait(inflight)
+                lost = [t for t in (self._report(f, inflight.pop(f), listener) for f in finished) if t]
+                if lost:
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    pool = self._pool()
+                    for task in reversed(lost):
+                        losses[task.id] = losses.get(task.id, 0) + 1
+                        why = f"its worker died (attempt {losses[task.id]} of {self.retries + 1})"
+                        if losses[task.id] > self.retries:
+                            listener.failed(task, why)
+                        else:
+                            listener.retry(task, why)
+                            queue.appendleft(task)
+        except BaseException:
+            _stop(pool)
+            raise
+        pool.shutdown(wait=True)
+
+    @staticmethod
+    def _report(future: Future, task: Task, listener: Listener) -> Task | None:
+        """Report a finished future; returns the task when its worker was lost."""
+        exc = future.exception()
+        if isinstance(exc, BrokenProcessPool):
+            return task
+        if exc is not None:
+            listener.failed(task, one_line(exc))
+        else:
+            listener.done(task, future.result())
+        return None
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now, running tasks included (shutdown alone waits for them)."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+    else:
+        # Before 3.14 there is no public way to stop a running task of the pool.
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayBackend(Backend):
+    """Runs on a Ray cluster: the one at `address`, or a local one started for the sweep.
+
+    Ray retries a task whose worker died (`max_retries`); an exception raised by the run
+    itself is not retried. Remote workers need opnav (and the same plugins) installed.
+    """
+
+    name = "ray"
+
+    def __init__(self, workers: int = 1, retries: int = 2, fn: TaskFn = execute_task, address: str | None = None) -> None:
+        super().__init__(workers, retries, fn)
+        self.address = address
+
+    def run(self, tasks: Sequence[Task], listener: Listener) -> None:
+        ray = require_ray()
+        started = not ray.is_initialized()
+        if started:
+            if self.address:
+                ray.init(address=self.address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False)
+        remote = ray.remote(num_cpus=1, max_retries=self.retries)(self.fn)
+        pending = {remote.remote(task): task for task in tasks}
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    task = pending.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except ray.exceptions.RayTaskError as exc:
+                        listener.failed(task, one_line(exc.cause or exc))
+                    except ray.exceptions.RayError as exc:
+                        listener.failed(task, f"lost after {self.retries} retries: {one_line(exc)}")
+                    else:
+                        listener.done(task, result)
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+        finally:
+            if started:
+                ray.shutdown()
+
+
+def require_ray() -> Any:
+    """The ray module, or a one-line ConfigError naming the extra."""
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(MISSING_RAY) from None
+    return ray
+
+
+BACKENDS: dict[str, type[Backend]] = {b.name: b for b in (LocalBackend, SerialBackend, RayBackend)}
+
+
+def make_backend(name: str, workers: int | None = None, retries: int = 2, address: str | None = None) -> Backend:
+    """A backend by name; `address` is only for `ray`."""
+    if name not in BACKENDS:
+        raise ConfigError(f"--backend: unknown backend '{name}' (known: {', '.join(BACKENDS)})")
+    if address and name != "ray":
+        raise ConfigError("--address: only for --backend ray")
+    workers = workers or os.cpu_count() or 1
+    if name == "ray":
+        require_ray()
+        return RayBackend(workers, retries, address=address)
+    return BACKENDS[name](workers, retries)

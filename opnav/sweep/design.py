@@ -1,0 +1,301 @@
+"""Sweep files: a base run, factors, seeds and a design, expanded into validated runs.
+
+A sweep file (TOML) has three tables::
+
+    [sweep]                 # design = "one-at-a-time" (default) or "grid"; seeds = 10 or [0, 4, 7]
+    [base]                  # a run config, the shape of examples/paper.toml
+    [factors]               # "selector" = ["boltzmann", "epsilon-greedy"], "selector.t0" = [0.1, 1.0]
+
+A factor named after a slot lists components, each a name or an inline table with `name`, its
+options and an optional `label`; it means what `--<slot> NAME` means on `opnav run` (options
+of the base's component are dropped when the level names another one). A dotted factor lists
+values of one option and means what `-o key=value` means. Every point of the design is
+composed from the base exactly like a run and resolved up front, so a bad level fails before
+anything runs, in one line naming the point.
+
+Each run's id hashes its resolved config without `out` and `name` (the seed included), so a
+rerun or a resume finds the same directory and points that resolve to the same config
+(a level equal to the base, an alias) share their runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from opnav.core import config as cfg
+from opnav.core.errors import ConfigError
+from opnav.core.registry import Registry
+
+Design = Literal["one-at-a-time", "grid"]
+
+#: keys of [base] that the sweep sets itself: the seed per run, the directory per sweep.
+SWEEP_OWNED = ("seed", "out", "name")
+
+
+class SweepTable(BaseModel):
+    """The [sweep] table."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str | None = Field(None, description="sweep name (default: the file's stem)")
+    design: Design = Field("one-at-a-time", description="one-at-a-time: each factor alone against the base; grid: every combination")
+    seeds: int | list[int] = Field(description="a count (seeds 0..N-1) or a list of root seeds")
+    out: str | None = Field(None, description="sweep directory (default: runs/<name>)")
+
+
+class SweepFile(BaseModel):
+    """A whole sweep file, before its runs are composed."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    sweep: SweepTable
+    base: dict[str, Any] = Field(default_factory=dict)
+    factors: dict[str, list[Any]] = Field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Level:
+    """One value of a factor: its label in tables and figures, and what it sets."""
+
+    label: str
+    value: Any
+
+
+@dataclass(frozen=True)
+class Factor:
+    key: str
+    levels: tuple[Level, ...]
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """One run of the sweep: its id, seed and validated config."""
+
+    id: str
+    seed: int
+    resolved: cfg.Resolved
+
+    def config(self) -> dict[str, Any]:
+        """The resolved config as plain data: what a worker resolves again."""
+        return self.resolved.to_dict()
+
+
+@dataclass(frozen=True)
+class Point:
+    """A configuration of the design, run once per seed.
+
+    `levels` are the factor levels that define it (empty for the base of a one-at-a-time
+    design); `same_as` lists the labels of other design points that resolved to the same
+    config and so share these runs.
+    """
+
+    label: str
+    levels: dict[str, str]
+    same_as: tuple[str, ...]
+    config_id: str
+    runs: tuple[RunPlan, ...]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A validated sweep: every point and every run, with the directory it writes."""
+
+    name: str
+    design: Design
+    source: str
+    out: Path
+    seeds: tuple[int, ...]
+    factors: tuple[Factor, ...]
+    points: tuple[Point, ...]
+
+    @property
+    def runs(self) -> list[RunPlan]:
+        return [r for p in self.points for r in p.runs]
+
+    def run_dir(self, run: RunPlan | str) -> Path:
+        return self.out / "runs" / (run if isinstance(run, str) else run.id)
+
+    def manifest(self) -> dict[str, Any]:
+        """`sweep.json`: what aggregation and `opnav report` read back."""
+        return {
+            "name": self.name,
+            "design": self.design,
+            "source": self.source,
+            "seeds": list(self.seeds),
+            "factors": {f.key: [lv.label for lv in f.levels] for f in self.factors},
+            "points": [
+                {
+                    "label": p.label,
+                    "levels": p.levels,
+                    "same_as": list(p.same_as),
+                    "config_id": p.config_id,
+                    "runs": [{"id": r.id, "seed": r.seed} for r in p.runs],
+                }
+                for p in self.points
+            ],
+        }
+
+
+# ---------------------------------------------------------------- ids
+
+
+def _digest(data: dict[str, Any]) -> str:
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_id(resolved: cfg.Resolved) -> str:
+    """Stable id of a run: its resolved config, seed included, without `out` and `name`."""
+    return _digest({k: v for k, v in resolved.to_dict().items() if k not in ("out", "name")})
+
+
+def config_id(resolved: cfg.Resolved) -> str:
+    """Id of a run's configuration across seeds: `run_id` without the seed."""
+    return _digest({k: v for k, v in resolved.to_dict().items() if k not in SWEEP_OWNED})
+
+
+# ---------------------------------------------------------------- loading
+
+
+def load_plan(
+    path: str | Path,
+    registry: Registry,
+    *,
+    out: str | Path | None = None,
+    seeds: int | None = None,
+    overrides: tuple[str, ...] | list[str] = (),
+    episodes: int | None = None,
+) -> Plan:
+    """Read, expand and validate a sweep file; every problem is a one-line ConfigError.
+
+    `overrides` (`-o key=value`) and `episodes` change the base before the factors apply;
+    `seeds` replaces the file's seeds by a count.
+    """
+    path = Path(path)
+    try:
+        spec = SweepFile.model_validate(cfg.load_toml(path))
+    except ValidationError as exc:
+        raise ConfigError(f"sweep file {path}: {cfg.format_error(exc, '', SweepFile)}") from None
+    name = spec.sweep.name or path.stem
+    seed_list = _seeds(seeds if seeds is not None else spec.sweep.seeds)
+    factors = tuple(_factor(key, values) for key, values in spec.factors.items())
+    base = {k: v for k, v in spec.base.items() if k not in SWEEP_OWNED}
+    base = cfg.compose(base, None, overrides, episodes=episodes)
+    sweep_out = Path(out or spec.sweep.out or Path("runs") / name)
+    points = _points(spec.sweep.design, base, factors, seed_list, registry, sweep_out)
+    return Plan(name, spec.sweep.design, str(path), sweep_out, seed_list, factors, points)
+
+
+def _seeds(seeds: int | list[int]) -> tuple[int, ...]:
+    if isinstance(seeds, int):
+        if seeds < 1:
+            raise ConfigError(f"sweep.seeds: a count must be >= 1 (got {seeds})")
+        return tuple(range(seeds))
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ConfigError(f"sweep.seeds: a list must hold distinct seeds >= 0 (got {seeds})")
+    return tuple(seeds)
+
+
+def _factor(key: str, values: list[Any]) -> Factor:
+    where = f"factors.{key}"
+    slot, _, option = key.partition(".")
+    if not option and slot not in cfg.SLOTS:
+        raise ConfigError(
+            f"{where}: not a slot ({', '.join(cfg.SLOTS)}) nor a dotted option such as selector.t0"
+        )
+    if slot in SWEEP_OWNED:
+        raise ConfigError(f"{where}: set seeds with sweep.seeds; the sweep owns seed, out and name")
+    if not values:
+        raise ConfigError(f"{where}: needs at least one level")
+    levels = tuple(_slot_level(where, v) if not option else Level(_label(v), v) for v in values)
+    labels = [lv.label for lv in levels]
+    twice = sorted({lb for lb in labels if labels.count(lb) > 1})
+    if twice:
+        raise ConfigError(f"{where}: level {twice[0]!r} listed twice (give table levels distinct `label`s)")
+    return Factor(key, levels)
+
+
+def _slot_level(where: str, value: Any) -> Level:
+    if isinstance(value, str):
+        return Level(value, value)
+    if isinstance(value, dict) and isinstance(value.get("name"), str):
+        table = dict(value)
+        label = str(table.pop("label", table["name"]))
+        return Level(label, table)
+    raise ConfigError(f"{where}: a level is a component name or a table with a `name` (got {value!r})")
+
+
+def _label(value: Any) -> str:
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+# ---------------------------------------------------------------- expansion
+
+
+def apply_level(data: dict[str, Any], key: str, value: Any) -> dict[str, Any]:
+    """`data` with one factor level set, as `--<slot> NAME` or `-o key=value` would set it."""
+    if key in cfg.SLOTS:
+        if isinstance(value, str):
+            return cfg.compose(data, {key: value})
+        options = {k: v for k, v in value.items() if k != "name"}
+        data = cfg.compose(data, {key: value["name"]})
+        for option, v in options.items():
+            data = _with_option(data, f"{key}.{option}", v)
+        return data
+    return _with_option(data, key, value)
+
+
+def _with_option(data: dict[str, Any], key: str, value: Any) -> dict[str, Any]:
+    # compose() owns how a dotted key creates its slot table (a bare name, a default
+    # component); let it build the path with a placeholder, then put the real value in,
+    # which need not survive a round trip through flag text.
+    out = cfg.compose(data, None, [f"{key}=0"])
+    *path, leaf = key.split(".")
+    node = out
+    for part in path:
+        node = node[part]
+    node[leaf] = value
+    return out
+
+
+def _assignments(design: Design, factors: tuple[Factor, ...]) -> list[dict[str, Level]]:
+    if design == "grid":
+        return [dict(zip((f.key for f in factors), combo)) for combo in itertools.product(*(f.levels for f in factors))]
+    return [{}] + [{f.key: lv} for f in factors for lv in f.levels]
+
+
+def _points(
+    design: Design,
+    base: dict[str, Any],
+    factors: tuple[Factor, ...],
+    seeds: tuple[int, ...],
+    registry: Registry,
+    out: Path,
+) -> tuple[Point, ...]:
+    by_config: dict[str, dict[str, Any]] = {}
+    for assignment in _assignments(design, factors):
+        label = ", ".join(f"{k}={lv.label}" for k, lv in assignment.items()) or "base"
+        data = base
+        for key, level in assignment.items():
+            data = apply_level(data, key, level.value)
+        runs = []
+        for seed in seeds:
+            try:
+                resolved = cfg.resolve({**data, "seed": seed, "out": str(out / "runs")}, registry)
+            except ConfigError as exc:
+                raise ConfigError(f"sweep point {label}: {exc}") from None
+            runs.append(RunPlan(run_id(resolved), seed, resolved))
+        cid = config_id(runs[0].resolved)
+        if cid in by_config:
+            by_config[cid]["same_as"].append(label)
+            continue
+        levels = {k: lv.label for k, lv in assignment.items()}
+        by_config[cid] = {"label": label, "levels": levels, "same_as": [], "runs": tuple(runs)}
+    return tuple(
+        Point(p["label"], p["levels"], tuple(p["same_as"]), cid, p["runs"]) for cid, p in by_config.items()
+    )

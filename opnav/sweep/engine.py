@@ -1,0 +1,123 @@
+"""Running a sweep: skip what is finished, dispatch the rest, write each result in the parent.
+
+The sweep directory holds `sweep.json` (the plan), `runs/<id>/` per run, and at the end
+`aggregate.csv` / `aggregate.json`. A run directory is written only by this process, from
+the `Finished` a worker sends back, as `opnav run` writes one (config.toml, versions.json,
+episodes.jsonl, trajectory.json, checkpoint.npz) with `summary.json` last: a run directory
+is finished exactly when it has a summary.json, and a resume reruns any other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from opnav.core import records
+from opnav.core.errors import OpnavError
+from opnav.core.registry import Registry
+from opnav.core.runner import Outcome, episodes_jsonl, write_outcome
+from opnav.sweep.backends import Backend, Finished, Task
+from opnav.sweep.design import Plan, RunPlan
+
+
+def is_finished(run_dir: Path) -> bool:
+    return (run_dir / "summary.json").is_file()
+
+
+def write_run(run_dir: Path, run: RunPlan, result: Finished, versions: dict[str, Any]) -> None:
+    """Write one run directory, each file atomically, summary.json last."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    records.write_atomic(run_dir / "config.toml", records.to_toml(run.resolved.to_dict()))
+    records.write_json(run_dir / "versions.json", versions)
+    records.write_atomic(run_dir / "episodes.jsonl", episodes_jsonl(result.episodes))
+    write_outcome(run_dir, Outcome(run.resolved, result.episodes, result.trajectories, result.summary, result.checkpoint))
+
+
+@dataclass
+class SweepOutcome:
+    """What one invocation did: runs planned, found finished, written, and failed."""
+
+    total: int
+    skipped: int
+    written: int = 0
+    failures: dict[str, str] = field(default_factory=dict)
+
+
+class _Writer:
+    """The backend's listener: writes each result and advances the progress bar."""
+
+    def __init__(self, plan: Plan, registry: Registry, progress: Progress, bar: Any, outcome: SweepOutcome, quiet: bool) -> None:
+        self.plan, self.progress, self.bar, self.outcome, self.quiet = plan, progress, bar, outcome, quiet
+        self.runs = {r.id: r for r in plan.runs}
+        self.labels = {r.id: p.label for p in plan.points for r in p.runs}
+        # One versions.json for the whole sweep: every run here shares this environment.
+        self.versions = records.versions(registry.distributions)
+
+    def _line(self, task: Task, head: str, tail: str) -> None:
+        run = self.runs[task.id]
+        self.progress.console.print(f"{head}  {task.id}  {escape(self.labels[task.id])}  seed {run.seed}: {escape(tail)}")
+
+    def done(self, task: Task, result: Finished) -> None:
+        write_run(self.plan.run_dir(task.id), self.runs[task.id], result, self.versions)
+        self.outcome.written += 1
+        self.progress.advance(self.bar)
+        if not self.quiet:
+            s = result.summary
+            rate = s["training"]["success_rate"]
+            greedy = "reached" if (s.get("evaluation") or {}).get("success") else "not reached"
+            train = "-" if rate is None else f"{rate:.2f}"
+            self._line(task, "done", f"{s['wall_s']:.1f} s, training success {train}, greedy {greedy}")
+
+    def failed(self, task: Task, message: str) -> None:
+        self.outcome.failures[task.id] = message
+        self._line(task, "[red]failed[/]", message)
+
+    def retry(self, task: Task, message: str) -> None:
+        self._line(task, "[yellow]retry[/]", message)
+
+
+def run_sweep(
+    plan: Plan,
+    backend: Backend,
+    registry: Registry,
+    *,
+    console: Console | None = None,
+    quiet: bool = False,
+    load_entry_points: bool = True,
+) -> SweepOutcome:
+    """Run every unfinished run of `plan` on `backend`; KeyboardInterrupt keeps what finished.
+
+    `load_entry_points` is how workers build their registry (as `registry` was built).
+    """
+    console = console or Console()
+    try:
+        (plan.out / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OpnavError(f"sweep directory {plan.out}: cannot write ({exc.strerror or exc})") from None
+    records.write_json(plan.out / "sweep.json", plan.manifest())
+    todo = [r for r in plan.runs if not is_finished(plan.run_dir(r))]
+    outcome = SweepOutcome(total=len(plan.runs), skipped=len(plan.runs) - len(todo))
+    console.print(
+        f"[bold]opnav sweep[/] {plan.name}: {len(plan.points)} points x {len(plan.seeds)} seeds = {outcome.total} runs, "
+        f"{outcome.skipped} already finished; backend {backend.name}, {backend.workers} worker(s); {plan.out}"
+    )
+    columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console) as progress:
+        bar = progress.add_task("runs", total=outcome.total, completed=outcome.skipped)
+        writer = _Writer(plan, registry, progress, bar, outcome, quiet)
+        tasks = [Task(r.id, r.config(), load_entry_points) for r in todo]
+        try:
+            backend.run(tasks, writer)
+        except KeyboardInterrupt:
+            finished = outcome.skipped + outcome.written
+            progress.console.print(
+                f"interrupted: {finished}/{outcome.total} runs finished and kept in {plan.out}; "
+                "run the same command again to resume"
+            )
+            raise
+    return outcome
