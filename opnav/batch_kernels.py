@@ -13,13 +13,15 @@ against that original. Three rules make that hold:
   `opnav.plugins.boltzmann.draw` uses (and changes between Python versions).
 
 Two numba kernels (compiled when numba is installed, like `opnav.raycast`) do the per-robot
-geometry: `cast_many` runs the ray caster's own compiled kernel once per robot, and
-`near_many` is a conservative clearance test that spares most robots a pymunk query.
+geometry: `cast_many` is the ray caster's formula for many robots (checked against the
+caster's own kernel), and `clearance_many` sorts moves into clear hits, clear misses and
+the few that pass within a hair of touching, which pymunk decides.
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -79,12 +81,10 @@ def row_sums(rows: np.ndarray) -> np.ndarray:
     return np.fromiter(map(sum, rows.tolist()), dtype=float, count=len(rows))
 
 
-def draw_rows(u: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """`opnav.plugins.boltzmann.draw` for each row, given each row's uniform number `u`.
-
-    draw picks the first index whose running sum exceeds u * sum(weights), else the last.
-    """
-    threshold = u * row_sums(weights)
+def draw_rows(u: np.ndarray, weights: np.ndarray, totals: np.ndarray) -> np.ndarray:
+    """`opnav.plugins.boltzmann.draw` for each row, given its uniform number `u` and its
+    `row_sums` total: the first index whose running sum exceeds u * total, else the last."""
+    threshold = u * totals
     acc = np.cumsum(weights, axis=1)  # the running sum, added left to right as draw adds it
     above = threshold[:, None] < acc
     return np.where(above.any(axis=1), above.argmax(axis=1), weights.shape[1] - 1)
@@ -106,6 +106,16 @@ def gamma(p_now: np.ndarray, p_next: np.ndarray) -> np.ndarray:
     """`opnav.plugins.sigmoid_q.gamma` elementwise (eq. 8); needs p_now > 0."""
     x = (p_now - p_next) / p_now
     return np.where(x < 700, 1.0 / (1.0 + exact(math.exp, np.minimum(x, 700.0))), 0.0)
+
+
+def smoothness(headings: np.ndarray) -> float:
+    """`opnav.core.metrics.smoothness` of a trajectory with these headings: sum |dheading|.
+
+    The running sum is added left to right from 0.0, as the scalar loop adds it.
+    """
+    if len(headings) < 2:
+        return 0.0
+    return float(np.cumsum(np.abs(remainder(np.diff(headings), math.tau)))[-1])
 
 
 def signed_square(x: np.ndarray) -> np.ndarray:
@@ -165,8 +175,32 @@ def table1_states(editor: Table1, p: Percepts) -> np.ndarray:
 
 
 def _cast_many_loops(xs, ys, angles, max_range, ax, ay, dx, dy, out):  # pragma: no cover - compiled
+    # opnav.raycast's formula, looped segments-outer so the rays of one robot form the
+    # inner, vectorizable loop; every t and u is the same expression on the same operands,
+    # and the minimum over the hits does not depend on the order they are met in.
+    n_rays = angles.shape[1]
+    c = np.empty(n_rays)
+    s = np.empty(n_rays)
+    best = np.empty(n_rays)
     for k in range(xs.shape[0]):
-        _CAST_ONE(xs[k], ys[k], angles[k], max_range, ax, ay, dx, dy, out[k])
+        x = xs[k]
+        y = ys[k]
+        for i in range(n_rays):
+            c[i] = math.cos(angles[k, i])
+            s[i] = math.sin(angles[k, i])
+            best[i] = max_range
+        for j in range(ax.shape[0]):
+            ox = ax[j] - x
+            oy = ay[j] - y
+            num = ox * dy[j] - oy * dx[j]
+            for i in range(n_rays):
+                denom = c[i] * dy[j] - s[i] * dx[j]
+                t = num / denom
+                u = (ox * s[i] - oy * c[i]) / denom
+                if (denom != 0.0) & (t >= 0.0) & (t < best[i]) & (u >= 0.0) & (u <= 1.0):
+                    best[i] = t
+        for i in range(n_rays):
+            out[k, i] = best[i]
 
 
 def _point_segment_d2(px, py, ax, ay, dx, dy):  # pragma: no cover - compiled
@@ -179,53 +213,78 @@ def _point_segment_d2(px, py, ax, ay, dx, dy):  # pragma: no cover - compiled
     return ex * ex + ey * ey
 
 
-def _near_many_loops(x0, y0, x1, y1, reach, ax, ay, dx, dy, out):  # pragma: no cover - compiled
-    reach2 = reach * reach
+def _clearance_many_loops(x0, y0, x1, y1, radius, band, ax, ay, dx, dy, out):  # pragma: no cover - compiled
+    # out[k]: -1 when the disc swept from (x0, y0) to (x1, y1) clearly hits a segment (its
+    # path passes closer than radius - band), +1 when it clearly misses (farther than
+    # radius + band from every segment), 0 in between.
+    hit2 = (radius - band) ** 2 if radius > band else -1.0
+    miss2 = (radius + band) ** 2
     for k in range(x0.shape[0]):
         px, py = x0[k], y0[k]
-        mx, my = x1[k] - px, y1[k] - py
-        near = False
+        qx, qy = x1[k], y1[k]
+        mx, my = qx - px, qy - py
+        best = math.inf
         for j in range(ax.shape[0]):
-            # The segments cross when each one's ends lie on both sides of the other (or on it).
+            bx, by = ax[j] + dx[j], ay[j] + dy[j]
+            # A proper crossing: each segment's ends strictly on both sides of the other's line
+            # (touching and collinear cases fall to the distances below).
             s1 = dx[j] * (py - ay[j]) - dy[j] * (px - ax[j])
-            s2 = dx[j] * (y1[k] - ay[j]) - dy[j] * (x1[k] - ax[j])
+            s2 = dx[j] * (qy - ay[j]) - dy[j] * (qx - ax[j])
             s3 = mx * (ay[j] - py) - my * (ax[j] - px)
-            s4 = mx * (ay[j] + dy[j] - py) - my * (ax[j] + dx[j] - px)
-            if s1 * s2 <= 0.0 and s3 * s4 <= 0.0:
-                near = True
+            s4 = mx * (by - py) - my * (bx - px)
+            if s1 * s2 < 0.0 and s3 * s4 < 0.0:
+                best = 0.0
                 break
             d2 = min(
                 _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]),
-                _point_segment_d2(x1[k], y1[k], ax[j], ay[j], dx[j], dy[j]),
+                _point_segment_d2(qx, qy, ax[j], ay[j], dx[j], dy[j]),
                 _point_segment_d2(ax[j], ay[j], px, py, mx, my),
-                _point_segment_d2(ax[j] + dx[j], ay[j] + dy[j], px, py, mx, my),
+                _point_segment_d2(bx, by, px, py, mx, my),
             )
-            if d2 <= reach2:
-                near = True
-                break
-        out[k] = near
+            if d2 < best:
+                best = d2
+                if best < hit2:
+                    break
+        out[k] = -1 if best < hit2 else (1 if best > miss2 else 0)
 
 
-_CAST_ONE = None
 _KERNELS: tuple | None = None
 
 
 def _kernels() -> tuple | None:
-    """(cast_many, near_many) compiled, or None when the ray caster has no compiled kernel."""
-    global _CAST_ONE, _KERNELS, _point_segment_d2
+    """(cast_many, clearance_many) compiled, or None without numba (or with OPNAV_NO_NUMBA=1)."""
+    global _KERNELS, _point_segment_d2
     if _KERNELS is None:
-        one = raycast._kernel()
-        if one is None:
+        if raycast._kernel() is None:
             return None
         import numba
 
-        # The batched caster calls the single caster's own compiled kernel, so each robot's
-        # ranges are computed by the same machine code as a one-by-one run's.
-        _CAST_ONE = one
-        jit = numba.njit(cache=True, nogil=True)
+        jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division, no checks
         _point_segment_d2 = jit(_point_segment_d2)  # numba resolves the kernels' globals at compile time
-        _KERNELS = (jit(_cast_many_loops), jit(_near_many_loops))
+        _KERNELS = (jit(_cast_many_loops), jit(_clearance_many_loops))
     return _KERNELS
+
+
+def _same_as_caster(kernel, caster: raycast.RayCaster) -> bool:
+    """Whether `kernel` gives `caster.cast`'s very ranges on a fixed set of random casts.
+
+    Both run the same formula through the same compiler; they could differ only if the
+    compiler vectorized the batched kernel's cos/sin with a vector math library (numba with
+    Intel SVML), which is then caught here once per caster.
+    """
+    rng = np.random.default_rng(0)
+    s = caster.s
+    lo = np.array([s.ax.min(), s.ay.min()])
+    hi = np.array([(s.ax + s.dx).max(), (s.ay + s.dy).max()])
+    xy = rng.uniform(lo, hi, (64, 2))
+    angles = rng.uniform(-2 * math.pi, 2 * math.pi, (64, 16))
+    reach = float(np.hypot(*(hi - lo)))
+    out = np.empty(angles.shape)
+    kernel(xy[:, 0].copy(), xy[:, 1].copy(), angles, reach, s.ax, s.ay, s.dx, s.dy, out)
+    return all(np.array_equal(out[k], caster.cast(x, y, angles[k], reach)) for k, (x, y) in enumerate(xy.tolist()))
+
+
+_CHECKED: weakref.WeakKeyDictionary[raycast.RayCaster, bool] = weakref.WeakKeyDictionary()
 
 
 def cast_many(
@@ -234,7 +293,9 @@ def cast_many(
     """`caster.cast` for each robot: row k holds the ranges from (x[k], y[k]) along angles[k]."""
     out = np.empty(angles.shape)
     kernels = _kernels() if caster.compiled else None
-    if kernels is None:
+    if kernels is not None and caster not in _CHECKED:
+        _CHECKED[caster] = _same_as_caster(kernels[0], caster)
+    if kernels is None or not _CHECKED[caster]:
         for k in range(len(x)):
             out[k] = caster.cast(float(x[k]), float(y[k]), angles[k], max_range)
         return out
@@ -243,17 +304,20 @@ def cast_many(
     return out
 
 
-def near_many(
-    segments: raycast.Segments, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, reach: float
+def clearance_many(
+    segments: raycast.Segments, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, radius: float, band: float
 ) -> np.ndarray | None:
-    """Which moves (x0, y0) -> (x1, y1) pass within `reach` of a static segment; None uncompiled.
+    """For each move (x0, y0) -> (x1, y1) of a disc of `radius`: -1 when it clearly hits a
+    segment, +1 when it clearly misses every one, 0 when it passes within `band` of touching;
+    None without numba.
 
-    Conservative: rounding can only add robots, never drop one within `reach`.
+    The segment-to-segment distance is taken in floating point, off by ~1e-15 m on arenas
+    of metres: with a band far above that, "clearly" holds for any exact test.
     """
     kernels = _kernels()
     if kernels is None:
         return None
-    out = np.empty(len(x0), dtype=np.bool_)
+    out = np.empty(len(x0), dtype=np.int8)
     s = segments
-    kernels[1](x0, y0, x1, y1, float(reach), s.ax, s.ay, s.dx, s.dy, out)
+    kernels[1](x0, y0, x1, y1, float(radius), float(band), s.ax, s.ay, s.dx, s.dy, out)
     return out

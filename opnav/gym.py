@@ -28,11 +28,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
-import gymnasium
 import numpy as np
-from gymnasium import spaces
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as exc:  # the optional extra: say which one
+    raise ImportError("opnav.gym needs gymnasium: pip install gymnasium (or the opnav[gym] extra)") from exc
 
 from opnav.core import config as cfg
 from opnav.core.config import Resolved
@@ -65,7 +69,7 @@ def resolve_config(
 class OpnavEnv(gymnasium.Env):
     """One composed opnav world as a Gymnasium environment (see the module docstring)."""
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
     def __init__(
         self,

@@ -154,3 +154,20 @@ def test_spec_of_the_wrong_kind_is_skipped(plugin_dir):
 def test_no_options_config_forbids_unknown_keys():
     with pytest.raises(Exception):
         NoOptions.model_validate({"x": 1})
+
+
+def test_a_third_party_name_clash_is_reported_and_the_second_ignored(plugin_dir):
+    source = GOOD.replace('name="first-best"', 'name="greedy"')
+    _dist(plugin_dir, "clashplug", "clashplug_mod", source)
+    reg = build_registry()
+    (line,) = [p for p in reg.problems if "clashplug" in p]
+    assert "selector 'greedy' is registered twice: by 'opnav.plugins.selectors' and by 'clashplug'" in line
+    assert reg.get("selector", "greedy").plugin == "opnav.plugins.selectors"
+    with pytest.raises(PluginError, match="registered twice"):
+        build_registry(strict=True)
+
+
+def test_strict_errors_say_failed_to_load(plugin_dir):
+    _dist(plugin_dir, "brokenplug", "no_such_module_anywhere")
+    with pytest.raises(PluginError, match="plugin 'brokenplug' \\(brokenplug\\) failed to load"):
+        build_registry(strict=True)

@@ -46,7 +46,10 @@ def invoke(monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")
 
     def call(*args: str):
-        return CliRunner().invoke(cli, list(args), catch_exceptions=False)
+        result = CliRunner().invoke(cli, list(args), catch_exceptions=False)
+        # Long temporary paths wrap rich's lines; compare the words.
+        result.text = " ".join(result.output.split())
+        return result
 
     return call
 
@@ -64,7 +67,7 @@ def test_serial_and_local_pool_write_identical_runs(invoke, tiny, tmp_path):
     serial, local = tmp_path / "serial", tmp_path / "local"
     r = invoke("sweep", str(tiny), "--backend", "serial", "--out", str(serial))
     assert r.exit_code == 0, r.output
-    assert "4 runs" in r.output and "base" in r.output and "selector=epsilon-greedy" in r.output
+    assert "4 runs" in r.text and "backend serial;" in r.text and "selector=epsilon-greedy seed 1: " in r.text
     r = invoke("sweep", str(tiny), "--workers", "2", "--out", str(local), "-q")
     assert r.exit_code == 0, r.output
     for name in ("episodes.jsonl", "trajectory.json"):
@@ -86,7 +89,7 @@ def test_a_resume_skips_finished_runs_and_reruns_unfinished_ones(invoke, tiny, t
     before = (second / "episodes.jsonl").read_bytes()
     r = invoke("sweep", str(tiny), "--backend", "serial", "--out", str(out))
     assert r.exit_code == 0, r.output
-    assert "3 already finished" in r.output and "(1 runs run now, 3 found finished)" in r.output
+    assert "3 already finished" in r.text and "(1 runs run now, 3 found finished)" in r.text
     assert (second / "summary.json").is_file() and (second / "episodes.jsonl").read_bytes() == before
     assert (first / "episodes.jsonl").stat().st_mtime_ns == kept
 
@@ -168,7 +171,7 @@ def test_a_run_that_raises_fails_alone_and_the_sweep_exits_1(invoke, tmp_path):
     path = write_sweep(tmp_path, '"world.goal" = [[3.8, 3.0]]\n', seeds="1")
     r = invoke("sweep", str(path), "--backend", "serial", "--out", str(tmp_path / "out"))
     assert r.exit_code == 1
-    assert "failed" in r.output and "1 run(s) failed" in r.output
+    assert "failed" in r.text and "1 run(s) failed" in r.text and "WorldError: world: goal (3.8, 3) m is inside" in r.text
     agg = json.loads((tmp_path / "out" / "aggregate.json").read_text())
     assert [p["finished"] for p in agg["points"]] == [1, 0] and not agg["complete"]
 
@@ -194,7 +197,7 @@ def test_sigint_mid_sweep_exits_130_keeps_finished_runs_and_resumes(tmp_path):
     path = write_sweep(tmp_path, 'selector = ["boltzmann", "epsilon-greedy"]\n', seeds="3", max_steps=400, episodes=3)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "opnav", "sweep", str(path), "--workers", "2", "--out", str(out), "-q"]
-    env = {**os.environ, "OPNAV_LOAD_PLUGINS": ""}
+    env = {**os.environ, "OPNAV_LOAD_PLUGINS": "", "COLUMNS": "200"}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 60
     while not list(out.glob("runs/*/summary.json")) and time.monotonic() < deadline:

@@ -81,7 +81,7 @@ def test_overrides_and_seeds_change_the_base_before_the_factors(tmp_path, regist
         ('"selector.t0" = [-1]\n', "", "sweep point selector.t0=-1: selector.t0: input should be greater than 0"),
         ('"selector.t00" = [1]\n', "", "selector.t00: not an option of boltzmann; did you mean 't0'?"),
         ("", 'desing = "grid"\n', "sweep.desing: unknown key; did you mean 'design'?"),
-        ("", 'design = "random"\n', "sweep.design: input should be 'one-at-a-time' or 'grid'"),
+        ("", "out = 3\n", "sweep.out: input should be a valid string (got 3)"),
     ],
 )
 def test_bad_sweeps_fail_up_front_in_one_line(tmp_path, registry, factors, sweep, needle):
@@ -100,8 +100,10 @@ def test_the_cli_refuses_a_bad_sweep_with_exit_2_and_runs_nothing(tmp_path, monk
     assert not (tmp_path / "out").exists()
 
 
-def test_seeds_must_be_given(tmp_path, registry):
+def test_the_sweep_table_needs_seeds_and_a_known_design(tmp_path, registry):
     path = tmp_path / "s.toml"
     path.write_text("[sweep]\n[factors]\n")
     with pytest.raises(ConfigError, match="sweep.seeds: field required"):
         load_plan(path, registry)
+    with pytest.raises(ConfigError, match="sweep.design: input should be 'one-at-a-time' or 'grid'"):
+        load_plan(write_sweep(tmp_path, "", design="random"), registry)

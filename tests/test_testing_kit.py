@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -380,6 +381,11 @@ def test_check_fails_on_its_broken_fake(case: Case) -> None:
 def test_every_check_has_a_broken_fake() -> None:
     caught = {case.check for case in CASES}
     assert {c.name for c in CHECKS} <= caught, f"checks never shown failing: {sorted({c.name for c in CHECKS} - caught)}"
+
+
+def test_every_check_is_documented() -> None:
+    text = (Path(__file__).resolve().parents[1] / "docs" / "plugins" / "testing.md").read_text()
+    assert not [c.name for c in CHECKS if f"`{c.name}`" not in text]
 
 
 def test_a_broken_fake_fails_only_what_it_breaks() -> None:

@@ -64,7 +64,9 @@ def opnav_register_commands(cli):
 
 @hookspec
 def opnav_run_start(run):
-    """Called once the components of `run` (a `opnav.core.runner.Run`) are built."""
+    """Called once the components of `run` (an `opnav.core.runner.RunContext`) are built.
+
+    `run.run_dir` is None for runs kept in memory (sweep workers)."""
 
 
 @hookspec

@@ -90,7 +90,8 @@ def plugin_manager(
         pm.register(importlib.import_module(module), name=module)
         dists[module] = f"opnav=={_version('opnav')}"
     for plugin in extra_plugins:
-        dists[pm.register(plugin) or ""] = "(in-process)"
+        name = getattr(plugin, "__name__", None) or type(plugin).__name__
+        dists[pm.register(plugin, name=None if pm.has_plugin(name) else name) or ""] = "(in-process)"
     pm.check_pending()
     if not load_entry_points:
         return pm, dists, problems
@@ -122,7 +123,7 @@ def build_registry(
     aliases: dict[str, dict[str, str]] = {k: {} for k in KINDS}
     for kind, (hook, spec_cls) in KINDS.items():
         # Call each implementation alone, so one plugin raising does not hide the others.
-        for impl in reversed(getattr(pm.hook, hook).get_hookimpls()):
+        for impl in getattr(pm.hook, hook).get_hookimpls():  # in registration order: built-ins first
             plugin = impl.plugin_name
             try:
                 specs = list(impl.function() or ())
@@ -135,10 +136,13 @@ def build_registry(
                 _problem(problems, strict, f"plugin '{plugin}' skipped in {hook}: {type(exc).__name__}: {_first_line(exc)}")
                 continue
             for spec in specs:
-                for name in (spec.name, *spec.aliases):
-                    other = entries[kind].get(name) or entries[kind].get(aliases[kind].get(name, ""))
-                    if other is not None:
-                        raise PluginError(f"{kind} '{name}' is registered twice: by '{other.plugin}' and by '{plugin}'")
+                clash = _clash(entries[kind], aliases[kind], spec)
+                if clash is not None:
+                    message = f"{kind} '{clash[0]}' is registered twice: by '{clash[1]}' and by '{plugin}'"
+                    if plugin in BUILTIN_PLUGINS or dists.get(plugin) == "(in-process)":
+                        raise PluginError(message)
+                    _problem(problems, strict, f"{message}; the second is ignored")
+                    continue
                 entry = Entry(spec, plugin, dists.get(plugin, "?"))
                 entries[kind][spec.name] = entry
                 aliases[kind].update({a: spec.name for a in spec.aliases})
@@ -158,9 +162,18 @@ def get_registry() -> Registry:
     return _REGISTRY
 
 
+def _clash(table: dict[str, Entry], aliases: dict[str, str], spec: ComponentSpec) -> tuple[str, str] | None:
+    """(name, plugin) of an already registered component that `spec` would shadow."""
+    for name in (spec.name, *spec.aliases):
+        other = table.get(name) or table.get(aliases.get(name, ""))
+        if other is not None:
+            return name, other.plugin
+    return None
+
+
 def _problem(problems: list[str], strict: bool, message: str) -> None:
     if strict:
-        raise PluginError(message)
+        raise PluginError(message.replace(" skipped", " failed to load", 1))
     problems.append(message)
 
 

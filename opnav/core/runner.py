@@ -186,9 +186,9 @@ def optimal_length(world: World) -> float:
     the goal point. An unreachable goal refuses the world before anything is trained.
 
     A world built from an occupancy map (an arena whose `scenario.grid` is set) is searched
-    on that grid inflated by the robot radius (`opnav.maps.occupancy.shortest_path`): the
-    visibility graph of its hundreds of rectangles would take minutes. Polygon worlds use
-    the exact `polygon_shortest_path`.
+    on that grid inflated by the robot radius (`opnav.maps.occupancy.shortest_path`, 0-3 %
+    above the exact length): the visibility graph grows too fast with the map's rectangles
+    (67 s for the 729 of a 96 x 96 map). Polygon worlds use `polygon_shortest_path`.
     """
     from opnav.core.errors import WorldError
 

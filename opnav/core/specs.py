@@ -17,7 +17,8 @@ from pydantic import BaseModel, ConfigDict
 
 from opnav.core.errors import PluginError
 
-_NAME = re.compile(r"^[a-z][a-z0-9]*(-[a-z0-9]+)*$")
+#: component names: lower-kebab-case, e.g. `sonar-16`.
+NAME_PATTERN = re.compile(r"^[a-z][a-z0-9]*(-[a-z0-9]+)*$")
 
 
 class ComponentConfig(BaseModel):
@@ -41,7 +42,7 @@ class ComponentSpec:
 
     def __post_init__(self) -> None:
         for n in (self.name, *self.aliases):
-            if not _NAME.match(n):
+            if not NAME_PATTERN.match(n):
                 raise PluginError(f"{self.kind} name {n!r} is not lower-kebab-case (e.g. 'sonar-16')")
         if not (isinstance(self.config, type) and issubclass(self.config, BaseModel)):
             raise PluginError(f"{self.kind} {self.name!r}: config must be a pydantic model class")

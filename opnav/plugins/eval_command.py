@@ -119,7 +119,10 @@ def eval_cmd(
     print_report(report, console)
     stem = Path(world_file).stem
     target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path.cwd()) / f"eval-{stem}.json"
-    records.write_json(target, report)
+    try:
+        records.write_json(target, report)
+    except OSError as exc:
+        raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
     console.print(f"wrote {target}")
 
 

@@ -140,11 +140,16 @@ def animation(traj: Trajectory, world: World | None, robot_radius: float, frames
     fig = _figure(5.6, 4.2)
     ax = fig.subplots()
     draw_world(ax, world)
+    # No axes: the walls frame the world, and tick labels would cost most of every frame.
+    ax.set_axis_off()
     ax.set_title("greedy episode")
     (trail,) = ax.plot([], [], color="tab:green", lw=1)
     robot = ax.add_patch(Circle((pts[0, 0], pts[0, 1]), robot_radius, fc="tab:blue", ec="k"))
     (heading,) = ax.plot([], [], color="k", lw=1.5)
     label = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize="small")
+    # Lay the figure out once: the constrained layout would be solved again for every frame.
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
     writer = PillowWriter(fps=fps)
     # PillowWriter writes to a path; write it beside nothing we keep, then hand back bytes.
     with tempfile.TemporaryDirectory() as tmp:

@@ -95,6 +95,9 @@ class Backend(ABC):
         self.retries = retries
         self.fn = fn
 
+    def describe(self) -> str:
+        return f"{self.name}, {self.workers} worker(s)"
+
     @abstractmethod
     def run(self, tasks: Sequence[Task], listener: Listener) -> None: ...
 
@@ -103,6 +106,9 @@ class SerialBackend(Backend):
     """One run after another in this process: no pool, no retries (nothing to lose)."""
 
     name = "serial"
+
+    def describe(self) -> str:
+        return self.name
 
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         for task in tasks:
@@ -205,6 +211,9 @@ class RayBackend(Backend):
     def __init__(self, workers: int = 1, retries: int = 2, fn: TaskFn = execute_task, address: str | None = None) -> None:
         super().__init__(workers, retries, fn)
         self.address = address
+
+    def describe(self) -> str:
+        return f"ray at {self.address}" if self.address else super().describe()
 
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         ray = require_ray()

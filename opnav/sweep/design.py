@@ -204,12 +204,10 @@ def _seeds(seeds: int | list[int]) -> tuple[int, ...]:
 def _factor(key: str, values: list[Any]) -> Factor:
     where = f"factors.{key}"
     slot, _, option = key.partition(".")
-    if not option and slot not in cfg.SLOTS:
-        raise ConfigError(
-            f"{where}: not a slot ({', '.join(cfg.SLOTS)}) nor a dotted option such as selector.t0"
-        )
     if slot in SWEEP_OWNED:
         raise ConfigError(f"{where}: set seeds with sweep.seeds; the sweep owns seed, out and name")
+    if not option and slot not in cfg.SLOTS:
+        raise ConfigError(f"{where}: not a slot ({', '.join(cfg.SLOTS)}) nor a dotted option such as selector.t0")
     if not values:
         raise ConfigError(f"{where}: needs at least one level")
     levels = tuple(_slot_level(where, v) if not option else Level(_label(v), v) for v in values)

@@ -104,7 +104,7 @@ def run_sweep(
     outcome = SweepOutcome(total=len(plan.runs), skipped=len(plan.runs) - len(todo))
     console.print(
         f"[bold]opnav sweep[/] {plan.name}: {len(plan.points)} points x {len(plan.seeds)} seeds = {outcome.total} runs, "
-        f"{outcome.skipped} already finished; backend {backend.name}, {backend.workers} worker(s); {plan.out}"
+        f"{outcome.skipped} already finished; backend {backend.describe()}; {plan.out}"
     )
     columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())
     with Progress(*columns, console=console) as progress:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 from unittest import mock
 
@@ -59,7 +59,7 @@ class Bench:
 class Rig:
     """The components of one build: the subject in its slot, bench components around it.
 
-    Slots the subject's kind does not need stay None.
+    `parts` maps each slot built to its component; a subject that needs no sensor has none.
     """
 
     subject: Any
@@ -92,7 +92,8 @@ class Subject:
     """A component under test, with everything its checks need.
 
     `limit_options` are merged over `options` for the greedy-limit check of a selector that
-    claims one (`greedy_limit = True`); None leaves that check skipped. `train_episodes` is
+    claims one (`greedy_limit = True`); None checks the claim on `options` as they are.
+    `train_episodes` is
     the training budget of a trainable learner in the "better than random" check.
     `registry` resolves a learner's preferred selector (and `greedy` / `random`).
     """
@@ -113,9 +114,9 @@ class Subject:
     def slot(self) -> str:
         return SLOT_OF[self.kind]
 
-    def config(self, extra: Mapping[str, Any] | None = None) -> ComponentConfig:
+    def config(self) -> ComponentConfig:
         """The subject's options, validated by its own config model (raises ValidationError)."""
-        return self.spec.config.model_validate({**self.options, **(extra or {})})
+        return self.spec.config.model_validate(self.options)
 
     def build(
         self,
@@ -173,33 +174,13 @@ class Subject:
 # ---------------------------------------------------------------- registries
 
 
-@contextmanager
-def _with_plugins(plugins: tuple[object, ...]) -> Iterator[None]:
-    real = core_registry.plugin_manager
-
-    def plugin_manager(**kwargs: Any):
-        pm, dists, problems = real(**kwargs)
-        for plugin in plugins:
-            name = getattr(plugin, "__name__", type(plugin).__name__)
-            pm.register(plugin, name=name)
-            dists[name] = "test"
-        pm.check_pending()
-        return pm, dists, problems
-
-    # build_registry builds its own plugin manager and takes no extra plugins, so the kit
-    # wraps the function it calls (see the kit's report: build_registry(plugins=...) would do).
-    with mock.patch.object(core_registry, "plugin_manager", plugin_manager):
-        yield
-
-
 def registry_with(*plugins: object, load_entry_points: bool = False, strict: bool = True) -> Registry:
     """A registry of opnav's built-ins plus `plugins` (modules or objects with hookimpls).
 
     Lets a plugin be tested before it is installed; `load_entry_points=True` adds the
     installed third-party plugins too. Strict by default: a broken plugin raises.
     """
-    with _with_plugins(plugins):
-        return core_registry.build_registry(load_entry_points=load_entry_points, strict=strict)
+    return core_registry.build_registry(load_entry_points=load_entry_points, strict=strict, extra_plugins=plugins)
 
 
 _CACHE: dict[tuple, Registry] = {}
@@ -213,12 +194,7 @@ def shared_registry(plugins: tuple[object, ...] = ()) -> Registry:
     return _CACHE[key]
 
 
-def subject_for(
-    kind: str,
-    name: str,
-    registry: Registry,
-    **fields: Any,
-) -> Subject:
+def subject_for(kind: str, name: str, registry: Registry, **fields: Any) -> Subject:
     """The Subject for the registered component `kind`/`name` (UnknownComponentError if none)."""
     return Subject(registry.get(kind, name).spec, registry, **fields)
 
@@ -299,7 +275,7 @@ def boundary_bearings(editor: object) -> list[float]:
 def exposed_edges(editor: object) -> list[float]:
     """Every finite number in the editor's attributes whose name ends in ``edges``."""
     out = []
-    for name, value in vars(editor).items():
+    for name, value in getattr(editor, "__dict__", {}).items():
         if name.endswith("edges") and isinstance(value, (tuple, list)):
             out.extend(float(v) for v in value if isinstance(v, (int, float)) and math.isfinite(v))
     return out
@@ -313,14 +289,8 @@ def boundary_percepts(editor: object, max_range: float = 5.0) -> list[Percept]:
     base = Percept(1.0, 1.0, 1.0, 1.0, 0.3)
     out = []
     for field_name in ("left", "front", "right", "target_distance"):
-        out.extend(_replace(base, **{field_name: d}) for d in distances)
-    out.extend(_replace(base, target_bearing=b) for b in bearings)
+        out.extend(replace(base, **{field_name: d}) for d in distances)
+    out.extend(replace(base, target_bearing=b) for b in bearings)
     for d in (0.0, 1e300):
         out.extend(Percept(d, d, d, d, b) for b in (-math.pi, 0.0, math.pi))
     return out
-
-
-def _replace(p: Percept, **kw: float) -> Percept:
-    data = {k: getattr(p, k) for k in ("left", "front", "right", "target_distance", "target_bearing")}
-    data.update(kw)
-    return Percept(**data)

@@ -45,7 +45,7 @@ from opnav.core.interfaces import (
 )
 from opnav.core.registry import Registry
 from opnav.core.runner import run_episode, slot_streams
-from opnav.core.specs import _NAME, KINDS, ComponentSpec, LearnerSpec, NoOptions
+from opnav.core.specs import KINDS, NAME_PATTERN, ComponentSpec, LearnerSpec, NoOptions
 from opnav.core.types import Percept, Pose, StepResult
 from opnav.testing.bench import (
     KIT_SEED,
@@ -247,6 +247,7 @@ check_selector = _kind_checker("selector")
 
 
 def fail(message: str) -> NoReturn:
+    """End the running check as failed, with `message`."""
     raise CheckFailed(message)
 
 
@@ -286,6 +287,7 @@ def _first_difference(a: list[np.ndarray], b: list[np.ndarray]) -> str | None:
     return None
 
 
+#: kind -> the ABC its factory must return.
 INTERFACES: dict[str, type] = {
     "world": World,
     "sensor": SensingModel,
@@ -402,7 +404,7 @@ def check_spec(subject: Subject) -> None:
     if not isinstance(spec, KINDS[kind][1]):
         fail(f"spec is a {type(spec).__name__}, expected {KINDS[kind][1].__name__}")
     for name in (spec.name, *spec.aliases):
-        if not isinstance(name, str) or not _NAME.match(name):
+        if not isinstance(name, str) or not NAME_PATTERN.match(name):
             fail(f"name {name!r} is not lower-kebab-case (e.g. 'sonar-16')")
     if not spec.summary.strip():
         fail("summary is empty: `opnav components` shows it as the component's one-line description")

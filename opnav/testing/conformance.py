@@ -5,10 +5,10 @@ becomes one test method (slow ones marked ``slow``)::
 
     from opnav.testing import LearnerConformance
 
-    class TestWallFollow(LearnerConformance):
-        kind_name = "wall-follow"
-        options = {"side": "left"}
-        skip_checks = {"better_than_random": "needs obstacles to show anything"}
+    class TestMyLearner(LearnerConformance):
+        kind_name = "my-learner"
+        options = {"alpha": 0.3}
+        skip_checks = {"better_than_random": "learns from pixels; the kit's tiny world has none"}
 
 A skipped check needs a reason, and pytest shows it (``-rs``). A misspelled check name in
 `skip_checks` fails at import, not silently.
@@ -38,7 +38,8 @@ class Conformance:
     - `kind_name`: the registered name of the component under test (required);
     - `options`: its options, as in a run config's table for its slot;
     - `limit_options`: options merged over `options` that put a selector claiming
-      `greedy_limit` at that limit (e.g. ``{"t0": 1e-6}``); None skips that check;
+      `greedy_limit` at that limit (e.g. ``{"t0": 1e-6}``); None checks the claim on
+      `options` as they are (skipped, with the reason, when they are not greedy);
     - `skip_checks`: check name -> reason;
     - `requires_modules`: modules whose absence skips every check (e.g. ``("torch",)``);
     - `plugins`: plugin modules or objects to register besides the installed ones, to test
