@@ -54,9 +54,9 @@ class Percepts:
 
 def exact(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
     """`fn` (a `math` function) applied elementwise: the scalar code's very numbers."""
-    shape = np.shape(arrays[0])
-    flat = [np.ravel(a).tolist() for a in arrays]
-    return np.fromiter(map(fn, *flat), dtype=float, count=len(flat[0])).reshape(shape)
+    first = arrays[0]
+    flat = [a.ravel().tolist() for a in arrays]
+    return np.fromiter(map(fn, *flat), dtype=float, count=first.size).reshape(first.shape)
 
 
 def remainder(x: np.ndarray, y: float) -> np.ndarray:
@@ -223,8 +223,12 @@ def _clearance_many_loops(x0, y0, x1, y1, radius, band, ax, ay, dx, dy, out):  #
         px, py = x0[k], y0[k]
         qx, qy = x1[k], y1[k]
         mx, my = qx - px, qy - py
+        # A segment farther than radius + band + |PQ| from P is clear of the whole move.
+        far2 = (radius + band + 2.0 * math.sqrt(mx * mx + my * my)) ** 2
         best = math.inf
         for j in range(ax.shape[0]):
+            if _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]) > far2:
+                continue
             bx, by = ax[j] + dx[j], ay[j] + dy[j]
             # A proper crossing: each segment's ends strictly on both sides of the other's line
             # (touching and collinear cases fall to the distances below).

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from test_occupancy import SHARED, needs_map_options, needs_shared
+from test_occupancy import SHARED, needs_shared
 
 from opnav.cli import cli
 from opnav.maps.occupancy import OccupancyGrid
@@ -111,7 +111,6 @@ def test_a_folder_that_is_not_a_run(invoke, tmp_path: Path) -> None:
 
 
 @needs_shared
-@needs_map_options
 def test_apf_on_movingai_scenarios(invoke, tmp_path: Path) -> None:
     r = invoke(
         "eval", "--world-file", str(SHARED / "random-32-32-10.map"), "--scen", str(SHARED / "random-32-32-10-random-1.scen"),
@@ -126,7 +125,6 @@ def test_apf_on_movingai_scenarios(invoke, tmp_path: Path) -> None:
 
 
 @needs_shared
-@needs_map_options
 def test_scenario_tasks_the_robot_cannot_use_are_skipped(invoke, tmp_path: Path) -> None:
     # At 0.4 m per cell the robot (0.5 m across) fits nowhere in a two-cell maze corridor.
     r = invoke(

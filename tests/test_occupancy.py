@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,6 @@ from hypothesis.extra.numpy import arrays
 
 from opnav.cli import cli
 from opnav.core.errors import WorldError
-from opnav.core.interfaces import BuildContext
 from opnav.core.runner import optimal_length
 from opnav.geometry import signed_area
 from opnav.maps.occupancy import (
@@ -29,29 +27,10 @@ from opnav.maps.occupancy import (
     shortest_path,
 )
 from opnav.oracle import polygon_shortest_path
-from opnav.plugins.arena import Arena, ArenaConfig, build_arena, load_scenario
+from opnav.plugins.arena import Arena, ArenaConfig, load_scenario
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "movingai"
 needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared MovingAI maps not found at {SHARED}")
-
-
-def _arena_passes_its_config() -> bool:
-    """Whether `build_arena` hands its config to `load_scenario`, so that map options
-    (`world.scen`, `world.map_resolution`, a start for a map naming none) reach the map."""
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "probe.map"
-        path.write_text("type octile\nheight 2\nwidth 2\nmap\n..\n..\n")
-        try:
-            build_arena(ArenaConfig(scenario=str(path), start=(0.5, 0.5), goal=(1.5, 1.5)), BuildContext(rng=np.random.default_rng(0)))
-        except WorldError:
-            return False
-    return True
-
-
-needs_map_options = pytest.mark.skipif(
-    not _arena_passes_its_config(),
-    reason="build_arena does not pass its config to load_scenario yet (issue 6 asks for that one-line change)",
-)
 
 
 def cover_counts(shape: tuple[int, int], rects: list[tuple[int, int, int, int]]) -> np.ndarray:
@@ -207,7 +186,6 @@ def test_optimal_length_uses_the_grid_and_refuses_unreachable_goals(tmp_path: Pa
 
 
 @needs_shared
-@needs_map_options
 def test_opnav_run_on_a_movingai_map(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
     result = CliRunner().invoke(

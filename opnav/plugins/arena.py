@@ -269,7 +269,7 @@ def _is_convex(poly: Polygon) -> bool:
 
 
 def build_arena(config: ArenaConfig, context: BuildContext) -> Arena:
-    return Arena(load_scenario(config.scenario), config)
+    return Arena(load_scenario(config.scenario, config), config)
 
 
 @hookimpl
