@@ -170,6 +170,8 @@ def compose(
                 child = {"name": child}
             if child is None:
                 child = {"name": DEFAULTS[part]} if part in DEFAULTS else {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"-o {item}: '{part}' is set to {child!r}, which has no options")
             node[part] = child = dict(child)
             node = child
         node[leaf] = parse_value(raw)

@@ -1,0 +1,243 @@
+"""Batched lockstep mode: the same episodes as one-by-one runs, and each vectorized twin the
+same numbers as the scalar formula it stands for."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from opnav import batch_kernels as bk
+from opnav.batch import CLEARANCE, _Uniforms, run_batched
+from opnav.core import config as cfg
+from opnav.core.errors import ConfigError
+from opnav.core.metrics import smoothness
+from opnav.core.runner import build, episodes_jsonl, train
+from opnav.core.types import Percept, Pose, StepResult
+from opnav.geometry import distance_to_polygon
+from opnav.plugins.arena import _OBSTACLE
+from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, _weights, draw
+from opnav.plugins.evaluation import PaperEvaluator, PaperEvaluatorConfig, ProgressConfig, ProgressEvaluator, signed_square
+from opnav.plugins.sigmoid_q import gamma
+from opnav.plugins.table1 import Table1, Table1Config, Table1Signed
+from opnav.testing.bench import boundary_percepts
+
+TINY = ["world.max_steps=80"]
+SEEDS = [0, 1, 5]
+VARIANT = {"state_editor": "table1-signed", "evaluator": "progress", "learner": "q-learning", "selector": "epsilon-greedy"}
+
+
+def resolved(registry, components=None, overrides=(), episodes=3, seed=0):
+    data = cfg.compose(None, components, [*TINY, *overrides], episodes=episodes, seed=seed)
+    return cfg.resolve(data, registry)
+
+
+def assert_same_as_one_by_one(registry, components=None, overrides=(), seeds=SEEDS, episodes=3):
+    batched = run_batched(resolved(registry, components, overrides, episodes), registry, seeds)
+    assert [o.resolved.run.seed for o in batched] == seeds
+    for seed, got in zip(seeds, batched):
+        want = train(resolved(registry, components, overrides, episodes, seed), registry)
+        assert episodes_jsonl(got.episodes) == episodes_jsonl(want.episodes), f"seed {seed}"
+        assert got.trajectories == want.trajectories, f"seed {seed}"
+        np.testing.assert_array_equal(got.checkpoint["q"], want.checkpoint["q"])
+        assert got.summary["training"] == want.summary["training"]
+        assert got.summary["evaluation"] == want.summary["evaluation"]
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    pytest.importorskip("numba", reason="batched geometry kernels need numba")
+    assert bk._kernels() is not None
+
+
+# ---------------------------------------------------------------- whole runs
+
+
+def test_paper_defaults_give_the_one_by_one_episodes(registry, compiled):
+    assert_same_as_one_by_one(registry)
+
+
+def test_signed_progress_q_learning_epsilon_greedy_give_the_one_by_one_episodes(registry, compiled):
+    assert_same_as_one_by_one(registry, VARIANT)
+
+
+def test_random_selector_no_pruning_and_solved_rate_give_the_one_by_one_episodes(registry, compiled):
+    assert_same_as_one_by_one(
+        registry, {"selector": "random", "tendency": "none"}, ["learner.p_next='solve'"], seeds=[2, 3], episodes=2
+    )
+    assert_same_as_one_by_one(registry, {"selector": "greedy"}, ["evaluator.case_by='before'", "evaluator.theta_unit='deg'"], seeds=[4], episodes=2)
+
+
+def test_rounds_that_reach_the_goal_end_each_robot_at_its_own_step(registry, compiled):
+    # An open world where some rounds reach the goal within the budget and others do not.
+    over = ["world.scenario='open'", "world.max_steps=120", "evaluator.goal_reward=5"]
+    batched = run_batched(resolved(registry, {"evaluator": "progress"}, over, episodes=3), registry, [0, 1, 2, 3])
+    steps = {e.steps for o in batched for e in o.episodes}
+    assert len(steps) > 1
+    assert_same_as_one_by_one(registry, {"evaluator": "progress"}, over, seeds=[0, 1, 2, 3])
+
+
+def test_unsupported_components_are_a_config_error_naming_them(registry):
+    with pytest.raises(ConfigError, match="learner 'apf'"):
+        run_batched(resolved(registry, {"learner": "apf", "selector": "greedy"}), registry, [0])
+    with pytest.raises(ConfigError, match="seed -1"):
+        run_batched(resolved(registry), registry, [-1])
+    assert run_batched(resolved(registry), registry, []) == []
+
+
+# ---------------------------------------------------------------- twins
+
+
+def test_remainder_is_math_remainder_bit_for_bit():
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.uniform(-30, 30, 20000), [0.0, -0.0, math.pi, -math.pi, math.tau, -math.tau, 3 * math.pi, 1e-300, -5e-324]])
+    got = bk.remainder(x, math.tau)
+    want = np.array([math.remainder(v, math.tau) for v in x])
+    assert got.tobytes() == want.tobytes()  # signed zeros included
+    ties = np.array([1.0, 3.0, 5.0, -3.0, -5.0, 7.0, 2.0, 4.0, 0.5])
+    assert bk.remainder(ties, 2.0).tolist() == [math.remainder(v, 2.0) for v in ties]
+
+
+def test_exact_maps_the_math_function():
+    x = np.random.default_rng(1).uniform(-5, 5, (7, 3))
+    assert bk.exact(math.exp, x).tolist() == [[math.exp(v) for v in row] for row in x.tolist()]
+    assert bk.exact(math.hypot, x, x[::-1]).ravel().tolist() == list(map(math.hypot, x.ravel().tolist(), x[::-1].ravel().tolist()))
+
+
+class Fixed:
+    """A generator stand-in handing out given numbers from `random()`."""
+
+    def __init__(self, numbers) -> None:
+        self.numbers = iter(numbers)
+
+    def random(self) -> float:
+        return next(self.numbers)
+
+
+def test_draw_rows_and_boltzmann_weights_are_the_scalar_draw():
+    rng = np.random.default_rng(2)
+    values = rng.normal(0, 0.5, (3000, 5))
+    values[::5] = 0.0  # ties
+    values[1::7, 3] = 1e6  # one dominant action
+    temperature = rng.choice([1.0, 0.03, 1e-3], 3000)
+    u = rng.random(3000)
+    u[::11] = 0.0
+    u[1::13] = np.nextafter(1.0, 0.0)
+    weights = bk.boltzmann_weights(values, temperature)
+    assert weights.tolist() == [_weights(v, t) for v, t in zip(values.tolist(), temperature.tolist())]
+    totals = bk.row_sums(weights)
+    assert totals.tolist() == [sum(w) for w in weights.tolist()]
+    want = [draw(Fixed([x]), w) for x, w in zip(u.tolist(), weights.tolist())]
+    assert bk.draw_rows(u, weights, totals).tolist() == want
+
+
+def test_boltzmann_temperature_is_the_selectors():
+    c = BoltzmannConfig(t0=0.7, phi=3.0, t_min=0.01)
+    sel = Boltzmann(c, np.random.default_rng(0))
+    want = []
+    for _ in range(5000):
+        sel.select(np.zeros(5))
+        want.append(sel.temperature)
+    got = bk.boltzmann_temperature(np.arange(1, 5001), c.t0, c.phi, c.t_min)
+    assert got.tolist() == want
+
+
+def test_gamma_and_signed_square_are_the_scalar_ones():
+    rng = np.random.default_rng(3)
+    p_now = np.concatenate([rng.uniform(1e-300, 1, 5000), [1.0, 5e-324, 1e-310]])
+    p_next = np.concatenate([rng.uniform(0, 1, 5000), [0.0, 1.0, 1.0]])
+    assert bk.gamma(p_now, p_next).tolist() == [gamma(a, b) for a, b in zip(p_now.tolist(), p_next.tolist())]
+    x = np.concatenate([rng.normal(0, 1, 1000), [0.0, -0.0, 1e-200, -1e300]])
+    assert bk.signed_square(x).tobytes() == np.array([signed_square(v) for v in x]).tobytes()
+
+
+def percepts_of(ps: list[Percept]) -> bk.Percepts:
+    cols = zip(*((p.left, p.front, p.right, p.target_distance, p.target_bearing) for p in ps))
+    return bk.Percepts(*(np.array(c) for c in cols))
+
+
+@pytest.mark.parametrize("editor", [Table1(Table1Config()), Table1Signed(Table1Config()), Table1(Table1Config(obstacle_edges=(0.35, 1.0)))])
+def test_table1_states_is_encode_on_every_edge(editor):
+    ps = boundary_percepts(editor)
+    assert bk.table1_states(editor, percepts_of(ps)).tolist() == [editor.encode(p) for p in ps]
+
+
+def random_percepts(rng, n):
+    d = rng.choice([0.1, 0.1000001, 0.5, 2.0, 4.99, 5.0], (n, 3)) * rng.choice([1.0, 1.0, 0.97, 1.3], (n, 3))
+    return [Percept(*np.minimum(d[i], 5.0), rng.uniform(0.1, 12), rng.uniform(-math.pi, math.pi)) for i in range(n)]
+
+
+@pytest.mark.parametrize(
+    "config", [PaperEvaluatorConfig(), PaperEvaluatorConfig(case_by="before", theta_unit="deg", d_max=2.0), ProgressConfig(), ProgressConfig(k=0.3, goal_reward=0.0)]
+)
+def test_evaluator_twins_are_evaluate(config):
+    rng = np.random.default_rng(4)
+    before, after = random_percepts(rng, 2000), random_percepts(rng, 2000)
+    collided = rng.random(2000) < 0.2
+    reached = rng.random(2000) < 0.2
+    results = [StepResult(Pose(0, 0, 0), bool(c), bool(r), 0.1) for c, r in zip(collided, reached)]
+    if isinstance(config, PaperEvaluatorConfig):
+        evaluator = PaperEvaluator(config)
+        got = bk.paper_values(config, percepts_of(before), percepts_of(after), collided)
+    else:
+        evaluator = ProgressEvaluator(config)
+        got = bk.progress_values(config, percepts_of(before), percepts_of(after), collided, reached)
+    assert got.tolist() == [evaluator.evaluate(b, a, r) for b, a, r in zip(before, after, results)]
+
+
+def test_smoothness_is_the_metric():
+    rng = np.random.default_rng(5)
+    headings = bk.remainder(np.cumsum(rng.choice(np.radians([30, 10, 0, -10, -30]), 1000)), math.tau)
+    traj = [(0.0, 0.0, h) for h in headings.tolist()]
+    assert bk.smoothness(headings) == smoothness(traj)
+    assert bk.smoothness(headings[:1]) == smoothness(traj[:1]) == 0.0
+
+
+def test_uniforms_drawn_ahead_are_the_numbers_drawn_one_at_a_time():
+    u = _Uniforms([np.random.default_rng(s) for s in (7, 8)])
+    ref = [np.random.default_rng(s) for s in (7, 8)]
+    for step in range(3000):
+        ids = np.array([0, 1]) if step % 3 else np.array([1])
+        assert u.take(ids).tolist() == [ref[k].random() for k in ids.tolist()]
+
+
+# ---------------------------------------------------------------- geometry
+
+
+def free_moves(world, n, seed):
+    """Random moves of step_length from free positions, many near obstacles and walls."""
+    rng = np.random.default_rng(seed)
+    x0, y0, x1, y1 = [], [], [], []
+    x_max, y_max = world.bounds[2:]
+    while len(x0) < n:
+        x, y = rng.uniform(0.2, x_max - 0.2), rng.uniform(0.2, y_max - 0.2)
+        clearance = min([distance_to_polygon((x, y), p) for p in world.obstacles] + [x, y, x_max - x, y_max - y])
+        if not world.robot_radius <= clearance < world.robot_radius + 0.3:
+            continue
+        a = rng.uniform(-math.pi, math.pi)
+        x0.append(x), y0.append(y), x1.append(x + world.step_length * math.cos(a)), y1.append(y + world.step_length * math.sin(a))
+    return (np.array(v) for v in (x0, y0, x1, y1))
+
+
+@pytest.mark.parametrize("scenario", ["paper", "dense"])
+def test_clear_moves_are_pymunks_decision(registry, compiled, scenario):
+    world = build(resolved(registry, overrides=[f"world.scenario='{scenario}'"]), registry).world
+    x0, y0, x1, y1 = free_moves(world, 4000, seed=6)
+    clear = bk.clearance_many(world.caster.s, x0, y0, x1, y1, world.robot_radius, CLEARANCE)
+    query = world.space.segment_query_first
+    hit = np.array([query((a, b), (c, d), world.robot_radius, _OBSTACLE) is not None for a, b, c, d in zip(x0, y0, x1, y1)])
+    assert (clear != 0).mean() > 0.99 and hit.any() and not hit.all()
+    assert (hit[clear < 0]).all() and not (hit[clear > 0]).any()
+
+
+def test_cast_many_is_the_casters_cast_bit_for_bit(registry, compiled):
+    comp = build(resolved(registry), registry)
+    world, angles = comp.world, comp.sensor.angles
+    x0, y0, _, _ = free_moves(world, 300, seed=7)
+    heading = np.random.default_rng(8).uniform(-math.pi, math.pi, 300)
+    rays = heading[:, None] + angles
+    got = bk.cast_many(world.caster, x0, y0, rays, 5.25)
+    for k in range(300):
+        assert got[k].tolist() == world.caster.cast(x0[k], y0[k], rays[k], 5.25).tolist()
+        assert got[k] == pytest.approx(world.cast_rays_pymunk(x0[k], y0[k], rays[k], 5.25), abs=1e-9)

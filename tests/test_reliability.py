@@ -1,0 +1,132 @@
+"""Faults and bad inputs not covered next to the feature they concern (see docs/reliability.md)."""
+
+from __future__ import annotations
+
+import errno
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from opnav.cli import cli
+from opnav.core import config as cfg
+from opnav.core import records
+from opnav.core.errors import ConfigError, WorldError
+from opnav.core.runner import execute
+from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig
+from opnav.plugins.selectors import EpsilonGreedy, EpsilonGreedyConfig, Greedy, Uniform
+
+NARROW = "size = [10, 4]\nstart = [1, 2]\ngoal = [9, 2]\n[[obstacles]]\npoints = [[5, 0], [5.5, 0], [5.5, 1.8], [5, 1.8]]\n[[obstacles]]\npoints = [[5, 2.2], [5.5, 2.2], [5.5, 4], [5, 4]]\n"
+
+
+def test_a_robot_too_large_for_every_passage_is_refused_before_training(tmp_path):
+    world = tmp_path / "narrow.toml"
+    world.write_text(NARROW)  # one 0.4 m door; the robot is 0.5 m across
+    r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path / "runs"), "-o", f"world.scenario={json.dumps(str(world))}"])
+    assert r.exit_code == 2 and "cannot be reached" in r.output and len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
+    ok = CliRunner().invoke(cli, ["run", "--out", str(tmp_path / "runs"), "--episodes", "1", "-q",
+                                  "-o", f"world.scenario={json.dumps(str(world))}", "-o", "world.robot_radius=0.15",
+                                  "-o", "world.max_steps=20"])
+    assert ok.exit_code == 0, ok.output
+
+
+def test_a_full_disk_mid_run_is_one_line_and_keeps_what_was_written(tmp_path, monkeypatch):
+    real = records.write_atomic
+    calls = {"episodes": 0}
+
+    def failing(path, data):
+        if path.name == "episodes.jsonl":
+            calls["episodes"] += 1
+            if calls["episodes"] == 3:
+                raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real(path, data)
+
+    monkeypatch.setattr(records, "write_atomic", failing)
+    r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "--name", "full", "--episodes", "5", "-q", "-o", "world.max_steps=30"])
+    assert r.exit_code == 1 and "No space left on device" in r.output and "Traceback" not in r.output
+    d = tmp_path / "full"
+    assert len((d / "episodes.jsonl").read_text().splitlines()) == 2  # the last good write stands
+    assert (d / "config.toml").exists() and json.loads((d / "summary.json").read_text())["complete"] is False
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    r = CliRunner().invoke(cli, ["--debug", "run", "--out", str(tmp_path), "--learner", "nope"])
+    assert r.exit_code != 0 and isinstance(r.exception, ConfigError)
+
+
+def test_bad_input_exits_2_and_failures_exit_1(tmp_path):
+    bad = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "-o", "procedure.episodes=0"])
+    assert bad.exit_code == 2
+    ckpt_run = tmp_path / "r"
+    assert CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "--name", "r", "--episodes", "1", "-q", "-o", "world.max_steps=20"]).exit_code == 0
+    (ckpt_run / "checkpoint.npz").write_bytes(b"PK\x03\x04 truncated")
+    r = CliRunner().invoke(cli, ["eval", str(ckpt_run), "--world-file", "open"])
+    assert r.exit_code == 1 and "checkpoint" in r.output and "not loaded" in r.output
+
+
+def test_unknown_world_file_in_a_run(tmp_path):
+    r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "-o", 'world.scenario="/nowhere/w.toml"'])
+    assert r.exit_code == 2 and r.output.startswith("error: world file /nowhere/w.toml: not found")
+
+
+# ------------------------------------------------------------------ properties
+
+values = st.lists(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False), min_size=1, max_size=9)
+
+
+def selectors(rng):
+    yield Boltzmann(BoltzmannConfig(t0=1.0, phi=2.0), rng)
+    yield Boltzmann(BoltzmannConfig(t0=1e-3, phi=1.0, t_min=1e-6), rng)
+    yield Greedy(rng)
+    yield EpsilonGreedy(EpsilonGreedyConfig(epsilon=0.3), rng)
+    yield Uniform(rng)
+
+
+@settings(max_examples=60, deadline=None)
+@given(values, st.integers(0, 2**31))
+def test_every_selector_gives_a_distribution_and_a_valid_action(vals, seed):
+    q = np.array(vals)
+    for sel in selectors(np.random.default_rng(seed)):
+        p = sel.probabilities(q)
+        assert np.isfinite(p).all() and (p >= 0).all() and math.isclose(p.sum(), 1.0, rel_tol=1e-9)
+        a = sel.select(q)
+        assert 0 <= a < len(vals) and p[a] > 0
+        assert math.isclose(sel.probability(vals, a), float(p[a]), rel_tol=1e-9, abs_tol=1e-300)
+
+
+keys = st.sampled_from(["seed", "procedure.episodes", "selector.t0", "selector.phi", "learner.eta", "world.max_steps",
+                        "sensor.max_range", "evaluator.beta1", "tendency.prune_after", "selector.t00", "nope.x", "learner"])
+raw = st.one_of(st.integers(-5, 50).map(str), st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                st.sampled_from(["", "true", "paper", "[1, 2]", '"x"', "{a = 1}", "nan", "-inf", "1e400"]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(keys, raw), max_size=4))
+def test_the_config_parser_accepts_or_refuses_in_one_line(registry, pairs):
+    overrides = [f"{k}={v}" for k, v in pairs]
+    try:
+        resolved = cfg.resolve(cfg.compose(None, None, overrides), registry)
+    except ConfigError as exc:
+        assert "\n" not in str(exc) and str(exc)
+    else:
+        assert resolved.run.procedure.episodes >= 1
+
+
+def test_determinism_across_processes(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import sys; from opnav.cli import main; sys.argv = ['opnav', 'run', '--out', sys.argv[1], '--name', 'x', "
+            "'--episodes', '2', '--seed', '5', '-q', '-o', 'world.max_steps=80']; main()")
+    for d in ("a", "b"):
+        subprocess.run([sys.executable, "-c", code, str(tmp_path / d)], check=True, capture_output=True)
+    assert (tmp_path / "a/x/episodes.jsonl").read_bytes() == (tmp_path / "b/x/episodes.jsonl").read_bytes()
+
+
+def test_world_error_is_config_error():
+    assert issubclass(WorldError, ConfigError)
