@@ -19,7 +19,7 @@ $(VENV)/.core: pyproject.toml | $(BIN)/python
 # torch is pinned to the local CPU build and installed before anything that depends on it.
 $(VENV)/.test: pyproject.toml $(CONTRIB)/pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e '.[test,torch,fast,gym,maps]'
+	$(BIN)/pip install --quiet -e '.[test,torch,fast,gym,maps,report,ray]'
 	$(BIN)/pip install --quiet -e $(CONTRIB)
 	touch $@
 

@@ -15,11 +15,13 @@ The same numbers, by construction:
   same numbers in the same order);
 - every formula on the per-step path is the component's own scalar formula or its twin in
   `opnav.batch_kernels`, tested bit for bit against it;
-- collisions are decided by the world's own pymunk swept-disc query, asked for every robot
-  whose move comes within `CLEARANCE` of an obstacle; the other moves are free for any exact
-  test, pymunk's included;
+- a collision is the world's decision: the swept disc's distance to the obstacle segments
+  decides the moves that clear every obstacle, or overlap one, by more than `CLEARANCE`
+  (far above rounding, so pymunk's test and this one cannot disagree there; the tests check
+  them against each other), and the world's own pymunk query decides the few in between;
 - what happens once per round (the tendency cell's entropy and deletions, the selector's
-  report, smoothness) is done by each seed's own components.
+  report) is done by each seed's own components, whose Q tables are views of the batched
+  one.
 
 Supported: the paper's tabular pipeline (`SUPPORTED`). Anything else is a ConfigError naming
 the component, and the caller runs those seeds one by one.
@@ -29,7 +31,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +40,7 @@ import numpy as np
 from opnav import batch_kernels as bk
 from opnav.core.config import Resolved, RunConfig
 from opnav.core.errors import ConfigError, OpnavError
+from opnav.core.metrics import summarize
 from opnav.core.registry import Registry
 from opnav.core.runner import (
     Components,
@@ -47,7 +51,6 @@ from opnav.core.runner import (
     build,
     optimal_length,
 )
-from opnav.core.metrics import summarize
 from opnav.core.types import EpisodeStats
 from opnav.plugins.arena import _OBSTACLE, Arena
 from opnav.plugins.boltzmann import Boltzmann
@@ -55,8 +58,8 @@ from opnav.plugins.evaluation import PaperEvaluator, ProgressEvaluator
 from opnav.plugins.selectors import EpsilonGreedy, Greedy, Uniform, argmax_set
 from opnav.plugins.sigmoid_q import SigmoidQ
 from opnav.plugins.sonar import Sonar16
-from opnav.plugins.tabular import TabularCore
 from opnav.plugins.table1 import Table1
+from opnav.plugins.tabular import TabularCore
 
 #: slot -> the components batched mode runs.
 SUPPORTED: dict[str, tuple[str, ...]] = {
@@ -187,32 +190,30 @@ class _Uniforms:
 # ---------------------------------------------------------------- selectors
 
 
-class _Lanes:
+class _Lanes(ABC):
     """One selector per robot, run together: `select` and `probability` for the robots `ids`,
     with `values` holding one row of action values per robot of `ids`."""
 
-    kind: type = object
     draws_uniforms = True
 
     @staticmethod
     def of(selectors: list) -> _Lanes:
-        for cls in (_BoltzmannLanes, _EpsilonGreedyLanes, _GreedyLanes, _UniformLanes):
-            if type(selectors[0]) is cls.kind:
-                return cls(selectors)
-        raise ConfigError(f"batched mode does not support selector {type(selectors[0]).__name__}")
+        """The lanes of the selectors' type (one of SUPPORTED's, all of the same config)."""
+        lanes = {Boltzmann: _BoltzmannLanes, EpsilonGreedy: _EpsilonGreedyLanes, Greedy: _GreedyLanes, Uniform: _UniformLanes}
+        return lanes[type(selectors[0])](selectors)
 
     def __init__(self, selectors: list) -> None:
         self.selectors = selectors
         # Only selectors whose every draw is one `rng.random()` may draw ahead.
         self.uniforms = _Uniforms([s.rng for s in selectors]) if self.draws_uniforms else None
 
+    @abstractmethod
     def select(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
         """`selector.select(values)` for each robot (advances its clock)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def probability(self, ids: np.ndarray, values: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """`selector.probability(values, action)` for each robot, at its current clock."""
-        raise NotImplementedError
 
     def sync(self, k: int) -> None:
         """Leave robot k's selector as its own `select` calls would have (for its report and
@@ -221,8 +222,6 @@ class _Lanes:
 
 class _BoltzmannLanes(_Lanes):
     """`Boltzmann`: eq. 9 at each robot's temperature T = T0 t^(-1/phi)."""
-
-    kind = Boltzmann
 
     def __init__(self, selectors: list[Boltzmann]) -> None:
         super().__init__(selectors)
@@ -257,8 +256,6 @@ class _BoltzmannLanes(_Lanes):
 class _GreedyLanes(_Lanes):
     """`Greedy`: a draw over the maxima (ties at random)."""
 
-    kind = Greedy
-
     def probabilities(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
         return argmax_set(values)
 
@@ -277,8 +274,6 @@ class _Epsilons:
 
 class _EpsilonGreedyLanes(_GreedyLanes):
     """`EpsilonGreedy`: each robot with its own epsilon, decayed per selection."""
-
-    kind = EpsilonGreedy
 
     def __init__(self, selectors: list[EpsilonGreedy]) -> None:
         super().__init__(selectors)
@@ -302,7 +297,6 @@ class _EpsilonGreedyLanes(_GreedyLanes):
 class _UniformLanes(_Lanes):
     """`Uniform` (`random`): `rng.integers` per robot, which cannot be drawn ahead."""
 
-    kind = Uniform
     draws_uniforms = False
 
     def select(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -406,7 +400,7 @@ class _Arena:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(x, y, heading, collided, reached) after each robot's action."""
         w = self.world
-        heading = bk.remainder(heading + self.turns[actions], math.tau)
+        heading = bk.exact(math.remainder, heading + self.turns[actions], math.tau)
         nx = x + w.step_length * bk.exact(math.cos, heading)
         ny = y + w.step_length * bk.exact(math.sin, heading)
         collided = self._blocked(x, y, nx, ny)
@@ -438,20 +432,57 @@ class _Arena:
         left, front, right = (ranges[:, g].min(axis=1) for g in self.groups)
         gx, gy = self.goal
         dx, dy = gx - x, gy - y
-        bearing = bk.remainder(bk.exact(math.atan2, dy, dx) - heading, math.tau)
+        bearing = bk.exact(math.remainder, bk.exact(math.atan2, dy, dx) - heading, math.tau)
         return bk.Percepts(left, front, right, bk.exact(math.hypot, dx, dy), bearing)
 
 
-def _evaluator(evaluator: object):
+def _evaluator(evaluator: PaperEvaluator | ProgressEvaluator) -> Callable[..., np.ndarray]:
     """The batched twin of the run's evaluator: (before, after, collided, reached) -> V."""
     if isinstance(evaluator, PaperEvaluator):
         return lambda before, after, collided, reached: bk.paper_values(evaluator.c, before, after, collided)
-    if isinstance(evaluator, ProgressEvaluator):
-        return lambda before, after, collided, reached: bk.progress_values(evaluator.c, before, after, collided, reached)
-    raise ConfigError(f"batched mode does not support evaluator {type(evaluator).__name__}")
+    return lambda before, after, collided, reached: bk.progress_values(evaluator.c, before, after, collided, reached)
 
 
 # ---------------------------------------------------------------- the lockstep rounds
+
+
+@dataclass
+class _Totals:
+    """A round's running totals per robot (`run_episode`'s collisions, path, ret, max_dq)."""
+
+    collisions: np.ndarray
+    path: np.ndarray
+    ret: np.ndarray
+    max_dq: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int) -> _Totals:
+        return cls(np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n))
+
+    def take(self, keep: np.ndarray) -> _Totals:
+        return _Totals(self.collisions[keep], self.path[keep], self.ret[keep], self.max_dq[keep])
+
+    def put(self, ids: np.ndarray, other: _Totals) -> None:
+        """Set the totals of robots `ids` to `other`'s."""
+        self.collisions[ids], self.path[ids], self.ret[ids], self.max_dq[ids] = other.collisions, other.path, other.ret, other.max_dq
+
+
+@dataclass
+class _Lane:
+    """The robots `ids` still in a round, one entry each: their pose, percept, state, totals."""
+
+    ids: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    h: np.ndarray
+    percept: bk.Percepts
+    state: np.ndarray
+    totals: _Totals
+
+    def take(self, keep: np.ndarray) -> _Lane:
+        return _Lane(
+            self.ids[keep], self.x[keep], self.y[keep], self.h[keep], self.percept.take(keep), self.state[keep], self.totals.take(keep)
+        )
 
 
 class _Batch:
@@ -461,8 +492,6 @@ class _Batch:
         self.comps = comps
         self.seeds = seeds
         first = comps[0]
-        if not (isinstance(first.world, Arena) and isinstance(first.sensor, Sonar16) and isinstance(first.state_editor, Table1)):
-            raise ConfigError("batched mode needs the arena world, the sonar-16 sensor and a table1 state editor")
         self.arena = _Arena(first.world, first.sensor)
         self.editor: Table1 = first.state_editor
         self.evaluate = _evaluator(first.evaluator)
@@ -486,42 +515,43 @@ class _Batch:
         t0 = time.perf_counter()
         start = world.start
         n = len(robots)
-        ids = robots.copy()
-        x, y, h = np.full(n, start.x), np.full(n, start.y), np.full(n, start.heading)
         for k in robots.tolist():
             self.comps[k].learner.begin_episode()
+        x, y, h = np.full(n, start.x), np.full(n, start.y), np.full(n, start.heading)
         percept = self.arena.sense(x, y, h)
-        state = bk.table1_states(self.editor, percept)
+        # The robots still in the round, one entry each; finished robots are dropped.
+        lane = _Lane(robots.copy(), x, y, h, percept, bk.table1_states(self.editor, percept), _Totals.zeros(n))
         traj = np.empty((world.max_steps + 1, n_all, 3))
-        traj[0, ids] = np.stack([x, y, h], axis=1)
+        traj[0, robots] = np.stack([x, y, h], axis=1)
         met = np.empty((world.max_steps + 1, n_all), dtype=np.int64)  # the states each robot met
-        met[0, ids] = state
+        met[0, robots] = lane.state
+        final = _Totals.zeros(n_all)
         steps = np.zeros(n_all, dtype=np.int64)
-        collisions = np.zeros(n_all, dtype=np.int64)
-        path, ret, max_dq = np.zeros(n_all), np.zeros(n_all), np.zeros(n_all)
         reached_at = np.zeros(n_all, dtype=bool)
         stuck_at = np.zeros(n_all, dtype=bool)
         watch_stuck = stuck_window > 0 and not learn
         q = self.tables.q
         for step in range(1, world.max_steps + 1):
-            rows = q[ids, state]
+            ids = lane.ids
+            rows = q[ids, lane.state]
             action = selector.select(ids, rows)
-            nx, ny, nh, collided, reached = self.arena.move(x, y, h, action)
+            nx, ny, nh, collided, reached = self.arena.move(lane.x, lane.y, lane.h, action)
             after = self.arena.sense(nx, ny, nh)
             next_state = bk.table1_states(self.editor, after)
-            value = self.evaluate(percept, after, collided, reached)
+            value = self.evaluate(lane.percept, after, collided, reached)
             if learn:
-                dq = self.tables.update(ids, rows, state, action, value, next_state, reached, selector)
+                dq = self.tables.update(ids, rows, lane.state, action, value, next_state, reached, selector)
                 if not np.isfinite(dq).all():
                     seed = self.seeds[int(ids[~np.isfinite(dq)][0])]
                     raise OpnavError(f"learned values became non-finite in round {int(index[0])}, step {step} (seed {seed}): stopped")
-                max_dq[ids] = np.maximum(max_dq[ids], dq)
+                lane.totals.max_dq = np.maximum(lane.totals.max_dq, dq)
                 met[step, ids] = next_state
-            collisions[ids] += collided
-            path[ids] += np.where(collided, 0.0, world.step_length)
-            ret[ids] += value
+            totals = lane.totals
+            totals.collisions += collided
+            totals.path += np.where(collided, 0.0, world.step_length)
+            totals.ret += value
             traj[step, ids] = np.stack([nx, ny, nh], axis=1)
-            x, y, h, percept, state = nx, ny, nh, after, next_state
+            lane.x, lane.y, lane.h, lane.percept, lane.state = nx, ny, nh, after, next_state
             done = reached.copy()
             if watch_stuck and step >= stuck_window and step % 10 == 0:
                 # run_episode's own test, on the same last stuck_window poses of each robot.
@@ -535,10 +565,9 @@ class _Batch:
                 gone = ids[done]
                 steps[gone] = step
                 reached_at[gone] = reached[done]
-                keep = ~done
-                ids, x, y, h, state = ids[keep], x[keep], y[keep], h[keep], state[keep]
-                percept = percept.take(keep)
-                if not len(ids):
+                final.put(gone, lane.totals.take(done))
+                lane = lane.take(~done)
+                if not len(lane.ids):
                     break
         wall = time.perf_counter() - t0
         total = max(1, int(steps[robots].sum()))
@@ -550,17 +579,17 @@ class _Batch:
             if learn:
                 extras.update(self._end_round(k, met[: steps[k] + 1, k], selector.selectors[k]))
                 # run_episode's max |dQ| is a numpy float, and numpy rounds it: so do we.
-                extras["max_dq"] = float(round(np.float64(max_dq[k]), 9))
+                extras["max_dq"] = float(round(np.float64(final.max_dq[k]), 9))
             extras["smoothness"] = round(bk.smoothness(traj[: steps[k] + 1, k, 2]), 6)
             extras.update(selector.selectors[k].report())
             stats = EpisodeStats(
                 episode=int(index[i]),
                 phase="train" if learn else "eval",
                 steps=int(steps[k]),
-                collisions=int(collisions[k]),
+                collisions=int(final.collisions[k]),
                 reached=bool(reached_at[k]),
-                path_length=float(path[k]),
-                ret=float(ret[k]),
+                path_length=float(final.path[k]),
+                ret=float(final.ret[k]),
                 wall_s=wall * int(steps[k]) / total,
                 extras=extras,
             )
@@ -574,6 +603,11 @@ class _Batch:
         again changes nothing (the cell keeps sets and first-insertion-ordered dicts, and
         tabular cores ignore the percept), so the cell is shown each distinct state once, in
         the order first met: the same statistics, the same deletions.
+
+        The policy the cell asks for, state by state, is the selector's `probabilities` of
+        the state's Q row; they are computed for the whole table in one call, which gives
+        each row the numbers of a call on that row alone (numpy's elementwise `exp` and the
+        sums of the rows do not depend on the array's shape; the tests check the outcome).
         """
         comp = self.comps[k]
         tendency, learner = comp.tendency, comp.learner
@@ -581,7 +615,8 @@ class _Batch:
         tendency.begin_round()
         for s in distinct[np.argsort(first)].tolist():
             tendency.observe(s, None)
-        report = tendency.end_round(lambda s, p: selector.probabilities(learner.values(s, p)))
+        table = selector.probabilities(learner.q)
+        report = tendency.end_round(lambda s, p: table[s])
         for s in report.deleted:
             learner.forget(s)
         return report.stats

@@ -7,8 +7,9 @@ against that original. Three rules make that hold:
 - Arithmetic (+, -, *, /, min, max, comparisons) is IEEE-exact elementwise, in numpy as in
   Python, so twins use numpy for it, in the scalar code's order of operations.
 - Transcendental functions are not: on a machine with AVX-512, numpy's `exp`, `cos`, ...
-  differ from the C library's in the last bit, and `math.hypot` is CPython's own algorithm.
-  `exact` therefore maps the very `math` function over the elements.
+  differ from the C library's in the last bit, `math.hypot` is CPython's own algorithm and
+  `math.remainder` has no numpy twin. `exact` therefore maps the very `math` function over
+  the elements (for 64 robots that costs less than a chain of numpy calls).
 - Sums that decide a draw are taken with Python's `sum`, whose summation order is the one
   `opnav.plugins.boltzmann.draw` uses (and changes between Python versions).
 
@@ -21,9 +22,11 @@ the few that pass within a hair of touching, which pymunk decides.
 from __future__ import annotations
 
 import math
+import sys
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import repeat
 
 import numpy as np
 
@@ -52,33 +55,30 @@ class Percepts:
         return Percepts(*(a[keep] for a in (self.left, self.front, self.right, self.target_distance, self.target_bearing)))
 
 
-def exact(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
-    """`fn` (a `math` function) applied elementwise: the scalar code's very numbers."""
-    first = arrays[0]
-    flat = [a.ravel().tolist() for a in arrays]
-    return np.fromiter(map(fn, *flat), dtype=float, count=first.size).reshape(first.shape)
+def exact(fn: Callable[..., float], first: np.ndarray, *rest: np.ndarray | float) -> np.ndarray:
+    """`fn` (a `math` function) applied elementwise, scalars in `rest` broadcast: the very
+    numbers of the scalar code, which calls `fn`."""
+    args = [first.ravel().tolist()] + [repeat(float(a)) if np.isscalar(a) else a.ravel().tolist() for a in rest]
+    return np.fromiter(map(fn, *args), dtype=float, count=first.size).reshape(first.shape)
 
 
-def remainder(x: np.ndarray, y: float) -> np.ndarray:
-    """`math.remainder(x, y)` elementwise: x - n y with n the integer nearest x / y, ties to even.
+if sys.version_info >= (3, 12):
 
-    The IEEE remainder is exactly representable, so computing it exactly gives the same bits
-    as CPython: fmod (exact) leaves m in [0, |y|); the nearer of m and m - |y| wins, and on a
-    tie the one whose quotient is even.
-    """
-    ax = np.abs(x)
-    ay = abs(y)
-    m = np.fmod(ax, ay)
-    c = ay - m
-    # On a tie, fmod((|x| - m) / 2, |y|) is 0 for an even quotient and |y| / 2 for an odd one.
-    tie = m - 2.0 * np.fmod(0.5 * (ax - m), ay)
-    r = np.where(m < c, m, np.where(m > c, -c, tie))
-    return np.copysign(1.0, x) * r
+    def row_sums(rows: np.ndarray) -> np.ndarray:
+        """Python's `sum` of each row: the total `draw` and `Boltzmann.probability` divide by.
 
+        Python 3.12 sums floats with compensation, so its own `sum` is called.
+        """
+        return np.fromiter(map(sum, rows.tolist()), dtype=float, count=len(rows))
 
-def row_sums(rows: np.ndarray) -> np.ndarray:
-    """Python's `sum` of each row: the total `draw` and `Boltzmann.probability` divide by."""
-    return np.fromiter(map(sum, rows.tolist()), dtype=float, count=len(rows))
+else:
+
+    def row_sums(rows: np.ndarray) -> np.ndarray:
+        """Python's `sum` of each row: the total `draw` and `Boltzmann.probability` divide by.
+
+        Before 3.12, `sum` adds left to right, as the running sum `cumsum` does.
+        """
+        return np.cumsum(rows, axis=1)[:, -1]
 
 
 def draw_rows(u: np.ndarray, weights: np.ndarray, totals: np.ndarray) -> np.ndarray:
@@ -98,13 +98,14 @@ def boltzmann_weights(values: np.ndarray, temperature: np.ndarray) -> np.ndarray
 
 def boltzmann_temperature(t: np.ndarray, t0: float, phi: float, t_min: float) -> np.ndarray:
     """`Boltzmann.select`'s T = max(t_min, T0 t^(-1/phi)) for integer clocks `t` (eq. 9)."""
-    power = exact(pow, t.astype(float), np.full(len(t), -1.0 / phi))
+    power = exact(pow, t.astype(float), -1.0 / phi)
     return np.maximum(t_min, t0 * power)
 
 
 def gamma(p_now: np.ndarray, p_next: np.ndarray) -> np.ndarray:
     """`opnav.plugins.sigmoid_q.gamma` elementwise (eq. 8); needs p_now > 0."""
-    x = (p_now - p_next) / p_now
+    with np.errstate(over="ignore"):  # a subnormal p_now: x is -inf, as in Python
+        x = (p_now - p_next) / p_now
     return np.where(x < 700, 1.0 / (1.0 + exact(math.exp, np.minimum(x, 700.0))), 0.0)
 
 
@@ -115,7 +116,7 @@ def smoothness(headings: np.ndarray) -> float:
     """
     if len(headings) < 2:
         return 0.0
-    return float(np.cumsum(np.abs(remainder(np.diff(headings), math.tau)))[-1])
+    return float(np.cumsum(np.abs(exact(math.remainder, np.diff(headings), math.tau)))[-1])
 
 
 def signed_square(x: np.ndarray) -> np.ndarray:

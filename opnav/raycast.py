@@ -105,6 +105,8 @@ class RayCaster:
     def __init__(self, segments: Segments) -> None:
         self.s = segments
         self.kernel = _kernel()
+        if self.kernel is not None:
+            self.cast(0.0, 0.0, np.zeros(1), 1.0)  # load or compile now, not inside a timed episode
 
     @property
     def compiled(self) -> bool:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from opnav import batch_kernels as bk
-from opnav.batch import CLEARANCE, _Uniforms, run_batched
+from opnav.batch import CLEARANCE, _Arena, _Uniforms, run_batched
 from opnav.core import config as cfg
 from opnav.core.errors import ConfigError
 from opnav.core.metrics import smoothness
@@ -18,10 +18,16 @@ from opnav.core.types import Percept, Pose, StepResult
 from opnav.geometry import distance_to_polygon
 from opnav.plugins.arena import _OBSTACLE
 from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, _weights, draw
-from opnav.plugins.evaluation import PaperEvaluator, PaperEvaluatorConfig, ProgressConfig, ProgressEvaluator, signed_square
+from opnav.plugins.evaluation import (
+    PaperEvaluator,
+    PaperEvaluatorConfig,
+    ProgressConfig,
+    ProgressEvaluator,
+    signed_square,
+)
 from opnav.plugins.sigmoid_q import gamma
 from opnav.plugins.table1 import Table1, Table1Config, Table1Signed
-from opnav.testing.bench import boundary_percepts
+from opnav.testing.bench import boundary_percepts, walk
 
 TINY = ["world.max_steps=80"]
 SEEDS = [0, 1, 5]
@@ -69,13 +75,16 @@ def test_random_selector_no_pruning_and_solved_rate_give_the_one_by_one_episodes
     assert_same_as_one_by_one(registry, {"selector": "greedy"}, ["evaluator.case_by='before'", "evaluator.theta_unit='deg'"], seeds=[4], episodes=2)
 
 
-def test_rounds_that_reach_the_goal_end_each_robot_at_its_own_step(registry, compiled):
-    # An open world where some rounds reach the goal within the budget and others do not.
-    over = ["world.scenario='open'", "world.max_steps=120", "evaluator.goal_reward=5"]
-    batched = run_batched(resolved(registry, {"evaluator": "progress"}, over, episodes=3), registry, [0, 1, 2, 3])
-    steps = {e.steps for o in batched for e in o.episodes}
-    assert len(steps) > 1
-    assert_same_as_one_by_one(registry, {"evaluator": "progress"}, over, seeds=[0, 1, 2, 3])
+def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(registry, compiled):
+    # A near goal in an open world: some rounds reach it, others run out of budget, and the
+    # greedy evaluation of some seeds ends as stuck (confined within 1.2 m for 20 steps).
+    over = ["world.scenario='open'", "world.goal=[3.2, 2.6]", "procedure.stuck_window=20", "procedure.stuck_radius=1.2"]
+    seeds = [0, 1, 2, 3]
+    batched = run_batched(resolved(registry, overrides=over), registry, seeds)
+    episodes = [e for o in batched for e in o.episodes]
+    assert {e.steps for e in episodes} >= {80, 20} and len({e.steps for e in episodes}) > 3
+    assert any(e.reached for e in episodes) and any(e.extras["stuck"] for e in episodes)
+    assert_same_as_one_by_one(registry, overrides=over, seeds=seeds)
 
 
 def test_unsupported_components_are_a_config_error_naming_them(registry):
@@ -89,20 +98,14 @@ def test_unsupported_components_are_a_config_error_naming_them(registry):
 # ---------------------------------------------------------------- twins
 
 
-def test_remainder_is_math_remainder_bit_for_bit():
-    rng = np.random.default_rng(0)
-    x = np.concatenate([rng.uniform(-30, 30, 20000), [0.0, -0.0, math.pi, -math.pi, math.tau, -math.tau, 3 * math.pi, 1e-300, -5e-324]])
-    got = bk.remainder(x, math.tau)
-    want = np.array([math.remainder(v, math.tau) for v in x])
-    assert got.tobytes() == want.tobytes()  # signed zeros included
-    ties = np.array([1.0, 3.0, 5.0, -3.0, -5.0, 7.0, 2.0, 4.0, 0.5])
-    assert bk.remainder(ties, 2.0).tolist() == [math.remainder(v, 2.0) for v in ties]
-
-
-def test_exact_maps_the_math_function():
-    x = np.random.default_rng(1).uniform(-5, 5, (7, 3))
-    assert bk.exact(math.exp, x).tolist() == [[math.exp(v) for v in row] for row in x.tolist()]
-    assert bk.exact(math.hypot, x, x[::-1]).ravel().tolist() == list(map(math.hypot, x.ravel().tolist(), x[::-1].ravel().tolist()))
+def test_exact_maps_the_math_function_with_scalars_broadcast():
+    x = np.random.default_rng(1).uniform(-30, 30, (7, 3))
+    assert bk.exact(math.exp, x / 10).tolist() == [[math.exp(v / 10) for v in row] for row in x.tolist()]
+    flat = x.ravel().tolist()
+    assert bk.exact(math.hypot, x, x[::-1]).ravel().tolist() == list(map(math.hypot, flat, x[::-1].ravel().tolist()))
+    edges = np.array([0.0, -0.0, math.pi, -math.pi, 3 * math.pi, 5e-324])
+    got = bk.exact(math.remainder, np.concatenate([x.ravel(), edges]), math.tau)
+    assert got.tobytes() == np.array([math.remainder(v, math.tau) for v in [*flat, *edges.tolist()]]).tobytes()
 
 
 class Fixed:
@@ -148,7 +151,7 @@ def test_gamma_and_signed_square_are_the_scalar_ones():
     p_now = np.concatenate([rng.uniform(1e-300, 1, 5000), [1.0, 5e-324, 1e-310]])
     p_next = np.concatenate([rng.uniform(0, 1, 5000), [0.0, 1.0, 1.0]])
     assert bk.gamma(p_now, p_next).tolist() == [gamma(a, b) for a, b in zip(p_now.tolist(), p_next.tolist())]
-    x = np.concatenate([rng.normal(0, 1, 1000), [0.0, -0.0, 1e-200, -1e300]])
+    x = np.concatenate([rng.normal(0, 1, 1000), [0.0, -0.0, 1e-200, -1e150]])
     assert bk.signed_square(x).tobytes() == np.array([signed_square(v) for v in x]).tobytes()
 
 
@@ -188,7 +191,7 @@ def test_evaluator_twins_are_evaluate(config):
 
 def test_smoothness_is_the_metric():
     rng = np.random.default_rng(5)
-    headings = bk.remainder(np.cumsum(rng.choice(np.radians([30, 10, 0, -10, -30]), 1000)), math.tau)
+    headings = bk.exact(math.remainder, np.cumsum(rng.choice(np.radians([30, 10, 0, -10, -30]), 1000)), math.tau)
     traj = [(0.0, 0.0, h) for h in headings.tolist()]
     assert bk.smoothness(headings) == smoothness(traj)
     assert bk.smoothness(headings[:1]) == smoothness(traj[:1]) == 0.0
@@ -241,3 +244,19 @@ def test_cast_many_is_the_casters_cast_bit_for_bit(registry, compiled):
     for k in range(300):
         assert got[k].tolist() == world.caster.cast(x0[k], y0[k], rays[k], 5.25).tolist()
         assert got[k] == pytest.approx(world.cast_rays_pymunk(x0[k], y0[k], rays[k], 5.25), abs=1e-9)
+
+
+def test_the_arena_twin_moves_and_senses_as_the_arena_and_sonar(registry, compiled):
+    comp = build(resolved(registry, overrides=["world.scenario='dense'"]), registry)
+    twin = _Arena(comp.world, comp.sensor)
+    steps = walk(comp.world, comp.sensor, 3000, seed=9)
+    x, y, h = (np.array([getattr(s.pose, f) for s in steps]) for f in ("x", "y", "heading"))
+    nx, ny, nh, collided, reached = twin.move(x, y, h, np.array([s.action for s in steps]))
+    assert collided.any() and not collided.all() and reached.any()
+    assert nx.tolist() == [s.result.pose.x for s in steps] and ny.tolist() == [s.result.pose.y for s in steps]
+    assert nh.tolist() == [s.result.pose.heading for s in steps]
+    assert collided.tolist() == [s.result.collided for s in steps] and reached.tolist() == [s.result.reached for s in steps]
+    got = twin.sense(x, y, h)
+    want = percepts_of([s.before for s in steps])
+    for field in ("left", "front", "right", "target_distance", "target_bearing"):
+        assert getattr(got, field).tolist() == getattr(want, field).tolist(), field

@@ -22,7 +22,7 @@ from test_sweep import write_sweep
 
 pytest.importorskip("matplotlib", reason="matplotlib is not installed (the `report` extra)")
 
-from opnav.report.build import build_report  # noqa: E402
+from opnav.report.build import build_report
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 

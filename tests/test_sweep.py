@@ -208,7 +208,7 @@ def test_sigint_mid_sweep_exits_130_keeps_finished_runs_and_resumes(tmp_path):
     assert "interrupted:" in output and "run the same command again to resume" in output
     kept = {p.parent.name for p in out.glob("runs/*/summary.json")}
     assert 1 <= len(kept) < 6
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"{len(kept)} already finished" in done.stdout
     assert len(list(out.glob("runs/*/summary.json"))) == 6

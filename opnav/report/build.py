@@ -150,9 +150,12 @@ def _sweep(path: Path) -> tuple[dict[str, bytes], str]:
         [p["label"], f"{p['finished']}/{p['runs']}", *(format_stat(p["metrics"][m], p["finished"]) for m in agg["metrics"])]
         for p in agg["points"]
     ]
+    seeds = ", ".join(map(str, agg["seeds"]))
     notes = [
-        f"Design {agg['design']}, seeds {', '.join(map(str, agg['seeds']))}. "
-        "Each cell: mean ± half-width of the 95% t interval over seeds; n= when fewer runs have the metric."
+        (
+            f"Design {agg['design']}, seeds {seeds}. Each cell: mean ± half-width of the 95% t interval "
+            "over seeds; n= when fewer runs have the metric."
+        )
     ]
     notes += [f"{p['label']} is also {', '.join(p['same_as'])}." for p in agg["points"] if p["same_as"]]
     if not agg["complete"]:

@@ -23,6 +23,7 @@ table { border-collapse: collapse; font-size: 13px; margin: 8px 0; }
 th, td { border: 1px solid #dde1e6; padding: 4px 8px; text-align: right; }
 th { background: #eef1f5; }
 td:first-child, th:first-child { text-align: left; }
+td + td { white-space: nowrap; }
 figure { margin: 12px 0; }
 figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { color: #5b6472; font-size: 13px; }

@@ -17,12 +17,15 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from opnav.core.errors import ConfigError
 from opnav.core.types import EpisodeStats
+
+if TYPE_CHECKING:
+    from opnav.core.registry import Registry
 
 MISSING_RAY = "--backend ray needs ray: pip install 'opnav[ray]'"
 
@@ -49,7 +52,8 @@ class Finished:
 
 TaskFn = Callable[[Task], Finished]
 
-_REGISTRIES: dict[bool, Any] = {}
+#: per worker process: the registry each `load_entry_points` setting builds, built once.
+_REGISTRIES: dict[bool, Registry] = {}
 
 
 def execute_task(task: Task) -> Finished:
@@ -114,7 +118,7 @@ class SerialBackend(Backend):
         for task in tasks:
             try:
                 result = self.fn(task)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 -- one run's failure, as a pool reports it
                 listener.failed(task, one_line(exc))
                 continue
             listener.done(task, result)
