@@ -36,6 +36,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import ValidationError
 
 from opnav import batch_kernels as bk
 from opnav.core.config import Resolved, RunConfig
@@ -155,7 +156,7 @@ def run_batched(resolved: Resolved, registry: Registry, seeds: Sequence[int]) ->
 def _with_seed(resolved: Resolved, seed: int) -> Resolved:
     try:
         run = RunConfig.model_validate({**resolved.run.model_dump(), "seed": seed})
-    except ValueError as exc:
+    except ValidationError as exc:
         raise ConfigError(f"seed {seed!r}: {exc.errors()[0]['msg'].lower()}") from None
     return Resolved(run, resolved.components)
 

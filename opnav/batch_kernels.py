@@ -265,7 +265,8 @@ def _kernels() -> tuple | None:
         import numba
 
         jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division, no checks
-        _point_segment_d2 = jit(_point_segment_d2)  # numba resolves the kernels' globals at compile time
+        # numba resolves the kernels' globals when it compiles them: the helper first.
+        _point_segment_d2 = jit(getattr(_point_segment_d2, "py_func", _point_segment_d2))
         _KERNELS = (jit(_cast_many_loops), jit(_clearance_many_loops))
     return _KERNELS
 

@@ -393,7 +393,8 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     registry = build_registry(load_entry_points=False)
     rounds, max_steps = (3, 400) if quick else (7, 1000)
     raw: dict[str, Any] = {
-        "machine": {"cpus": os.cpu_count(), "load_avg": os.getloadavg(), "python": sys.version.split()[0]},
+        "machine": {"cpus": os.cpu_count(), "load_avg": os.getloadavg()},
+        "versions": records.versions(registry.distributions),  # the commit, to compare across commits
         "quick": quick,
     }
     raw["pipeline"] = pipe = pipeline_and_references(registry, rounds, max_steps)

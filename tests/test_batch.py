@@ -53,29 +53,29 @@ def assert_same_as_one_by_one(registry, components=None, overrides=(), seeds=SEE
 
 @pytest.fixture(scope="module")
 def compiled():
-    pytest.importorskip("numba", reason="batched geometry kernels need numba")
-    assert bk._kernels() is not None
+    if bk._kernels() is None:
+        pytest.skip("the clearance kernel needs numba (and OPNAV_NO_NUMBA unset)")
 
 
 # ---------------------------------------------------------------- whole runs
 
 
-def test_paper_defaults_give_the_one_by_one_episodes(registry, compiled):
+def test_paper_defaults_give_the_one_by_one_episodes(registry):
     assert_same_as_one_by_one(registry)
 
 
-def test_signed_progress_q_learning_epsilon_greedy_give_the_one_by_one_episodes(registry, compiled):
+def test_signed_progress_q_learning_epsilon_greedy_give_the_one_by_one_episodes(registry):
     assert_same_as_one_by_one(registry, VARIANT)
 
 
-def test_random_selector_no_pruning_and_solved_rate_give_the_one_by_one_episodes(registry, compiled):
+def test_random_selector_no_pruning_and_solved_rate_give_the_one_by_one_episodes(registry):
     assert_same_as_one_by_one(
         registry, {"selector": "random", "tendency": "none"}, ["learner.p_next='solve'"], seeds=[2, 3], episodes=2
     )
     assert_same_as_one_by_one(registry, {"selector": "greedy"}, ["evaluator.case_by='before'", "evaluator.theta_unit='deg'"], seeds=[4], episodes=2)
 
 
-def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(registry, compiled):
+def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(registry):
     # A near goal in an open world: some rounds reach it, others run out of budget, and the
     # greedy evaluation of some seeds ends as stuck (confined within 1.2 m for 20 steps).
     over = ["world.scenario='open'", "world.goal=[3.2, 2.6]", "procedure.stuck_window=20", "procedure.stuck_radius=1.2"]
@@ -85,6 +85,16 @@ def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(regist
     assert {e.steps for e in episodes} >= {80, 20} and len({e.steps for e in episodes}) > 3
     assert any(e.reached for e in episodes) and any(e.extras["stuck"] for e in episodes)
     assert_same_as_one_by_one(registry, overrides=over, seeds=seeds)
+
+
+def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, monkeypatch):
+    from opnav import raycast
+
+    monkeypatch.setenv("OPNAV_NO_NUMBA", "1")
+    monkeypatch.setattr(raycast, "_KERNEL", None)
+    monkeypatch.setattr(bk, "_KERNELS", None)
+    assert bk._kernels() is None
+    assert_same_as_one_by_one(registry, seeds=[0, 1], episodes=2)
 
 
 def test_unsupported_components_are_a_config_error_naming_them(registry):
@@ -234,7 +244,7 @@ def test_clear_moves_are_pymunks_decision(registry, compiled, scenario):
     assert (hit[clear < 0]).all() and not (hit[clear > 0]).any()
 
 
-def test_cast_many_is_the_casters_cast_bit_for_bit(registry, compiled):
+def test_cast_many_is_the_casters_cast_bit_for_bit(registry):
     comp = build(resolved(registry), registry)
     world, angles = comp.world, comp.sensor.angles
     x0, y0, _, _ = free_moves(world, 300, seed=7)
@@ -246,8 +256,8 @@ def test_cast_many_is_the_casters_cast_bit_for_bit(registry, compiled):
         assert got[k] == pytest.approx(world.cast_rays_pymunk(x0[k], y0[k], rays[k], 5.25), abs=1e-9)
 
 
-def test_the_arena_twin_moves_and_senses_as_the_arena_and_sonar(registry, compiled):
-    comp = build(resolved(registry, overrides=["world.scenario='dense'"]), registry)
+def test_the_arena_twin_moves_and_senses_as_the_arena_and_sonar(registry):
+    comp = build(resolved(registry, overrides=["world.goal=[2.6, 2.4]"]), registry)
     twin = _Arena(comp.world, comp.sensor)
     steps = walk(comp.world, comp.sensor, 3000, seed=9)
     x, y, h = (np.array([getattr(s.pose, f) for s in steps]) for f in ("x", "y", "heading"))

@@ -17,4 +17,5 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "opnav.plugins.sweep_command",
     "opnav.plugins.report_command",
     "opnav.plugins.eval_command",
+    "opnav.plugins.reproduce_command",
 )

@@ -225,3 +225,67 @@ def learning_curves(curves: dict[str, list[list[dict[str, Any]]]]) -> bytes:
     ax_h.set_ylabel("entropy (bits)")
     ax_steps.legend(fontsize="x-small")
     return _png(fig)
+
+
+# ---------------------------------------------------------------- over seeds (opnav reproduce)
+
+
+def band_per_round(curves: dict[str, list[list[dict[str, Any]]]], key: str, title: str, ylabel: str) -> bytes:
+    """One training-round metric, mean over seeds with a 95% band, one line per variant."""
+    fig = _figure(6.4, 3.6)
+    ax = fig.subplots()
+    for label, runs in curves.items():
+        x, stats = _by_round(runs, key)
+        if not x:
+            continue
+        (line,) = ax.plot(x, [s.mean for s in stats], label=label, lw=1.4, marker=".")
+        if all(s.ci_low is not None for s in stats):
+            ax.fill_between(x, [s.ci_low for s in stats], [s.ci_high for s in stats], color=line.get_color(), alpha=0.18)
+    ax.set_title(title)
+    ax.set_xlabel("training round")
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize="small")
+    return _png(fig)
+
+
+def _by_round(runs: list[list[dict[str, Any]]], key: str, only_reached: bool = False) -> tuple[list[int], list[Any]]:
+    by_round: dict[int, list[float]] = {}
+    for episodes in runs:
+        for e in _train(episodes):
+            if e.get(key) is not None and (e["reached"] or not only_reached):
+                by_round.setdefault(e["episode"], []).append(e[key])
+    x = sorted(by_round)
+    return x, [mean_ci(by_round[r]) for r in x]
+
+
+def ending_steps(curves: dict[str, list[list[dict[str, Any]]]]) -> bytes:
+    """Fig. 5(b): the ending step of each successful round, every seed a dot, the mean a line."""
+    fig = _figure(6.4, 3.6)
+    ax = fig.subplots()
+    for i, (label, runs) in enumerate(curves.items()):
+        color = f"C{i}"
+        pts = [(e["episode"] + 0.15 * (i - 0.5), e["steps"]) for episodes in runs for e in _train(episodes) if e["reached"]]
+        if pts:
+            ax.scatter(*zip(*pts), s=9, color=color, alpha=0.5)
+        x, stats = _by_round(runs, "steps", only_reached=True)
+        ax.plot(x, [s.mean for s in stats], color=color, lw=1.4, label=f"{label} ({len(pts)} successful rounds)")
+    ax.set_title("ending step of successful rounds")
+    ax.set_xlabel("training round")
+    ax.set_ylabel("steps to the goal")
+    ax.legend(fontsize="small")
+    return _png(fig)
+
+
+def paths_on_worlds(panels: Sequence[tuple[str, World | None, Trajectory]]) -> bytes:
+    """One panel per (title, world, trajectory)."""
+    fig = _figure(4.2 * len(panels), 3.6)
+    axes = np.atleast_1d(fig.subplots(1, len(panels)))
+    for i, (ax, (title, world, traj)) in enumerate(zip(axes, panels)):
+        draw_world(ax, world)
+        pts = np.asarray(traj, dtype=float)
+        ax.plot(pts[:, 0], pts[:, 1], color=f"C{i}", lw=1)
+        ax.plot(pts[-1, 0], pts[-1, 1], marker="o", color=f"C{i}")
+        ax.set_title(title, fontsize="small")
+        ax.set_xlabel("x (m)")
+    axes[0].set_ylabel("y (m)")
+    return _png(fig)

@@ -1,0 +1,46 @@
+"""The `opnav reproduce` command: the paper's Figs. 5-9 over many seeds and a claim table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from opnav.core.hookspecs import hookimpl
+
+
+@click.command("reproduce")
+@click.option("--seeds", type=click.IntRange(min=2), default=20, show_default=True, help="Seeds per variant.")
+@click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="Training rounds per run.")
+@click.option("--out", default="runs/reproduce", show_default=True, help="Directory receiving figures and results.json.")
+@click.option("--doc", default=None, help="Where to write the Markdown (default: OUT/reproduction.md).")
+@click.option("--backend", default="local", show_default=True, help="serial, local or ray.")
+@click.option("--workers", type=int, default=None, help="Worker processes (default: one per core).")
+def reproduce(seeds: int, episodes: int, out: str, doc: str | None, backend: str, workers: int | None) -> None:
+    """Train the paper's method and table1-signed over SEEDS seeds; write Figs. 5-9 and the claims.
+
+    Needs the `report` extra (matplotlib) for the figures.
+    """
+    from rich.progress import Progress
+
+    from opnav import reproduce as rp
+    from opnav.core.registry import get_registry
+    from opnav.report import require_matplotlib
+    from opnav.sweep.backends import make_backend
+
+    require_matplotlib()
+    registry = get_registry()
+    chosen = make_backend(backend, workers)
+    total = len(rp.VARIANTS) * (len(rp.TRAIN_WORLDS) + len(rp.TRANSFER_WORLDS)) * seeds
+    with Progress(transient=True) as bar:
+        task = bar.add_task("reproduce", total=total)
+        results = rp.reproduce(registry, range(seeds), chosen, episodes, lambda: bar.advance(task))
+    for path in rp.write_all(results, registry, Path(out), Path(doc) if doc else None):
+        click.echo(f"wrote {path}")
+    click.echo(f"{seeds} seeds in {results.wall_s:.0f} s")
+
+
+@hookimpl
+def opnav_register_commands(cli: click.Group) -> None:
+    """Add `reproduce` to the `opnav` command group."""
+    cli.add_command(reproduce)

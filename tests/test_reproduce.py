@@ -1,0 +1,41 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("matplotlib", reason="opnav reproduce draws with the 'report' extra")
+
+from opnav import reproduce as rp  # noqa: E402
+from opnav.sweep.backends import make_backend  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def results(registry):
+    return rp.reproduce(registry, range(2), make_backend("serial"), episodes=2)
+
+
+def test_every_run_and_evaluation_is_there(results):
+    assert set(results.trained) == {(v, w, s) for v in rp.VARIANTS for w in rp.TRAIN_WORLDS for s in (0, 1)}
+    assert set(results.transfer) == {(v, w, s) for v in rp.VARIANTS for w in rp.TRANSFER_WORLDS for s in (0, 1)}
+    assert set(results.apf) == set(rp.APF_WORLDS)
+    assert results.apf["dense"]["stuck"]  # Fig. 9(b): APF is trapped
+
+
+def test_the_representative_seed_is_the_median_not_the_best(results):
+    runs = {s: results.trained[("paper", "paper", s)] for s in (0, 1)}
+    totals = {s: sum(e.steps for e in f.episodes if e.phase == "train") for s, f in runs.items()}
+    assert results.representative["paper"] == min(totals, key=lambda s: (totals[s], s))
+
+
+def test_figures_results_and_the_claim_table(results, registry, tmp_path):
+    written = rp.write_all(results, registry, tmp_path / "out", tmp_path / "doc.md")
+    names = {p.name for p in written}
+    assert {"fig5a-steps-per-round.png", "fig5b-ending-step.png", "fig6-entropy.png", "fig9-apf.png"} <= names
+    assert all(p.stat().st_size > 0 for p in written)
+    doc = (tmp_path / "doc.md").read_text()
+    table = [line for line in doc.splitlines() if line.startswith("| ") and not line.startswith(("| claim", "| ---"))]
+    assert len(table) == 6 and all(("**yes**" in row) or ("**partly**" in row) or ("**no**" in row) for row in table)
+    assert "](out/fig5a-steps-per-round.png)" in doc
+    data = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert data["seeds"] == [0, 1] and "paper" in data["statistics"]
