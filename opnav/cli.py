@@ -6,6 +6,7 @@ failures, 130 after Ctrl-C; `--debug` shows the traceback instead.
 
 from __future__ import annotations
 
+import math
 import sys
 from typing import Any
 
@@ -69,6 +70,29 @@ def cli(debug: bool) -> None:
     """opnav: learn robot navigation by operant conditioning, one swappable module at a time."""
     global _DEBUG
     _DEBUG = debug
+
+
+class Pair(click.ParamType):
+    """An ``X,Y`` option: two finite numbers of type `cast` (float metres, or int cells)."""
+
+    name = "X,Y"
+
+    def __init__(self, cast: type = float, unit: str = "metres") -> None:
+        self.cast, self.unit = cast, unit
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> tuple:
+        if isinstance(value, tuple):
+            return value
+        parts = str(value).split(",")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            pair = tuple(self.cast(p) for p in parts)
+        except ValueError:
+            self.fail(f"expected X,Y in {self.unit}, got {value!r}", param, ctx)
+        if not all(math.isfinite(v) for v in pair):
+            self.fail(f"expected finite X,Y, got {value!r}", param, ctx)
+        return pair
 
 
 def slot_options(fn):

@@ -17,13 +17,14 @@ polygon worlds: their own frame). A `.scen` file gives cells, taken at their cen
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import click
+
+from opnav.cli import Pair
 from rich.console import Console
 from rich.table import Table
 
@@ -55,27 +56,11 @@ class Task:
     goal: Point | None = None
 
 
-def _parse_point(ctx: click.Context, param: click.Parameter, value: str | None) -> Point | None:
-    """Parse an ``X,Y`` option in metres."""
-    if value is None:
-        return None
-    parts = value.split(",")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        x, y = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise click.BadParameter(f"expected X,Y in metres, got {value!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise click.BadParameter(f"expected finite X,Y, got {value!r}")
-    return x, y
-
-
 @click.command("eval")
 @click.argument("run_dir", required=False, type=click.Path(file_okay=False, exists=True))
 @click.option("--world-file", required=True, metavar="WORLD", help="Map (.yaml/.yml ROS, .map MovingAI), polygon .toml or shipped scenario name.")
-@click.option("--start", callback=_parse_point, metavar="X,Y", help="Start in metres, map frame (with --goal).")
-@click.option("--goal", callback=_parse_point, metavar="X,Y", help="Goal in metres, map frame (with --start).")
+@click.option("--start", type=Pair(float), metavar="X,Y", help="Start in metres, map frame (with --goal).")
+@click.option("--goal", type=Pair(float), metavar="X,Y", help="Goal in metres, map frame (with --start).")
 @click.option("--scen", "scen_file", type=click.Path(dir_okay=False, exists=True), help="MovingAI .scen file: one episode per task.")
 @click.option("--limit", type=click.IntRange(min=1), default=10, show_default=True, help="Run the first N tasks of --scen.")
 @click.option("--learner", default=None, metavar="NAME", help="A controller to evaluate without a run (e.g. apf).")

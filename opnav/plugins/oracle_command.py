@@ -8,6 +8,8 @@ from collections import defaultdict
 
 import click
 
+from opnav.cli import Pair
+
 from opnav.core.errors import OpnavError, WorldError
 from opnav.core.hookspecs import hookimpl
 from opnav.maps.movingai import read_map, read_scen
@@ -17,24 +19,11 @@ MATCH_TOLERANCE = 1e-6
 """Largest |oracle - published| counted as a match; the published lengths carry 8 decimals."""
 
 
-def _parse_cell(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[int, int] | None:
-    """Parse an ``X,Y`` cell option (x = column, y = row)."""
-    if value is None:
-        return None
-    parts = value.split(",")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return int(parts[0]), int(parts[1])
-    except ValueError:
-        raise click.BadParameter(f"expected X,Y with two integers, got {value!r}") from None
-
-
 @click.command("oracle")
 @click.argument("map_path", metavar="MAP", type=click.Path(dir_okay=False))
 @click.option("--scen", "scen_path", type=click.Path(dir_okay=False), help="MovingAI .scen file to check.")
-@click.option("--start", callback=_parse_cell, metavar="X,Y", help="Start cell (column,row).")
-@click.option("--goal", callback=_parse_cell, metavar="X,Y", help="Goal cell (column,row).")
+@click.option("--start", type=Pair(int, "integer cells"), metavar="X,Y", help="Start cell (column,row).")
+@click.option("--goal", type=Pair(int, "integer cells"), metavar="X,Y", help="Goal cell (column,row).")
 @click.option("-v", "--verbose", is_flag=True, help="One line per scenario instead of a table per bucket.")
 @click.pass_context
 def oracle(
