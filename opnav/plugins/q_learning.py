@@ -27,7 +27,10 @@ class QLearning(TabularCore):
         self.alpha, self.eta = c.alpha, c.eta
 
     def update(self, t: Transition, selector: ActionSelector) -> float:
-        return self.move_towards(t.state, t.action, self.target(t.value, t.next_state, t.done, self.eta), self.alpha)
+        old = self.q[t.state, t.action]
+        new = old + self.alpha * (self.target(t.value, t.next_state, t.done, self.eta) - old)
+        self.q[t.state, t.action] = new
+        return abs(new - old)
 
 
 @hookimpl

@@ -74,7 +74,11 @@ class SigmoidQ(TabularCore):
 
     def update(self, t: Transition, selector: ActionSelector) -> float:
         target = self.target(t.value, t.next_state, t.done, self.eta)
-        return self.move_towards(t.state, t.action, target, self.rate(t.state, t.action, target, selector))
+        g = self.rate(t.state, t.action, target, selector)
+        old = self.q[t.state, t.action]
+        new = (1.0 - g) * old + g * target  # eq. 7 as written
+        self.q[t.state, t.action] = new
+        return abs(new - old)
 
 
 @hookimpl

@@ -22,13 +22,6 @@ class TabularCore(LearningCore):
         """V_t + eta * max_a Q(s(t+1), a); a terminal state has no future."""
         return value if done else value + eta * float(self.q[next_state].max())
 
-    def move_towards(self, state: int, action: int, target: float, rate: float) -> float:
-        """Q(s, a) <- (1 - rate) Q(s, a) + rate * target (eq. 7); returns |dQ|."""
-        old = self.q[state, action]
-        new = (1.0 - rate) * old + rate * target
-        self.q[state, action] = new
-        return abs(new - old)
-
     def forget(self, state: int) -> None:
         self.q[state] = self.q_init
 
