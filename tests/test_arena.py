@@ -166,3 +166,18 @@ def test_fast_casts_match_pymunk_queries(monkeypatch, compiled):
         angles = rng.uniform(-math.pi, math.pi, 16)
         assert w.cast_rays(x, y, angles, 5.25) == pytest.approx(w.cast_rays_pymunk(x, y, angles, 5.25), abs=1e-9)
         checked += 1
+
+
+def test_a_json_world_file_reads_like_toml(tmp_path):
+    import json
+
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps({"size": [4, 4], "start": [1, 1], "goal": [3, 3], "obstacles": [{"points": [[2, 0.5], [2.5, 0.5], [2.5, 1.5]]}]}))
+    w = arena(scenario=str(path))
+    assert w.bounds == (0.0, 0.0, 4.0, 4.0) and len(w.obstacles) == 1
+    path.write_text("[1, 2]")
+    with pytest.raises(WorldError, match="holds one object"):
+        arena(scenario=str(path))
+    path.write_text("{oops")
+    with pytest.raises(WorldError, match="invalid JSON"):
+        arena(scenario=str(path))

@@ -5,11 +5,13 @@ left, counter-clockwise) and moves it `step_length` forward (Sec. III-B). The mo
 as a disc through the space; if it would touch an obstacle the robot stays where it was,
 with its new heading, and the step reports a collision (Step 7 keeps Q and goes on).
 
-Worlds are polygon TOML files: a shipped name (`paper`, `open`, ...) or a path.
+Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`paper`, `open`,
+...) or a path; occupancy maps (ROS, MovingAI) load through `opnav.maps`.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -79,15 +81,23 @@ def load_scenario(name_or_path: str, config: ArenaConfig | None = None) -> Scena
         )
     if config.map_resolution is not None or config.scen is not None:
         raise WorldError(f"world.map_resolution and world.scen are for map files (.yaml, .yml, .map), not for '{name_or_path}'")
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix in (".toml", ".json") or path.exists():
         if not path.is_file():
             raise WorldError(f"world file {path}: not found")
         text, source = path.read_text(), str(path)
     else:
         shipped = resources.files("opnav.plugins.worlds") / f"{name_or_path}.toml"
         if not shipped.is_file():
-            raise WorldError(f"world.scenario: unknown scenario '{name_or_path}' (shipped: {', '.join(shipped_scenarios())}; or give a .toml path)")
+            raise WorldError(f"world.scenario: unknown scenario '{name_or_path}' (shipped: {', '.join(shipped_scenarios())}; or give a .toml or .json path)")
         text, source = shipped.read_text(), f"scenario '{name_or_path}'"
+    if path.suffix == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise WorldError(f"{source}: invalid JSON: {exc}") from None
+        if not isinstance(data, dict):
+            raise WorldError(f"{source}: a world file holds one object (got {type(data).__name__})")
+        return parse_scenario(data, source)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
