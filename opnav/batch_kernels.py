@@ -10,8 +10,9 @@ against that original. Three rules make that hold:
   differ from the C library's in the last bit, `math.hypot` is CPython's own algorithm and
   `math.remainder` has no numpy twin. `exact` therefore maps the very `math` function over
   the elements (for 64 robots that costs less than a chain of numpy calls).
-- Sums that decide a draw are taken with Python's `sum`, whose summation order is the one
-  `opnav.plugins.boltzmann.draw` uses (and changes between Python versions).
+- The totals a draw divides by are Python's `sum` of the weights, as in
+  `opnav.plugins.boltzmann.draw` (`row_sums`: its left-to-right order before Python 3.12,
+  `sum` itself from 3.12, which compensates).
 
 Two numba kernels (compiled when numba is installed, like `opnav.raycast`) do the per-robot
 geometry: `cast_many` is the ray caster's formula for many robots (checked against the

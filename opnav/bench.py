@@ -419,9 +419,10 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
         ),
         Figure("irsim_over_pipeline", f"IR-SIM step ({IRSIM_US[0]:.0f}-{IRSIM_US[1]:.0f} us, quoted) / pipeline", IRSIM_US[0] / us, "x", ">= 20x", IRSIM_US[0] / us >= 20),
     ]
-    total = sum(v for k, v in modules.items())
+    total = sum(modules.values())
     figures += [Figure(f"module:{k}", f"  {k}", v, "us (CPU)") for k, v in modules.items()]
-    figures.append(Figure("module:runner", "  runner.run_episode itself (pipeline - modules)", us - total, "us (CPU)"))
+    # What the modules cost more when interleaved (caches, branch predictors), and the runner's bookkeeping.
+    figures.append(Figure("module:rest", "  rest: pipeline - the modules alone", us - total, "us (CPU)"))
     per_s = batch["per_cpu_s"]
     figures += [
         Figure("batched_per_s", "batched, 64 seeds, robot-steps per CPU s", per_s, "robot-steps/s", ">= 150,000 /core", per_s >= 150_000),
