@@ -428,7 +428,7 @@ class _Arena:
     def sense(self, x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> bk.Percepts:
         r = self.world.robot_radius
         lo, hi = self.lo, self.hi
-        d = bk.cast_many(self.world.caster, x, y, heading[:, None] + self.angles, hi + r) - r
+        d = self.world.caster.cast_many(x, y, heading[:, None] + self.angles, hi + r) - r
         ranges = np.where(d < lo, lo, np.where(d > hi, hi, d))
         left, front, right = (ranges[:, g].min(axis=1) for g in self.groups)
         gx, gy = self.goal
@@ -617,7 +617,7 @@ class _Batch:
         for s in distinct[np.argsort(first)].tolist():
             tendency.observe(s, None)
         table = selector.probabilities(learner.q)
-        report = tendency.end_round(lambda s, p: table[s])
+        report = tendency.end_round(lambda states, percepts: table[list(states)])
         for s in report.deleted:
             learner.forget(s)
         return report.stats

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import sys
-import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import repeat
@@ -176,35 +175,6 @@ def table1_states(editor: Table1, p: Percepts) -> np.ndarray:
 # ---------------------------------------------------------------- compiled geometry
 
 
-def _cast_many_loops(xs, ys, angles, max_range, ax, ay, dx, dy, out):  # pragma: no cover - compiled
-    # opnav.raycast's formula, looped segments-outer so the rays of one robot form the
-    # inner, vectorizable loop; every t and u is the same expression on the same operands,
-    # and the minimum over the hits does not depend on the order they are met in.
-    n_rays = angles.shape[1]
-    c = np.empty(n_rays)
-    s = np.empty(n_rays)
-    best = np.empty(n_rays)
-    for k in range(xs.shape[0]):
-        x = xs[k]
-        y = ys[k]
-        for i in range(n_rays):
-            c[i] = math.cos(angles[k, i])
-            s[i] = math.sin(angles[k, i])
-            best[i] = max_range
-        for j in range(ax.shape[0]):
-            ox = ax[j] - x
-            oy = ay[j] - y
-            num = ox * dy[j] - oy * dx[j]
-            for i in range(n_rays):
-                denom = c[i] * dy[j] - s[i] * dx[j]
-                t = num / denom
-                u = (ox * s[i] - oy * c[i]) / denom
-                if (denom != 0.0) & (t >= 0.0) & (t < best[i]) & (u >= 0.0) & (u <= 1.0):
-                    best[i] = t
-        for i in range(n_rays):
-            out[k, i] = best[i]
-
-
 def _point_segment_d2(px, py, ax, ay, dx, dy):  # pragma: no cover - compiled
     # Squared distance from P to the segment A + u D, u in [0, 1].
     length2 = dx * dx + dy * dy
@@ -258,7 +228,7 @@ _KERNELS: tuple | None = None
 
 
 def _kernels() -> tuple | None:
-    """(cast_many, clearance_many) compiled, or None without numba (or with OPNAV_NO_NUMBA=1)."""
+    """(clearance_many,) compiled, or None without numba (or with OPNAV_NO_NUMBA=1)."""
     global _KERNELS, _point_segment_d2
     if _KERNELS is None:
         if raycast._kernel() is None:
@@ -268,47 +238,8 @@ def _kernels() -> tuple | None:
         jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division, no checks
         # numba resolves the kernels' globals when it compiles them: the helper first.
         _point_segment_d2 = jit(getattr(_point_segment_d2, "py_func", _point_segment_d2))
-        _KERNELS = (jit(_cast_many_loops), jit(_clearance_many_loops))
+        _KERNELS = (jit(_clearance_many_loops),)
     return _KERNELS
-
-
-def _same_as_caster(kernel, caster: raycast.RayCaster) -> bool:
-    """Whether `kernel` gives `caster.cast`'s very ranges on a fixed set of random casts.
-
-    Both run the same formula through the same compiler; they could differ only if the
-    compiler vectorized the batched kernel's cos/sin with a vector math library (numba with
-    Intel SVML), which is then caught here once per caster.
-    """
-    rng = np.random.default_rng(0)
-    s = caster.s
-    lo = np.array([s.ax.min(), s.ay.min()])
-    hi = np.array([(s.ax + s.dx).max(), (s.ay + s.dy).max()])
-    xy = rng.uniform(lo, hi, (64, 2))
-    angles = rng.uniform(-2 * math.pi, 2 * math.pi, (64, 16))
-    reach = float(np.hypot(*(hi - lo)))
-    out = np.empty(angles.shape)
-    kernel(xy[:, 0].copy(), xy[:, 1].copy(), angles, reach, s.ax, s.ay, s.dx, s.dy, out)
-    return all(np.array_equal(out[k], caster.cast(x, y, angles[k], reach)) for k, (x, y) in enumerate(xy.tolist()))
-
-
-_CHECKED: weakref.WeakKeyDictionary[raycast.RayCaster, bool] = weakref.WeakKeyDictionary()
-
-
-def cast_many(
-    caster: raycast.RayCaster, x: np.ndarray, y: np.ndarray, angles: np.ndarray, max_range: float
-) -> np.ndarray:
-    """`caster.cast` for each robot: row k holds the ranges from (x[k], y[k]) along angles[k]."""
-    out = np.empty(angles.shape)
-    kernels = _kernels() if caster.compiled else None
-    if kernels is not None and caster not in _CHECKED:
-        _CHECKED[caster] = _same_as_caster(kernels[0], caster)
-    if kernels is None or not _CHECKED[caster]:
-        for k in range(len(x)):
-            out[k] = caster.cast(float(x[k]), float(y[k]), angles[k], max_range)
-        return out
-    s = caster.s
-    kernels[0](x, y, np.ascontiguousarray(angles), float(max_range), s.ax, s.ay, s.dx, s.dy, out)
-    return out
 
 
 def clearance_many(
@@ -326,5 +257,5 @@ def clearance_many(
         return None
     out = np.empty(len(x0), dtype=np.int8)
     s = segments
-    kernels[1](x0, y0, x1, y1, float(radius), float(band), s.ax, s.ay, s.dx, s.dy, out)
+    kernels[0](x0, y0, x1, y1, float(radius), float(band), s.ax, s.ay, s.dx, s.dy, out)
     return out

@@ -43,7 +43,7 @@ import numpy as np
 from opnav.core import config as cfg
 from opnav.core import records
 from opnav.core.registry import Registry, build_registry
-from opnav.core.runner import Components, build, run_episode, train
+from opnav.core.runner import Components, build, policy_of, run_episode, train
 from opnav.core.types import Percept, Pose, StepResult, Transition
 
 IRSIM_US = (457.0, 850.0)  # IR-SIM's step, quoted from its own benchmark, not measured here
@@ -187,7 +187,7 @@ def module_costs(registry: Registry, steps: int, repeats: int) -> dict[str, floa
         return n
 
     def end_round() -> int:
-        tendency.end_round(lambda s, p: selector.probabilities(learner.values(s, p)))
+        tendency.end_round(policy_of(learner, selector))
         return n  # per step of a round of n steps
 
     parts = {

@@ -61,24 +61,32 @@ def _cast_numpy(x: float, y: float, cos: np.ndarray, sin: np.ndarray, max_range:
     return np.minimum(np.where(hit, t, np.inf).min(axis=1), max_range)
 
 
-def _cast_loops(x, y, angles, max_range, ax, ay, dx, dy, out):  # pragma: no cover - compiled
-    for i in range(angles.shape[0]):
-        c = math.cos(angles[i])
-        s = math.sin(angles[i])
-        best = max_range
+def _cast_loops(xs, ys, angles, max_range, ax, ay, dx, dy, out):  # pragma: no cover - compiled
+    # Row k: robot k's rays. Segments form the outer loop so each robot's rays are the
+    # inner, vectorizable one; the minimum over the hits does not depend on their order.
+    n_rays = angles.shape[1]
+    c = np.empty(n_rays)
+    s = np.empty(n_rays)
+    best = np.empty(n_rays)
+    for k in range(xs.shape[0]):
+        x = xs[k]
+        y = ys[k]
+        for i in range(n_rays):
+            c[i] = math.cos(angles[k, i])
+            s[i] = math.sin(angles[k, i])
+            best[i] = max_range
         for j in range(ax.shape[0]):
-            denom = c * dy[j] - s * dx[j]
-            if denom == 0.0:
-                continue
             ox = ax[j] - x
             oy = ay[j] - y
-            t = (ox * dy[j] - oy * dx[j]) / denom
-            if t < 0.0 or t >= best:
-                continue
-            u = (ox * s - oy * c) / denom
-            if 0.0 <= u <= 1.0:
-                best = t
-        out[i] = best
+            num = ox * dy[j] - oy * dx[j]
+            for i in range(n_rays):
+                denom = c[i] * dy[j] - s[i] * dx[j]
+                t = num / denom
+                u = (ox * s[i] - oy * c[i]) / denom
+                if (denom != 0.0) & (t >= 0.0) & (t < best[i]) & (u >= 0.0) & (u <= 1.0):
+                    best[i] = t
+        for i in range(n_rays):
+            out[k, i] = best[i]
 
 
 _KERNEL = None
@@ -95,7 +103,8 @@ def _kernel():
             except ImportError:
                 pass
             else:
-                _KERNEL = numba.njit(cache=True, nogil=True)(_cast_loops)
+                # IEEE division (a ray parallel to a segment divides by zero), no checks.
+                _KERNEL = numba.njit(cache=True, nogil=True, error_model="numpy")(_cast_loops)
     return _KERNEL or None
 
 
@@ -105,6 +114,7 @@ class RayCaster:
     def __init__(self, segments: Segments) -> None:
         self.s = segments
         self.kernel = _kernel()
+        self._x, self._y = np.empty(1), np.empty(1)
         if self.kernel is not None:
             self.cast(0.0, 0.0, np.zeros(1), 1.0)  # load or compile now, not inside a timed episode
 
@@ -116,7 +126,18 @@ class RayCaster:
         """Distance along each absolute angle to the first segment, capped at `max_range`."""
         if self.kernel is None:
             return _cast_numpy(x, y, np.cos(angles), np.sin(angles), max_range, self.s)
-        out = np.empty(len(angles))
+        self._x[0], self._y[0] = x, y
+        out = np.empty((1, len(angles)))
         s = self.s
-        self.kernel(float(x), float(y), angles, float(max_range), s.ax, s.ay, s.dx, s.dy, out)
+        self.kernel(self._x, self._y, angles.reshape(1, -1), float(max_range), s.ax, s.ay, s.dx, s.dy, out)
+        return out[0]
+
+    def cast_many(self, xs: np.ndarray, ys: np.ndarray, angles: np.ndarray, max_range: float) -> np.ndarray:
+        """`cast` for many robots at once: row k from (xs[k], ys[k]) along angles[k]."""
+        if self.kernel is None:
+            return np.array([self.cast(float(x), float(y), a, max_range) for x, y, a in zip(xs, ys, angles)]).reshape(angles.shape)
+        out = np.empty(angles.shape)
+        s = self.s
+        self.kernel(np.ascontiguousarray(xs, float), np.ascontiguousarray(ys, float), np.ascontiguousarray(angles, float),
+                    float(max_range), s.ax, s.ay, s.dx, s.dy, out)
         return out

@@ -250,7 +250,7 @@ def test_cast_many_is_the_casters_cast_bit_for_bit(registry):
     x0, y0, _, _ = free_moves(world, 300, seed=7)
     heading = np.random.default_rng(8).uniform(-math.pi, math.pi, 300)
     rays = heading[:, None] + angles
-    got = bk.cast_many(world.caster, x0, y0, rays, 5.25)
+    got = world.caster.cast_many(x0, y0, rays, 5.25)
     for k in range(300):
         assert got[k].tolist() == world.caster.cast(x0[k], y0[k], rays[k], 5.25).tolist()
         assert got[k] == pytest.approx(world.cast_rays_pymunk(x0[k], y0[k], rays[k], 5.25), abs=1e-9)

@@ -91,16 +91,16 @@ def test_entropy_of_a_certain_choice_is_zero_and_hand_computed_case():
     assert entropy(np.array([0.5, 0.25, 0.25])) == pytest.approx(1.5)
 
 
-def uniform_policy(state, percept=None):
-    return np.full(5, 0.2)
+def uniform_policy(states, percepts):
+    return np.full((len(states), 5), 0.2)
 
 
 def test_entropy_cell_deletes_max_entropy_states_from_round_n():
     cell = EntropyCell(n_states=10, n_actions=5, prune_after=2, tolerance=1e-9)
     learned = {3: np.array([0.6, 0.1, 0.1, 0.1, 0.1])}
 
-    def policy(s, p=None):
-        return learned.get(s, np.full(5, 0.2))
+    def policy(states, percepts):
+        return np.array([learned.get(s, np.full(5, 0.2)) for s in states])
 
     cell.begin_round()
     for s in (3, 4):

@@ -7,7 +7,6 @@ import json
 import math
 
 import numpy as np
-import pytest
 from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -16,7 +15,6 @@ from opnav.cli import cli
 from opnav.core import config as cfg
 from opnav.core import records
 from opnav.core.errors import ConfigError, WorldError
-from opnav.core.runner import execute
 from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig
 from opnav.plugins.selectors import EpsilonGreedy, EpsilonGreedyConfig, Greedy, Uniform
 

@@ -123,7 +123,7 @@ class WindyRoom(Room):
     def step(self, action: int) -> StepResult:
         r = super().step(action)
         self._pose = Pose(r.pose.x, r.pose.y, r.pose.heading + np.random.normal(0.0, 1e-3))
-        return replace(r, pose=self._pose)
+        return r._replace(pose=self._pose)
 
 
 # ---------------------------------------------------------------- broken sensors, editors, cells, evaluators

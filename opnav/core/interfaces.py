@@ -23,6 +23,7 @@ import numpy as np
 from opnav.core.types import Percept, Pose, StepResult, Transition
 
 Polygon = tuple[tuple[float, float], ...]
+Policy = Callable[[Sequence[int], Sequence["Percept | None"]], np.ndarray]
 
 
 class World(ABC):
@@ -116,8 +117,9 @@ class TendencyCell(ABC):
         """Record that the robot met `state` (Step 2 / Step 4)."""
 
     @abstractmethod
-    def end_round(self, policy: Callable[[int, Percept], np.ndarray]) -> TendencyReport:
-        """Close a round; `policy(state, percept)` gives the current action probabilities."""
+    def end_round(self, policy: Policy) -> TendencyReport:
+        """Close a round; `policy(states, percepts)` gives the current action probabilities
+        of each state (one row per state; the percept last seen in it, or None)."""
 
 
 class Evaluator(ABC):

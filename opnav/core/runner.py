@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ from opnav.core.interfaces import (
     BuildContext,
     Evaluator,
     LearningCore,
+    Policy,
     SensingModel,
     StateEditor,
     TendencyCell,
@@ -32,7 +33,7 @@ from opnav.core.interfaces import (
 from opnav.core.metrics import smoothness, summarize
 from opnav.core.registry import Registry
 from opnav.core.specs import NoOptions
-from opnav.core.types import EpisodeStats, Transition
+from opnav.core.types import EpisodeStats, Percept, Transition
 
 #: the stream after the slots' streams: the evaluation selector's.
 EVAL_STREAM = len(SLOTS)
@@ -147,7 +148,7 @@ def run_episode(
     extras: dict[str, Any] = {"stuck": stuck}
     if learn:
         tendency.observe(state, percept)
-        report = tendency.end_round(lambda s, p: selector.probabilities(learner.values(s, p)))
+        report = tendency.end_round(policy_of(learner, selector))
         for s in report.deleted:
             learner.forget(s)
         extras.update(report.stats)
@@ -166,6 +167,16 @@ def run_episode(
         extras=extras,
     )
     return Episode(stats, trajectory)
+
+
+def policy_of(learner: LearningCore, selector: ActionSelector) -> Policy:
+    """The current action probabilities of many states at once, for the tendency cell."""
+
+    def policy(states: Sequence[int], percepts: Sequence[Percept | None]) -> np.ndarray:
+        rows = [learner.values(s, p) for s, p in zip(states, percepts)]
+        return selector.probabilities(np.array(rows).reshape(len(rows), -1))
+
+    return policy
 
 
 def _confined(trajectory: list[tuple[float, float, float]], window: int, radius: float) -> bool:

@@ -1,16 +1,16 @@
 """Immutable data passed between the modules of the paper's Fig. 2.
 
-Per-step objects are slotted frozen dataclasses: cheap to build, impossible to mutate behind
-another module's back.
+Per-step objects are named tuples: immutable, and several times cheaper to build than
+frozen dataclasses (four are built every step). Per-episode records are dataclasses.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class Pose:
+class Pose(NamedTuple):
     """Robot pose in the world frame: metres and radians (heading 0 = +x, counter-clockwise)."""
 
     x: float
@@ -18,8 +18,7 @@ class Pose:
     heading: float
 
 
-@dataclass(frozen=True, slots=True)
-class StepResult:
+class StepResult(NamedTuple):
     """What the world reports after one action.
 
     `collided` means the move was blocked by an obstacle: the robot stays where it was
@@ -32,8 +31,7 @@ class StepResult:
     moved: float
 
 
-@dataclass(frozen=True, slots=True)
-class Percept:
+class Percept(NamedTuple):
     """A sensing model's reading of the world (Sec. III-A).
 
     `left`, `front`, `right` are the minimum ranges of each sonar group in metres, capped to
@@ -47,7 +45,7 @@ class Percept:
     right: float
     target_distance: float
     target_bearing: float
-    ranges: tuple[float, ...] = field(default=(), repr=False)
+    ranges: tuple[float, ...] = ()
 
     @property
     def obstacle_distance(self) -> float:
@@ -55,8 +53,7 @@ class Percept:
         return min(self.left, self.front, self.right)
 
 
-@dataclass(frozen=True, slots=True)
-class Transition:
+class Transition(NamedTuple):
     """One learning sample: state s(t), action a(t), evaluation V, state s(t+1) (eq. 7)."""
 
     state: int

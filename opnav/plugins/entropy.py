@@ -19,13 +19,12 @@ are chosen; it shrinks the state space the statistics (and the paper's Fig. 6) a
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import TendencyCell, TendencyReport
+from opnav.core.interfaces import Policy, TendencyCell, TendencyReport
 from opnav.core.specs import ComponentConfig, TendencySpec
 from opnav.core.types import Percept
 
@@ -70,9 +69,9 @@ class EntropyCell(TendencyCell):
         if state in self.deleted:
             self.deleted.discard(state)
 
-    def end_round(self, policy: Callable[[int, Percept], np.ndarray]) -> TendencyReport:
+    def end_round(self, policy: Policy) -> TendencyReport:
         states = list(self.visited)
-        h = entropy(np.array([policy(s, self.visited[s]) for s in states])) if states else np.zeros(0)
+        h = entropy(policy(states, [self.visited[s] for s in states])) if states else np.zeros(0)
         by_state = dict(zip(states, h.tolist()))
         at_max_visited = [s for s, v in by_state.items() if v >= self.h_max - self.tolerance]
         unvisited_active = self.n_states - len(self.deleted) - len(states)

@@ -20,7 +20,7 @@ class TabularCore(LearningCore):
 
     def target(self, value: float, next_state: int, done: bool, eta: float) -> float:
         """V_t + eta * max_a Q(s(t+1), a); a terminal state has no future."""
-        return value if done else value + eta * float(self.q[next_state].max())
+        return value if done else value + eta * max(self.q[next_state].tolist())
 
     def forget(self, state: int) -> None:
         self.q[state] = self.q_init

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -287,8 +287,8 @@ def boundary_percepts(editor: object, max_range: float = 5.0) -> list[Percept]:
     base = Percept(1.0, 1.0, 1.0, 1.0, 0.3)
     out = []
     for field_name in ("left", "front", "right", "target_distance"):
-        out.extend(replace(base, **{field_name: d}) for d in distances)
-    out.extend(replace(base, target_bearing=b) for b in bearings)
+        out.extend(base._replace(**{field_name: d}) for d in distances)
+    out.extend(base._replace(target_bearing=b) for b in bearings)
     for d in (0.0, 1e300):
         out.extend(Percept(d, d, d, d, b) for b in (-math.pi, 0.0, math.pi))
     return out

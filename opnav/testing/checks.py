@@ -21,7 +21,7 @@ import numbers
 import random
 import tempfile
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, NoReturn
@@ -330,8 +330,8 @@ def _tendency_rounds(rig: Rig, rounds: int = 7) -> list[TendencyReport]:
     peaked = np.full(n, 0.1 / max(n - 1, 1))
     peaked[0] = 0.9 if n > 1 else 1.0
 
-    def policy(state: int, percept: Percept | None = None) -> np.ndarray:
-        return peaked if state % 2 else np.full(n, 1.0 / n)
+    def policy(states: Sequence[int], percepts: Sequence[Percept | None]) -> np.ndarray:
+        return np.array([peaked if s % 2 else np.full(n, 1.0 / n) for s in states]).reshape(len(states), n)
 
     steps = walk(rig.world, rig.sensor, 60)
     reports = []

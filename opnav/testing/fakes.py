@@ -18,13 +18,13 @@ registry (``opnav.testing.registry_with(opnav.testing.fakes)``).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 from pydantic import Field, model_validator
 
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import (
+    Policy,
     BuildContext,
     Evaluator,
     SensingModel,
@@ -202,7 +202,7 @@ class NoTendency(TendencyCell):
     def observe(self, state: int, percept: Percept) -> None:
         pass
 
-    def end_round(self, policy: Callable[[int, Percept], np.ndarray]) -> TendencyReport:
+    def end_round(self, policy: Policy) -> TendencyReport:
         return TendencyReport()
 
 
