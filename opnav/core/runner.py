@@ -111,7 +111,7 @@ def run_episode(
     learner.begin_episode()
     percept = sensor.sense(world)
     state = editor.encode(percept)
-    trajectory = [(pose.x, pose.y, pose.heading)]
+    trajectory: list[tuple[float, float, float]] = [pose]  # a Pose is the tuple (x, y, heading)
     if learn:
         tendency.begin_round()
     steps = collisions = 0
@@ -137,7 +137,7 @@ def run_episode(
         path += result.moved
         ret += value
         pose = result.pose
-        trajectory.append((pose.x, pose.y, pose.heading))
+        trajectory.append(pose)
         percept, state = next_percept, next_state
         if result.reached:
             reached = True

@@ -15,6 +15,7 @@ apart, as the paper says.
 from __future__ import annotations
 
 import math
+from operator import itemgetter
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -64,6 +65,8 @@ class Sonar16(SensingModel):
         self.groups = tuple(
             tuple(i for i, a in enumerate(degs) if test(a)) for test in (config._left, config._front, config._right)
         )
+        # itemgetter of a 1-tuple returns the item, not a tuple; a repeated index keeps it a tuple.
+        self._pick = tuple(itemgetter(*g, g[0]) for g in self.groups)
 
     def read(self, world: World) -> list[float]:
         """Each sonar's reading at the current pose, metres from the rim, clipped."""
@@ -71,11 +74,11 @@ class Sonar16(SensingModel):
         r = world.robot_radius
         lo, hi = self.min_range, self.max_range
         dist = world.cast_rays(pose.x, pose.y, pose.heading + self.angles, hi + r).tolist()
-        return [lo if d - r < lo else (hi if d - r > hi else d - r) for d in dist]
+        return [lo if (v := d - r) < lo else (hi if v > hi else v) for d in dist]
 
     def sense(self, world: World) -> Percept:
         ranges = self.read(world)
-        left, front, right = (min([ranges[i] for i in g]) for g in self.groups)
+        left, front, right = (min(pick(ranges)) for pick in self._pick)
         pose = world.pose
         gx, gy = world.goal
         bearing = math.remainder(math.atan2(gy - pose.y, gx - pose.x) - pose.heading, math.tau)
