@@ -116,6 +116,26 @@ def test_checkpoint_round_trip(registry, tmp_path):
 
 
 @needs_torch
+def test_torch_state_dict_file_loads_with_weights_only(registry, tmp_path):
+    comp = make(registry, "learner.warmup=64", "world.max_steps=100")
+    train(comp, 1)
+    comp.learner.save_torch(tmp_path / "policy.pt")
+    restored = make(registry, seed=7).learner
+    restored.load_torch(tmp_path / "policy.pt")
+    comp.world.reset()
+    p = comp.sensor.sense(comp.world)
+    np.testing.assert_array_equal(restored.values(0, p), comp.learner.values(0, p))
+    import pickle
+
+    import torch
+
+    (tmp_path / "evil.pt").write_bytes(pickle.dumps({"online.0.weight": object()}, protocol=2))
+    with pytest.raises(pickle.UnpicklingError):  # weights_only refuses arbitrary objects
+        restored.load_torch(tmp_path / "evil.pt")
+    assert torch.load(tmp_path / "policy.pt", weights_only=True).keys() == comp.learner.state_dict().keys()
+
+
+@needs_torch
 def test_state_input_is_a_one_hot_table(registry):
     comp = make(registry, "learner.input=state", "learner.hidden=[]", "learner.warmup=32", "world.max_steps=50")
     train(comp, 1)

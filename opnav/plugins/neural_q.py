@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from itertools import pairwise
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -221,6 +222,15 @@ class NeuralQ(LearningCore):
     def state_dict(self) -> dict[str, np.ndarray]:
         """The online and target weights as plain float32 arrays (`online.0.weight`, `target.0.bias`, ...)."""
         return {key: tensor.detach().numpy().copy() for key, tensor in self._tensors().items()}
+
+    def save_torch(self, path: str | Path) -> None:
+        """The same weights as a torch state dict file, for torch tools outside opnav."""
+        self.torch.save({key: t.detach().clone() for key, t in self._tensors().items()}, str(path))
+
+    def load_torch(self, path: str | Path) -> None:
+        """Load a `save_torch` file with `weights_only=True`: tensors only, nothing unpickled."""
+        state = self.torch.load(str(path), weights_only=True)
+        self.load_state_dict({key: t.numpy() for key, t in state.items()})
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
         tensors = self._tensors()
