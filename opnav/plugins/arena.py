@@ -90,18 +90,13 @@ def load_scenario(name_or_path: str, config: ArenaConfig | None = None) -> Scena
         if not shipped.is_file():
             raise WorldError(f"world.scenario: unknown scenario '{name_or_path}' (shipped: {', '.join(shipped_scenarios())}; or give a .toml or .json path)")
         text, source = shipped.read_text(), f"scenario '{name_or_path}'"
-    if path.suffix == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise WorldError(f"{source}: invalid JSON: {exc}") from None
-        if not isinstance(data, dict):
-            raise WorldError(f"{source}: a world file holds one object (got {type(data).__name__})")
-        return parse_scenario(data, source)
+    fmt, parse = ("JSON", json.loads) if path.suffix == ".json" else ("TOML", tomllib.loads)
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise WorldError(f"{source}: invalid TOML: {exc}") from None
+        data = parse(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise WorldError(f"{source}: invalid {fmt}: {exc}") from None
+    if not isinstance(data, dict):
+        raise WorldError(f"{source}: a world file holds one object (got {type(data).__name__})")
     return parse_scenario(data, source)
 
 
