@@ -18,7 +18,7 @@ import numpy as np
 
 from opnav.core import records
 from opnav.core.config import SLOTS, Resolved
-from opnav.core.errors import OpnavError
+from opnav.core.errors import OpnavError, WorldError
 from opnav.core.interfaces import (
     ActionSelector,
     BuildContext,
@@ -99,8 +99,9 @@ def run_episode(
 
     A collision keeps Q and goes on (Step 7); while learning, every transition updates the
     learning core and the tendency cell sees every state met. An episode without learning
-    (an evaluation, or a controller such as APF) ends as `stuck` when the robot stays within
-    `stuck_radius` of where it was `stuck_window` steps before: trapped or oscillating.
+    (an evaluation, or a controller such as APF) ends as `stuck` when the robot's last
+    `stuck_window` positions all lie within `stuck_radius` of their centroid (checked every
+    10 steps): trapped, looping or oscillating.
     """
     world, sensor, editor, learner = comp.world, comp.sensor, comp.state_editor, comp.learner
     evaluate, tendency = comp.evaluator.evaluate, comp.tendency
@@ -201,8 +202,6 @@ def optimal_length(world: World) -> float:
     above the exact length): the visibility graph grows too fast with the map's rectangles
     (67 s for the 729 of a 96 x 96 map). Polygon worlds use `polygon_shortest_path`.
     """
-    from opnav.core.errors import WorldError
-
     start = (world.start.x, world.start.y)
     grid = getattr(getattr(world, "scenario", None), "grid", None)
     if grid is not None:
