@@ -74,7 +74,8 @@ def print_components(registry: Registry, kind: str | None, verbose: bool, consol
     console = console or Console()
     kinds = [kind] if kind else list(KINDS)
     for k in kinds:
-        table = Table(title=f"{k}s", title_justify="left", show_lines=verbose)
+        title = "tendencies" if k == "tendency" else f"{k.replace('-', ' ')}s"
+        table = Table(title=title, title_justify="left", show_lines=verbose)
         for col in ("name", "aliases", "plugin", "summary", "options"):
             table.add_column(col, overflow="fold")
         for name in registry.names(k):
