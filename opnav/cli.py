@@ -137,13 +137,17 @@ def run(config_file, overrides, episodes, seed, out, name, quiet, **components) 
 
 @cli.command()
 @click.argument("kind", required=False)
-@click.option("-v", "--verbose", is_flag=True, help="Show every option with its description.")
+@click.option("-v", "--verbose", is_flag=True, help="Describe every option (always so with a KIND).")
 def components(kind: str | None, verbose: bool) -> None:
-    """List registered components: kind, name, aliases, plugin, summary, options."""
+    """List registered components: kind, name, aliases, plugin, summary, options.
+
+    With KIND (world, sensor, state-editor, tendency, evaluator, learner, selector), each
+    option is shown with its type, default and description.
+    """
     from opnav.core.registry import get_registry
     from opnav.reporting import print_components
 
-    print_components(get_registry(), kind, verbose)
+    print_components(get_registry(), kind, verbose or kind is not None)
 
 
 @cli.command()

@@ -78,7 +78,7 @@ def test_components_lists_arena_and_sonar_with_options(invoke):
     assert r.exit_code == 0
     for word in ("arena", "sonar-16", "robot_radius", "max_range", "sigmoid-q", "paper", "boltzmann", "table1"):
         assert word in r.output
-    r = invoke("components", "sensor", "-v")
+    r = invoke("components", "sensor")
     assert "angles_deg" in r.output and "mounting angles" in r.output and "arena" not in r.output
 
 
