@@ -3,8 +3,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from opnav.core.registry import Registry, build_registry
+
+# A loaded 2-core machine can stall any example; properties are about values, not time.
+settings.register_profile("opnav", deadline=None)
+settings.load_profile("opnav")
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
