@@ -147,6 +147,14 @@ class UnclippedSensor(Rays):
         return Percept(p.left, p.front, p.right, p.target_distance, p.target_bearing, (*p.ranges, self.max_range + 1.0))
 
 
+class AnglelessSensor(Rays):
+    """Reads three beams but says nothing of where they point."""
+
+    def __init__(self, c: Any) -> None:
+        super().__init__(c)
+        del self.angles
+
+
 class UnclampedSectors(Sectors):
     """Forgets that a bearing of exactly +pi falls past the last sector."""
 
@@ -343,6 +351,7 @@ CASES = [
     Case("range", sensor("nan-sensor", NaNSensor), "front = nan is outside the declared range"),
     Case("range", sensor("degrees-sensor", DegreesSensor), "must be finite and in [-pi, pi]"),
     Case("range", sensor("unclipped-sensor", UnclippedSensor), "ranges[3] = 4.0 is outside the declared range [0.05, 3.0]"),
+    Case("range", sensor("angleless-sensor", AnglelessSensor), "angles must give one beam direction per reading"),
     Case("boundaries", editor("unclamped-sectors", UnclampedSectors), "outside [0, 16)"),
     Case("boundaries", editor("float-sectors", FloatSectors), "returned float"),
     Case("rounds", TendencySpec(name="over-deleting", factory=lambda c, ctx: OverDeleting(ctx.n_states), summary="broken fake"), "deleted state 16 is outside [0, 16)"),

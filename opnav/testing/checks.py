@@ -589,7 +589,8 @@ def check_world_cast_rays(subject: Subject) -> None:
 
 @check("range", "sensor")
 def check_sensor_range(subject: Subject) -> None:
-    """Every reading is finite and inside [min_range, max_range]; bearings in [-pi, pi]."""
+    """Every reading is finite and inside [min_range, max_range]; bearings in [-pi, pi]; one
+    `angles` entry per reading."""
     rig = subject.build()
     sensor = rig.subject
     lo, hi = sensor.min_range, sensor.max_range
@@ -606,6 +607,9 @@ def check_sensor_range(subject: Subject) -> None:
             fail(f"step {i}: target_distance = {p.target_distance!r} must be finite and >= 0")
         if not (_finite(p.target_bearing) and -math.pi <= p.target_bearing <= math.pi):
             fail(f"step {i}: target_bearing = {p.target_bearing!r} must be finite and in [-pi, pi]")
+        angles = getattr(sensor, "angles", None)
+        if angles is None or len(angles) != len(p.ranges):
+            fail(f"angles must give one beam direction per reading ({len(p.ranges)} readings, angles = {angles!r})")
 
 
 # ---------------------------------------------------------------- state editor
