@@ -148,11 +148,18 @@ class UnclippedSensor(Rays):
 
 
 class AnglelessSensor(Rays):
-    """Reads three beams but says nothing of where they point."""
+    """Reads three beams but declares one beam direction."""
 
     def __init__(self, c: Any) -> None:
         super().__init__(c)
-        del self.angles
+        self.beams, self.angles = self.angles, self.angles[:1]
+
+    def sense(self, world: Any) -> Percept:
+        declared, self.angles = self.angles, self.beams
+        try:
+            return super().sense(world)
+        finally:
+            self.angles = declared
 
 
 class UnclampedSectors(Sectors):
