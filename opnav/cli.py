@@ -12,7 +12,7 @@ from typing import Any
 
 import click
 
-from opnav.core.config import SLOTS
+from opnav.core.slots import SLOTS
 
 _DEBUG = False
 
@@ -25,9 +25,9 @@ class OpnavGroup(click.Group):
     def _load_plugin_commands(self) -> None:
         if not self._plugins_loaded:
             type(self)._plugins_loaded = True
-            from opnav.core.registry import get_registry
+            from opnav.core.registry import command_plugin_manager
 
-            get_registry().pm.hook.opnav_register_commands(cli=self)
+            command_plugin_manager().hook.opnav_register_commands(cli=self)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         self._guarded(self._load_plugin_commands)

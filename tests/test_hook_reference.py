@@ -144,7 +144,7 @@ class Commands:
 
 @exercises("opnav_register_commands")
 def test_register_commands_adds_a_subcommand(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(core_registry, "_REGISTRY", registry_with(Commands()))
+    monkeypatch.setattr(core_registry, "command_plugin_manager", lambda: registry_with(Commands()).pm)
     monkeypatch.setattr(OpnavGroup, "_plugins_loaded", False)
     monkeypatch.setattr(cli, "commands", dict(cli.commands))
     result = CliRunner().invoke(cli, ["hello"])

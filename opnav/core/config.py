@@ -22,26 +22,7 @@ from opnav.core.errors import ConfigError
 from opnav.core.registry import Entry, Registry
 from opnav.core.specs import ComponentConfig
 
-#: slot -> component kind, in the data-flow order of Fig. 2 (also the seed-stream order).
-SLOTS: dict[str, str] = {
-    "world": "world",
-    "sensor": "sensor",
-    "state_editor": "state-editor",
-    "tendency": "tendency",
-    "evaluator": "evaluator",
-    "learner": "learner",
-    "selector": "selector",
-}
-
-DEFAULTS: dict[str, str] = {
-    "world": "arena",
-    "sensor": "sonar-16",
-    "state_editor": "table1",
-    "tendency": "entropy",
-    "evaluator": "paper",
-    "learner": "sigmoid-q",
-    "selector": "boltzmann",
-}
+from opnav.core.slots import DEFAULTS, SLOTS  # noqa: F401 -- re-exported
 
 
 class ComponentRef(BaseModel):

@@ -23,7 +23,7 @@ import pluggy
 from opnav.core import hookspecs
 from opnav.core.errors import PluginError, UnknownComponentError
 from opnav.core.specs import KINDS, ComponentSpec
-from opnav.plugins import BUILTIN_PLUGINS
+from opnav.plugins import BUILTIN_PLUGINS, COMMAND_PLUGINS
 
 ENTRY_POINT_GROUP = "opnav"
 
@@ -75,18 +75,23 @@ def _split_env(var: str) -> list[str] | None:
 
 
 def plugin_manager(
-    *, load_entry_points: bool = True, strict: bool = False, extra_plugins: Sequence[object] = ()
+    *,
+    load_entry_points: bool = True,
+    strict: bool = False,
+    extra_plugins: Sequence[object] = (),
+    builtins: Sequence[str] = BUILTIN_PLUGINS,
 ) -> tuple[pluggy.PluginManager, dict[str, str], list[str]]:
     """Build the plugin manager; returns it, plugin -> distribution (name==version), problems.
 
     `extra_plugins` (objects with hook implementations) register after the built-ins, as
-    trusted code: for tests and programs that compose opnav in-process.
+    trusted code: for tests and programs that compose opnav in-process. `builtins` limits
+    opnav's own plugins (listing the commands needs only `COMMAND_PLUGINS`).
     """
     pm = pluggy.PluginManager("opnav")
     pm.add_hookspecs(hookspecs)
     dists: dict[str, str] = {}
     problems: list[str] = []
-    for module in BUILTIN_PLUGINS:
+    for module in builtins:
         pm.register(importlib.import_module(module), name=module)
         dists[module] = f"opnav=={_version('opnav')}"
     for plugin in extra_plugins:
@@ -117,7 +122,7 @@ def build_registry(
     *, load_entry_points: bool = True, strict: bool | None = None, extra_plugins: Sequence[object] = ()
 ) -> Registry:
     """Collect every plugin's specs into a Registry; duplicate names name both providers."""
-    strict = os.environ.get("OPNAV_STRICT_PLUGINS", "") not in ("", "0") if strict is None else strict
+    strict = strict_from_env() if strict is None else strict
     pm, dists, problems = plugin_manager(load_entry_points=load_entry_points, strict=strict, extra_plugins=extra_plugins)
     entries: dict[str, dict[str, Entry]] = {k: {} for k in KINDS}
     aliases: dict[str, dict[str, str]] = {k: {} for k in KINDS}
@@ -157,9 +162,31 @@ def get_registry() -> Registry:
     global _REGISTRY
     if _REGISTRY is None:
         _REGISTRY = build_registry()
-        for line in _REGISTRY.problems:
-            print(f"opnav: warning: {line}", file=sys.stderr)
+        warn(_REGISTRY.problems)
     return _REGISTRY
+
+
+def command_plugin_manager() -> pluggy.PluginManager:
+    """A plugin manager holding only what may add commands: opnav's command plugins and the
+    third-party plugins. Cheap: the component plugins (numpy, pymunk...) are not imported."""
+    pm, _, problems = plugin_manager(strict=strict_from_env(), builtins=COMMAND_PLUGINS)
+    warn(problems)
+    return pm
+
+
+def strict_from_env() -> bool:
+    return os.environ.get("OPNAV_STRICT_PLUGINS", "") not in ("", "0")
+
+
+_WARNED: set[str] = set()
+
+
+def warn(problems: Sequence[str]) -> None:
+    """Print each plugin problem once per process, as one line on stderr."""
+    for line in problems:
+        if line not in _WARNED:
+            _WARNED.add(line)
+            print(f"opnav: warning: {line}", file=sys.stderr)
 
 
 def _clash(table: dict[str, Entry], aliases: dict[str, str], spec: ComponentSpec) -> tuple[str, str] | None:

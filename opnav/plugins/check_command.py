@@ -11,11 +11,10 @@ from __future__ import annotations
 import sys
 
 import click
-from pydantic import ValidationError
 
-from opnav.core.config import SLOTS, compose, format_error
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
+from opnav.core.slots import SLOTS
 
 _SLOT_OF = {kind: slot for slot, kind in SLOTS.items()}
 _MARK = {"passed": ("pass", "green"), "failed": ("FAIL", "red"), "skipped": ("skip", "yellow")}
@@ -23,6 +22,8 @@ _MARK = {"passed": ("pass", "green"), "failed": ("FAIL", "red"), "skipped": ("sk
 
 def parse_options(items: tuple[str, ...], flag: str, kind: str, name: str) -> dict:
     """`KEY=VALUE` items (values read as TOML, dotted keys nest) as a component's options."""
+    from opnav.core.config import compose
+
     for item in items:
         key, sep, _ = item.partition("=")
         if not sep or not key.strip():
@@ -56,6 +57,9 @@ def check(kind: str, name: str, options: tuple[str, ...], limit: tuple[str, ...]
 
     KIND is one of: world, sensor, state-editor, tendency, evaluator, learner, selector.
     """
+    from pydantic import ValidationError
+
+    from opnav.core.config import format_error
     from opnav.core.registry import get_registry
     from opnav.testing import Subject, run_checks
     from opnav.testing.checks import validate_skips

@@ -12,8 +12,6 @@ from opnav.cli import Pair
 
 from opnav.core.errors import OpnavError, WorldError
 from opnav.core.hookspecs import hookimpl
-from opnav.maps.movingai import read_map, read_scen
-from opnav.oracle import grid_shortest_path
 
 MATCH_TOLERANCE = 1e-6
 """Largest |oracle - published| counted as a match; the published lengths carry 8 decimals."""
@@ -59,6 +57,9 @@ def oracle(
 
 def _single(map_path: str, start: tuple[int, int], goal: tuple[int, int]) -> None:
     """Print the shortest length between two cells of a map."""
+    from opnav.maps.movingai import read_map
+    from opnav.oracle import grid_shortest_path
+
     grid = read_map(map_path)
     result = grid_shortest_path(grid.passable, start, goal)
     shown = f"{result.length:.8f}" if result.reachable else "unreachable"
@@ -67,6 +68,9 @@ def _single(map_path: str, start: tuple[int, int], goal: tuple[int, int]) -> Non
 
 def _check_scenarios(map_path: str, scen_path: str, verbose: bool) -> bool:
     """Compare every scenario of `scen_path` with the oracle; True when all match."""
+    from opnav.maps.movingai import read_map, read_scen
+    from opnav.oracle import grid_shortest_path
+
     grid = read_map(map_path)
     scenarios = read_scen(scen_path)
     for number, sc in enumerate(scenarios, start=1):
