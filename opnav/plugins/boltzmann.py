@@ -61,18 +61,28 @@ class Boltzmann(ActionSelector):
         self.rng = rng
         self.t = 1
         self.temperature = self.t0
+        # The last selection's (temperature, values, weights): eq. 8 asks next for p(t) of
+        # that very row, which then costs no exp.
+        self._last: tuple[float, list[float], list[float]] | None = None
 
     def probabilities(self, values: np.ndarray) -> np.ndarray:
         return softmax(np.asarray(values, dtype=float), self.temperature)
 
     def probability(self, values: Sequence[float], action: int) -> float:
-        weights = _weights(values, self.temperature)
+        last = self._last
+        if last is not None and last[0] == self.temperature and last[1] == values:
+            weights = last[2]
+        else:
+            weights = _weights(values, self.temperature)
         return weights[action] / sum(weights)
 
     def select(self, values: np.ndarray) -> int:
         self.temperature = t = max(self.t_min, self.t0 * self.t ** (-1.0 / self.phi))
         self.t += 1
-        return draw(self.rng, _weights(values.tolist(), t))
+        vals = values.tolist()
+        weights = _weights(vals, t)
+        self._last = (t, vals, weights)
+        return draw(self.rng, weights)
 
     def report(self) -> dict[str, float]:
         return {"temperature": round(self.temperature, 9)}
