@@ -66,8 +66,7 @@ class EntropyCell(TendencyCell):
     def observe(self, state: int, percept: Percept) -> None:
         self.visited[state] = percept
         self.this_round.add(state)
-        if state in self.deleted:
-            self.deleted.discard(state)
+        self.deleted.discard(state)  # a deleted state met again is re-admitted
 
     def end_round(self, policy: Policy) -> TendencyReport:
         states = list(self.visited)
