@@ -6,13 +6,10 @@ failures, 130 after Ctrl-C; `--debug` shows the traceback instead.
 
 from __future__ import annotations
 
-import math
 import sys
 from typing import Any
 
 import click
-
-from opnav.core.slots import SLOTS
 
 _DEBUG = False
 
@@ -70,93 +67,6 @@ def cli(debug: bool) -> None:
     """opnav: learn robot navigation by operant conditioning, one swappable module at a time."""
     global _DEBUG
     _DEBUG = debug
-
-
-class Pair(click.ParamType):
-    """An ``X,Y`` option: two finite numbers of type `cast` (float metres, or int cells)."""
-
-    name = "X,Y"
-
-    def __init__(self, cast: type = float, unit: str = "metres") -> None:
-        self.cast, self.unit = cast, unit
-
-    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> tuple:
-        if isinstance(value, tuple):
-            return value
-        parts = str(value).split(",")
-        try:
-            if len(parts) != 2:
-                raise ValueError
-            pair = tuple(self.cast(p) for p in parts)
-        except ValueError:
-            self.fail(f"expected X,Y in {self.unit}, got {value!r}", param, ctx)
-        if not all(math.isfinite(v) for v in pair):
-            self.fail(f"expected finite X,Y, got {value!r}", param, ctx)
-        return pair
-
-
-def slot_options(fn):
-    """One `--<slot>` flag per slot of Fig. 2."""
-    for slot in reversed(SLOTS):
-        flag = "--" + slot.replace("_", "-")
-        fn = click.option(flag, slot, default=None, metavar="NAME", help=f"{SLOTS[slot]} component")(fn)
-    return fn
-
-
-@cli.command()
-@slot_options
-@click.option("-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config.")
-@click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set an option, e.g. selector.t0=2.")
-@click.option("--episodes", type=int, default=None, help="Training rounds.")
-@click.option("--seed", type=int, default=None, help="Root seed.")
-@click.option("--out", default=None, help="Directory receiving the run directory (default runs/).")
-@click.option("--name", default=None, help="Run directory name.")
-@click.option("-q", "--quiet", is_flag=True, help="No per-episode lines.")
-def run(config_file, overrides, episodes, seed, out, name, quiet, **components) -> None:
-    """Train and evaluate one configuration; writes a run directory."""
-    from opnav.core import config as cfg
-    from opnav.core.registry import get_registry
-    from opnav.core.runner import execute
-    from opnav.reporting import RichReporter
-
-    registry = get_registry()
-    data = cfg.compose(
-        cfg.load_toml(config_file) if config_file else None,
-        components,
-        overrides,
-        episodes=episodes,
-        seed=seed,
-        out=out,
-        name=name,
-    )
-    resolved = cfg.resolve(data, registry)
-    result = execute(resolved, registry, RichReporter(quiet=quiet))
-    if not result.summary["complete"]:
-        sys.exit(1)
-
-
-@cli.command()
-@click.argument("kind", required=False)
-@click.option("-v", "--verbose", is_flag=True, help="Describe every option (always so with a KIND).")
-def components(kind: str | None, verbose: bool) -> None:
-    """List registered components: kind, name, aliases, plugin, summary, options.
-
-    With KIND (world, sensor, state-editor, tendency, evaluator, learner, selector), each
-    option is shown with its type, default and description.
-    """
-    from opnav.core.registry import get_registry
-    from opnav.reporting import print_components
-
-    print_components(get_registry(), kind, verbose or kind is not None)
-
-
-@cli.command()
-def plugins() -> None:
-    """List loaded plugins: distribution, version and the hooks each implements."""
-    from opnav.core.registry import get_registry
-    from opnav.reporting import print_plugins
-
-    print_plugins(get_registry())
 
 
 def main() -> None:

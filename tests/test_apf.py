@@ -24,7 +24,7 @@ import pytest
 
 from opnav.core import config as cfg
 from opnav.core.errors import ConfigError
-from opnav.core.interfaces import BuildContext
+from opnav.core.interfaces import BuildContext, LearnerContext, SensorContext
 from opnav.core.metrics import episode_metrics
 from opnav.core.runner import Components, build, execute, optimal_length, run_episode
 from opnav.core.types import Percept, Transition
@@ -53,13 +53,15 @@ def percept(bearing: float, ranges: list[float], distance: float = 5.0) -> Perce
 @pytest.fixture
 def parts():
     """The open arena and the sonar ring, which `apf` reads its turns and beams from."""
-    ctx = BuildContext(np.random.default_rng(0))
-    return build_arena(ArenaConfig(scenario="open"), ctx), build_sonar(SonarConfig(), ctx)
+    rng = np.random.default_rng(0)
+    world = build_arena(ArenaConfig(scenario="open"), BuildContext(rng))
+    return world, build_sonar(SonarConfig(), SensorContext(rng, world))
 
 
 def make_field(parts, **options) -> PotentialField:
     world, sensor = parts
-    return build_apf(ApfConfig(**options), BuildContext(np.random.default_rng(0), world, sensor))
+    context = LearnerContext(np.random.default_rng(0), world, sensor, n_states=1, n_actions=world.n_actions)
+    return build_apf(ApfConfig(**options), context)
 
 
 def beams(parts, near: dict[int, float] | None = None) -> list[float]:
@@ -108,11 +110,6 @@ def test_repulsion_follows_the_khatib_gradient(parts):
     # An obstacle close on the right pushes the robot to the left.
     values = field.values(0, percept(0.0, beams(parts, {-90: 0.2})))
     assert field.actions[int(np.argmax(values))] > 0
-
-
-def test_needs_the_world_and_the_sensor():
-    with pytest.raises(ConfigError, match="needs the world and the sensor"):
-        build_apf(ApfConfig(), BuildContext(np.random.default_rng(0)))
 
 
 def test_reaches_the_goal_in_the_open_arena(registry):

@@ -6,18 +6,20 @@ import numpy as np
 import pytest
 
 from opnav.core.errors import WorldError
-from opnav.plugins.arena import Arena, ArenaConfig, load_scenario, parse_scenario, shipped_scenarios
+from opnav.maps.load import load_scenario
+from opnav.maps.scenario import parse_scenario, shipped_scenarios
+from opnav.plugins.arena import Arena, ArenaConfig
 
 
 def arena(**options) -> Arena:
     config = ArenaConfig(**options)
-    return Arena(load_scenario(config.scenario), config)
+    return Arena.from_config(config)
 
 
 def test_paper_scenario_is_a_marked_reconstruction():
     s = load_scenario("paper")
     assert s.reconstruction and "RECONSTRUCTED" in open(
-        __import__("opnav.plugins.worlds", fromlist=["x"]).__path__[0] + "/paper.toml"
+        __import__("opnav.maps.worlds", fromlist=["x"]).__path__[0] + "/paper.toml"
     ).read()
     assert s.size == pytest.approx((14.0, 10.0))
     assert s.start == pytest.approx((2.0, 2.0)) and s.goal == pytest.approx((11.0, 7.0))
@@ -25,7 +27,7 @@ def test_paper_scenario_is_a_marked_reconstruction():
 
 
 def test_paper_scenario_blocks_the_straight_line_but_leaves_a_route():
-    from opnav.oracle import polygon_shortest_path
+    from opnav.geometry.paths import polygon_shortest_path
 
     w = arena()
     straight = math.dist((w.start.x, w.start.y), w.goal)
@@ -148,8 +150,8 @@ def test_cells_are_scaled():
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_fast_casts_match_pymunk_queries(monkeypatch, compiled):
-    from opnav import raycast
-    from opnav.geometry import distance_to_polygon
+    from opnav.geometry import raycast
+    from opnav.geometry.polygons import distance_to_polygon
 
     if compiled:
         pytest.importorskip("numba", reason="the compiled caster needs the 'fast' extra")

@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from opnav import batch_kernels as bk
-from opnav.batch import CLEARANCE, _Arena, _Uniforms, run_batched
+from opnav.experiments import batch_kernels as bk
+from opnav.experiments.batch import CLEARANCE, _Arena, _Uniforms, run_batched
 from opnav.core import config as cfg
 from opnav.core.errors import ConfigError
 from opnav.core.metrics import smoothness
 from opnav.core.runner import build, episodes_jsonl, train
 from opnav.core.types import Percept, Pose, StepResult
-from opnav.geometry import distance_to_polygon
+from opnav.geometry.polygons import distance_to_polygon
 from opnav.plugins.arena import _OBSTACLE
 from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, _weights, draw
 from opnav.plugins.evaluation import (
@@ -27,7 +27,7 @@ from opnav.plugins.evaluation import (
 )
 from opnav.plugins.sigmoid_q import gamma
 from opnav.plugins.table1 import Table1, Table1Config, Table1Signed
-from opnav.testing.bench import boundary_percepts, walk
+from opnav.testing.rig import boundary_percepts, walk
 
 TINY = ["world.max_steps=80"]
 SEEDS = [0, 1, 5]
@@ -88,7 +88,7 @@ def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(regist
 
 
 def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, monkeypatch):
-    from opnav import raycast
+    from opnav.geometry import raycast
 
     monkeypatch.setenv("OPNAV_NO_NUMBA", "1")
     monkeypatch.setattr(raycast, "_KERNEL", None)

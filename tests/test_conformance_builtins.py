@@ -9,7 +9,7 @@ import pytest
 
 from opnav.core.registry import build_registry
 from opnav.core.specs import KINDS
-from opnav.plugins import BUILTIN_PLUGINS
+from opnav.core.registry import BUILTIN_COMPONENTS
 from opnav.testing import (
     Conformance,
     EvaluatorConformance,
@@ -115,7 +115,7 @@ def test_every_builtin_has_a_conformance_test() -> None:
         f"{kind} '{name}'"
         for kind in KINDS
         for name in BUILTINS.names(kind)
-        if BUILTINS.get(kind, name).plugin in BUILTIN_PLUGINS and (kind, name) not in covered
+        if BUILTINS.get(kind, name).plugin in BUILTIN_COMPONENTS and (kind, name) not in covered
     ]
     assert not missing, f"built-in components without a conformance class in {__name__}: {', '.join(missing)}"
 

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from test_occupancy import SHARED, needs_shared
 
 from opnav.cli import cli
-from opnav.maps.occupancy import OccupancyGrid
+from opnav.maps.grid import OccupancyGrid
 from opnav.maps.ros import write_ros_map
 
 

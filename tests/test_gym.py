@@ -19,7 +19,7 @@ gymnasium = pytest.importorskip("gymnasium", reason="the gym extra is not instal
 from gymnasium.utils.env_checker import check_env
 
 from opnav.gym import ENV_ID, OpnavEnv, register
-from opnav.maps.occupancy import OccupancyGrid
+from opnav.maps.grid import OccupancyGrid
 from opnav.maps.ros import write_ros_map
 
 OPEN = ("world.scenario=open", "world.max_steps=200")

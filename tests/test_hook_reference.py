@@ -47,7 +47,7 @@ def exercises(*hooks: str) -> Callable[[Callable], Callable]:
 
 
 def signature(hook: str) -> str:
-    return f"{hook}{inspect.signature(HOOKS[hook])}"
+    return f"{hook}{inspect.signature(HOOKS[hook])}".replace("'", "")  # annotations are strings
 
 
 # ---------------------------------------------------------------- meta-tests
@@ -173,8 +173,8 @@ class Recorder:
             raise KeyboardInterrupt
 
     @hookimpl
-    def opnav_run_end(self, run, summary):
-        self.calls.append(("run_end", run, summary))
+    def opnav_run_end(self, run, outcome):
+        self.calls.append(("run_end", run, outcome))
 
 
 def tiny_run(registry: Registry, out: Path) -> Any:
@@ -196,7 +196,7 @@ def test_lifecycle_hooks_in_a_real_run(tmp_path: Path) -> None:
     stats = [c[2] for c in recorder.calls if c[0] == "episode_end"]
     assert all(isinstance(s, EpisodeStats) for s in stats)
     assert [(s.episode, s.phase) for s in stats] == [(1, "train"), (2, "train"), (3, "eval")]
-    assert recorder.calls[-1][2] == result.summary and result.summary["complete"] is True
+    assert recorder.calls[-1][2].summary == result.summary and recorder.calls[-1][2].complete is True
 
 
 def test_run_end_is_called_for_an_interrupted_run(tmp_path: Path) -> None:
@@ -204,7 +204,7 @@ def test_run_end_is_called_for_an_interrupted_run(tmp_path: Path) -> None:
     with pytest.raises(KeyboardInterrupt):
         tiny_run(registry_with(Components(), recorder), tmp_path)
     assert [c[0] for c in recorder.calls] == ["run_start", "episode_end", "run_end"]
-    assert recorder.calls[-1][2]["complete"] is False
+    assert recorder.calls[-1][2].complete is False
 
 
 def test_an_implementation_may_take_fewer_arguments(tmp_path: Path) -> None:

@@ -12,7 +12,7 @@ import pytest
 
 from opnav.core.errors import WorldError
 from opnav.core.runner import optimal_length
-from opnav.maps.occupancy import OccupancyGrid
+from opnav.maps.grid import OccupancyGrid
 from opnav.maps.ros import (
     FREE,
     OCCUPIED,
@@ -24,7 +24,8 @@ from opnav.maps.ros import (
     write_pgm,
     write_ros_map,
 )
-from opnav.plugins.arena import Arena, ArenaConfig, load_scenario
+from opnav.maps.load import load_scenario
+from opnav.plugins.arena import Arena, ArenaConfig
 
 #: a 5 x 4 map: black = wall, 205 = unknown (map_saver's grey), 254 = free.
 PIXELS = np.array(

@@ -17,17 +17,12 @@ from hypothesis.extra.numpy import arrays
 from opnav.cli import cli
 from opnav.core.errors import WorldError
 from opnav.core.runner import optimal_length
-from opnav.geometry import signed_area
-from opnav.maps.occupancy import (
-    OccupancyGrid,
-    _inflate,
-    load_grid_scenario,
-    merge_rectangles,
-    movingai_grid,
-    shortest_path,
-)
-from opnav.oracle import polygon_shortest_path
-from opnav.plugins.arena import Arena, ArenaConfig, load_scenario
+from opnav.geometry.polygons import signed_area
+from opnav.maps.grid import OccupancyGrid, _inflate, merge_rectangles, shortest_path
+from opnav.maps.occupancy import load_grid_scenario, movingai_grid
+from opnav.geometry.paths import polygon_shortest_path
+from opnav.maps.load import load_scenario
+from opnav.plugins.arena import Arena, ArenaConfig
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "movingai"
 needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared MovingAI maps not found at {SHARED}")
@@ -80,7 +75,7 @@ def test_movingai_map_with_scenario_and_resolution() -> None:
     config = ArenaConfig(
         scenario=str(SHARED / "maze-32-32-2.map"), scen=str(SHARED / "maze-32-32-2-random-1.scen"), scen_index=1, map_resolution=2.0
     )
-    scenario = load_scenario(config.scenario, config)
+    scenario = Arena.from_config(config).scenario
     # Task 1 of the file: start cell (5, 19), goal cell (14, 20) of the 32 x 32 map.
     assert scenario.size == (64.0, 64.0)
     assert scenario.start == (11.0, 25.0) and scenario.goal == (29.0, 23.0)
@@ -119,7 +114,7 @@ def test_option_and_file_problems(tmp_path: Path) -> None:
     with pytest.raises(WorldError, match="map resolution must be a positive"):
         movingai_grid(path, 0.0)
     with pytest.raises(WorldError, match="world.map_resolution and world.scen are for map files"):
-        load_scenario("open", ArenaConfig(scenario="open", map_resolution=0.5))
+        load_scenario("open", map_resolution=0.5)
 
 
 def test_inflation_is_exact_at_cell_centres() -> None:

@@ -13,8 +13,8 @@ from click.testing import CliRunner
 
 from opnav.core.errors import WorldError
 from opnav.maps.movingai import read_map, read_scen
-from opnav.oracle import PathResult, grid_shortest_path, path_length, polygon_shortest_path
-from opnav.plugins.oracle_command import oracle
+from opnav.geometry.paths import PathResult, grid_shortest_path, path_length, polygon_shortest_path
+from opnav.commands.oracle import oracle
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "movingai"
 MAPS = ("maze-32-32-2", "random-32-32-10", "room-32-32-4")
@@ -487,7 +487,7 @@ def test_command_needs_a_task() -> None:
 def test_command_is_registered_through_the_hook() -> None:
     import click
 
-    from opnav.plugins.oracle_command import opnav_register_commands
+    from opnav.commands.oracle import opnav_register_commands
 
     group = click.Group("opnav")
     opnav_register_commands(group)

@@ -15,14 +15,14 @@ from click.testing import CliRunner
 from opnav.cli import cli
 from opnav.core import config as cfg
 from opnav.core.runner import execute
-from opnav.sweep.backends import SerialBackend
-from opnav.sweep.design import load_plan
-from opnav.sweep.engine import run_sweep
+from opnav.experiments.sweep.backends import SerialBackend
+from opnav.experiments.sweep.design import load_plan
+from opnav.experiments.sweep.engine import run_sweep
 from test_sweep import write_sweep
 
 pytest.importorskip("matplotlib", reason="matplotlib is not installed (the `report` extra)")
 
-from opnav.report.build import build_report
+from opnav.experiments.report.build import build_report
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 

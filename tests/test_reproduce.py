@@ -6,8 +6,8 @@ import pytest
 
 pytest.importorskip("matplotlib", reason="opnav reproduce draws with the 'report' extra")
 
-from opnav import reproduce as rp  # noqa: E402
-from opnav.sweep.backends import make_backend  # noqa: E402
+from opnav.experiments import reproduce as rp  # noqa: E402
+from opnav.experiments.sweep.backends import make_backend  # noqa: E402
 
 
 @pytest.fixture(scope="module")

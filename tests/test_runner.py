@@ -101,8 +101,8 @@ class Recorder:
         self.calls.append(f"{stats.phase}:{stats.episode}")
 
     @hookimpl
-    def opnav_run_end(self, summary):
-        self.calls.append(f"end:{summary['complete']}")
+    def opnav_run_end(self, outcome):
+        self.calls.append(f"end:{outcome.complete}")
 
 
 def test_lifecycle_hooks_are_called_in_order(tmp_path):

@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from opnav.plugins.arena import Arena, ArenaConfig, load_scenario
+from opnav.maps.load import load_scenario
+from opnav.plugins.arena import Arena, ArenaConfig
 from opnav.plugins.sonar import PIONEER_RING, Sonar16, SonarConfig
 
 
 def world(path, **kw):
     c = ArenaConfig(scenario=str(path), **kw)
-    w = Arena(load_scenario(c.scenario), c)
+    w = Arena.from_config(c)
     w.reset()
     return w
 

@@ -14,9 +14,9 @@ import pytest
 from click.testing import CliRunner
 
 from opnav.cli import cli
-from opnav.sweep.backends import Finished, LocalBackend, SerialBackend, Task, execute_task
-from opnav.sweep.design import load_plan
-from opnav.sweep.engine import run_sweep
+from opnav.experiments.sweep.backends import Finished, LocalBackend, SerialBackend, Task, execute_task
+from opnav.experiments.sweep.design import load_plan
+from opnav.experiments.sweep.engine import run_sweep
 
 
 def write_sweep(

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from opnav.core import records
-from opnav.sweep.aggregate import METRICS, aggregate, format_stat, mean_ci, t_quantile_975, to_csv, write_aggregate
+from opnav.experiments.sweep.aggregate import METRICS, aggregate, format_stat, mean_ci, t_quantile_975, to_csv, write_aggregate
 
 
 def t_cdf(x: float, df: int) -> float:

@@ -7,7 +7,7 @@ from click.testing import CliRunner
 
 from opnav.cli import cli
 from opnav.core.errors import ConfigError
-from opnav.sweep.design import load_plan, run_id
+from opnav.experiments.sweep.design import load_plan, run_id
 from test_sweep import write_sweep
 
 

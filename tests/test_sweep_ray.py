@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from opnav.sweep.backends import RayBackend, SerialBackend
-from opnav.sweep.design import load_plan
-from opnav.sweep.engine import run_sweep
+from opnav.experiments.sweep.backends import RayBackend, SerialBackend
+from opnav.experiments.sweep.design import load_plan
+from opnav.experiments.sweep.engine import run_sweep
 from test_sweep import run_files, write_sweep
 
 

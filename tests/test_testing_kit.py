@@ -111,6 +111,11 @@ class EndlessRays(Room):
         return super().cast_rays(x, y, angles, math.inf)
 
 
+class ShortCut(Room):
+    def optimal_length(self) -> float:
+        return 0.5  # shorter than the straight line: not a path length
+
+
 class GoalOutside(Room):
     def __init__(self, c: RoomConfig) -> None:
         super().__init__(c)
@@ -353,6 +358,7 @@ CASES = [
     Case("step_before_reset", world("no-reset-guard", NoResetGuard), "step(0) before reset() did not raise RuntimeError"),
     Case("close_twice", world("close-once", CloseOnce), "raised RuntimeError: already closed"),
     Case("cast_rays", world("endless-rays", EndlessRays), "with max_range=3.0 returned"),
+    Case("optimal_length", world("short-cut", ShortCut), "it must be >= the straight line 2 m"),
     Case("deterministic", world("windy", WindyRoom), "two builds with seed 7 disagree"),
     Case("rng_isolation", world("windy", WindyRoom), "numpy's global random state"),
     Case("range", sensor("nan-sensor", NaNSensor), "front = nan is outside the declared range"),

@@ -20,9 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from opnav.core.types import Percept, Pose, StepResult, Transition
+from opnav.core.types import Percept, Polygon, Pose, StepResult, Transition
 
-Polygon = tuple[tuple[float, float], ...]
 Policy = Callable[[Sequence[int], Sequence["Percept | None"]], np.ndarray]
 
 
@@ -31,6 +30,8 @@ class World(ABC):
 
     `reset()` puts the robot at the start; `step(a)` turns by `actions[a]` radians and moves
     `step_length` metres forward. A blocked move leaves the robot in place (collided=True).
+    `obstacles` are the static obstacles as polygons, for figures; a world that has none to
+    draw leaves it empty. Sensors that cast rays need the `RayCasting` capability too.
     """
 
     actions: tuple[float, ...]
@@ -41,7 +42,7 @@ class World(ABC):
     start: Pose
     goal: tuple[float, float]
     bounds: tuple[float, float, float, float]
-    obstacles: tuple[Polygon, ...]
+    obstacles: tuple[Polygon, ...] = ()
 
     @property
     def n_actions(self) -> int:
@@ -61,11 +62,20 @@ class World(ABC):
         """Apply action index `action` (ValueError when out of range)."""
 
     @abstractmethod
-    def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
-        """Distance from (x, y) to the first obstacle along each absolute angle, capped at `max_range`."""
+    def optimal_length(self) -> float:
+        """The oracle's shortest collision-free path of the robot from the start to the goal
+        point (metres), math.inf when there is none: the reference of path / optimal and SPL."""
 
     def close(self) -> None:
         """Release resources; safe to call twice."""
+
+
+class RayCasting(ABC):
+    """The capability of a world that sensors can cast rays in (the sonar needs it)."""
+
+    @abstractmethod
+    def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
+        """Distance from (x, y) to the first obstacle along each absolute angle, capped at `max_range`."""
 
 
 class SensingModel(ABC):
@@ -180,12 +190,62 @@ class LearningCore(ABC):
         """Restore what `state_dict()` returned; ValueError when shapes do not match."""
 
 
+# ---------------------------------------------------------------- build contexts
+# A factory is called as ``factory(config, context)``; the context of each kind holds what
+# that kind is built from (its random stream, then its neighbours built before it in the
+# data-flow order of Fig. 2), every field set.
+
+
 @dataclass(frozen=True)
 class BuildContext:
-    """What a factory may need besides its own config: its random stream and built neighbours."""
+    """A world's context, and the base of every kind's: the component's own random stream."""
 
     rng: np.random.Generator
-    world: World | None = None
-    sensor: SensingModel | None = None
-    n_states: int | None = None
-    n_actions: int | None = None
+
+
+@dataclass(frozen=True)
+class SensorContext(BuildContext):
+    world: World
+
+
+@dataclass(frozen=True)
+class StateEditorContext(BuildContext):
+    world: World
+    sensor: SensingModel
+
+
+@dataclass(frozen=True)
+class TendencyContext(BuildContext):
+    n_states: int
+    n_actions: int
+
+
+@dataclass(frozen=True)
+class EvaluatorContext(BuildContext):
+    world: World
+    sensor: SensingModel
+
+
+@dataclass(frozen=True)
+class LearnerContext(BuildContext):
+    world: World
+    sensor: SensingModel
+    n_states: int
+    n_actions: int
+
+
+@dataclass(frozen=True)
+class SelectorContext(BuildContext):
+    n_actions: int
+
+
+#: kind -> the context its factory receives (kinds as in `opnav.core.specs.KINDS`).
+CONTEXTS: dict[str, type[BuildContext]] = {
+    "world": BuildContext,
+    "sensor": SensorContext,
+    "state-editor": StateEditorContext,
+    "tendency": TendencyContext,
+    "evaluator": EvaluatorContext,
+    "learner": LearnerContext,
+    "selector": SelectorContext,
+}

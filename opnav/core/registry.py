@@ -1,6 +1,6 @@
 """The component registry, built from the registration hooks' return values.
 
-`plugin_manager()` registers opnav's own plugins first, then each ``opnav`` entry point one
+`load_plugins()` registers opnav's own plugins first, then each ``opnav`` entry point one
 at a time: a plugin that fails to import, names an unknown hook or raises while registering
 is reported in one line and skipped (``strict=True`` or ``OPNAV_STRICT_PLUGINS=1`` makes it
 fatal). ``OPNAV_LOAD_PLUGINS=''`` loads built-ins only; ``OPNAV_LOAD_PLUGINS=a,b`` only
@@ -23,9 +23,22 @@ import pluggy
 from opnav.core import hookspecs
 from opnav.core.errors import PluginError, UnknownComponentError
 from opnav.core.specs import KINDS, ComponentSpec
-from opnav.plugins import BUILTIN_PLUGINS, COMMAND_PLUGINS
 
 ENTRY_POINT_GROUP = "opnav"
+
+#: opnav's own component plugins, by module name (imported when the registry is built).
+BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
+    f"opnav.plugins.{m}"
+    for m in ("arena", "sonar", "table1", "entropy", "evaluation", "sigmoid_q", "q_learning", "boltzmann", "selectors", "apf", "neural_q")
+)
+
+#: opnav's own commands, by module name; listing the commands (`opnav --help`) loads only
+#: these and the third-party plugins, not the components.
+BUILTIN_COMMANDS: tuple[str, ...] = tuple(
+    f"opnav.commands.{m}" for m in ("run", "components", "plugins", "check", "sweep", "report", "eval", "reproduce", "oracle")
+)
+
+BUILTINS: tuple[str, ...] = BUILTIN_COMPONENTS + BUILTIN_COMMANDS
 
 
 @dataclass(frozen=True)
@@ -33,6 +46,20 @@ class Entry:
     spec: ComponentSpec
     plugin: str
     distribution: str
+
+
+@dataclass
+class Plugins:
+    """A plugin manager with every plugin that loaded, and what is known of them.
+
+    `trusted` are opnav's own plugins and those registered in-process: an error of theirs
+    propagates, where a third-party plugin's is reported in `problems` and skipped.
+    """
+
+    pm: pluggy.PluginManager
+    distributions: dict[str, str]  # plugin name -> "distribution==version"
+    trusted: frozenset[str]
+    problems: list[str]
 
 
 @dataclass
@@ -74,32 +101,35 @@ def _split_env(var: str) -> list[str] | None:
     return [p.strip() for p in raw.split(",") if p.strip()]
 
 
-def plugin_manager(
+def load_plugins(
     *,
     load_entry_points: bool = True,
     strict: bool = False,
     extra_plugins: Sequence[object] = (),
-    builtins: Sequence[str] = BUILTIN_PLUGINS,
-) -> tuple[pluggy.PluginManager, dict[str, str], list[str]]:
-    """Build the plugin manager; returns it, plugin -> distribution (name==version), problems.
-
-    `extra_plugins` (objects with hook implementations) register after the built-ins, as
-    trusted code: for tests and programs that compose opnav in-process. `builtins` limits
-    opnav's own plugins (listing the commands needs only `COMMAND_PLUGINS`).
-    """
+    builtins: Sequence[str] = BUILTINS,
+) -> Plugins:
+    """Register opnav's own plugins (`builtins`), then `extra_plugins` (objects with hook
+    implementations, trusted: for tests and programs that compose opnav in-process), then
+    each entry point of the ``opnav`` group, one at a time."""
     pm = pluggy.PluginManager("opnav")
     pm.add_hookspecs(hookspecs)
+    version = f"opnav=={_version('opnav')}"
     dists: dict[str, str] = {}
-    problems: list[str] = []
     for module in builtins:
         pm.register(importlib.import_module(module), name=module)
-        dists[module] = f"opnav=={_version('opnav')}"
+        dists[module] = version
     for plugin in extra_plugins:
         name = getattr(plugin, "__name__", None) or type(plugin).__name__
         dists[pm.register(plugin, name=None if pm.has_plugin(name) else name) or ""] = "(in-process)"
     pm.check_pending()
-    if not load_entry_points:
-        return pm, dists, problems
+    plugins = Plugins(pm, dists, frozenset(dists), [])
+    if load_entry_points:
+        _load_entry_points(plugins, strict)
+    return plugins
+
+
+def _load_entry_points(plugins: Plugins, strict: bool) -> None:
+    pm = plugins.pm
     only = _split_env("OPNAV_LOAD_PLUGINS")
     blocked = set(_split_env("OPNAV_DISABLE_PLUGINS") or ())
     for ep in md.entry_points(group=ENTRY_POINT_GROUP):
@@ -112,46 +142,54 @@ def plugin_manager(
         except Exception as exc:  # a broken third-party plugin must not take the CLI down
             if pm.has_plugin(ep.name):
                 pm.unregister(name=ep.name)
-            _problem(problems, strict, f"plugin '{ep.name}' ({dist}) skipped: {type(exc).__name__}: {_first_line(exc)}")
+            _problem(plugins.problems, strict, f"plugin '{ep.name}' ({dist}) skipped: {type(exc).__name__}: {_first_line(exc)}")
             continue
-        dists[ep.name] = f"{dist}=={ep.dist.version if ep.dist else '?'}"
-    return pm, dists, problems
+        plugins.distributions[ep.name] = f"{dist}=={ep.dist.version if ep.dist else '?'}"
 
 
-def build_registry(
-    *, load_entry_points: bool = True, strict: bool | None = None, extra_plugins: Sequence[object] = ()
-) -> Registry:
-    """Collect every plugin's specs into a Registry; duplicate names name both providers."""
-    strict = strict_from_env() if strict is None else strict
-    pm, dists, problems = plugin_manager(load_entry_points=load_entry_points, strict=strict, extra_plugins=extra_plugins)
+def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, Entry]], dict[str, dict[str, str]]]:
+    """kind -> name -> Entry and kind -> alias -> name, from every registration hook.
+
+    Each implementation is called alone, so one plugin raising does not hide the others;
+    a name registered twice names both providers.
+    """
     entries: dict[str, dict[str, Entry]] = {k: {} for k in KINDS}
     aliases: dict[str, dict[str, str]] = {k: {} for k in KINDS}
     for kind, (hook, spec_cls) in KINDS.items():
-        # Call each implementation alone, so one plugin raising does not hide the others.
-        for impl in getattr(pm.hook, hook).get_hookimpls():  # in registration order: built-ins first
+        for impl in getattr(plugins.pm.hook, hook).get_hookimpls():  # in registration order: built-ins first
             plugin = impl.plugin_name
+            trusted = plugin in plugins.trusted
             try:
                 specs = list(impl.function() or ())
                 for spec in specs:
                     if not isinstance(spec, spec_cls):
                         raise PluginError(f"{hook} returned {type(spec).__name__}, expected {spec_cls.__name__}")
             except Exception as exc:
-                if plugin in BUILTIN_PLUGINS or dists.get(plugin) == "(in-process)":
+                if trusted:
                     raise
-                _problem(problems, strict, f"plugin '{plugin}' skipped in {hook}: {type(exc).__name__}: {_first_line(exc)}")
+                _problem(plugins.problems, strict, f"plugin '{plugin}' skipped in {hook}: {type(exc).__name__}: {_first_line(exc)}")
                 continue
             for spec in specs:
                 clash = _clash(entries[kind], aliases[kind], spec)
                 if clash is not None:
                     message = f"{kind} '{clash[0]}' is registered twice: by '{clash[1]}' and by '{plugin}'"
-                    if plugin in BUILTIN_PLUGINS or dists.get(plugin) == "(in-process)":
+                    if trusted:
                         raise PluginError(message)
-                    _problem(problems, strict, f"{message}; the second is ignored")
+                    _problem(plugins.problems, strict, f"{message}; the second is ignored")
                     continue
-                entry = Entry(spec, plugin, dists.get(plugin, "?"))
-                entries[kind][spec.name] = entry
+                entries[kind][spec.name] = Entry(spec, plugin, plugins.distributions.get(plugin, "?"))
                 aliases[kind].update({a: spec.name for a in spec.aliases})
-    return Registry(pm, entries, aliases, dists, problems)
+    return entries, aliases
+
+
+def build_registry(
+    *, load_entry_points: bool = True, strict: bool | None = None, extra_plugins: Sequence[object] = ()
+) -> Registry:
+    """Load the plugins and collect their specs into a Registry."""
+    strict = strict_from_env() if strict is None else strict
+    plugins = load_plugins(load_entry_points=load_entry_points, strict=strict, extra_plugins=extra_plugins)
+    entries, aliases = collect_specs(plugins, strict)
+    return Registry(plugins.pm, entries, aliases, plugins.distributions, plugins.problems)
 
 
 _REGISTRY: Registry | None = None
@@ -167,11 +205,11 @@ def get_registry() -> Registry:
 
 
 def command_plugin_manager() -> pluggy.PluginManager:
-    """A plugin manager holding only what may add commands: opnav's command plugins and the
+    """A plugin manager holding only what may add commands: opnav's commands and the
     third-party plugins. Cheap: the component plugins (numpy, pymunk...) are not imported."""
-    pm, _, problems = plugin_manager(strict=strict_from_env(), builtins=COMMAND_PLUGINS)
-    warn(problems)
-    return pm
+    plugins = load_plugins(strict=strict_from_env(), builtins=BUILTIN_COMMANDS)
+    warn(plugins.problems)
+    return plugins.pm
 
 
 def strict_from_env() -> bool:

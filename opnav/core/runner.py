@@ -20,11 +20,12 @@ from opnav.core import records
 from opnav.core.config import SLOTS, Resolved
 from opnav.core.errors import OpnavError, WorldError
 from opnav.core.interfaces import (
+    CONTEXTS,
     ActionSelector,
-    BuildContext,
     Evaluator,
     LearningCore,
     Policy,
+    SelectorContext,
     SensingModel,
     StateEditor,
     TendencyCell,
@@ -65,7 +66,7 @@ def build(resolved: Resolved, registry: Registry) -> Components:
 
     def make(slot: str, **ctx: Any) -> Any:
         entry, options = c[slot]
-        return entry.spec.build(options, BuildContext(rng=rngs[slot], **ctx))
+        return entry.spec.build(options, CONTEXTS[entry.spec.kind](rng=rngs[slot], **ctx))
 
     world = make("world")
     sensor = make("sensor", world=world)
@@ -76,7 +77,7 @@ def build(resolved: Resolved, registry: Registry) -> Components:
     learner = make("learner", **shape)
     selector = make("selector", n_actions=world.n_actions)
     greedy = registry.get("selector", "greedy").spec
-    evaluation = greedy.build(NoOptions(), BuildContext(rng=rngs["evaluation"], n_actions=world.n_actions))
+    evaluation = greedy.build(NoOptions(), SelectorContext(rng=rngs["evaluation"], n_actions=world.n_actions))
     return Components(world, sensor, editor, tendency, evaluator, learner, selector, evaluation)
 
 
@@ -192,32 +193,17 @@ def default_run_name(resolved: Resolved) -> str:
 
 
 def optimal_length(world: World) -> float:
-    """The oracle's shortest collision-free path from the start to the goal disc (metres).
-
-    The goal counts as reached within `goal_radius`, so the optimum ends that far short of
-    the goal point. An unreachable goal refuses the world before anything is trained.
-
-    A world built from an occupancy map (an arena whose `scenario.grid` is set) is searched
-    on that grid inflated by the robot radius (`opnav.maps.occupancy.shortest_path`, 0-3 %
-    above the exact length): the visibility graph grows too fast with the map's rectangles
-    (67 s for the 729 of a 96 x 96 map). Polygon worlds use `polygon_shortest_path`.
-    """
-    start = (world.start.x, world.start.y)
-    grid = getattr(getattr(world, "scenario", None), "grid", None)
-    if grid is not None:
-        from opnav.maps.occupancy import shortest_path
-
-        result = shortest_path(grid, world.robot_radius, start, world.goal)
-    else:
-        from opnav.oracle import polygon_shortest_path
-
-        result = polygon_shortest_path(world.obstacles, world.bounds, world.robot_radius, start, world.goal)
-    if not result.reachable:
+    """The world's optimal path length to the goal disc (metres), the reference of path /
+    optimal and SPL. The goal counts as reached within `goal_radius`, so the optimum ends
+    that far short of the goal point. An unreachable goal refuses the world before anything
+    is trained."""
+    length = world.optimal_length()
+    if not math.isfinite(length):
         raise WorldError(
             f"world: the goal {world.goal} cannot be reached from the start by a robot of radius "
             f"{world.robot_radius} m: no collision-free path exists"
         )
-    return max(0.0, result.length - world.goal_radius)
+    return max(0.0, length - world.goal_radius)
 
 
 class Reporter:
@@ -239,6 +225,11 @@ class Outcome:
     trajectories: dict[str, list[tuple[float, float, float]]]
     summary: dict[str, Any]
     checkpoint: dict[str, np.ndarray] | None
+
+    @property
+    def complete(self) -> bool:
+        """Whether every round and the evaluation finished (not interrupted, no failure)."""
+        return bool(self.summary["complete"])
 
 
 @dataclass
@@ -301,7 +292,7 @@ def train(
         summary = summarize(episodes, comp.world.max_steps, proc.epsilon, optimal, complete=complete, wall_s=wall)
         checkpoint = comp.learner.state_dict() if comp.learner.trainable else None
         outcome = Outcome(resolved, episodes, trajectories, summary, checkpoint)
-        hook.opnav_run_end(run=context, summary=summary)
+        hook.opnav_run_end(run=context, outcome=outcome)
         for r in reporters:
             r.end(outcome)
         comp.world.close()

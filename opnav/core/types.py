@@ -9,6 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+Point = tuple[float, float]
+Polygon = tuple[Point, ...]
+"""A simple polygon's vertices in metres, counter-clockwise."""
+
 
 class Pose(NamedTuple):
     """Robot pose in the world frame: metres and radians (heading 0 = +x, counter-clockwise)."""

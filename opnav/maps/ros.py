@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from opnav.core.errors import WorldError
-from opnav.maps.occupancy import OccupancyGrid
+from opnav.maps.grid import OccupancyGrid
 
 __all__ = [
     "FREE",

@@ -43,7 +43,7 @@ from pydantic import Field
 
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector, BuildContext, LearningCore
+from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Transition
 
@@ -92,12 +92,12 @@ class PotentialField(LearningCore):
 
     trainable = False
 
-    def __init__(self, c: ApfConfig, actions: tuple[float, ...], angles: np.ndarray, max_range: float) -> None:
-        self.c = c
+    def __init__(self, config: ApfConfig, actions: tuple[float, ...], angles: np.ndarray, max_range: float) -> None:
+        self.c = config
         self.actions = np.asarray(actions, dtype=float)
         self.cos, self.sin = np.cos(angles), np.sin(angles)
         # A beam at the sensor's maximum saw nothing: it must not repel even if rho_0 >= max_range.
-        self.reach = min(c.influence, max_range)
+        self.reach = min(config.influence, max_range)
 
     def force(self, percept: Percept) -> tuple[float, float]:
         """F_att + sum_i F_rep,i in the robot frame (x ahead, y to the left), force units."""
@@ -133,17 +133,17 @@ class EscapingPotentialField(PotentialField):
 
     def __init__(
         self,
-        c: ApfEscapeConfig,
+        config: ApfEscapeConfig,
         actions: tuple[float, ...],
         angles: np.ndarray,
         max_range: float,
         rng: np.random.Generator,
     ) -> None:
-        super().__init__(c, actions, angles, max_range)
+        super().__init__(config, actions, angles, max_range)
         self.angles = np.asarray(angles, dtype=float)
         self.max_range = max_range
         self.rng = rng
-        self.recent: deque[float] = deque(maxlen=c.patience + 1)
+        self.recent: deque[float] = deque(maxlen=config.patience + 1)
         self.escape_from: float | None = None  # best goal distance before the escape began
         self.escape_steps = 0
         self.side = 1.0  # +1: obstacle kept on the right (turning left around it), -1: on the left
@@ -187,20 +187,18 @@ class EscapingPotentialField(PotentialField):
         return float(self.angles[i]) + self.side * (math.pi / 2 - bend)
 
 
-def _field_inputs(name: str, context: BuildContext) -> tuple[tuple[float, ...], np.ndarray, float]:
+def _field_inputs(context: LearnerContext) -> tuple[tuple[float, ...], np.ndarray, float]:
     """The world's turn set and the sensor's beam angles and range, which the field needs."""
-    world, sensor = context.world, context.sensor
-    if world is None or sensor is None:
-        raise ConfigError(f"learner {name} needs the world and the sensor to be built first")
-    return world.actions, np.asarray(sensor.angles, dtype=float), float(sensor.max_range)
+    sensor = context.sensor
+    return context.world.actions, np.asarray(sensor.angles, dtype=float), float(sensor.max_range)
 
 
-def build_apf(config: ApfConfig, context: BuildContext) -> PotentialField:
-    return PotentialField(config, *_field_inputs("apf", context))
+def build_apf(config: ApfConfig, context: LearnerContext) -> PotentialField:
+    return PotentialField(config, *_field_inputs(context))
 
 
-def build_apf_escape(config: ApfEscapeConfig, context: BuildContext) -> EscapingPotentialField:
-    actions, angles, max_range = _field_inputs("apf-escape", context)
+def build_apf_escape(config: ApfEscapeConfig, context: LearnerContext) -> EscapingPotentialField:
+    actions, angles, max_range = _field_inputs(context)
     step = context.world.step_length
     if config.min_progress >= config.patience * step:
         raise ConfigError(

@@ -11,13 +11,7 @@ Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`pape
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
-from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pymunk
@@ -26,126 +20,19 @@ from pydantic import Field
 
 from opnav.core.errors import WorldError
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import BuildContext, Polygon, World
+from opnav.core.interfaces import BuildContext, RayCasting, World
+from opnav.core.types import Polygon
 from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Pose, StepResult
-from opnav.geometry import distance_to_polygon, polygon_problem, signed_area
-from opnav.raycast import RayCaster, Segments
-
-if TYPE_CHECKING:
-    from opnav.maps.occupancy import OccupancyGrid
+from opnav.geometry.paths import polygon_shortest_path
+from opnav.geometry.polygons import distance_to_polygon
+from opnav.geometry.raycast import RayCaster, Segments
+from opnav.maps.grid import shortest_path
+from opnav.maps.load import load_scenario
+from opnav.maps.scenario import Scenario
 
 _OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
 _ROBOT_CATEGORY = 0b10
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A world file, in metres: a polygon TOML file, or an occupancy map whose occupied
-    cells became merged rectangles.
-
-    `grid` is that map's occupancy grid (its cells, resolution and map-frame origin), so
-    the oracle can search it instead of the rectangles; None for polygon worlds.
-    """
-
-    name: str
-    description: str
-    reconstruction: bool
-    size: tuple[float, float]
-    start: tuple[float, float]
-    start_heading: float
-    goal: tuple[float, float]
-    obstacles: tuple[Polygon, ...]
-    source: str
-    grid: OccupancyGrid | None = None
-
-
-def shipped_scenarios() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files("opnav.plugins.worlds").iterdir() if p.name.endswith(".toml"))
-
-
-def load_scenario(name_or_path: str, config: ArenaConfig | None = None) -> Scenario:
-    """Read and validate a world file: a shipped scenario name, a polygon TOML file, or an
-    occupancy map by its suffix, `.yaml`/`.yml` (ROS map_server) or `.map` (MovingAI).
-
-    `config` gives the options of map worlds (`map_resolution`, `scen`, `scen_index`; its
-    `start`/`goal` take precedence over the map's); see `opnav.maps.occupancy`.
-    """
-    from opnav.maps.occupancy import MAP_SUFFIXES, load_grid_scenario
-
-    config = config or ArenaConfig()
-    path = Path(name_or_path)
-    if path.suffix.lower() in MAP_SUFFIXES:
-        return load_grid_scenario(
-            path, resolution=config.map_resolution, scen=config.scen, scen_index=config.scen_index, start=config.start, goal=config.goal
-        )
-    if config.map_resolution is not None or config.scen is not None:
-        raise WorldError(f"world.map_resolution and world.scen are for map files (.yaml, .yml, .map), not for '{name_or_path}'")
-    if path.suffix in (".toml", ".json") or path.exists():
-        if not path.is_file():
-            raise WorldError(f"world file {path}: not found")
-        text, source = path.read_text(), str(path)
-    else:
-        shipped = resources.files("opnav.plugins.worlds") / f"{name_or_path}.toml"
-        if not shipped.is_file():
-            raise WorldError(f"world.scenario: unknown scenario '{name_or_path}' (shipped: {', '.join(shipped_scenarios())}; or give a .toml or .json path)")
-        text, source = shipped.read_text(), f"scenario '{name_or_path}'"
-    fmt, parse = ("JSON", json.loads) if path.suffix == ".json" else ("TOML", tomllib.loads)
-    try:
-        data = parse(text)
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise WorldError(f"{source}: invalid {fmt}: {exc}") from None
-    if not isinstance(data, dict):
-        raise WorldError(f"{source}: a world file holds one object (got {type(data).__name__})")
-    return parse_scenario(data, source)
-
-
-def parse_scenario(data: dict, source: str) -> Scenario:
-    """Validate the data of a world file; every problem is one line naming the source."""
-
-    def need(key: str, n: int | None = None) -> list:
-        if key not in data:
-            raise WorldError(f"{source}: missing key '{key}'")
-        value = data[key]
-        if n is not None and not (isinstance(value, list) and len(value) == n and all(isinstance(v, (int, float)) for v in value)):
-            raise WorldError(f"{source}: '{key}' must be a list of {n} numbers (got {value!r})")
-        return value
-
-    units = data.get("units", "m")
-    if units not in ("m", "cells"):
-        raise WorldError(f"{source}: units must be 'm' or 'cells' (got {units!r})")
-    scale = float(data.get("cell_size", 0)) if units == "cells" else 1.0
-    if scale <= 0:
-        raise WorldError(f"{source}: units = 'cells' needs cell_size > 0")
-    w, h = (float(v) * scale for v in need("size", 2))
-    if w <= 0 or h <= 0:
-        raise WorldError(f"{source}: size must be positive (got {w} x {h} m)")
-    start = tuple(float(v) * scale for v in need("start", 2))
-    goal = tuple(float(v) * scale for v in need("goal", 2))
-    obstacles = []
-    for i, ob in enumerate(data.get("obstacles", [])):
-        pts = ob.get("points") if isinstance(ob, dict) else None
-        if not isinstance(pts, list) or not all(isinstance(p, list) and len(p) == 2 for p in pts):
-            raise WorldError(f"{source}: obstacles[{i}].points must be a list of [x, y] pairs")
-        poly = tuple((float(x) * scale, float(y) * scale) for x, y in pts)
-        problem = polygon_problem(poly)
-        if problem:
-            raise WorldError(f"{source}: obstacles[{i}] {problem}")
-        for x, y in poly:
-            if not (0 <= x <= w and 0 <= y <= h):
-                raise WorldError(f"{source}: obstacles[{i}] vertex ({x:g}, {y:g}) m lies outside the {w:g} x {h:g} m arena")
-        obstacles.append(poly if signed_area(poly) > 0 else poly[::-1])
-    return Scenario(
-        name=str(data.get("name", source)),
-        description=str(data.get("description", "")),
-        reconstruction=bool(data.get("reconstruction", False)),
-        size=(w, h),
-        start=start,
-        start_heading=math.radians(float(data.get("start_heading_deg", 0.0))),
-        goal=goal,
-        obstacles=tuple(obstacles),
-        source=source,
-    )
 
 
 class ArenaConfig(ComponentConfig):
@@ -171,7 +58,7 @@ class ArenaConfig(ComponentConfig):
     scen_index: int = Field(0, ge=0, description="task of `scen`, 0 = its first task line")
 
 
-class Arena(World):
+class Arena(World, RayCasting):
     """A pymunk arena built from a `Scenario`."""
 
     def __init__(self, scenario: Scenario, config: ArenaConfig) -> None:
@@ -194,6 +81,19 @@ class Arena(World):
         self._build_space()
         self.caster = RayCaster(Segments.from_space(self.space, _OBSTACLE))
         self._pose: Pose | None = None
+
+    @classmethod
+    def from_config(cls, config: ArenaConfig) -> Arena:
+        """The arena of `config.scenario`, a shipped name or a world file (`opnav.maps.load`)."""
+        scenario = load_scenario(
+            config.scenario,
+            map_resolution=config.map_resolution,
+            scen=config.scen,
+            scen_index=config.scen_index,
+            start=config.start,
+            goal=config.goal,
+        )
+        return cls(scenario, config)
 
     def _check_free(self, what: str, p: tuple[float, float]) -> None:
         x0, y0, x1, y1 = self.bounds
@@ -246,8 +146,21 @@ class Arena(World):
         reached = math.hypot(self.goal[0] - nx, self.goal[1] - ny) <= self.goal_radius
         return StepResult(self._pose, collided=False, reached=reached, moved=self.step_length)
 
+    def optimal_length(self) -> float:
+        """Shortest collision-free path of the robot disc from the start to the goal point.
+
+        A world built from an occupancy map is searched on its grid inflated by the robot
+        radius (`opnav.maps.grid.shortest_path`, 0-3 % above the exact length): the
+        visibility graph grows too fast with the map's rectangles (67 s for the 729 of a
+        96 x 96 map). Polygon worlds use the exact `polygon_shortest_path`.
+        """
+        start = (self.start.x, self.start.y)
+        if self.scenario.grid is not None:
+            return shortest_path(self.scenario.grid, self.robot_radius, start, self.goal).length
+        return polygon_shortest_path(self.obstacles, self.bounds, self.robot_radius, start, self.goal).length
+
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
-        """Exact casts against the space's static segments (`opnav.raycast`)."""
+        """Exact casts against the space's static segments (`opnav.geometry.raycast`)."""
         return self.caster.cast(x, y, angles, max_range)
 
     def cast_rays_pymunk(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
@@ -274,7 +187,7 @@ def _is_convex(poly: Polygon) -> bool:
 
 
 def build_arena(config: ArenaConfig, context: BuildContext) -> Arena:
-    return Arena(load_scenario(config.scenario, config), config)
+    return Arena.from_config(config)
 
 
 @hookimpl

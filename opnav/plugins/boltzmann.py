@@ -19,7 +19,7 @@ import numpy as np
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector
+from opnav.core.interfaces import ActionSelector, SelectorContext
 from opnav.core.specs import ComponentConfig, SelectorSpec
 
 
@@ -56,8 +56,8 @@ def _weights(values: Sequence[float], temperature: float) -> list[float]:
 class Boltzmann(ActionSelector):
     greedy_limit = True
 
-    def __init__(self, c: BoltzmannConfig, rng: np.random.Generator) -> None:
-        self.t0, self.phi, self.t_min = c.t0, c.phi, c.t_min
+    def __init__(self, config: BoltzmannConfig, rng: np.random.Generator) -> None:
+        self.t0, self.phi, self.t_min = config.t0, config.phi, config.t_min
         self.rng = rng
         self.t = 1
         self.temperature = self.t0
@@ -88,12 +88,16 @@ class Boltzmann(ActionSelector):
         return {"temperature": round(self.temperature, 9)}
 
 
+def build_boltzmann(config: BoltzmannConfig, context: SelectorContext) -> Boltzmann:
+    return Boltzmann(config, context.rng)
+
+
 @hookimpl
 def opnav_register_selectors():
     return [
         SelectorSpec(
             name="boltzmann",
-            factory=lambda c, ctx: Boltzmann(c, ctx.rng),
+            factory=build_boltzmann,
             config=BoltzmannConfig,
             summary="eq. 9: softmax over Q at temperature T = T0 t^(-1/phi), annealed per step",
         )

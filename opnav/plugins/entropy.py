@@ -24,7 +24,7 @@ import numpy as np
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import Policy, TendencyCell, TendencyReport
+from opnav.core.interfaces import Policy, TendencyCell, TendencyContext, TendencyReport
 from opnav.core.specs import ComponentConfig, TendencySpec
 from opnav.core.types import Percept
 
@@ -92,18 +92,26 @@ class EntropyCell(TendencyCell):
         return TendencyReport(stats, deleted)
 
 
+def build_entropy(config: EntropyConfig, context: TendencyContext) -> EntropyCell:
+    return EntropyCell(context.n_states, context.n_actions, config.prune_after, config.tolerance)
+
+
+def build_no_pruning(config: NoPruningConfig, context: TendencyContext) -> EntropyCell:
+    return EntropyCell(context.n_states, context.n_actions, None, config.tolerance)
+
+
 @hookimpl
 def opnav_register_tendencies():
     return [
         TendencySpec(
             name="entropy",
-            factory=lambda c, ctx: EntropyCell(ctx.n_states, ctx.n_actions, c.prune_after, c.tolerance),
+            factory=build_entropy,
             config=EntropyConfig,
             summary="eq. 1 state entropy per round; deletes states still at maximum entropy after N rounds",
         ),
         TendencySpec(
             name="none",
-            factory=lambda c, ctx: EntropyCell(ctx.n_states, ctx.n_actions, None, c.tolerance),
+            factory=build_no_pruning,
             config=NoPruningConfig,
             summary="the same entropy statistics, never deletes a state (ablation)",
         ),

@@ -29,7 +29,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import Evaluator
+from opnav.core.interfaces import Evaluator, EvaluatorContext
 from opnav.core.specs import ComponentConfig, EvaluatorSpec
 from opnav.core.types import Percept, StepResult
 
@@ -58,8 +58,8 @@ def signed_square(x: float) -> float:
 
 
 class PaperEvaluator(Evaluator):
-    def __init__(self, c: PaperEvaluatorConfig) -> None:
-        self.c = c
+    def __init__(self, config: PaperEvaluatorConfig) -> None:
+        self.c = config
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         c = self.c
@@ -85,8 +85,8 @@ class ProgressConfig(ComponentConfig):
 
 
 class ProgressEvaluator(Evaluator):
-    def __init__(self, c: ProgressConfig) -> None:
-        self.c = c
+    def __init__(self, config: ProgressConfig) -> None:
+        self.c = config
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         c = self.c
@@ -96,18 +96,26 @@ class ProgressEvaluator(Evaluator):
         return progress + (c.goal_reward if result.reached else 0.0)
 
 
+def build_paper_evaluator(config: PaperEvaluatorConfig, context: EvaluatorContext) -> PaperEvaluator:
+    return PaperEvaluator(config)
+
+
+def build_progress_evaluator(config: ProgressConfig, context: EvaluatorContext) -> ProgressEvaluator:
+    return ProgressEvaluator(config)
+
+
 @hookimpl
 def opnav_register_evaluators():
     return [
         EvaluatorSpec(
             name="paper",
-            factory=lambda config, context: PaperEvaluator(config),
+            factory=build_paper_evaluator,
             config=PaperEvaluatorConfig,
             summary="eq. 2-6: three cases by the nearest obstacle, beta = 0.65/0.36/0.72/0.44, V = -1 below d_min",
         ),
         EvaluatorSpec(
             name="progress",
-            factory=lambda config, context: ProgressEvaluator(config),
+            factory=build_progress_evaluator,
             config=ProgressConfig,
             summary="not the paper's: progress towards the target per metre, goal bonus, V = -1 below d_min",
         ),

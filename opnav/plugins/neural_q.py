@@ -42,7 +42,7 @@ from pydantic import Field, PositiveInt
 
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector, BuildContext, LearningCore
+from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Transition
 
@@ -142,17 +142,17 @@ class ReplayBuffer:
 class NeuralQ(LearningCore):
     """An MLP Q(s, .) with replay, a target network, Huber loss and Adam (module doc)."""
 
-    def __init__(self, c: NeuralQConfig, encoder: PerceptInput | StateInput, n_actions: int, rng: np.random.Generator) -> None:
+    def __init__(self, config: NeuralQConfig, encoder: PerceptInput | StateInput, n_actions: int, rng: np.random.Generator) -> None:
         torch = self.torch = require_torch()
-        torch.set_num_threads(c.threads)
-        self.c, self.encoder, self.rng = c, encoder, rng
+        torch.set_num_threads(config.threads)
+        self.c, self.encoder, self.rng = config, encoder, rng
         # Plain (weight, bias) tensors rather than nn.Modules: at this size the modules' call
         # overhead is a sizeable part of an update.
-        self.online = self._init_layers((encoder.width, *c.hidden, n_actions))
+        self.online = self._init_layers((encoder.width, *config.hidden, n_actions))
         self.target = [(w.detach().clone(), b.detach().clone()) for w, b in self.online]
         # fused: one kernel for every parameter, the cheapest Adam step on CPU for a network this small.
-        self.optimizer = torch.optim.Adam([p for layer in self.online for p in layer], lr=c.learning_rate, fused=True)
-        self.buffer = ReplayBuffer(c.buffer_size, encoder.row_width)
+        self.optimizer = torch.optim.Adam([p for layer in self.online for p in layer], lr=config.learning_rate, fused=True)
+        self.buffer = ReplayBuffer(config.buffer_size, encoder.row_width)
         self.steps = self.updates = 0
 
     def _init_layers(self, widths: tuple[int, ...]) -> list[tuple[torch.Tensor, torch.Tensor]]:
@@ -245,19 +245,13 @@ class NeuralQ(LearningCore):
                 tensor.copy_(self.torch.from_numpy(np.asarray(state[key], dtype=np.float32)))
 
 
-def build_neural_q(config: NeuralQConfig, context: BuildContext) -> NeuralQ:
-    """Build the core; the percept input reads one percept at the start to size the network."""
+def build_neural_q(config: NeuralQConfig, context: LearnerContext) -> NeuralQ:
+    """Build the core; the percept input is sized by the sensor's beams and the world's bounds."""
     require_torch()
-    if context.n_actions is None:
-        raise ConfigError("learner neural-q needs the number of actions")
     if config.input == "state":
-        if context.n_states is None:
-            raise ConfigError("learner neural-q with input = 'state' needs a state editor")
         encoder: PerceptInput | StateInput = StateInput(context.n_states)
     else:
         world, sensor = context.world, context.sensor
-        if world is None or sensor is None:
-            raise ConfigError("learner neural-q with input = 'percept' needs the world and the sensor")
         n_ranges = len(sensor.angles)
         x0, y0, x1, y1 = world.bounds
         scale = config.distance_scale or math.hypot(x1 - x0, y1 - y0)

@@ -1,4 +1,5 @@
-"""Learning core `q-learning`: textbook tabular Q-learning with a constant rate.
+"""Learning core `q-learning`: textbook tabular Q-learning with a constant rate, and the Q
+table it shares with `sigmoid-q`.
 
 Q(s, a) <- (1 - alpha) Q(s, a) + alpha [V + eta max_a' Q(s', a')] -- eq. 7 with gamma(p)
 replaced by a constant, the reference point for the paper's eq. 8.
@@ -6,13 +7,40 @@ replaced by a constant, the reference point for the paper's eq. 8.
 
 from __future__ import annotations
 
+import numpy as np
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector
+from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
-from opnav.core.types import Transition
-from opnav.plugins.tabular import TabularCore
+from opnav.core.types import Percept, Transition
+
+
+class TabularCore(LearningCore):
+    """Q(s, a) in an (n_states, n_actions) array, initialised to `q_init` (Step 1)."""
+
+    def __init__(self, n_states: int, n_actions: int, q_init: float) -> None:
+        self.q_init = q_init
+        self.q = np.full((n_states, n_actions), float(q_init))
+
+    def values(self, state: int, percept: Percept | None = None) -> np.ndarray:
+        return self.q[state]
+
+    def target(self, value: float, next_state: int, done: bool, eta: float) -> float:
+        """V_t + eta * max_a Q(s(t+1), a); a terminal state has no future."""
+        return value if done else value + eta * max(self.q[next_state].tolist())
+
+    def forget(self, state: int) -> None:
+        self.q[state] = self.q_init
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"q": self.q.copy()}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        q = np.asarray(state["q"], dtype=float)
+        if q.shape != self.q.shape:
+            raise ValueError(f"checkpoint Q table has shape {q.shape}, expected {self.q.shape}")
+        self.q = q.copy()
 
 
 class QLearningConfig(ComponentConfig):
@@ -22,9 +50,9 @@ class QLearningConfig(ComponentConfig):
 
 
 class QLearning(TabularCore):
-    def __init__(self, n_states: int, n_actions: int, c: QLearningConfig) -> None:
-        super().__init__(n_states, n_actions, c.q_init)
-        self.alpha, self.eta = c.alpha, c.eta
+    def __init__(self, n_states: int, n_actions: int, config: QLearningConfig) -> None:
+        super().__init__(n_states, n_actions, config.q_init)
+        self.alpha, self.eta = config.alpha, config.eta
 
     def update(self, t: Transition, selector: ActionSelector) -> float:
         old = self.q[t.state, t.action]
@@ -33,12 +61,16 @@ class QLearning(TabularCore):
         return abs(new - old)
 
 
+def build_q_learning(config: QLearningConfig, context: LearnerContext) -> QLearning:
+    return QLearning(context.n_states, context.n_actions, config)
+
+
 @hookimpl
 def opnav_register_learners():
     return [
         LearnerSpec(
             name="q-learning",
-            factory=lambda c, ctx: QLearning(ctx.n_states, ctx.n_actions, c),
+            factory=build_q_learning,
             config=QLearningConfig,
             summary="textbook tabular Q-learning, constant rate (reference for eq. 8)",
         )

@@ -11,7 +11,7 @@ import numpy as np
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector
+from opnav.core.interfaces import ActionSelector, SelectorContext
 from opnav.core.specs import ComponentConfig, NoOptions, SelectorSpec
 from opnav.plugins.boltzmann import draw
 
@@ -45,9 +45,9 @@ class EpsilonGreedyConfig(ComponentConfig):
 class EpsilonGreedy(Greedy):
     greedy_limit = True
 
-    def __init__(self, c: EpsilonGreedyConfig, rng: np.random.Generator) -> None:
+    def __init__(self, config: EpsilonGreedyConfig, rng: np.random.Generator) -> None:
         super().__init__(rng)
-        self.epsilon, self.decay, self.floor = c.epsilon, c.decay, c.epsilon_min
+        self.epsilon, self.decay, self.floor = config.epsilon, config.decay, config.epsilon_min
 
     def probabilities(self, values: np.ndarray) -> np.ndarray:
         n = np.shape(values)[-1]
@@ -74,15 +74,27 @@ class Uniform(ActionSelector):
         return int(self.rng.integers(np.shape(values)[-1]))
 
 
+def build_greedy(config: NoOptions, context: SelectorContext) -> Greedy:
+    return Greedy(context.rng)
+
+
+def build_epsilon_greedy(config: EpsilonGreedyConfig, context: SelectorContext) -> EpsilonGreedy:
+    return EpsilonGreedy(config, context.rng)
+
+
+def build_random(config: NoOptions, context: SelectorContext) -> Uniform:
+    return Uniform(context.rng)
+
+
 @hookimpl
 def opnav_register_selectors():
     return [
-        SelectorSpec(name="greedy", factory=lambda c, ctx: Greedy(ctx.rng), config=NoOptions, summary="argmax, ties at random (evaluation)"),
+        SelectorSpec(name="greedy", factory=build_greedy, config=NoOptions, summary="argmax, ties at random (evaluation)"),
         SelectorSpec(
             name="epsilon-greedy",
-            factory=lambda c, ctx: EpsilonGreedy(c, ctx.rng),
+            factory=build_epsilon_greedy,
             config=EpsilonGreedyConfig,
             summary="argmax, uniform exploration with probability epsilon (geometric decay to a floor)",
         ),
-        SelectorSpec(name="random", factory=lambda c, ctx: Uniform(ctx.rng), config=NoOptions, summary="uniform over actions, ignores values (baseline)"),
+        SelectorSpec(name="random", factory=build_random, config=NoOptions, summary="uniform over actions, ignores values (baseline)"),
     ]

@@ -25,10 +25,10 @@ from typing import Literal
 from pydantic import Field
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector
+from opnav.core.interfaces import ActionSelector, LearnerContext
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Transition
-from opnav.plugins.tabular import TabularCore
+from opnav.plugins.q_learning import TabularCore
 
 
 class SigmoidQConfig(ComponentConfig):
@@ -44,10 +44,10 @@ def gamma(p_now: float, p_next: float) -> float:
 
 
 class SigmoidQ(TabularCore):
-    def __init__(self, n_states: int, n_actions: int, c: SigmoidQConfig) -> None:
-        super().__init__(n_states, n_actions, c.q_init)
-        self.eta = c.eta
-        self.solve = c.p_next == "solve"
+    def __init__(self, n_states: int, n_actions: int, config: SigmoidQConfig) -> None:
+        super().__init__(n_states, n_actions, config.q_init)
+        self.eta = config.eta
+        self.solve = config.p_next == "solve"
 
     def rate(self, state: int, action: int, target: float, selector: ActionSelector) -> float:
         """gamma(p) for moving Q(state, action) towards `target` (eq. 8)."""
@@ -81,13 +81,17 @@ class SigmoidQ(TabularCore):
         return abs(new - old)
 
 
+def build_sigmoid_q(config: SigmoidQConfig, context: LearnerContext) -> SigmoidQ:
+    return SigmoidQ(context.n_states, context.n_actions, config)
+
+
 @hookimpl
 def opnav_register_learners():
     return [
         LearnerSpec(
             name="sigmoid-q",
             aliases=("paper",),
-            factory=lambda c, ctx: SigmoidQ(ctx.n_states, ctx.n_actions, c),
+            factory=build_sigmoid_q,
             config=SigmoidQConfig,
             summary="eq. 7-8: tabular Q whose rate is a sigmoid of the change of the pair's probability",
         )

@@ -21,7 +21,8 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import BuildContext, SensingModel, World
+from opnav.core.errors import ConfigError
+from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
 from opnav.core.specs import ComponentConfig, SensorSpec
 from opnav.core.types import Percept
 
@@ -85,7 +86,10 @@ class Sonar16(SensingModel):
         return Percept(left, front, right, math.hypot(gx - pose.x, gy - pose.y), bearing, tuple(ranges))
 
 
-def build_sonar(config: SonarConfig, context: BuildContext) -> Sonar16:
+def build_sonar(config: SonarConfig, context: SensorContext) -> Sonar16:
+    if not isinstance(context.world, RayCasting):
+        world = type(context.world).__name__
+        raise ConfigError(f"sensor sonar-16 casts rays, and the world ({world}) cannot: choose a world that implements RayCasting")
     return Sonar16(config)
 
 

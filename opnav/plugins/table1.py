@@ -19,7 +19,7 @@ from bisect import bisect_right
 from pydantic import Field, field_validator
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import StateEditor
+from opnav.core.interfaces import StateEditor, StateEditorContext
 from opnav.core.specs import ComponentConfig, StateEditorSpec
 from opnav.core.types import Percept
 
@@ -91,18 +91,26 @@ class Table1Signed(Table1):
     signed = True
 
 
+def build_table1(config: Table1Config, context: StateEditorContext) -> Table1:
+    return Table1(config)
+
+
+def build_table1_signed(config: Table1Config, context: StateEditorContext) -> Table1Signed:
+    return Table1Signed(config)
+
+
 @hookimpl
 def opnav_register_state_editors():
     return [
         StateEditorSpec(
             name="table1",
-            factory=lambda config, context: Table1(config),
+            factory=build_table1,
             config=Table1Config,
             summary="Table I: (d_l, d_f, d_r, d_tar, |theta|), 5 levels each, 3125 states",
         ),
         StateEditorSpec(
             name="table1-signed",
-            factory=lambda config, context: Table1Signed(config),
+            factory=build_table1_signed,
             config=Table1Config,
             summary="Table I with the target's side kept: theta in 9 signed levels, 5625 states",
         ),

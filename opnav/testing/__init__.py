@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from opnav.testing import fakes
-from opnav.testing.bench import Bench, Subject, registry_with, subject_for
+from opnav.testing.rig import Bench, Subject, registry_with, subject_for
 from opnav.testing.checks import (
     CHECKS,
     Check,

@@ -34,9 +34,10 @@ from opnav.core.config import format_error
 from opnav.core.errors import UnknownComponentError
 from opnav.core.interfaces import (
     ActionSelector,
-    BuildContext,
     Evaluator,
     LearningCore,
+    RayCasting,
+    SelectorContext,
     SensingModel,
     StateEditor,
     TendencyCell,
@@ -47,7 +48,7 @@ from opnav.core.registry import Registry
 from opnav.core.runner import run_episode, slot_streams
 from opnav.core.specs import KINDS, NAME_PATTERN, ComponentSpec, LearnerSpec, NoOptions
 from opnav.core.types import Percept, Pose, StepResult
-from opnav.testing.bench import (
+from opnav.testing.rig import (
     KIT_SEED,
     Rig,
     Subject,
@@ -569,10 +570,22 @@ def check_world_close_twice(subject: Subject) -> None:
     w.close()
 
 
+@check("optimal_length", "world")
+def check_world_optimal_length(subject: Subject) -> None:
+    """optimal_length() is a float no shorter than the straight line from start to goal (or inf)."""
+    w = _world(subject)
+    length = w.optimal_length()
+    straight = math.hypot(w.goal[0] - w.start.x, w.goal[1] - w.start.y)
+    if not isinstance(length, numbers.Real) or math.isnan(length) or length < straight - 1e-9:
+        fail(f"optimal_length() returned {length!r}; it must be >= the straight line {straight:.6g} m, or inf")
+
+
 @check("cast_rays", "world")
 def check_world_cast_rays(subject: Subject) -> None:
-    """cast_rays gives one finite distance in [0, max_range] per angle."""
+    """cast_rays gives one finite distance in [0, max_range] per angle (worlds that are RayCasting)."""
     w = _world(subject)
+    if not isinstance(w, RayCasting):
+        raise NotApplicable("the world does not cast rays (it is not RayCasting)")
     angles = np.linspace(-math.pi, math.pi, 17)
     for s in walk(w, None, 50):
         p = s.result.pose
@@ -756,7 +769,7 @@ def check_learner_better_than_random(subject: Subject) -> None:
         spec = subject.selector_spec(selector_name)
         count = 0
         for i in range(episodes):
-            selector = spec.build(NoOptions(), BuildContext(rng=rngs[offset + i], n_actions=n))
+            selector = spec.build(NoOptions(), SelectorContext(rng=rngs[offset + i], n_actions=n))
             count += run_episode(comp, trained + 1 + i, learn=False, selector=selector).stats.reached
         return count
 

@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 
 import pytest
 
-from opnav.testing.bench import Bench, Subject, shared_registry, subject_for
+from opnav.testing.rig import Bench, Subject, shared_registry, subject_for
 from opnav.testing.checks import (
     Check,
     CheckFailed,

@@ -24,12 +24,17 @@ from pydantic import Field, model_validator
 
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import (
-    Policy,
     BuildContext,
     Evaluator,
+    EvaluatorContext,
+    Policy,
+    RayCasting,
     SensingModel,
+    SensorContext,
     StateEditor,
+    StateEditorContext,
     TendencyCell,
+    TendencyContext,
     TendencyReport,
     World,
 )
@@ -68,20 +73,18 @@ class RoomConfig(ComponentConfig):
         return self
 
 
-class Room(World):
+class Room(World, RayCasting):
     """An empty rectangle [0, w] x [0, h]; a move that would touch a wall is blocked."""
 
-    obstacles = ()
-
-    def __init__(self, c: RoomConfig) -> None:
-        self.actions = tuple(math.radians(t) for t in c.turns_deg)
-        self.step_length = c.step_length
-        self.robot_radius = c.robot_radius
-        self.goal_radius = c.goal_radius
-        self.max_steps = c.max_steps
-        self.bounds = (0.0, 0.0, *c.size)
-        self.start = Pose(*c.start, math.radians(c.start_heading_deg))
-        self.goal = c.goal
+    def __init__(self, config: RoomConfig) -> None:
+        self.actions = tuple(math.radians(t) for t in config.turns_deg)
+        self.step_length = config.step_length
+        self.robot_radius = config.robot_radius
+        self.goal_radius = config.goal_radius
+        self.max_steps = config.max_steps
+        self.bounds = (0.0, 0.0, *config.size)
+        self.start = Pose(*config.start, math.radians(config.start_heading_deg))
+        self.goal = config.goal
         self._pose: Pose | None = None
 
     @property
@@ -111,6 +114,10 @@ class Room(World):
         reached = math.hypot(self.goal[0] - x, self.goal[1] - y) <= self.goal_radius
         return StepResult(self._pose, collided=False, reached=reached, moved=self.step_length)
 
+    def optimal_length(self) -> float:
+        # The room is empty and convex: the straight line is the shortest path.
+        return math.hypot(self.goal[0] - self.start.x, self.goal[1] - self.start.y)
+
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         x0, y0, x1, y1 = self.bounds
         c, s = np.cos(angles), np.sin(angles)
@@ -138,9 +145,9 @@ class RaysConfig(ComponentConfig):
 class Rays(SensingModel):
     """Three rays (left, front, right), each its group's reading, measured from the rim."""
 
-    def __init__(self, c: RaysConfig) -> None:
-        self.angles = np.radians([c.spread_deg, 0.0, -c.spread_deg])
-        self.min_range, self.max_range = c.min_range, c.max_range
+    def __init__(self, config: RaysConfig) -> None:
+        self.angles = np.radians([config.spread_deg, 0.0, -config.spread_deg])
+        self.min_range, self.max_range = config.min_range, config.max_range
 
     def sense(self, world: World) -> Percept:
         pose = world.pose
@@ -163,9 +170,9 @@ class SectorsConfig(ComponentConfig):
 class Sectors(StateEditor):
     """state = 2 * bearing sector + (front < blocked)."""
 
-    def __init__(self, c: SectorsConfig) -> None:
-        self.sectors, self.blocked = c.sectors, c.blocked
-        self.n_states = 2 * c.sectors
+    def __init__(self, config: SectorsConfig) -> None:
+        self.sectors, self.blocked = config.sectors, config.blocked
+        self.n_states = 2 * config.sectors
 
     def encode(self, percept: Percept) -> int:
         sector = int((percept.target_bearing + math.pi) / math.tau * self.sectors)
@@ -186,8 +193,8 @@ class ProgressConfig(ComponentConfig):
 class Progress(Evaluator):
     """V = (d_tar(t) - d_tar(t+1)) / step_length, in [-1, 1]; `collision` when blocked."""
 
-    def __init__(self, c: ProgressConfig, step_length: float) -> None:
-        self.collision, self.step_length = c.collision, step_length
+    def __init__(self, config: ProgressConfig, step_length: float) -> None:
+        self.collision, self.step_length = config.collision, step_length
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         if result.collided:
@@ -206,24 +213,38 @@ class NoTendency(TendencyCell):
         return TendencyReport()
 
 
-def _world_of(context: BuildContext) -> World:
-    if context.world is None:
-        raise ValueError("fake-progress needs the world (for its step length)")
-    return context.world
+def build_room(config: RoomConfig, context: BuildContext) -> Room:
+    return Room(config)
 
 
-ROOM = WorldSpec(name="fake-room", factory=lambda c, ctx: Room(c), config=RoomConfig, summary="test fake: empty walled room, no pymunk")
-RAYS = SensorSpec(name="fake-rays", factory=lambda c, ctx: Rays(c), config=RaysConfig, summary="test fake: three rays, left/front/right")
+def build_rays(config: RaysConfig, context: SensorContext) -> Rays:
+    return Rays(config)
+
+
+def build_sectors(config: SectorsConfig, context: StateEditorContext) -> Sectors:
+    return Sectors(config)
+
+
+def build_progress(config: ProgressConfig, context: EvaluatorContext) -> Progress:
+    return Progress(config, context.world.step_length)
+
+
+def build_no_tendency(config: NoOptions, context: TendencyContext) -> NoTendency:
+    return NoTendency()
+
+
+ROOM = WorldSpec(name="fake-room", factory=build_room, config=RoomConfig, summary="test fake: empty walled room, no pymunk")
+RAYS = SensorSpec(name="fake-rays", factory=build_rays, config=RaysConfig, summary="test fake: three rays, left/front/right")
 SECTORS = StateEditorSpec(
-    name="fake-sectors", factory=lambda c, ctx: Sectors(c), config=SectorsConfig, summary="test fake: target bearing sector x front blocked"
+    name="fake-sectors", factory=build_sectors, config=SectorsConfig, summary="test fake: target bearing sector x front blocked"
 )
 PROGRESS = EvaluatorSpec(
     name="fake-progress",
-    factory=lambda c, ctx: Progress(c, _world_of(ctx).step_length),
+    factory=build_progress,
     config=ProgressConfig,
     summary="test fake: progress towards the target per step, -1 on collision",
 )
-NO_TENDENCY = TendencySpec(name="fake-none", factory=lambda c, ctx: NoTendency(), config=NoOptions, summary="test fake: no tendency cell")
+NO_TENDENCY = TendencySpec(name="fake-none", factory=build_no_tendency, config=NoOptions, summary="test fake: no tendency cell")
 
 
 @hookimpl

@@ -38,11 +38,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from opnav.core.errors import ConfigError
-from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector, BuildContext, LearningCore
-from opnav.core.specs import ComponentConfig, LearnerSpec
-from opnav.core.types import Percept, Transition
+from opnav.plugin import ActionSelector, ComponentConfig, ConfigError, LearnerContext, LearnerSpec, LearningCore, Percept, Transition, hookimpl
 
 __version__ = "0.1.0"
 
@@ -73,12 +69,12 @@ class WallFollow(LearningCore):
 
     trainable = False
 
-    def __init__(self, c: WallFollowConfig, actions: tuple[float, ...], step_length: float, angles: np.ndarray) -> None:
-        self.c = c
+    def __init__(self, config: WallFollowConfig, actions: tuple[float, ...], step_length: float, angles: np.ndarray) -> None:
+        self.c = config
         self.actions = np.asarray(actions, dtype=float)
         self.step_length = step_length
         self.angles = angles
-        self.cone = math.radians(c.cone_deg)
+        self.cone = math.radians(config.cone_deg)
         self.side = 0.0  # 0: going to the goal; LEFT / RIGHT: following, the obstacle on that side
         self.hit_distance = math.inf
         self.last_distance: float | None = None
@@ -125,10 +121,8 @@ class WallFollow(LearningCore):
         return 0.0
 
 
-def build_wall_follow(config: WallFollowConfig, context: BuildContext) -> WallFollow:
+def build_wall_follow(config: WallFollowConfig, context: LearnerContext) -> WallFollow:
     world, sensor = context.world, context.sensor
-    if world is None or sensor is None:
-        raise ConfigError("learner wall-follow needs the world and the sensor to be built first")
     angles = getattr(sensor, "angles", None)
     if angles is None:
         raise ConfigError("learner wall-follow needs a sensor that exposes its beam angles (`angles`, radians), e.g. sonar-16")

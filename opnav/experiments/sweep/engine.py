@@ -21,8 +21,8 @@ from opnav.core import records
 from opnav.core.errors import OpnavError
 from opnav.core.registry import Registry
 from opnav.core.runner import Outcome, episodes_jsonl, write_outcome
-from opnav.sweep.backends import Backend, Finished, Task
-from opnav.sweep.design import Plan, RunPlan
+from opnav.experiments.sweep.backends import Backend, Finished, Task
+from opnav.experiments.sweep.design import Plan, RunPlan
 
 
 def is_finished(run_dir: Path) -> bool:

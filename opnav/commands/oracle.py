@@ -8,7 +8,7 @@ from collections import defaultdict
 
 import click
 
-from opnav.cli import Pair
+from opnav.commands.options import Pair
 
 from opnav.core.errors import OpnavError, WorldError
 from opnav.core.hookspecs import hookimpl
@@ -58,7 +58,7 @@ def oracle(
 def _single(map_path: str, start: tuple[int, int], goal: tuple[int, int]) -> None:
     """Print the shortest length between two cells of a map."""
     from opnav.maps.movingai import read_map
-    from opnav.oracle import grid_shortest_path
+    from opnav.geometry.paths import grid_shortest_path
 
     grid = read_map(map_path)
     result = grid_shortest_path(grid.passable, start, goal)
@@ -69,7 +69,7 @@ def _single(map_path: str, start: tuple[int, int], goal: tuple[int, int]) -> Non
 def _check_scenarios(map_path: str, scen_path: str, verbose: bool) -> bool:
     """Compare every scenario of `scen_path` with the oracle; True when all match."""
     from opnav.maps.movingai import read_map, read_scen
-    from opnav.oracle import grid_shortest_path
+    from opnav.geometry.paths import grid_shortest_path
 
     grid = read_map(map_path)
     scenarios = read_scen(scen_path)

@@ -31,8 +31,8 @@ from opnav.core.interfaces import BuildContext, World
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
 from opnav.core.runner import build, optimal_length, run_episode, train
-from opnav.sweep.aggregate import mean_ci
-from opnav.sweep.backends import Backend, Finished, Task
+from opnav.experiments.sweep.aggregate import mean_ci
+from opnav.experiments.sweep.backends import Backend, Finished, Task
 
 VARIANTS: dict[str, dict[str, str]] = {"paper": {}, "table1-signed": {"state_editor": "table1-signed"}}
 TRAIN_WORLDS = ("paper", "dense")
@@ -198,7 +198,7 @@ def _records(f: Finished) -> list[dict[str, Any]]:
 
 def write_figures(r: Results, registry: Registry, out: Path) -> dict[str, str]:
     """The PNGs of Figs. 5-9; returns figure key -> file name."""
-    from opnav.report import figures, require_matplotlib
+    from opnav.experiments.report import figures, require_matplotlib
 
     require_matplotlib()
     curves = {v: [_records(r.trained[(v, "paper", s)]) for s in r.seeds] for v in VARIANTS}

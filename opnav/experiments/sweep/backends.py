@@ -2,7 +2,7 @@
 
 Workers only compute: each resolves its run's config with its own registry, calls
 `runner.train()` with no run directory and sends back a `Finished`. The parent writes every
-result (see `opnav.sweep.engine`), so a worker that dies cannot leave half a result behind.
+result (see `opnav.experiments.sweep.engine`), so a worker that dies cannot leave half a result behind.
 A config and its seed fix every random draw, so every backend gives the same episodes.
 """
 

@@ -23,10 +23,10 @@ def reproduce(seeds: int, episodes: int, out: str, doc: str | None, backend: str
     """
     from rich.progress import Progress
 
-    from opnav import reproduce as rp
+    from opnav.experiments import reproduce as rp
     from opnav.core.registry import get_registry
-    from opnav.report import require_matplotlib
-    from opnav.sweep.backends import make_backend
+    from opnav.experiments.report import require_matplotlib
+    from opnav.experiments.sweep.backends import make_backend
 
     require_matplotlib()
     registry = get_registry()

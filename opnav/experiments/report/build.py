@@ -21,9 +21,9 @@ from opnav.core import records
 from opnav.core.errors import OpnavError
 from opnav.core.interfaces import BuildContext, World
 from opnav.core.registry import Registry
-from opnav.report import figures
-from opnav.report.page import Image, Section, render
-from opnav.sweep.aggregate import aggregate, format_stat, read_manifest, read_summary
+from opnav.experiments.report import figures
+from opnav.experiments.report.page import Image, Section, render
+from opnav.experiments.sweep.aggregate import aggregate, format_stat, read_manifest, read_summary
 
 
 @dataclass(frozen=True)

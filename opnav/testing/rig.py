@@ -2,7 +2,7 @@
 built among (`Bench`), and the sample data fed to it (walks, transitions, boundary percepts).
 
 Every component is built exactly as the runner builds it: ``spec.build(options,
-BuildContext(...))`` with its slot's stream of `opnav.core.runner.slot_streams`, its
+CONTEXTS[kind](...))`` with its slot's stream of `opnav.core.runner.slot_streams`, its
 neighbours built before it in the data-flow order of Fig. 2.
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 
 from opnav.core import registry as core_registry
 from opnav.core.config import DEFAULTS, SLOTS
-from opnav.core.interfaces import BuildContext, SensingModel, World
+from opnav.core.interfaces import CONTEXTS, SelectorContext, SensingModel, World
 from opnav.core.registry import Registry
 from opnav.core.runner import Components, slot_streams
 from opnav.core.specs import ComponentConfig, ComponentSpec, NoOptions
@@ -139,7 +139,7 @@ class Subject:
 
         def make(slot: str, **ctx: Any) -> Any:
             spec, options = choices[slot]
-            parts[slot] = spec.build(spec.config.model_validate(options), BuildContext(rng=streams[slot], **ctx))
+            parts[slot] = spec.build(spec.config.model_validate(options), CONTEXTS[spec.kind](rng=streams[slot], **ctx))
             return parts[slot]
 
         needs = _NEEDS[self.kind]
@@ -157,7 +157,8 @@ class Subject:
             make("selector", n_actions=world.n_actions)
         if self.kind == "learner":
             # The runner's evaluation selector; never drawn from by the checks that watch streams.
-            parts["evaluation"] = self.selector_spec("greedy").build(NoOptions(), BuildContext(rng=streams["evaluation"], n_actions=world.n_actions))
+            context = SelectorContext(rng=streams["evaluation"], n_actions=world.n_actions)
+            parts["evaluation"] = self.selector_spec("greedy").build(NoOptions(), context)
         return Rig(parts[self.slot], world, sensor, parts)
 
     def selector_spec(self, name: str) -> ComponentSpec:

@@ -1,6 +1,6 @@
 """The `opnav eval` command: a controller or a trained policy on other worlds, scored by SPL.
 
-The work is in `opnav.evaluate`, imported when the command runs, so that listing the
+The work is in `opnav.experiments.evaluate`, imported when the command runs, so that listing the
 commands (`opnav --help`) stays cheap.
 """
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from opnav.cli import Pair
+from opnav.commands.options import Pair
 from opnav.core.hookspecs import hookimpl
 
 
@@ -57,7 +57,7 @@ def eval_cmd(
 
     from rich.console import Console
 
-    from opnav import evaluate as ev
+    from opnav.experiments import evaluate as ev
     from opnav.core import records
     from opnav.core.errors import OpnavError
     from opnav.core.registry import get_registry

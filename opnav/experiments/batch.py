@@ -14,7 +14,7 @@ The same numbers, by construction:
   draw, exactly as `opnav.plugins.boltzmann.draw` does (pre-drawn in blocks, which gives the
   same numbers in the same order);
 - every formula on the per-step path is the component's own scalar formula or its twin in
-  `opnav.batch_kernels`, tested bit for bit against it;
+  `opnav.experiments.batch_kernels`, tested bit for bit against it;
 - a collision is the world's decision: the swept disc's distance to the obstacle segments
   decides the moves that clear every obstacle, or overlap one, by more than `CLEARANCE`
   (far above rounding, so pymunk's test and this one cannot disagree there; the tests check
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import ValidationError
 
-from opnav import batch_kernels as bk
+from opnav.experiments import batch_kernels as bk
 from opnav.core.config import Resolved, RunConfig
 from opnav.core.errors import ConfigError, OpnavError
 from opnav.core.metrics import summarize
@@ -60,7 +60,7 @@ from opnav.plugins.selectors import EpsilonGreedy, Greedy, Uniform, argmax_set
 from opnav.plugins.sigmoid_q import SigmoidQ
 from opnav.plugins.sonar import Sonar16
 from opnav.plugins.table1 import Table1
-from opnav.plugins.tabular import TabularCore
+from opnav.plugins.q_learning import TabularCore
 
 #: slot -> the components batched mode runs.
 SUPPORTED: dict[str, tuple[str, ...]] = {
@@ -147,8 +147,9 @@ def run_batched(resolved: Resolved, registry: Registry, seeds: Sequence[int]) ->
         for k, (run, comp) in enumerate(zip(runs, comps)):
             summary = summarize(episodes[k], comp.world.max_steps, proc.epsilon, optimal, complete=complete, wall_s=wall)
             kept = {key: [tuple(p) for p in poses.tolist()] for key, poses in trajectories[k].items()}
-            outcomes.append(Outcome(run, episodes[k], kept, summary, comp.learner.state_dict()))
-            hook.opnav_run_end(run=contexts[k], summary=summary)
+            outcome = Outcome(run, episodes[k], kept, summary, comp.learner.state_dict())
+            outcomes.append(outcome)
+            hook.opnav_run_end(run=contexts[k], outcome=outcome)
             comp.world.close()
     return outcomes
 

@@ -19,11 +19,11 @@ def report(directory: str, out: str | None, no_animation: bool) -> None:
     learning curves per point. report.html embeds every figure and the data; it loads
     nothing from the network. Needs the `report` extra (matplotlib).
     """
-    from opnav.report import require_matplotlib
+    from opnav.experiments.report import require_matplotlib
 
     require_matplotlib()
     from opnav.core.registry import get_registry
-    from opnav.report.build import build_report
+    from opnav.experiments.report.build import build_report
 
     for path in build_report(directory, get_registry(), out, animate=not no_animation):
         click.echo(f"wrote {path}")

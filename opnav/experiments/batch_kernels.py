@@ -1,4 +1,4 @@
-"""Vectorized twins of the paper modules' scalar formulas, for `opnav.batch`.
+"""Vectorized twins of the paper modules' scalar formulas, for `opnav.experiments.batch`.
 
 Batched mode must give, seed for seed, the very numbers of a one-by-one run, so every twin
 here reproduces its scalar original bit for bit, and `tests/test_batch.py` checks each one
@@ -14,7 +14,7 @@ against that original. Three rules make that hold:
   `opnav.plugins.boltzmann.draw` (`row_sums`: its left-to-right order before Python 3.12,
   `sum` itself from 3.12, which compensates).
 
-Two numba kernels (compiled when numba is installed, like `opnav.raycast`) do the per-robot
+Two numba kernels (compiled when numba is installed, like `opnav.geometry.raycast`) do the per-robot
 geometry: `cast_many` is the ray caster's formula for many robots (checked against the
 caster's own kernel), and `clearance_many` sorts moves into clear hits, clear misses and
 the few that pass within a hair of touching, which pymunk decides.
@@ -30,7 +30,7 @@ from itertools import repeat
 
 import numpy as np
 
-from opnav import raycast
+from opnav.geometry import raycast
 from opnav.plugins.evaluation import PaperEvaluatorConfig, ProgressConfig
 from opnav.plugins.table1 import Table1
 

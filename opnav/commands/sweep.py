@@ -43,10 +43,10 @@ def sweep(
 
     from opnav.core.errors import OpnavError
     from opnav.core.registry import get_registry
-    from opnav.sweep import aggregate
-    from opnav.sweep.backends import make_backend
-    from opnav.sweep.design import load_plan
-    from opnav.sweep.engine import is_finished, run_sweep
+    from opnav.experiments.sweep import aggregate
+    from opnav.experiments.sweep.backends import make_backend
+    from opnav.experiments.sweep.design import load_plan
+    from opnav.experiments.sweep.engine import is_finished, run_sweep
 
     console = Console()
     registry = get_registry()

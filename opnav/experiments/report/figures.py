@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
 from opnav.core.interfaces import World
-from opnav.sweep.aggregate import mean_ci
+from opnav.experiments.sweep.aggregate import mean_ci
 
 Trajectory = Sequence[Sequence[float]]
 

@@ -1,0 +1,27 @@
+"""The `opnav components` command: every registered component and its options."""
+
+from __future__ import annotations
+
+import click
+
+from opnav.core.hookspecs import hookimpl
+
+
+@click.command("components")
+@click.argument("kind", required=False)
+@click.option("-v", "--verbose", is_flag=True, help="Describe every option (always so with a KIND).")
+def components(kind: str | None, verbose: bool) -> None:
+    """List registered components: kind, name, aliases, plugin, summary, options.
+
+    With KIND (world, sensor, state-editor, tendency, evaluator, learner, selector), each
+    option is shown with its type, default and description.
+    """
+    from opnav.core.registry import get_registry
+    from opnav.commands.console import print_components
+
+    print_components(get_registry(), kind, verbose or kind is not None)
+
+
+@hookimpl
+def opnav_register_commands(cli: click.Group) -> None:
+    cli.add_command(components)

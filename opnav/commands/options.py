@@ -1,0 +1,41 @@
+"""Parameter types and option groups shared by the commands."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import click
+
+from opnav.core.slots import SLOTS
+
+
+class Pair(click.ParamType):
+    """An ``X,Y`` option: two finite numbers of type `cast` (float metres, or int cells)."""
+
+    name = "X,Y"
+
+    def __init__(self, cast: type = float, unit: str = "metres") -> None:
+        self.cast, self.unit = cast, unit
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> tuple:
+        if isinstance(value, tuple):
+            return value
+        parts = str(value).split(",")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            pair = tuple(self.cast(p) for p in parts)
+        except ValueError:
+            self.fail(f"expected X,Y in {self.unit}, got {value!r}", param, ctx)
+        if not all(math.isfinite(v) for v in pair):
+            self.fail(f"expected finite X,Y, got {value!r}", param, ctx)
+        return pair
+
+
+def slot_options(fn):
+    """One `--<slot>` flag per slot of Fig. 2."""
+    for slot in reversed(SLOTS):
+        flag = "--" + slot.replace("_", "-")
+        fn = click.option(flag, slot, default=None, metavar="NAME", help=f"{SLOTS[slot]} component")(fn)
+    return fn

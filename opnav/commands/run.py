@@ -1,0 +1,47 @@
+"""The `opnav run` command: train and evaluate one configuration, written as a run directory."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from opnav.commands.options import slot_options
+from opnav.core.hookspecs import hookimpl
+
+
+@click.command("run")
+@slot_options
+@click.option("-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config.")
+@click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set an option, e.g. selector.t0=2.")
+@click.option("--episodes", type=int, default=None, help="Training rounds.")
+@click.option("--seed", type=int, default=None, help="Root seed.")
+@click.option("--out", default=None, help="Directory receiving the run directory (default runs/).")
+@click.option("--name", default=None, help="Run directory name.")
+@click.option("-q", "--quiet", is_flag=True, help="No per-episode lines.")
+def run(config_file, overrides, episodes, seed, out, name, quiet, **components) -> None:
+    """Train and evaluate one configuration; writes a run directory."""
+    from opnav.core import config as cfg
+    from opnav.core.registry import get_registry
+    from opnav.core.runner import execute
+    from opnav.commands.console import RichReporter
+
+    registry = get_registry()
+    data = cfg.compose(
+        cfg.load_toml(config_file) if config_file else None,
+        components,
+        overrides,
+        episodes=episodes,
+        seed=seed,
+        out=out,
+        name=name,
+    )
+    resolved = cfg.resolve(data, registry)
+    result = execute(resolved, registry, RichReporter(quiet=quiet))
+    if not result.summary["complete"]:
+        sys.exit(1)
+
+
+@hookimpl
+def opnav_register_commands(cli: click.Group) -> None:
+    cli.add_command(run)

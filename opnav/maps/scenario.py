@@ -1,0 +1,122 @@
+"""The scenario description: a world file's arena size, start, goal and polygon obstacles.
+
+Polygon world files are TOML or JSON with the same keys (`size`, `start`, `goal`,
+`obstacles` of `points`, optional `units = "cells"` with `cell_size`); the shipped ones
+(`paper`, `open`, `dense`, ...) live in `opnav/maps/worlds/`. Occupancy maps become
+scenarios through `opnav.maps.occupancy`; `opnav.maps.load.load_scenario` reads any of them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from opnav.core.errors import WorldError
+from opnav.core.types import Polygon
+from opnav.geometry.polygons import polygon_problem, signed_area
+
+if TYPE_CHECKING:
+    from opnav.maps.grid import OccupancyGrid
+
+WORLDS = "opnav.maps.worlds"
+"""The package holding the shipped polygon worlds."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A world file, in metres: a polygon TOML file, or an occupancy map whose occupied
+    cells became merged rectangles.
+
+    `grid` is that map's occupancy grid (its cells, resolution and map-frame origin), so
+    the oracle can search it instead of the rectangles; None for polygon worlds.
+    """
+
+    name: str
+    description: str
+    reconstruction: bool
+    size: tuple[float, float]
+    start: tuple[float, float]
+    start_heading: float
+    goal: tuple[float, float]
+    obstacles: tuple[Polygon, ...]
+    source: str
+    grid: OccupancyGrid | None = None
+
+
+def shipped_scenarios() -> list[str]:
+    return sorted(p.name[:-5] for p in resources.files(WORLDS).iterdir() if p.name.endswith(".toml"))
+
+
+def read_polygon_file(name_or_path: str) -> Scenario:
+    """A shipped scenario by name, or a polygon TOML / JSON file by path."""
+    path = Path(name_or_path)
+    if path.suffix in (".toml", ".json") or path.exists():
+        if not path.is_file():
+            raise WorldError(f"world file {path}: not found")
+        text, source = path.read_text(), str(path)
+    else:
+        shipped = resources.files(WORLDS) / f"{name_or_path}.toml"
+        if not shipped.is_file():
+            raise WorldError(f"world.scenario: unknown scenario '{name_or_path}' (shipped: {', '.join(shipped_scenarios())}; or give a .toml or .json path)")
+        text, source = shipped.read_text(), f"scenario '{name_or_path}'"
+    fmt, parse = ("JSON", json.loads) if path.suffix == ".json" else ("TOML", tomllib.loads)
+    try:
+        data = parse(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise WorldError(f"{source}: invalid {fmt}: {exc}") from None
+    if not isinstance(data, dict):
+        raise WorldError(f"{source}: a world file holds one object (got {type(data).__name__})")
+    return parse_scenario(data, source)
+
+
+def parse_scenario(data: dict, source: str) -> Scenario:
+    """Validate the data of a world file; every problem is one line naming the source."""
+
+    def need(key: str, n: int | None = None) -> list:
+        if key not in data:
+            raise WorldError(f"{source}: missing key '{key}'")
+        value = data[key]
+        if n is not None and not (isinstance(value, list) and len(value) == n and all(isinstance(v, (int, float)) for v in value)):
+            raise WorldError(f"{source}: '{key}' must be a list of {n} numbers (got {value!r})")
+        return value
+
+    units = data.get("units", "m")
+    if units not in ("m", "cells"):
+        raise WorldError(f"{source}: units must be 'm' or 'cells' (got {units!r})")
+    scale = float(data.get("cell_size", 0)) if units == "cells" else 1.0
+    if scale <= 0:
+        raise WorldError(f"{source}: units = 'cells' needs cell_size > 0")
+    w, h = (float(v) * scale for v in need("size", 2))
+    if w <= 0 or h <= 0:
+        raise WorldError(f"{source}: size must be positive (got {w} x {h} m)")
+    start = tuple(float(v) * scale for v in need("start", 2))
+    goal = tuple(float(v) * scale for v in need("goal", 2))
+    obstacles = []
+    for i, ob in enumerate(data.get("obstacles", [])):
+        pts = ob.get("points") if isinstance(ob, dict) else None
+        if not isinstance(pts, list) or not all(isinstance(p, list) and len(p) == 2 for p in pts):
+            raise WorldError(f"{source}: obstacles[{i}].points must be a list of [x, y] pairs")
+        poly = tuple((float(x) * scale, float(y) * scale) for x, y in pts)
+        problem = polygon_problem(poly)
+        if problem:
+            raise WorldError(f"{source}: obstacles[{i}] {problem}")
+        for x, y in poly:
+            if not (0 <= x <= w and 0 <= y <= h):
+                raise WorldError(f"{source}: obstacles[{i}] vertex ({x:g}, {y:g}) m lies outside the {w:g} x {h:g} m arena")
+        obstacles.append(poly if signed_area(poly) > 0 else poly[::-1])
+    return Scenario(
+        name=str(data.get("name", source)),
+        description=str(data.get("description", "")),
+        reconstruction=bool(data.get("reconstruction", False)),
+        size=(w, h),
+        start=start,
+        start_heading=math.radians(float(data.get("start_heading_deg", 0.0))),
+        goal=goal,
+        obstacles=tuple(obstacles),
+        source=source,
+    )
