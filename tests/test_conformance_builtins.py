@@ -25,92 +25,92 @@ BUILTINS = build_registry(load_entry_points=False)
 
 
 class TestArena(WorldConformance):
-    kind_name = "arena"
+    component = "arena"
 
 
 class TestArenaOpen(WorldConformance):
-    kind_name = "arena"
+    component = "arena"
     options: ClassVar = {"scenario": "open"}
 
 
 class TestSonar16(SensorConformance):
-    kind_name = "sonar-16"
+    component = "sonar-16"
 
 
 class TestTable1(StateEditorConformance):
-    kind_name = "table1"
+    component = "table1"
 
 
 class TestTable1Signed(StateEditorConformance):
-    kind_name = "table1-signed"
+    component = "table1-signed"
 
 
 class TestEntropy(TendencyConformance):
-    kind_name = "entropy"
+    component = "entropy"
 
 
 class TestNoTendency(TendencyConformance):
-    kind_name = "none"
+    component = "none"
 
 
 class TestPaperEvaluator(EvaluatorConformance):
-    kind_name = "paper"
+    component = "paper"
 
 
 class TestProgressEvaluator(EvaluatorConformance):
-    kind_name = "progress"
+    component = "progress"
 
 
 class TestSigmoidQ(LearnerConformance):
-    kind_name = "sigmoid-q"
+    component = "sigmoid-q"
 
 
 class TestSigmoidQSolve(LearnerConformance):
-    kind_name = "sigmoid-q"
+    component = "sigmoid-q"
     options: ClassVar = {"p_next": "solve"}
 
 
 class TestQLearning(LearnerConformance):
-    kind_name = "q-learning"
+    component = "q-learning"
 
 
 class TestApf(LearnerConformance):
-    kind_name = "apf"
+    component = "apf"
 
 
 class TestApfEscape(LearnerConformance):
-    kind_name = "apf-escape"
+    component = "apf-escape"
 
 
 class TestNeuralQ(LearnerConformance):
-    kind_name = "neural-q"
+    component = "neural-q"
     requires_modules = ("torch",)
 
 
 class TestBoltzmann(SelectorConformance):
-    kind_name = "boltzmann"
+    component = "boltzmann"
     limit_options: ClassVar = {"t0": 1e-6}
 
 
 class TestGreedy(SelectorConformance):
-    kind_name = "greedy"
+    component = "greedy"
 
 
 class TestEpsilonGreedy(SelectorConformance):
-    kind_name = "epsilon-greedy"
+    component = "epsilon-greedy"
     limit_options: ClassVar = {"epsilon": 0.0}
 
 
 class TestRandom(SelectorConformance):
-    kind_name = "random"
+    component = "random"
 
 
 def _conformance_classes() -> list[type[Conformance]]:
-    return [c for c in globals().values() if isinstance(c, type) and issubclass(c, Conformance) and "kind_name" in c.__dict__]
+    return [c for c in globals().values() if isinstance(c, type) and issubclass(c, Conformance) and "component" in c.__dict__]
 
 
 def test_every_builtin_has_a_conformance_test() -> None:
-    covered = {(c.kind, c.kind_name) for c in _conformance_classes()}
+    covered = {(c.kind, c.component) for c in _conformance_classes()}
     missing = [
         f"{kind} '{name}'"
         for kind in KINDS
@@ -122,4 +122,4 @@ def test_every_builtin_has_a_conformance_test() -> None:
 
 @pytest.mark.parametrize("cls", _conformance_classes(), ids=lambda c: c.__name__)
 def test_every_conformance_class_names_a_builtin(cls: type[Conformance]) -> None:
-    assert cls.kind_name in BUILTINS.names(cls.kind), f"{cls.__name__}: no built-in {cls.kind} '{cls.kind_name}'"
+    assert cls.component in BUILTINS.names(cls.kind), f"{cls.__name__}: no built-in {cls.kind} '{cls.component}'"

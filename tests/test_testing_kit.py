@@ -35,6 +35,7 @@ from opnav.testing import (
     ConformanceError,
     EvaluatorConformance,
     LearnerConformance,
+    SelectorConformance,
     SensorConformance,
     StateEditorConformance,
     Subject,
@@ -400,9 +401,29 @@ def test_check_fails_on_its_broken_fake(case: Case) -> None:
     assert case.message in result.message
 
 
+CLASSES = [
+    WorldConformance,
+    SensorConformance,
+    StateEditorConformance,
+    TendencyConformance,
+    EvaluatorConformance,
+    LearnerConformance,
+    SelectorConformance,
+]
+
+
 def test_every_check_has_a_broken_fake() -> None:
     caught = {case.check for case in CASES}
     assert {c.name for c in CHECKS} <= caught, f"checks never shown failing: {sorted({c.name for c in CHECKS} - caught)}"
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.kind)
+def test_each_pytest_class_has_one_written_method_per_check(cls: type) -> None:
+    """The methods are written out in opnav/testing/conformance.py (greppable), not generated."""
+    methods = {name[5:] for name in dir(cls) if name.startswith("test_")}
+    assert methods == {c.name for c in checks_for(cls.kind)}
+    slow = {name for name in methods if getattr(getattr(cls, f"test_{name}"), "pytestmark", None)}
+    assert slow == {c.name for c in checks_for(cls.kind) if c.slow}
 
 
 def test_every_check_is_documented() -> None:
@@ -419,34 +440,34 @@ def test_a_broken_fake_fails_only_what_it_breaks() -> None:
 
 
 class TestFakeRoom(WorldConformance):
-    kind_name = "fake-room"
+    component = "fake-room"
     plugins = (fakes,)
 
 
 class TestFakeRays(SensorConformance):
-    kind_name = "fake-rays"
+    component = "fake-rays"
     plugins = (fakes,)
 
 
 class TestFakeSectors(StateEditorConformance):
-    kind_name = "fake-sectors"
+    component = "fake-sectors"
     plugins = (fakes,)
 
 
 class TestFakeNone(TendencyConformance):
-    kind_name = "fake-none"
+    component = "fake-none"
     plugins = (fakes,)
 
 
 class TestFakeProgress(EvaluatorConformance):
-    kind_name = "fake-progress"
+    component = "fake-progress"
     plugins = (fakes,)
 
 
 class TestQLearningOnArena(LearnerConformance):
     """A learner checked on another bench: the real arena, open scenario, with sonar-16."""
 
-    kind_name = "q-learning"
+    component = "q-learning"
     bench = replace(
         LearnerConformance.bench,
         world=(REGISTRY.get("world", "arena").spec, {"scenario": "open", "max_steps": 200}),
@@ -466,7 +487,7 @@ def _hookimpl_plugin(**hooks: Callable[[], list]) -> object:
 
 def test_a_failing_check_fails_its_test_with_the_message() -> None:
     class Broken(WorldConformance):
-        kind_name = "no-reset-guard"
+        component = "no-reset-guard"
         plugins = (_hookimpl_plugin(opnav_register_worlds=lambda: [world("no-reset-guard", NoResetGuard)]),)
 
     with pytest.raises(pytest.fail.Exception, match=r"step_before_reset: step\(0\) before reset\(\) did not raise RuntimeError"):
@@ -476,7 +497,7 @@ def test_a_failing_check_fails_its_test_with_the_message() -> None:
 
 def test_a_component_raising_keeps_its_traceback() -> None:
     class Broken(WorldConformance):
-        kind_name = "close-once"
+        component = "close-once"
         plugins = (_hookimpl_plugin(opnav_register_worlds=lambda: [world("close-once", CloseOnce)]),)
 
     with pytest.raises(RuntimeError, match="already closed"):
@@ -490,7 +511,7 @@ def test_skipped_checks_show_their_reason() -> None:
     assert report.summary() == f"{len(checks_for('world')) - 1} passed, 0 failed, 1 skipped"
 
     class Skipping(WorldConformance):
-        kind_name = "fake-room"
+        component = "fake-room"
         plugins = (fakes,)
         skip_checks: ClassVar = {"cast_rays": "rays are tested elsewhere"}
 
@@ -504,14 +525,14 @@ def test_skipped_checks_show_their_reason() -> None:
 )
 def test_skip_checks_need_a_known_check_and_a_reason(skip_checks: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
-        type("TestBadSkips", (WorldConformance,), {"kind_name": "fake-room", "skip_checks": skip_checks})
+        type("TestBadSkips", (WorldConformance,), {"component": "fake-room", "skip_checks": skip_checks})
     with pytest.raises(ValueError, match=message):
         run_checks(Subject(fakes.ROOM, REGISTRY), skip_checks=skip_checks)
 
 
 def test_a_missing_module_skips_every_check_with_a_reason() -> None:
     class NeedsMissing(WorldConformance):
-        kind_name = "fake-room"
+        component = "fake-room"
         plugins = (fakes,)
         requires_modules = ("opnav_no_such_module",)
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import Any
 
 from opnav.testing import fakes
-from opnav.testing.rig import Bench, Subject, registry_with, subject_for
 from opnav.testing.checks import (
     CHECKS,
     Check,
@@ -41,6 +40,7 @@ from opnav.testing.checks import (
     run_checks,
     validate_skips,
 )
+from opnav.testing.rig import Bench, Subject, registry_with, subject_for
 
 __all__ = [
     "CHECKS",

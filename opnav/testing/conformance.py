@@ -1,12 +1,12 @@
 """pytest classes around the conformance checks, one per kind, for a plugin's own tests.
 
-Subclass the one of your component's kind and name the component; every check of the kind
-becomes one test method (slow ones marked ``slow``)::
+Subclass the one of your component's kind and name the component; each check of the kind
+is one test method below, named after it (the slow ones marked ``slow``)::
 
     from opnav.testing import LearnerConformance
 
     class TestMyLearner(LearnerConformance):
-        kind_name = "my-learner"
+        component = "my-learner"
         options = {"alpha": 0.3}
         skip_checks = {"better_than_random": "learns from pixels; the kit's tiny world has none"}
 
@@ -17,25 +17,19 @@ A skipped check needs a reason, and pytest shows it (``-rs``). A misspelled chec
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import pytest
 
+from opnav.testing.checks import CheckFailed, checks_for, run_check, validate_skips
 from opnav.testing.rig import Bench, Subject, shared_registry, subject_for
-from opnav.testing.checks import (
-    Check,
-    CheckFailed,
-    checks_for,
-    run_check,
-    validate_skips,
-)
 
 
 class Conformance:
     """Base of the per-kind classes; the attributes below are what a subclass sets.
 
-    - `kind_name`: the registered name of the component under test (required);
+    - `component`: the registered name of the component under test (required);
     - `options`: its options, as in a run config's table for its slot;
     - `limit_options`: options merged over `options` that put a selector claiming
       `greedy_limit` at that limit (e.g. ``{"t0": 1e-6}``); None checks the claim on
@@ -49,7 +43,7 @@ class Conformance:
     """
 
     kind: ClassVar[str]
-    kind_name: ClassVar[str]
+    component: ClassVar[str]
     options: ClassVar[Mapping[str, Any]] = {}
     limit_options: ClassVar[Mapping[str, Any] | None] = None
     skip_checks: ClassVar[Mapping[str, str]] = {}
@@ -60,10 +54,7 @@ class Conformance:
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        if "kind" in cls.__dict__:
-            for c in checks_for(cls.kind):
-                setattr(cls, f"test_{c.name}", _test_method(c))
-        else:
+        if "kind" not in cls.__dict__:  # a plugin's test class: its skips must name real checks
             try:
                 validate_skips(cls.kind, cls.skip_checks)
             except ValueError as exc:
@@ -76,11 +67,11 @@ class Conformance:
             try:
                 importlib.import_module(module)
             except ImportError as exc:
-                pytest.skip(f"{cls.kind} '{cls.kind_name}' requires {module}, which is not importable ({exc})")
+                pytest.skip(f"{cls.kind} '{cls.component}' requires {module}, which is not importable ({exc})")
         if "_subject" not in cls.__dict__:
             cls._subject = subject_for(
                 cls.kind,
-                cls.kind_name,
+                cls.component,
                 shared_registry(cls.plugins),
                 options=dict(cls.options),
                 limit_options=None if cls.limit_options is None else dict(cls.limit_options),
@@ -89,47 +80,128 @@ class Conformance:
             )
         return cls._subject
 
-
-def _test_method(c: Check) -> Callable[[Conformance], None]:
-    def test(self: Conformance) -> None:
+    def run_conformance_check(self, name: str) -> None:
+        """Run the check `name` of this kind on the component; a failure fails the test."""
         cls = type(self)
-        result = run_check(c, cls.conformance_subject(), skip_checks=cls.skip_checks)
+        (found,) = [c for c in checks_for(cls.kind) if c.name == name]
+        result = run_check(found, cls.conformance_subject(), skip_checks=cls.skip_checks)
         if result.status == "skipped":
-            pytest.skip(f"{cls.kind} '{cls.kind_name}' {c.name}: {result.message}")
+            pytest.skip(f"{cls.kind} '{cls.component}' {name}: {result.message}")
         if result.status == "failed":
             if isinstance(result.error, CheckFailed):
-                pytest.fail(f"{c.name}: {result.message}", pytrace=False)
+                pytest.fail(f"{name}: {result.message}", pytrace=False)
             # The component itself raised: keep its traceback.
             raise result.error
 
-    test.__name__ = test.__qualname__ = f"test_{c.name}"
-    test.__doc__ = c.doc
-    return pytest.mark.slow(test) if c.slow else test
+    # Every kind (opnav/testing/checks/common.py).
+    def test_spec(self) -> None:
+        self.run_conformance_check("spec")
+
+    def test_build(self) -> None:
+        self.run_conformance_check("build")
+
+    def test_deterministic(self) -> None:
+        self.run_conformance_check("deterministic")
+
+    def test_rng_isolation(self) -> None:
+        self.run_conformance_check("rng_isolation")
 
 
 class WorldConformance(Conformance):
+    """opnav/testing/checks/world.py"""
+
     kind = "world"
+
+    def test_attributes(self) -> None:
+        self.run_conformance_check("attributes")
+
+    def test_reset(self) -> None:
+        self.run_conformance_check("reset")
+
+    def test_step_results(self) -> None:
+        self.run_conformance_check("step_results")
+
+    def test_invalid_action(self) -> None:
+        self.run_conformance_check("invalid_action")
+
+    def test_step_before_reset(self) -> None:
+        self.run_conformance_check("step_before_reset")
+
+    def test_close_twice(self) -> None:
+        self.run_conformance_check("close_twice")
+
+    def test_optimal_length(self) -> None:
+        self.run_conformance_check("optimal_length")
+
+    def test_cast_rays(self) -> None:
+        self.run_conformance_check("cast_rays")
 
 
 class SensorConformance(Conformance):
+    """opnav/testing/checks/sensor.py"""
+
     kind = "sensor"
+
+    def test_range(self) -> None:
+        self.run_conformance_check("range")
 
 
 class StateEditorConformance(Conformance):
+    """opnav/testing/checks/state_editor.py"""
+
     kind = "state-editor"
+
+    def test_boundaries(self) -> None:
+        self.run_conformance_check("boundaries")
 
 
 class TendencyConformance(Conformance):
+    """opnav/testing/checks/tendency.py"""
+
     kind = "tendency"
+
+    def test_rounds(self) -> None:
+        self.run_conformance_check("rounds")
 
 
 class EvaluatorConformance(Conformance):
+    """opnav/testing/checks/evaluator.py"""
+
     kind = "evaluator"
+
+    def test_finite(self) -> None:
+        self.run_conformance_check("finite")
 
 
 class LearnerConformance(Conformance):
+    """opnav/testing/checks/learner.py"""
+
     kind = "learner"
+
+    def test_values(self) -> None:
+        self.run_conformance_check("values")
+
+    def test_finite_after_updates(self) -> None:
+        self.run_conformance_check("finite_after_updates")
+
+    def test_checkpoint(self) -> None:
+        self.run_conformance_check("checkpoint")
+
+    @pytest.mark.slow
+    def test_better_than_random(self) -> None:
+        self.run_conformance_check("better_than_random")
 
 
 class SelectorConformance(Conformance):
+    """opnav/testing/checks/selector.py"""
+
     kind = "selector"
+
+    def test_probabilities(self) -> None:
+        self.run_conformance_check("probabilities")
+
+    def test_select(self) -> None:
+        self.run_conformance_check("select")
+
+    def test_greedy_limit(self) -> None:
+        self.run_conformance_check("greedy_limit")

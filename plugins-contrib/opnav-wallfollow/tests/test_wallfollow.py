@@ -24,11 +24,11 @@ from opnav.testing import LearnerConformance
 
 
 class TestWallFollow(LearnerConformance):
-    kind_name = "wall-follow"
+    component = "wall-follow"
 
 
 class TestWallFollowLeft(LearnerConformance):
-    kind_name = "wall-follow"
+    component = "wall-follow"
     options: ClassVar = {"side": "left"}
 
 
