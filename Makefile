@@ -26,5 +26,9 @@ $(VENV)/.test: pyproject.toml $(CONTRIB)/pyproject.toml | $(BIN)/python
 paper: $(VENV)/.core
 	$(BIN)/opnav run --learner paper --selector boltzmann --config examples/paper.toml
 
+LINTED := opnav tests plugins-contrib examples
+
 test: $(VENV)/.test
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 	$(BIN)/python -m pytest tests $(CONTRIB)/tests

@@ -31,7 +31,10 @@ def main() -> None:
     ap.add_argument("--out", default="runs/paper-seeds")
     args = ap.parse_args()
     registry = build_registry()
-    print("| variant | greedy: goal, no collision | training rounds at goal | steps, rounds 1-5 | steps, rounds 16-20 | last round at goal | last round collisions (median) |")
+    print(
+        "| variant | greedy: goal, no collision | training rounds at goal | steps, rounds 1-5 | steps, rounds 16-20 | "
+        "last round at goal | last round collisions (median) |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, components in VARIANTS.items():
         rows = []
@@ -40,13 +43,23 @@ def main() -> None:
             result = execute(cfg.resolve(data, registry), registry)
             train = [e for e in result.episodes if e.phase == "train"]
             ev = result.summary["evaluation"]
-            rows.append((ev["success"] and ev["collisions"] == 0, result.summary["training"]["success_rate"],
-                         statistics.mean(e.steps for e in train[:5]), statistics.mean(e.steps for e in train[-5:]),
-                         train[-1].reached, train[-1].collisions))
+            rows.append(
+                (
+                    ev["success"] and ev["collisions"] == 0,
+                    result.summary["training"]["success_rate"],
+                    statistics.mean(e.steps for e in train[:5]),
+                    statistics.mean(e.steps for e in train[-5:]),
+                    train[-1].reached,
+                    train[-1].collisions,
+                )
+            )
         n = len(rows)
-        print(f"| {name} | {sum(r[0] for r in rows)}/{n} | {100 * statistics.mean(r[1] for r in rows):.0f}% | "
-              f"{statistics.mean(r[2] for r in rows):.0f} | {statistics.mean(r[3] for r in rows):.0f} | "
-              f"{sum(r[4] for r in rows)}/{n} | {statistics.median(r[5] for r in rows):.0f} |", flush=True)
+        print(
+            f"| {name} | {sum(r[0] for r in rows)}/{n} | {100 * statistics.mean(r[1] for r in rows):.0f}% | "
+            f"{statistics.mean(r[2] for r in rows):.0f} | {statistics.mean(r[3] for r in rows):.0f} | "
+            f"{sum(r[4] for r in rows)}/{n} | {statistics.median(r[5] for r in rows):.0f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -59,7 +59,9 @@ def register() -> str:
 
 
 def resolve_config(
-    config: Mapping[str, Any] | str | Path | None = None, overrides: Sequence[str] = (), registry: Registry | None = None
+    config: Mapping[str, Any] | str | Path | None = None,
+    overrides: Sequence[str] = (),
+    registry: Registry | None = None,
 ) -> Resolved:
     """A run config as `opnav run` composes it: a dict or TOML path, then `KEY=VALUE` overrides."""
     data = cfg.load_toml(config) if isinstance(config, (str, Path)) else dict(config or {})
@@ -106,7 +108,9 @@ class OpnavEnv(gymnasium.Env):
         if self.observation == "state":
             return int(self.components.state_editor.encode(percept))
         bearing = percept.target_bearing
-        return np.array([*percept.ranges, percept.target_distance, math.sin(bearing), math.cos(bearing)], dtype=np.float32)
+        return np.array(
+            [*percept.ranges, percept.target_distance, math.sin(bearing), math.cos(bearing)], dtype=np.float32
+        )
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)

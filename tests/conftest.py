@@ -12,7 +12,16 @@ settings.register_profile("opnav", deadline=None)
 settings.load_profile("opnav")
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
+MOVINGAI = REPO.parent / "shared" / "maps" / "movingai"
+
+
+@pytest.fixture(scope="session")
+def movingai() -> Path:
+    """The shared MovingAI benchmark maps with their published optimal lengths (the test is
+    skipped, saying where it looked, when they are not laid out beside the checkout)."""
+    if not MOVINGAI.is_dir():
+        pytest.skip(f"shared MovingAI maps not found at {MOVINGAI}")
+    return MOVINGAI
 
 
 @pytest.fixture(scope="session")

@@ -16,11 +16,11 @@ from opnav.core.registry import Registry
 
 gymnasium = pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install gymnasium)")
 
-from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.env_checker import check_env  # noqa: E402 - after the importorskip
 
-from opnav.gym import ENV_ID, OpnavEnv, register
-from opnav.maps.grid import OccupancyGrid
-from opnav.maps.ros import write_ros_map
+from opnav.gym import ENV_ID, OpnavEnv, register  # noqa: E402
+from opnav.maps.grid import OccupancyGrid  # noqa: E402
+from opnav.maps.ros import write_ros_map  # noqa: E402
 
 OPEN = ("world.scenario=open", "world.max_steps=200")
 
@@ -43,7 +43,9 @@ def test_passes_the_gymnasium_checker(make, observation: str) -> None:
 
 @pytest.mark.parametrize("observation", ["percept", "state"])
 def test_passes_the_stable_baselines3_checker(make, observation: str) -> None:
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker", reason="stable-baselines3 is not installed")
+    sb3_checker = pytest.importorskip(
+        "stable_baselines3.common.env_checker", reason="stable-baselines3 is not installed"
+    )
     sb3_checker.check_env(make(observation=observation), warn=True)
 
 
@@ -101,9 +103,15 @@ def test_truncated_after_max_steps(make) -> None:
 
 def test_same_config_as_opnav_run(make, registry: Registry, tmp_path: Path) -> None:
     conf = tmp_path / "run.toml"
-    conf.write_text('seed = 3\n[world]\nname = "arena"\nscenario = "open"\nmax_steps = 9\n[evaluator]\nname = "progress"\nk = 2.0\n')
+    conf.write_text(
+        'seed = 3\n[world]\nname = "arena"\nscenario = "open"\nmax_steps = 9\n[evaluator]\nname = "progress"\nk = 2.0\n'
+    )
     from_file = OpnavEnv(str(conf), registry=registry)
-    from_dict = OpnavEnv({"seed": 3, "world": {"name": "arena", "scenario": "open", "max_steps": 9}}, ["evaluator.name=progress", "evaluator.k=2.0"], registry=registry)
+    from_dict = OpnavEnv(
+        {"seed": 3, "world": {"name": "arena", "scenario": "open", "max_steps": 9}},
+        ["evaluator.name=progress", "evaluator.k=2.0"],
+        registry=registry,
+    )
     for env in (from_file, from_dict):
         assert env.resolved.run.seed == 3 and env.components.world.max_steps == 9
         assert env.resolved.components["evaluator"][1].k == 2.0

@@ -94,7 +94,9 @@ def layer_of(name: str) -> str | None:
 
 
 def test_the_layout_reads_every_module() -> None:
-    assert {"opnav.core.runner", "opnav.plugins.arena", "opnav.maps.scenario", "opnav.geometry.raycast"} <= set(modules())
+    assert {"opnav.core.runner", "opnav.plugins.arena", "opnav.maps.scenario", "opnav.geometry.raycast"} <= set(
+        modules()
+    )
     assert "opnav.core.interfaces" in imports_of("opnav.core.runner")
 
 
@@ -106,7 +108,9 @@ def test_a_layer_imports_only_the_layers_below_it(name: str) -> None:
     assert not wrong, f"{name} ({layer}) may import only {', '.join(allowed)}; it imports {', '.join(wrong)}"
 
 
-@pytest.mark.parametrize("name", sorted(n for n in modules() if layer_of(n) in ("opnav.plugins", "opnav.maps", "opnav.geometry")))
+@pytest.mark.parametrize(
+    "name", sorted(n for n in modules() if layer_of(n) in ("opnav.plugins", "opnav.maps", "opnav.geometry"))
+)
 def test_no_component_map_or_geometry_module_imports_the_face(name: str) -> None:
     wrong = sorted(m for m in imports_of(name) if any(within(m, f) for f in FACE))
     assert not wrong, f"{name} imports {', '.join(wrong)}"

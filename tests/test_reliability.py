@@ -18,18 +18,37 @@ from opnav.core.errors import ConfigError, WorldError
 from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig
 from opnav.plugins.selectors import EpsilonGreedy, EpsilonGreedyConfig, Greedy, Uniform
 
-NARROW = "size = [10, 4]\nstart = [1, 2]\ngoal = [9, 2]\n[[obstacles]]\npoints = [[5, 0], [5.5, 0], [5.5, 1.8], [5, 1.8]]\n[[obstacles]]\npoints = [[5, 2.2], [5.5, 2.2], [5.5, 4], [5, 4]]\n"
+NARROW = (
+    "size = [10, 4]\nstart = [1, 2]\ngoal = [9, 2]\n[[obstacles]]\npoints = [[5, 0], [5.5, 0], [5.5, 1.8], [5, "
+    "1.8]]\n[[obstacles]]\npoints = [[5, 2.2], [5.5, 2.2], [5.5, 4], [5, 4]]\n"
+)
 
 
 def test_a_robot_too_large_for_every_passage_is_refused_before_training(tmp_path):
     world = tmp_path / "narrow.toml"
     world.write_text(NARROW)  # one 0.4 m door; the robot is 0.5 m across
-    r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path / "runs"), "-o", f"world.scenario={json.dumps(str(world))}"])
+    r = CliRunner().invoke(
+        cli, ["run", "--out", str(tmp_path / "runs"), "-o", f"world.scenario={json.dumps(str(world))}"]
+    )
     assert r.exit_code == 2 and "cannot be reached" in r.output and len(r.output.strip().splitlines()) == 1
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
-    ok = CliRunner().invoke(cli, ["run", "--out", str(tmp_path / "runs"), "--episodes", "1", "-q",
-                                  "-o", f"world.scenario={json.dumps(str(world))}", "-o", "world.robot_radius=0.15",
-                                  "-o", "world.max_steps=20"])
+    ok = CliRunner().invoke(
+        cli,
+        [
+            "run",
+            "--out",
+            str(tmp_path / "runs"),
+            "--episodes",
+            "1",
+            "-q",
+            "-o",
+            f"world.scenario={json.dumps(str(world))}",
+            "-o",
+            "world.robot_radius=0.15",
+            "-o",
+            "world.max_steps=20",
+        ],
+    )
     assert ok.exit_code == 0, ok.output
 
 
@@ -45,7 +64,9 @@ def test_a_full_disk_mid_run_is_one_line_and_keeps_what_was_written(tmp_path, mo
         return real(path, data)
 
     monkeypatch.setattr(records, "write_atomic", failing)
-    r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "--name", "full", "--episodes", "5", "-q", "-o", "world.max_steps=30"])
+    r = CliRunner().invoke(
+        cli, ["run", "--out", str(tmp_path), "--name", "full", "--episodes", "5", "-q", "-o", "world.max_steps=30"]
+    )
     assert r.exit_code == 1 and "No space left on device" in r.output and "Traceback" not in r.output
     d = tmp_path / "full"
     assert len((d / "episodes.jsonl").read_text().splitlines()) == 2  # the last good write stands
@@ -61,7 +82,14 @@ def test_bad_input_exits_2_and_failures_exit_1(tmp_path):
     bad = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "-o", "procedure.episodes=0"])
     assert bad.exit_code == 2
     ckpt_run = tmp_path / "r"
-    assert CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "--name", "r", "--episodes", "1", "-q", "-o", "world.max_steps=20"]).exit_code == 0
+    assert (
+        CliRunner()
+        .invoke(
+            cli, ["run", "--out", str(tmp_path), "--name", "r", "--episodes", "1", "-q", "-o", "world.max_steps=20"]
+        )
+        .exit_code
+        == 0
+    )
     (ckpt_run / "checkpoint.npz").write_bytes(b"PK\x03\x04 truncated")
     r = CliRunner().invoke(cli, ["eval", str(ckpt_run), "--world-file", "open"])
     assert r.exit_code == 1 and "checkpoint" in r.output and "not loaded" in r.output
@@ -97,10 +125,27 @@ def test_every_selector_gives_a_distribution_and_a_valid_action(vals, seed):
         assert math.isclose(sel.probability(vals, a), float(p[a]), rel_tol=1e-9, abs_tol=1e-300)
 
 
-keys = st.sampled_from(["seed", "procedure.episodes", "selector.t0", "selector.phi", "learner.eta", "world.max_steps",
-                        "sensor.max_range", "evaluator.beta1", "tendency.prune_after", "selector.t00", "nope.x", "learner"])
-raw = st.one_of(st.integers(-5, 50).map(str), st.floats(allow_nan=True, allow_infinity=True).map(repr),
-                st.sampled_from(["", "true", "paper", "[1, 2]", '"x"', "{a = 1}", "nan", "-inf", "1e400"]))
+keys = st.sampled_from(
+    [
+        "seed",
+        "procedure.episodes",
+        "selector.t0",
+        "selector.phi",
+        "learner.eta",
+        "world.max_steps",
+        "sensor.max_range",
+        "evaluator.beta1",
+        "tendency.prune_after",
+        "selector.t00",
+        "nope.x",
+        "learner",
+    ]
+)
+raw = st.one_of(
+    st.integers(-5, 50).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["", "true", "paper", "[1, 2]", '"x"', "{a = 1}", "nan", "-inf", "1e400"]),
+)
 
 
 @settings(max_examples=150, deadline=None)
@@ -119,8 +164,10 @@ def test_determinism_across_processes(tmp_path):
     import subprocess
     import sys
 
-    code = ("import sys; from opnav.cli import main; sys.argv = ['opnav', 'run', '--out', sys.argv[1], '--name', 'x', "
-            "'--episodes', '2', '--seed', '5', '-q', '-o', 'world.max_steps=80']; main()")
+    code = (
+        "import sys; from opnav.cli import main; sys.argv = ['opnav', 'run', '--out', sys.argv[1], '--name', 'x', "
+        "'--episodes', '2', '--seed', '5', '-q', '-o', 'world.max_steps=80']; main()"
+    )
     for d in ("a", "b"):
         subprocess.run([sys.executable, "-c", code, str(tmp_path / d)], check=True, capture_output=True)
     assert (tmp_path / "a/x/episodes.jsonl").read_bytes() == (tmp_path / "b/x/episodes.jsonl").read_bytes()

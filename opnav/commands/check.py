@@ -48,11 +48,21 @@ def parse_skips(items: tuple[str, ...]) -> dict[str, str]:
 @click.command("check")
 @click.argument("kind")
 @click.argument("name")
-@click.option("-o", "--option", "options", multiple=True, metavar="KEY=VALUE", help="An option of the component, e.g. -o t0=2.")
-@click.option("--limit", "limit", multiple=True, metavar="KEY=VALUE", help="Options putting a selector at its greedy limit, e.g. --limit t0=1e-6.")
+@click.option(
+    "-o", "--option", "options", multiple=True, metavar="KEY=VALUE", help="An option of the component, e.g. -o t0=2."
+)
+@click.option(
+    "--limit",
+    "limit",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Options putting a selector at its greedy limit, e.g. --limit t0=1e-6.",
+)
 @click.option("--skip", "skips", multiple=True, metavar="CHECK=REASON", help="Skip a check, giving the reason.")
 @click.option("--slow", is_flag=True, help="Include the slow checks (learning better than random).")
-def check(kind: str, name: str, options: tuple[str, ...], limit: tuple[str, ...], skips: tuple[str, ...], slow: bool) -> None:
+def check(
+    kind: str, name: str, options: tuple[str, ...], limit: tuple[str, ...], skips: tuple[str, ...], slow: bool
+) -> None:
     """Run the conformance checks on the installed component NAME of KIND.
 
     KIND is one of: world, sensor, state-editor, tendency, evaluator, learner, selector.

@@ -16,8 +16,8 @@ def components(kind: str | None, verbose: bool) -> None:
     With KIND (world, sensor, state-editor, tendency, evaluator, learner, selector), each
     option is shown with its type, default and description.
     """
-    from opnav.core.registry import get_registry
     from opnav.commands.console import print_components
+    from opnav.core.registry import get_registry
 
     print_components(get_registry(), kind, verbose or kind is not None)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
@@ -29,7 +30,12 @@ class RichReporter(Reporter):
             self.console.print(f"run directory: {run_dir}")
         episodes = resolved.run.procedure.episodes
         self.progress = Progress(
-            TextColumn("rounds"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=self.console, transient=True
+            TextColumn("rounds"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=self.console,
+            transient=True,
         )
         self.progress.start()
         self.task = self.progress.add_task("rounds", total=episodes)
@@ -60,7 +66,8 @@ class RichReporter(Reporter):
         state = "complete" if summary["complete"] else "[red]incomplete[/]"
         rounds = f"{summary['episodes']} rounds, success rate {t['success_rate']}, " if summary["episodes"] else ""
         self.console.print(
-            f"{state}: {rounds}{summary['steps_total']} steps in {summary['wall_s']} s ({summary['steps_per_s']} steps/s)"
+            f"{state}: {rounds}{summary['steps_total']} steps in {summary['wall_s']} s ({summary['steps_per_s']} "
+            "steps/s)"
         )
         ev = summary.get("evaluation")
         if ev:

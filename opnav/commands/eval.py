@@ -16,16 +16,43 @@ from opnav.core.hookspecs import hookimpl
 
 @click.command("eval")
 @click.argument("run_dir", required=False, type=click.Path(file_okay=False, exists=True))
-@click.option("--world-file", required=True, metavar="WORLD", help="Map (.yaml/.yml ROS, .map MovingAI), polygon .toml or shipped scenario name.")
+@click.option(
+    "--world-file",
+    required=True,
+    metavar="WORLD",
+    help="Map (.yaml/.yml ROS, .map MovingAI), polygon .toml or shipped scenario name.",
+)
 @click.option("--start", type=Pair(float), metavar="X,Y", help="Start in metres, map frame (with --goal).")
 @click.option("--goal", type=Pair(float), metavar="X,Y", help="Goal in metres, map frame (with --start).")
-@click.option("--scen", "scen_file", type=click.Path(dir_okay=False, exists=True), help="MovingAI .scen file: one episode per task.")
-@click.option("--limit", type=click.IntRange(min=1), default=10, show_default=True, help="Run the first N tasks of --scen.")
+@click.option(
+    "--scen",
+    "scen_file",
+    type=click.Path(dir_okay=False, exists=True),
+    help="MovingAI .scen file: one episode per task.",
+)
+@click.option(
+    "--limit", type=click.IntRange(min=1), default=10, show_default=True, help="Run the first N tasks of --scen."
+)
 @click.option("--learner", default=None, metavar="NAME", help="A controller to evaluate without a run (e.g. apf).")
-@click.option("-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config (with --learner).")
-@click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set an option after the swap, e.g. world.max_steps=500.")
+@click.option(
+    "-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config (with --learner)."
+)
+@click.option(
+    "-o",
+    "--option",
+    "overrides",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Set an option after the swap, e.g. world.max_steps=500.",
+)
 @click.option("--seed", type=int, default=None, help="Root seed (default: the run's).")
-@click.option("--out", "out_file", type=click.Path(dir_okay=False), default=None, help="JSON results (default: RUN_DIR/eval-WORLD.json, else ./eval-WORLD.json).")
+@click.option(
+    "--out",
+    "out_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="JSON results (default: RUN_DIR/eval-WORLD.json, else ./eval-WORLD.json).",
+)
 def eval_cmd(
     run_dir: str | None,
     world_file: str,
@@ -57,15 +84,19 @@ def eval_cmd(
 
     from rich.console import Console
 
-    from opnav.experiments import evaluate as ev
     from opnav.core import records
     from opnav.core.errors import OpnavError
     from opnav.core.registry import get_registry
+    from opnav.experiments import evaluate as ev
 
     registry = get_registry()
-    data = ev.evaluation_config(world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed)
+    data = ev.evaluation_config(
+        world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
+    )
     console = Console()
-    report = ev.evaluate(data, world_file, registry, run_dir=run_dir, start=start, goal=goal, scen=scen_file, limit=limit)
+    report = ev.evaluate(
+        data, world_file, registry, run_dir=run_dir, start=start, goal=goal, scen=scen_file, limit=limit
+    )
     ev.print_report(report, console)
     stem = Path(world_file).stem
     target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path.cwd()) / f"eval-{stem}.json"

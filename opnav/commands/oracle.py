@@ -9,7 +9,6 @@ from collections import defaultdict
 import click
 
 from opnav.commands.options import Pair
-
 from opnav.core.errors import OpnavError, WorldError
 from opnav.core.hookspecs import hookimpl
 
@@ -57,8 +56,8 @@ def oracle(
 
 def _single(map_path: str, start: tuple[int, int], goal: tuple[int, int]) -> None:
     """Print the shortest length between two cells of a map."""
-    from opnav.maps.movingai import read_map
     from opnav.geometry.paths import grid_shortest_path
+    from opnav.maps.movingai import read_map
 
     grid = read_map(map_path)
     result = grid_shortest_path(grid.passable, start, goal)
@@ -68,8 +67,8 @@ def _single(map_path: str, start: tuple[int, int], goal: tuple[int, int]) -> Non
 
 def _check_scenarios(map_path: str, scen_path: str, verbose: bool) -> bool:
     """Compare every scenario of `scen_path` with the oracle; True when all match."""
-    from opnav.maps.movingai import read_map, read_scen
     from opnav.geometry.paths import grid_shortest_path
+    from opnav.maps.movingai import read_map, read_scen
 
     grid = read_map(map_path)
     scenarios = read_scen(scen_path)

@@ -10,8 +10,8 @@ from opnav.core.hookspecs import hookimpl
 @click.command("plugins")
 def plugins() -> None:
     """List loaded plugins: distribution, version and the hooks each implements."""
-    from opnav.core.registry import get_registry
     from opnav.commands.console import print_plugins
+    from opnav.core.registry import get_registry
 
     print_plugins(get_registry())
 

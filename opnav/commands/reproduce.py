@@ -12,7 +12,9 @@ from opnav.core.hookspecs import hookimpl
 @click.command("reproduce")
 @click.option("--seeds", type=click.IntRange(min=2), default=20, show_default=True, help="Seeds per variant.")
 @click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="Training rounds per run.")
-@click.option("--out", default="runs/reproduce", show_default=True, help="Directory receiving figures and results.json.")
+@click.option(
+    "--out", default="runs/reproduce", show_default=True, help="Directory receiving figures and results.json."
+)
 @click.option("--doc", default=None, help="Where to write the Markdown (default: OUT/reproduction.md).")
 @click.option("--backend", default="local", show_default=True, help="serial, local or ray.")
 @click.option("--workers", type=int, default=None, help="Worker processes (default: one per core).")
@@ -23,8 +25,8 @@ def reproduce(seeds: int, episodes: int, out: str, doc: str | None, backend: str
     """
     from rich.progress import Progress
 
-    from opnav.experiments import reproduce as rp
     from opnav.core.registry import get_registry
+    from opnav.experiments import reproduce as rp
     from opnav.experiments.report import require_matplotlib
     from opnav.experiments.sweep.backends import make_backend
 

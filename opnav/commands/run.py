@@ -13,7 +13,9 @@ from opnav.core.hookspecs import hookimpl
 @click.command("run")
 @slot_options
 @click.option("-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config.")
-@click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set an option, e.g. selector.t0=2.")
+@click.option(
+    "-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set an option, e.g. selector.t0=2."
+)
 @click.option("--episodes", type=int, default=None, help="Training rounds.")
 @click.option("--seed", type=int, default=None, help="Root seed.")
 @click.option("--out", default=None, help="Directory receiving the run directory (default runs/).")
@@ -21,10 +23,10 @@ from opnav.core.hookspecs import hookimpl
 @click.option("-q", "--quiet", is_flag=True, help="No per-episode lines.")
 def run(config_file, overrides, episodes, seed, out, name, quiet, **components) -> None:
     """Train and evaluate one configuration; writes a run directory."""
+    from opnav.commands.console import RichReporter
     from opnav.core import config as cfg
     from opnav.core.registry import get_registry
     from opnav.core.runner import execute
-    from opnav.commands.console import RichReporter
 
     registry = get_registry()
     data = cfg.compose(

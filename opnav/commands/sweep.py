@@ -10,13 +10,28 @@ from opnav.core.hookspecs import hookimpl
 @click.command("sweep")
 @click.argument("sweep_file", metavar="SWEEP.toml", type=click.Path(dir_okay=False))
 @click.option("--out", default=None, help="Sweep directory (default: the file's sweep.out, else runs/<name>).")
-@click.option("--backend", default="local", show_default=True, type=click.Choice(["local", "serial", "ray"]), help="Where runs execute.")
+@click.option(
+    "--backend",
+    default="local",
+    show_default=True,
+    type=click.Choice(["local", "serial", "ray"]),
+    help="Where runs execute.",
+)
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Parallel runs (default: CPU count).")
 @click.option("--address", default=None, help="Ray cluster address (--backend ray; default: start a local one).")
-@click.option("--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Retries of a run whose worker died.")
+@click.option(
+    "--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Retries of a run whose worker died."
+)
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Replace the file's seeds by seeds 0..N-1.")
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training rounds of the base.")
-@click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set a base option, e.g. world.max_steps=30.")
+@click.option(
+    "-o",
+    "--option",
+    "overrides",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Set a base option, e.g. world.max_steps=30.",
+)
 @click.option("--dry-run", is_flag=True, help="Validate and list the runs; run nothing.")
 @click.option("-q", "--quiet", is_flag=True, help="No line per finished run.")
 def sweep(
@@ -64,7 +79,9 @@ def sweep(
     agg = aggregate.aggregate(plan.out)
     aggregate.print_aggregate(agg, console)
     csv_path, json_path = aggregate.write_aggregate(plan.out, agg)
-    console.print(f"wrote {csv_path} and {json_path} ({outcome.written} runs run now, {outcome.skipped} found finished)")
+    console.print(
+        f"wrote {csv_path} and {json_path} ({outcome.written} runs run now, {outcome.skipped} found finished)"
+    )
     if outcome.failures:
         first_id, first = next(iter(outcome.failures.items()))
         raise OpnavError(f"{len(outcome.failures)} run(s) failed, e.g. {first_id}: {first}; rerun to retry them")

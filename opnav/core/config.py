@@ -20,9 +20,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from opnav.core.errors import ConfigError
 from opnav.core.registry import Entry, Registry
-from opnav.core.specs import ComponentConfig
-
 from opnav.core.slots import DEFAULTS, SLOTS  # noqa: F401 -- re-exported
+from opnav.core.specs import ComponentConfig
 
 
 class ComponentRef(BaseModel):
@@ -54,7 +53,11 @@ class ProcedureConfig(ComponentConfig):
     evaluate: bool = Field(True, description="after training, one greedy episode from the start")
     epsilon: float = Field(0.01, gt=0, description="Step 8: a round converges when max |dQ| < epsilon")
     stop_at_convergence: bool = Field(False, description="end training at the first converged round (Step 9)")
-    stuck_window: int = Field(100, ge=0, description="episodes without learning end as stuck when the last stuck_window positions ... (0: off)")
+    stuck_window: int = Field(
+        100,
+        ge=0,
+        description="episodes without learning end as stuck when the last stuck_window positions ... (0: off)",
+    )
     stuck_radius: float = Field(0.5, gt=0, description="... all lie within this many metres of their centroid")
 
 

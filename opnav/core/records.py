@@ -21,7 +21,6 @@ import tomli_w
 
 from opnav.core.errors import OpnavError
 
-
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 

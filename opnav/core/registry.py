@@ -29,13 +29,26 @@ ENTRY_POINT_GROUP = "opnav"
 #: opnav's own component plugins, by module name (imported when the registry is built).
 BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
     f"opnav.plugins.{m}"
-    for m in ("arena", "sonar", "table1", "entropy", "evaluation", "sigmoid_q", "q_learning", "boltzmann", "selectors", "apf", "neural_q")
+    for m in (
+        "arena",
+        "sonar",
+        "table1",
+        "entropy",
+        "evaluation",
+        "sigmoid_q",
+        "q_learning",
+        "boltzmann",
+        "selectors",
+        "apf",
+        "neural_q",
+    )
 )
 
 #: opnav's own commands, by module name; listing the commands (`opnav --help`) loads only
 #: these and the third-party plugins, not the components.
 BUILTIN_COMMANDS: tuple[str, ...] = tuple(
-    f"opnav.commands.{m}" for m in ("run", "components", "plugins", "check", "sweep", "report", "eval", "reproduce", "oracle")
+    f"opnav.commands.{m}"
+    for m in ("run", "components", "plugins", "check", "sweep", "report", "eval", "reproduce", "oracle")
 )
 
 BUILTINS: tuple[str, ...] = BUILTIN_COMPONENTS + BUILTIN_COMMANDS
@@ -142,7 +155,11 @@ def _load_entry_points(plugins: Plugins, strict: bool) -> None:
         except Exception as exc:  # a broken third-party plugin must not take the CLI down
             if pm.has_plugin(ep.name):
                 pm.unregister(name=ep.name)
-            _problem(plugins.problems, strict, f"plugin '{ep.name}' ({dist}) skipped: {type(exc).__name__}: {_first_line(exc)}")
+            _problem(
+                plugins.problems,
+                strict,
+                f"plugin '{ep.name}' ({dist}) skipped: {type(exc).__name__}: {_first_line(exc)}",
+            )
             continue
         plugins.distributions[ep.name] = f"{dist}=={ep.dist.version if ep.dist else '?'}"
 
@@ -167,7 +184,11 @@ def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, E
             except Exception as exc:
                 if trusted:
                     raise
-                _problem(plugins.problems, strict, f"plugin '{plugin}' skipped in {hook}: {type(exc).__name__}: {_first_line(exc)}")
+                _problem(
+                    plugins.problems,
+                    strict,
+                    f"plugin '{plugin}' skipped in {hook}: {type(exc).__name__}: {_first_line(exc)}",
+                )
                 continue
             for spec in specs:
                 clash = _clash(entries[kind], aliases[kind], spec)

@@ -144,7 +144,12 @@ def run_episode(
         if result.reached:
             reached = True
             break
-        if watch_stuck and steps >= stuck_window and steps % 10 == 0 and _confined(trajectory, stuck_window, stuck_radius):
+        if (
+            watch_stuck
+            and steps >= stuck_window
+            and steps % 10 == 0
+            and _confined(trajectory, stuck_window, stuck_radius)
+        ):
             stuck = True
             break
     extras: dict[str, Any] = {"stuck": stuck}
@@ -285,7 +290,9 @@ def train(
             if proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon:
                 break
         if proc.evaluate or not rounds:
-            finished(run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch), "eval")
+            finished(
+                run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch), "eval"
+            )
         complete = True
     finally:
         wall = time.perf_counter() - t0

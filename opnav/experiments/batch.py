@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import ValidationError
 
-from opnav.experiments import batch_kernels as bk
 from opnav.core.config import Resolved, RunConfig
 from opnav.core.errors import ConfigError, OpnavError
 from opnav.core.metrics import summarize
@@ -53,14 +52,15 @@ from opnav.core.runner import (
     optimal_length,
 )
 from opnav.core.types import EpisodeStats
+from opnav.experiments import batch_kernels as bk
 from opnav.plugins.arena import _OBSTACLE, Arena
 from opnav.plugins.boltzmann import Boltzmann
 from opnav.plugins.evaluation import PaperEvaluator, ProgressEvaluator
+from opnav.plugins.q_learning import TabularCore
 from opnav.plugins.selectors import EpsilonGreedy, Greedy, Uniform, argmax_set
 from opnav.plugins.sigmoid_q import SigmoidQ
 from opnav.plugins.sonar import Sonar16
 from opnav.plugins.table1 import Table1
-from opnav.plugins.q_learning import TabularCore
 
 #: slot -> the components batched mode runs.
 SUPPORTED: dict[str, tuple[str, ...]] = {
@@ -88,7 +88,8 @@ def check_supported(resolved: Resolved) -> None:
         name = resolved.components[slot][0].spec.name
         if name not in names:
             raise ConfigError(
-                f"batched mode does not support {slot} '{name}' (supported: {', '.join(names)}); run these seeds one by one"
+                f"batched mode does not support {slot} '{name}' (supported: {', '.join(names)}); run these seeds one "
+                "by one"
             )
 
 
@@ -145,7 +146,9 @@ def run_batched(resolved: Resolved, registry: Registry, seeds: Sequence[int]) ->
         wall = time.perf_counter() - t0
         outcomes = []
         for k, (run, comp) in enumerate(zip(runs, comps)):
-            summary = summarize(episodes[k], comp.world.max_steps, proc.epsilon, optimal, complete=complete, wall_s=wall)
+            summary = summarize(
+                episodes[k], comp.world.max_steps, proc.epsilon, optimal, complete=complete, wall_s=wall
+            )
             kept = {key: [tuple(p) for p in poses.tolist()] for key, poses in trajectories[k].items()}
             outcome = Outcome(run, episodes[k], kept, summary, comp.learner.state_dict())
             outcomes.append(outcome)
@@ -201,7 +204,12 @@ class _Lanes(ABC):
     @staticmethod
     def of(selectors: list) -> _Lanes:
         """The lanes of the selectors' type (one of SUPPORTED's, all of the same config)."""
-        lanes = {Boltzmann: _BoltzmannLanes, EpsilonGreedy: _EpsilonGreedyLanes, Greedy: _GreedyLanes, Uniform: _UniformLanes}
+        lanes = {
+            Boltzmann: _BoltzmannLanes,
+            EpsilonGreedy: _EpsilonGreedyLanes,
+            Greedy: _GreedyLanes,
+            Uniform: _UniformLanes,
+        }
         return lanes[type(selectors[0])](selectors)
 
     def __init__(self, selectors: list) -> None:
@@ -357,7 +365,13 @@ class _Tables:
         return np.abs(new - old)
 
     def _rate(
-        self, ids: np.ndarray, rows: np.ndarray, q_now: np.ndarray, actions: np.ndarray, target: np.ndarray, selector: _Lanes
+        self,
+        ids: np.ndarray,
+        rows: np.ndarray,
+        q_now: np.ndarray,
+        actions: np.ndarray,
+        target: np.ndarray,
+        selector: _Lanes,
     ) -> np.ndarray:
         """`SigmoidQ.rate` for each robot: eq. 8's gamma(p) with p from the selector."""
         lanes = np.arange(len(ids))
@@ -422,7 +436,9 @@ class _Arena:
         ask = np.flatnonzero(clear == 0)
         query = w.space.segment_query_first
         r = w.robot_radius
-        for k, x0, y0, x1, y1 in zip(ask.tolist(), x[ask].tolist(), y[ask].tolist(), nx[ask].tolist(), ny[ask].tolist()):
+        for k, x0, y0, x1, y1 in zip(
+            ask.tolist(), x[ask].tolist(), y[ask].tolist(), nx[ask].tolist(), ny[ask].tolist()
+        ):
             blocked[k] = query((x0, y0), (x1, y1), r, _OBSTACLE) is not None
         return blocked
 
@@ -466,7 +482,12 @@ class _Totals:
 
     def put(self, ids: np.ndarray, other: _Totals) -> None:
         """Set the totals of robots `ids` to `other`'s."""
-        self.collisions[ids], self.path[ids], self.ret[ids], self.max_dq[ids] = other.collisions, other.path, other.ret, other.max_dq
+        self.collisions[ids], self.path[ids], self.ret[ids], self.max_dq[ids] = (
+            other.collisions,
+            other.path,
+            other.ret,
+            other.max_dq,
+        )
 
 
 @dataclass
@@ -483,7 +504,13 @@ class _Lane:
 
     def take(self, keep: np.ndarray) -> _Lane:
         return _Lane(
-            self.ids[keep], self.x[keep], self.y[keep], self.h[keep], self.percept.take(keep), self.state[keep], self.totals.take(keep)
+            self.ids[keep],
+            self.x[keep],
+            self.y[keep],
+            self.h[keep],
+            self.percept.take(keep),
+            self.state[keep],
+            self.totals.take(keep),
         )
 
 
@@ -545,7 +572,9 @@ class _Batch:
                 dq = self.tables.update(ids, rows, lane.state, action, value, next_state, reached, selector)
                 if not np.isfinite(dq).all():
                     seed = self.seeds[int(ids[~np.isfinite(dq)][0])]
-                    raise OpnavError(f"learned values became non-finite in round {int(index[0])}, step {step} (seed {seed}): stopped")
+                    raise OpnavError(
+                        f"learned values became non-finite in round {int(index[0])}, step {step} (seed {seed}): stopped"
+                    )
                 lane.totals.max_dq = np.maximum(lane.totals.max_dq, dq)
                 met[step, ids] = next_state
             totals = lane.totals

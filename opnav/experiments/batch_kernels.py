@@ -1,7 +1,7 @@
 """Vectorized twins of the paper modules' scalar formulas, for `opnav.experiments.batch`.
 
 Batched mode must give, seed for seed, the very numbers of a one-by-one run, so every twin
-here reproduces its scalar original bit for bit, and `tests/test_batch.py` checks each one
+here reproduces its scalar original bit for bit, and `tests/experiments/test_batch.py` checks each one
 against that original. Three rules make that hold:
 
 - Arithmetic (+, -, *, /, min, max, comparisons) is IEEE-exact elementwise, in numpy as in
@@ -52,7 +52,9 @@ class Percepts:
 
     def take(self, keep: np.ndarray) -> Percepts:
         """The robots selected by the boolean mask `keep`."""
-        return Percepts(*(a[keep] for a in (self.left, self.front, self.right, self.target_distance, self.target_bearing)))
+        return Percepts(
+            *(a[keep] for a in (self.left, self.front, self.right, self.target_distance, self.target_bearing))
+        )
 
 
 def exact(fn: Callable[..., float], first: np.ndarray, *rest: np.ndarray | float) -> np.ndarray:
@@ -243,7 +245,13 @@ def _kernels() -> tuple | None:
 
 
 def clearance_many(
-    segments: raycast.Segments, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray, radius: float, band: float
+    segments: raycast.Segments,
+    x0: np.ndarray,
+    y0: np.ndarray,
+    x1: np.ndarray,
+    y1: np.ndarray,
+    radius: float,
+    band: float,
 ) -> np.ndarray | None:
     """For each move (x0, y0) -> (x1, y1) of a disc of `radius`: -1 when it clearly hits a
     segment, +1 when it clearly misses every one, 0 when it passes within `band` of touching;

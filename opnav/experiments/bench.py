@@ -343,7 +343,8 @@ def startup(repeats: int = 5) -> float:
 _PAPER_RUN = """
 import json, sys
 from opnav.cli import main
-sys.argv = ["opnav", "run", "--learner", "paper", "--selector", "boltzmann", "--episodes", "{episodes}", "--out", {out!r}, "-q"]
+sys.argv = ["opnav", "run", "--learner", "paper", "--selector", "boltzmann",
+            "--episodes", "{episodes}", "--out", {out!r}, "-q"]
 try:
     main()
 except SystemExit as exc:
@@ -363,7 +364,8 @@ child = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)
 _, status, usage = os.wait4(child.pid, 0)
 wall = time.perf_counter() - t0
 scale = 1 if sys.platform == "darwin" else 1024  # ru_maxrss: bytes on macOS, kilobytes on Linux
-print(json.dumps({"code": os.waitstatus_to_exitcode(status), "wall_s": wall, "peak_mb": usage.ru_maxrss * scale / 2**20}))
+peak_mb = usage.ru_maxrss * scale / 2**20
+print(json.dumps({"code": os.waitstatus_to_exitcode(status), "wall_s": wall, "peak_mb": peak_mb}))
 """
 
 
@@ -376,12 +378,20 @@ def paper_run(episodes: int, **env_extra: str) -> dict[str, Any]:
         env = {**os.environ, "OPNAV_LOAD_PLUGINS": "", **env_extra}
         script = _PAPER_RUN.format(episodes=episodes, out=out, report=str(report))
         done = subprocess.run(
-            [sys.executable, "-c", _LAUNCHER, sys.executable, "-c", script], env=env, capture_output=True, text=True, check=False
+            [sys.executable, "-c", _LAUNCHER, sys.executable, "-c", script],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=False,
         )
         result = json.loads(done.stdout.strip().splitlines()[-1]) if done.stdout.strip() else {"code": done.returncode}
         if result["code"] != 0 or not report.exists():
             raise RuntimeError(f"the paper run failed (exit {result['code']}): {done.stderr[-500:]}")
-        return {"wall_s": result["wall_s"], "peak_mb": result["peak_mb"], "torch_loaded": json.loads(report.read_text())["torch"]}
+        return {
+            "wall_s": result["wall_s"],
+            "peak_mb": result["peak_mb"],
+            "torch_loaded": json.loads(report.read_text())["torch"],
+        }
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
@@ -409,15 +419,28 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     us, ref, cart = pipe["pipeline_us"], pipe["reference_us"], pipe["cartpole_us"]
     figures = [
         Figure("pipeline_us", "full paper pipeline, per step", us, "us (CPU)", "<= 25 us", us <= 25),
-        Figure("pipeline_steps_per_s", "full paper pipeline", 1e6 / us, "steps/s", ">= 40,000 /core", 1e6 / us >= 40_000),
+        Figure(
+            "pipeline_steps_per_s", "full paper pipeline", 1e6 / us, "steps/s", ">= 40,000 /core", 1e6 / us >= 40_000
+        ),
         Figure("reference_us", "reference: 16 pymunk casts + Q update", ref, "us (CPU)"),
         Figure("pipeline_over_reference", "pipeline / reference", us / ref, "x"),
         Figure("cartpole_us", "Gymnasium CartPole-v1 step", cart, "us (CPU)"),
         Figure(
-            "pipeline_over_cartpole", "pipeline / CartPole", None if cart is None else us / cart, "x", "<= 3x",
+            "pipeline_over_cartpole",
+            "pipeline / CartPole",
+            None if cart is None else us / cart,
+            "x",
+            "<= 3x",
             None if cart is None else us / cart <= 3,
         ),
-        Figure("irsim_over_pipeline", f"IR-SIM step ({IRSIM_US[0]:.0f}-{IRSIM_US[1]:.0f} us, quoted) / pipeline", IRSIM_US[0] / us, "x", ">= 20x", IRSIM_US[0] / us >= 20),
+        Figure(
+            "irsim_over_pipeline",
+            f"IR-SIM step ({IRSIM_US[0]:.0f}-{IRSIM_US[1]:.0f} us, quoted) / pipeline",
+            IRSIM_US[0] / us,
+            "x",
+            ">= 20x",
+            IRSIM_US[0] / us >= 20,
+        ),
     ]
     total = sum(modules.values())
     figures += [Figure(f"module:{k}", f"  {k}", v, "us (CPU)") for k, v in modules.items()]
@@ -425,13 +448,26 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     figures.append(Figure("module:rest", "  rest: pipeline - the modules alone", us - total, "us (CPU)"))
     per_s = batch["per_cpu_s"]
     figures += [
-        Figure("batched_per_s", "batched, 64 seeds, robot-steps per CPU s", per_s, "robot-steps/s", ">= 150,000 /core", per_s >= 150_000),
+        Figure(
+            "batched_per_s",
+            "batched, 64 seeds, robot-steps per CPU s",
+            per_s,
+            "robot-steps/s",
+            ">= 150,000 /core",
+            per_s >= 150_000,
+        ),
         Figure("batched_over_pipeline", "batched / one-by-one, per step", per_s * us / 1e6, "x"),
         Figure("sweep_speedup", "2-worker sweep speed-up (wall)", sw["speedup"], "x", ">= 1.8x", sw["speedup"] >= 1.8),
         Figure("startup_s", "`opnav --help` start-up (wall, median of 5)", start, "s", "<= 0.3 s", start <= 0.3),
-        Figure("paper_run_s", "20-round paper run, CLI subprocess (wall)", run["wall_s"], "s", "< 2 s", run["wall_s"] < 2),
         Figure(
-            "paper_run_peak_mb", "  its peak memory (ru_maxrss), torch not loaded", run["peak_mb"], "MB", "<= 150 MB",
+            "paper_run_s", "20-round paper run, CLI subprocess (wall)", run["wall_s"], "s", "< 2 s", run["wall_s"] < 2
+        ),
+        Figure(
+            "paper_run_peak_mb",
+            "  its peak memory (ru_maxrss), torch not loaded",
+            run["peak_mb"],
+            "MB",
+            "<= 150 MB",
             run["peak_mb"] <= 150 and not run["torch_loaded"],
         ),
         Figure("paper_run_no_numba_s", "  the same with OPNAV_NO_NUMBA=1 (wall)", plain["wall_s"], "s"),
@@ -447,11 +483,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     figures, raw = measure(args.quick)
     m = raw["machine"]
-    print(f"opnav benchmark ({'quick' if args.quick else 'full'}): {m['cpus']} CPUs, load average {m['load_avg'][0]:.2f} -> {m['load_avg_end'][0]:.2f}")
+    print(
+        f"opnav benchmark ({'quick' if args.quick else 'full'}): {m['cpus']} CPUs, load average "
+        f"{m['load_avg'][0]:.2f} -> {m['load_avg_end'][0]:.2f}"
+    )
     for f in figures:
         print(f.line())
     missed = [f.key for f in figures if f.ok is False]
-    print(f"{sum(f.ok is True for f in figures)} targets met, {len(missed)} missed" + (f": {', '.join(missed)}" if missed else ""))
+    print(
+        f"{sum(f.ok is True for f in figures)} targets met, {len(missed)} missed"
+        + (f": {', '.join(missed)}" if missed else "")
+    )
     if args.json:
         records.write_json(args.json, {"figures": [asdict(f) for f in figures], "raw": _finite(raw)})
     return 0

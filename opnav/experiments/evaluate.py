@@ -99,7 +99,11 @@ def evaluate(
     """
     resolved = cfg.resolve(data, registry)
     world_options = resolved.components["world"][1]
-    grid = read_map_file(world_file, world_options.map_resolution).grid if Path(world_file).suffix.lower() in MAP_SUFFIXES else None
+    grid = (
+        read_map_file(world_file, world_options.map_resolution).grid
+        if Path(world_file).suffix.lower() in MAP_SUFFIXES
+        else None
+    )
     if scen is not None:
         if grid is None:
             raise OpnavError(f"--scen needs a map world file ({', '.join(MAP_SUFFIXES)}), got {world_file}")
@@ -156,7 +160,12 @@ def _run_task(
         optimal = optimal_length(comp.world)
         proc = resolved.run.procedure
         ep = run_episode(
-            comp, task.index, learn=False, selector=comp.evaluation_selector, stuck_window=proc.stuck_window, stuck_radius=proc.stuck_radius
+            comp,
+            task.index,
+            learn=False,
+            selector=comp.evaluation_selector,
+            stuck_window=proc.stuck_window,
+            stuck_radius=proc.stuck_radius,
         )
     finally:
         comp.world.close()
@@ -176,7 +185,9 @@ def _load_policy(learner: LearningCore, name: str, checkpoint: dict | None, run_
         return
     if checkpoint is None:
         if run_dir is None:
-            raise OpnavError(f"learner '{name}' learns: evaluate a trained run (opnav eval RUN_DIR ...) or a controller such as apf")
+            raise OpnavError(
+                f"learner '{name}' learns: evaluate a trained run (opnav eval RUN_DIR ...) or a controller such as apf"
+            )
         raise OpnavError(f"{run_dir}: no checkpoint.npz to load into learner '{name}' (did the run finish?)")
     try:
         learner.load_state_dict(checkpoint)
@@ -214,8 +225,15 @@ def print_report(report: dict[str, Any], console: Console) -> None:
     m = report["mean"]
     table.add_section()
     table.add_row(
-        f"mean of {len(report['episodes'])}", "", "", num(m["success"], ".2f"), num(m["collisions"], ".1f"), num(m["steps"], ".0f"),
-        num(m["path_length"], ".2f"), num(m["optimal_length"], ".2f"), num(m["spl"], ".3f"),
+        f"mean of {len(report['episodes'])}",
+        "",
+        "",
+        num(m["success"], ".2f"),
+        num(m["collisions"], ".1f"),
+        num(m["steps"], ".0f"),
+        num(m["path_length"], ".2f"),
+        num(m["optimal_length"], ".2f"),
+        num(m["spl"], ".3f"),
     )
     console.print(table)
     for s in report["skipped"]:

@@ -90,7 +90,14 @@ def evaluate_policy(registry: Registry, variant: str, world: str, seed: int, che
     comp = build(resolved, registry)
     comp.learner.load_state_dict(checkpoint)
     proc = resolved.run.procedure
-    ep = run_episode(comp, 1, learn=False, selector=comp.evaluation_selector, stuck_window=proc.stuck_window, stuck_radius=proc.stuck_radius)
+    ep = run_episode(
+        comp,
+        1,
+        learn=False,
+        selector=comp.evaluation_selector,
+        stuck_window=proc.stuck_window,
+        stuck_radius=proc.stuck_radius,
+    )
     metrics = episode_metrics(ep.stats, comp.world.max_steps, optimal_length(comp.world))
     return {**metrics, "trajectory": ep.trajectory}
 
@@ -107,7 +114,9 @@ def representative_seed(runs: dict[int, Finished]) -> int:
     return totals[(len(totals) - 1) // 2][1]
 
 
-def reproduce(registry: Registry, seeds: Sequence[int], backend: Backend, episodes: int = 20, progress=lambda: None) -> Results:
+def reproduce(
+    registry: Registry, seeds: Sequence[int], backend: Backend, episodes: int = 20, progress=lambda: None
+) -> Results:
     t0 = time.perf_counter()
     todo = tasks(registry, seeds, episodes)
     collect = _Collect(progress)
@@ -163,9 +172,15 @@ def statistics_of(r: Results) -> dict[str, Any]:
         first = [statistics.mean(e.steps for e in _train_eps(f)[:5]) for f in runs]
         last = [statistics.mean(e.steps for e in _train_eps(f)[-5:]) for f in runs]
         late_success = [statistics.mean(e.reached for e in _train_eps(f)[-5:]) for f in runs]
-        ent = {k: [_train_eps(f)[k - 1].extras.get("entropy") for f in runs] for k in (1, 10, 15, 20) if k <= len(_train_eps(runs[0]))}
+        ent = {
+            k: [_train_eps(f)[k - 1].extras.get("entropy") for f in runs]
+            for k in (1, 10, 15, 20)
+            if k <= len(_train_eps(runs[0]))
+        }
         evals = [f.summary["evaluation"] for f in runs]
-        last_rounds = [episode_metrics(_train_eps(f)[-1], 1000, f.summary["evaluation"]["optimal_length"]) for f in runs]
+        last_rounds = [
+            episode_metrics(_train_eps(f)[-1], 1000, f.summary["evaluation"]["optimal_length"]) for f in runs
+        ]
         settled = [f.summary["training"].get("rounds_to_converge_success") for f in runs]
         out[v] = {
             "steps_rounds_1_5": _stat(first),
@@ -182,10 +197,28 @@ def statistics_of(r: Results) -> dict[str, Any]:
             "last_round_smoothness": _stat([m["smoothness"] for m in last_rounds if m["success"]]),
             "optimal_length": evals[0]["optimal_length"],
             "transfer_success": {w: sum(r.transfer[(v, w, s)]["success"] for s in r.seeds) for w in TRANSFER_WORLDS},
-            "dense_success_rounds_16_20": _stat([statistics.mean(e.reached for e in _train_eps(f)[-5:]) for f in dense]),
+            "dense_success_rounds_16_20": _stat(
+                [statistics.mean(e.reached for e in _train_eps(f)[-5:]) for f in dense]
+            ),
             "dense_greedy_success": sum(f.summary["evaluation"]["success"] for f in dense),
         }
-    out["apf"] = {w: {k: a[k] for k in ("success", "stuck", "collisions", "path_length", "optimal_length", "length_ratio", "spl", "smoothness", "steps")} for w, a in r.apf.items()}
+    out["apf"] = {
+        w: {
+            k: a[k]
+            for k in (
+                "success",
+                "stuck",
+                "collisions",
+                "path_length",
+                "optimal_length",
+                "length_ratio",
+                "spl",
+                "smoothness",
+                "steps",
+            )
+        }
+        for w, a in r.apf.items()
+    }
     return out
 
 
@@ -203,23 +236,34 @@ def write_figures(r: Results, registry: Registry, out: Path) -> dict[str, str]:
     require_matplotlib()
     curves = {v: [_records(r.trained[(v, "paper", s)]) for s in r.seeds] for v in VARIANTS}
     files: dict[str, bytes] = {
-        "fig5a-steps-per-round.png": figures.band_per_round(curves, "steps", "Fig. 5(a): steps per round (mean, 95% CI)", "steps"),
+        "fig5a-steps-per-round.png": figures.band_per_round(
+            curves, "steps", "Fig. 5(a): steps per round (mean, 95% CI)", "steps"
+        ),
         "fig5b-ending-step.png": figures.ending_steps(curves),
-        "fig6-entropy.png": figures.band_per_round(curves, "entropy", "Fig. 6: entropy of the states met (mean, 95% CI)", "entropy (bits)"),
+        "fig6-entropy.png": figures.band_per_round(
+            curves, "entropy", "Fig. 6: entropy of the states met (mean, 95% CI)", "entropy (bits)"
+        ),
     }
     worlds = {w: _world(registry, w) for w in (*TRAIN_WORLDS, *TRANSFER_WORLDS)}
     for v in VARIANTS:
         seed = r.representative[v]
         f = r.trained[(v, "paper", seed)]
-        files[f"fig7-{v}.png"] = figures.paths_on_worlds([
-            (f"{v}, seed {seed}: first round", worlds["paper"], f.trajectories["first"]),
-            (f"{v}, seed {seed}: last round", worlds["paper"], f.trajectories["last"]),
-            (f"{v}, seed {seed}: greedy episode", worlds["paper"], f.trajectories["eval"]),
-        ])
-        files[f"fig8-{v}.png"] = figures.paths_on_worlds(
-            [(f"{v}, seed {seed}: saved policy on {w}", worlds[w], r.transfer[(v, w, seed)]["trajectory"]) for w in TRANSFER_WORLDS]
+        files[f"fig7-{v}.png"] = figures.paths_on_worlds(
+            [
+                (f"{v}, seed {seed}: first round", worlds["paper"], f.trajectories["first"]),
+                (f"{v}, seed {seed}: last round", worlds["paper"], f.trajectories["last"]),
+                (f"{v}, seed {seed}: greedy episode", worlds["paper"], f.trajectories["eval"]),
+            ]
         )
-    files["fig9-apf.png"] = figures.paths_on_worlds([(f"APF on {w}", worlds[w], r.apf[w]["trajectory"]) for w in APF_WORLDS])
+        files[f"fig8-{v}.png"] = figures.paths_on_worlds(
+            [
+                (f"{v}, seed {seed}: saved policy on {w}", worlds[w], r.transfer[(v, w, seed)]["trajectory"])
+                for w in TRANSFER_WORLDS
+            ]
+        )
+    files["fig9-apf.png"] = figures.paths_on_worlds(
+        [(f"APF on {w}", worlds[w], r.apf[w]["trajectory"]) for w in APF_WORLDS]
+    )
     out.mkdir(parents=True, exist_ok=True)
     for name, data in files.items():
         records.write_atomic(out / name, data)
@@ -244,7 +288,10 @@ def claims(stats: dict[str, Any], n: int) -> list[tuple[str, str, str, str]]:
     def fell(a: dict, b: dict) -> bool:
         return a["ci_high"] is not None and b["ci_low"] is not None and b["ci_high"] < a["ci_low"]
 
-    learn_ok = p["success_rounds_16_20"]["mean"] >= 0.8 and p["steps_rounds_16_20"]["mean"] < 0.5 * p["steps_rounds_1_5"]["mean"]
+    learn_ok = (
+        p["success_rounds_16_20"]["mean"] >= 0.8
+        and p["steps_rounds_16_20"]["mean"] < 0.5 * p["steps_rounds_1_5"]["mean"]
+    )
     learn_partly = fell(p["steps_rounds_1_5"], p["steps_rounds_16_20"])
     h = p["entropy_round"]
     entropy_fell = fell(h[1], h[20]) if 20 in h else False
@@ -254,50 +301,89 @@ def claims(stats: dict[str, Any], n: int) -> list[tuple[str, str, str, str]]:
     transfer_some = min(p["transfer_success"].values()) >= 0.25 * n
     smooth = p["last_round_smoothness"]["mean"]
     apf_paper = apf["paper"]
-    shorter = p["last_round_length_ratio"]["mean"] is not None and apf_paper["length_ratio"] is not None and p["last_round_length_ratio"]["mean"] < apf_paper["length_ratio"]
+    shorter = (
+        p["last_round_length_ratio"]["mean"] is not None
+        and apf_paper["length_ratio"] is not None
+        and p["last_round_length_ratio"]["mean"] < apf_paper["length_ratio"]
+    )
     smoother = smooth is not None and apf_paper["smoothness"] is not None and smooth < apf_paper["smoothness"]
     apf_trapped = apf["dense"]["stuck"] and not apf["dense"]["success"]
     learner_dense = p["dense_greedy_success"] >= 0.8 * n
     return [
         (
-            "Learns quickly: faster after 10 rounds, successful navigation needs few steps after 15 (Sec. IV-B, Fig. 5)",
-            both(lambda x: f"steps, rounds 1-5 {_fmt(x['steps_rounds_1_5'], 0)} -> rounds 16-20 {_fmt(x['steps_rounds_16_20'], 0)}; "
-                 f"rounds 16-20 reaching the goal {_fmt(x['success_rounds_16_20'], 0, pct=True)}; seeds where every round from some round on reaches it: {x['seeds_settled']}/{n}"),
+            "Learns quickly: faster after 10 rounds, successful navigation needs few steps after 15 (Sec. IV-B, Fig. "
+            "5)",
+            both(
+                lambda x: (
+                    f"steps, rounds 1-5 {_fmt(x['steps_rounds_1_5'], 0)} -> rounds 16-20 "
+                    f"{_fmt(x['steps_rounds_16_20'], 0)}; "
+                    f"rounds 16-20 reaching the goal {_fmt(x['success_rounds_16_20'], 0, pct=True)}; seeds where "
+                    f"every round from some round on reaches it: {x['seeds_settled']}/{n}"
+                )
+            ),
             verdict(learn_ok, learn_partly),
-            "The evaluation signal rewards keeping away from obstacles more than approaching the goal, and gives nothing for arriving (docs/paper-mapping.md).",
+            "The evaluation signal rewards keeping away from obstacles more than approaching the goal, and gives "
+            "nothing for arriving (docs/paper-mapping.md).",
         ),
         (
             "Entropy falls from its maximum to a minimum and no longer changes after 15 rounds (Fig. 6, Theorem 2)",
-            both(lambda x: ", ".join(f"round {k} {_fmt(v)}" for k, v in x["entropy_round"].items()) + " bits (maximum log2(5) = 2.32)"),
+            both(
+                lambda x: (
+                    ", ".join(f"round {k} {_fmt(v)}" for k, v in x["entropy_round"].items())
+                    + " bits (maximum log2(5) = 2.32)"
+                )
+            ),
             verdict(entropy_fell and entropy_flat, entropy_fell),
-            "It falls because the temperature falls while Q differences exist (mostly from collision penalties): it measures how deterministic the policy has become, not whether it navigates.",
+            "It falls because the temperature falls while Q differences exist (mostly from collision penalties): it "
+            "measures how deterministic the policy has become, not whether it navigates.",
         ),
         (
             "The final path is collision-free and near-optimal (Fig. 7(b), conclusion 2)",
-            both(lambda x: f"greedy episode reaches the goal without collision in {x['greedy_success_no_collision']}/{n} seeds ({x['greedy_stuck']} stuck); "
-                 f"last training round reaches it in {x['last_round_success']}/{n} ({x['last_round_clean']} without collision), collisions {_fmt(x['last_round_collisions'], 1)}, "
-                 f"length ratio {_fmt(x['last_round_length_ratio'])} (optimal {x['optimal_length']:.2f} m)"),
+            both(
+                lambda x: (
+                    f"greedy episode reaches the goal without collision in {x['greedy_success_no_collision']}/{n} "
+                    f"seeds ({x['greedy_stuck']} stuck); "
+                    f"last training round reaches it in {x['last_round_success']}/{n} ({x['last_round_clean']} "
+                    f"without collision), collisions {_fmt(x['last_round_collisions'], 1)}, "
+                    f"length ratio {_fmt(x['last_round_length_ratio'])} (optimal {x['optimal_length']:.2f} m)"
+                )
+            ),
             verdict(greedy_ok, p["greedy_success_no_collision"] + p["last_round_clean"] > 0),
-            "Table I states alias many places; a greedy policy repeats a blocked move forever, and the Boltzmann rounds that do arrive wander and collide.",
+            "Table I states alias many places; a greedy policy repeats a blocked move forever, and the Boltzmann "
+            "rounds that do arrive wander and collide.",
         ),
         (
             "The saved policy transfers to changed worlds (Fig. 8)",
-            both(lambda x: ", ".join(f"{w}: {k}/{n}" for w, k in x["transfer_success"].items()) + " greedy episodes reach the goal"),
+            both(
+                lambda x: (
+                    ", ".join(f"{w}: {k}/{n}" for w, k in x["transfer_success"].items())
+                    + " greedy episodes reach the goal"
+                )
+            ),
             verdict(transfer_ok, transfer_some),
             "A policy that does not navigate the training world has nothing to transfer.",
         ),
         (
             "Smoother and shorter than the artificial potential field (Fig. 7(b) vs Fig. 9(a))",
-            f"APF on the paper world: {'reached' if apf_paper['success'] else 'not reached'}, length ratio {_num(apf_paper['length_ratio'])}, "
-            f"smoothness {_num(apf_paper['smoothness'], 1)} rad; paper method's successful last rounds: length ratio {_fmt(p['last_round_length_ratio'])}, "
+            f"APF on the paper world: {'reached' if apf_paper['success'] else 'not reached'}, length ratio "
+            f"{_num(apf_paper['length_ratio'])}, "
+            f"smoothness {_num(apf_paper['smoothness'], 1)} rad; paper method's successful last rounds: length ratio "
+            f"{_fmt(p['last_round_length_ratio'])}, "
             f"smoothness {_fmt(p['last_round_smoothness'], 1)} rad",
             verdict(shorter and smoother, shorter or smoother),
-            "APF swings (Fig. 9(a)) but heads for the goal; the learner's successful rounds are random walks biased away from obstacles.",
+            "APF swings (Fig. 9(a)) but heads for the goal; the learner's successful rounds are random walks biased "
+            "away from obstacles.",
         ),
         (
             "APF is trapped among dense obstacles; the learner is not (Fig. 9(b))",
-            f"APF on the dense world: {'stuck' if apf['dense']['stuck'] else 'not stuck'}, {'reached' if apf['dense']['success'] else 'not reached'}; "
-            + both(lambda x: f"trained on the dense world, greedy reaches the goal in {x['dense_greedy_success']}/{n}, rounds 16-20 {_fmt(x['dense_success_rounds_16_20'], 0, pct=True)}"),
+            f"APF on the dense world: {'stuck' if apf['dense']['stuck'] else 'not stuck'}, "
+            f"{'reached' if apf['dense']['success'] else 'not reached'}; "
+            + both(
+                lambda x: (
+                    f"trained on the dense world, greedy reaches the goal in {x['dense_greedy_success']}/{n}, rounds "
+                    f"16-20 {_fmt(x['dense_success_rounds_16_20'], 0, pct=True)}"
+                )
+            ),
             verdict(apf_trapped and learner_dense, apf_trapped),
             "The APF half holds; the learner does not reach the goal there either, so it is not better off.",
         ),
@@ -306,7 +392,9 @@ def claims(stats: dict[str, Any], n: int) -> list[tuple[str, str, str, str]]:
 
 def markdown(r: Results, stats: dict[str, Any], figure_dir: str) -> str:
     n = len(r.seeds)
-    rows = "\n".join(f"| {c} | {m} | **{v}** | {w if v != 'yes' else 'as the paper reports'} |" for c, m, v, w in claims(stats, n))
+    rows = "\n".join(
+        f"| {c} | {m} | **{v}** | {w if v != 'yes' else 'as the paper reports'} |" for c, m, v, w in claims(stats, n)
+    )
     fig = lambda name: f"{figure_dir}/{name}"  # noqa: E731
     rep = ", ".join(f"{v}: seed {s}" for v, s in r.representative.items())
     return f"""# Reproducing the paper's experiments
@@ -366,7 +454,9 @@ def write_all(r: Results, registry: Registry, out: Path, doc: Path | None) -> li
         "representative": r.representative,
         "statistics": stats,
         "runs": {f"{v}|{w}|{s}": {"summary": f.summary, "episodes": _records(f)} for (v, w, s), f in r.trained.items()},
-        "transfer": {f"{v}|{w}|{s}": {k: x for k, x in t.items() if k != "trajectory"} for (v, w, s), t in r.transfer.items()},
+        "transfer": {
+            f"{v}|{w}|{s}": {k: x for k, x in t.items() if k != "trajectory"} for (v, w, s), t in r.transfer.items()
+        },
     }
     records.write_json(out / "results.json", _finite(data))
     doc = doc or out / "reproduction.md"

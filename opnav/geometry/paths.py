@@ -70,9 +70,7 @@ def _grid_cell(grid: np.ndarray, cell: Sequence[int], label: str) -> tuple[int, 
     return x, y
 
 
-def grid_shortest_path(
-    passable: np.ndarray, start: Sequence[int], goal: Sequence[int]
-) -> PathResult:
+def grid_shortest_path(passable: np.ndarray, start: Sequence[int], goal: Sequence[int]) -> PathResult:
     """Shortest 8-connected path on a grid, by A* with the octile-distance heuristic.
 
     `passable[y, x]` is True for free cells; `start` and `goal` are (x=column, y=row) as
@@ -105,9 +103,7 @@ def grid_shortest_path(
     target = (gy + 1) * stride + gx + 1
     orthogonal = (1, -1, stride, -stride)
     # Each diagonal step with the two orthogonal steps it cuts past.
-    diagonal = tuple(
-        (ox + oy, ox, oy) for ox in (1, -1) for oy in (stride, -stride)
-    )
+    diagonal = tuple((ox + oy, ox, oy) for ox in (1, -1) for oy in (stride, -stride))
 
     size = len(free)
     cost = [math.inf] * size
@@ -147,9 +143,7 @@ def grid_shortest_path(
         cells.append(parent[cells[-1]])
     cells.reverse()
     path = tuple((c % stride - 1, c // stride - 1) for c in cells)
-    diagonal_moves = sum(
-        1 for a, b in zip(path, path[1:]) if a[0] != b[0] and a[1] != b[1]
-    )
+    diagonal_moves = sum(1 for a, b in zip(path, path[1:]) if a[0] != b[0] and a[1] != b[1])
     length = (len(path) - 1 - diagonal_moves) + SQRT2 * diagonal_moves
     return PathResult(length=length, path=path)
 
@@ -227,9 +221,7 @@ def _check_simple(poly: np.ndarray, index: int, eps: float) -> None:
     )
     bad = np.flatnonzero(crossing | (gap <= eps))
     if len(bad):
-        raise WorldError(
-            f"obstacle {index} intersects itself (edges {i[bad[0]]} and {j[bad[0]]} meet)"
-        )
+        raise WorldError(f"obstacle {index} intersects itself (edges {i[bad[0]]} and {j[bad[0]]} meet)")
 
 
 def _in_triangle(q: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, eps: float) -> bool:
@@ -253,11 +245,7 @@ def _triangulate(poly: np.ndarray, index: int, eps: float) -> list[list[int]]:
             # pieces could no longer be told from the outline. Another ear always exists.
             if _turn_sine(poly[a], poly[b], poly[c]) <= 1e-12:
                 continue
-            if any(
-                _in_triangle(poly[q], poly[a], poly[b], poly[c], eps)
-                for q in remaining
-                if q not in (a, b, c)
-            ):
+            if any(_in_triangle(poly[q], poly[a], poly[b], poly[c], eps) for q in remaining if q not in (a, b, c)):
                 continue
             triangles.append([a, b, c])
             del remaining[t]
@@ -303,10 +291,7 @@ def _merge_pair(poly: np.ndarray, p: list[int], q: list[int]) -> list[int] | Non
     q_from_a = q[tq:] + q[:tq]  # a ... b
     union = p_from_b + q_from_a[1:-1]
     n = len(union)
-    if all(
-        _turn_sine(poly[union[i - 1]], poly[union[i]], poly[union[(i + 1) % n]]) >= -1e-12
-        for i in range(n)
-    ):
+    if all(_turn_sine(poly[union[i - 1]], poly[union[i]], poly[union[(i + 1) % n]]) >= -1e-12 for i in range(n)):
         return union
     return None
 
@@ -448,9 +433,7 @@ class _VisibilityGraph:
         side = direction[:, None, 0] * rel[..., 1] - direction[:, None, 1] * rel[..., 0]
         return (side >= -self.eps).all(axis=1) | (side <= self.eps).all(axis=1)
 
-    def _clear(
-        self, a: np.ndarray, b: np.ndarray, direction: np.ndarray, length: np.ndarray
-    ) -> np.ndarray:
+    def _clear(self, a: np.ndarray, b: np.ndarray, direction: np.ndarray, length: np.ndarray) -> np.ndarray:
         """Whether each segment a -> b[t] misses the interior of every inflated piece.
 
         Separating-axis test against each convex piece: the segment is clear of a piece
@@ -543,8 +526,10 @@ def polygon_shortest_path(
 
     polygons = [_clean_polygon(poly, i, eps) for i, poly in enumerate(obstacles)]
     pieces = _inflate(polygons, r, segments, eps)
-    points = [_free_point(p, label, inner, r, polygons, pieces, segments, eps)
-              for label, p in (("start", start), ("goal", goal))]
+    points = [
+        _free_point(p, label, inner, r, polygons, pieces, segments, eps)
+        for label, p in (("start", start), ("goal", goal))
+    ]
     if math.dist(points[0], points[1]) <= eps:
         return PathResult(length=0.0, path=((float(points[0][0]), float(points[0][1])),))
 
@@ -608,15 +593,13 @@ def _graph_nodes(
     wedge_lists: list[list[np.ndarray]] = [[], []]
     for p, count in enumerate(pieces.counts):
         hull = pieces.vertices[p, :count]
-        depth = (
-            np.einsum("pij,vj->vpi", pieces.normals, hull) - pieces.offsets[None]
-        ).max(axis=2)  # (V, P): negative when strictly inside that piece
+        depth = (np.einsum("pij,vj->vpi", pieces.normals, hull) - pieces.offsets[None]).max(
+            axis=2
+        )  # (V, P): negative when strictly inside that piece
         buried = (depth < -eps).any(axis=1)
         for v in range(count):
             x, y = hull[v]
-            if buried[v] or not (
-                inner[0] - eps <= x <= inner[2] + eps and inner[1] - eps <= y <= inner[3] + eps
-            ):
+            if buried[v] or not (inner[0] - eps <= x <= inner[2] + eps and inner[1] - eps <= y <= inner[3] + eps):
                 continue
             # Rounding makes the key for vertices computed along different pieces equal.
             key = (round(x, 9), round(y, 9))

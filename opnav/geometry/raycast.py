@@ -135,9 +135,20 @@ class RayCaster:
     def cast_many(self, xs: np.ndarray, ys: np.ndarray, angles: np.ndarray, max_range: float) -> np.ndarray:
         """`cast` for many robots at once: row k from (xs[k], ys[k]) along angles[k]."""
         if self.kernel is None:
-            return np.array([self.cast(float(x), float(y), a, max_range) for x, y, a in zip(xs, ys, angles)]).reshape(angles.shape)
+            return np.array([self.cast(float(x), float(y), a, max_range) for x, y, a in zip(xs, ys, angles)]).reshape(
+                angles.shape
+            )
         out = np.empty(angles.shape)
         s = self.s
-        self.kernel(np.ascontiguousarray(xs, float), np.ascontiguousarray(ys, float), np.ascontiguousarray(angles, float),
-                    float(max_range), s.ax, s.ay, s.dx, s.dy, out)
+        self.kernel(
+            np.ascontiguousarray(xs, float),
+            np.ascontiguousarray(ys, float),
+            np.ascontiguousarray(angles, float),
+            float(max_range),
+            s.ax,
+            s.ay,
+            s.dx,
+            s.dy,
+            out,
+        )
         return out

@@ -93,7 +93,12 @@ class OccupancyGrid:
         """The occupied cells as merged counter-clockwise rectangles in the arena frame."""
         res, top = self.resolution, self.height
         return tuple(
-            ((c0 * res, (top - r1) * res), (c1 * res, (top - r1) * res), (c1 * res, (top - r0) * res), (c0 * res, (top - r0) * res))
+            (
+                (c0 * res, (top - r1) * res),
+                (c1 * res, (top - r1) * res),
+                (c1 * res, (top - r0) * res),
+                (c0 * res, (top - r0) * res),
+            )
             for c0, r0, c1, r1 in merge_rectangles(self.occupied)
         )
 
@@ -132,7 +137,12 @@ def merge_rectangles(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
 
 
 def shortest_path(
-    grid: OccupancyGrid, radius: float, start: Sequence[float], goal: Sequence[float], *, max_cells: int = ORACLE_MAX_CELLS
+    grid: OccupancyGrid,
+    radius: float,
+    start: Sequence[float],
+    goal: Sequence[float],
+    *,
+    max_cells: int = ORACLE_MAX_CELLS,
 ) -> PathResult:
     """Shortest path of a disc of `radius` from `start` to `goal` (arena frame, metres).
 
@@ -159,7 +169,11 @@ def shortest_path(
     found = grid_shortest_path(~blocked, cells[0], cells[1])
     if not found.reachable:
         return UNREACHABLE
-    points = [tuple(map(float, start)), *(((c + 0.5) * h, (r + 0.5) * h) for c, r in found.path[1:-1]), tuple(map(float, goal))]
+    points = [
+        tuple(map(float, start)),
+        *(((c + 0.5) * h, (r + 0.5) * h) for c, r in found.path[1:-1]),
+        tuple(map(float, goal)),
+    ]
     path = _shortcut(points, blocked, h)
     return PathResult(length=path_length(path), path=tuple(path))
 
@@ -226,7 +240,10 @@ def _free_cell(blocked: np.ndarray, point: Sequence[float], h: float, label: str
         if not blocked[r, c]
     ]
     if not near:
-        raise WorldError(f"oracle: {label} ({x:g}, {y:g}) m is closer than the robot radius to an obstacle on the {h:g} m oracle grid")
+        raise WorldError(
+            f"oracle: {label} ({x:g}, {y:g}) m is closer than the robot radius to an obstacle on the {h:g} m oracle "
+            "grid"
+        )
     _, c, r = min(near)
     return c, r
 

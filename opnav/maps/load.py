@@ -28,7 +28,11 @@ def load_scenario(
     """
     path = Path(name_or_path)
     if path.suffix.lower() in MAP_SUFFIXES:
-        return load_grid_scenario(path, resolution=map_resolution, scen=scen, scen_index=scen_index, start=start, goal=goal)
+        return load_grid_scenario(
+            path, resolution=map_resolution, scen=scen, scen_index=scen_index, start=start, goal=goal
+        )
     if map_resolution is not None or scen is not None:
-        raise WorldError(f"world.map_resolution and world.scen are for map files (.yaml, .yml, .map), not for '{name_or_path}'")
+        raise WorldError(
+            f"world.map_resolution and world.scen are for map files (.yaml, .yml, .map), not for '{name_or_path}'"
+        )
     return read_polygon_file(name_or_path)

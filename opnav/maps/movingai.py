@@ -122,9 +122,7 @@ def read_map(path: str | os.PathLike[str]) -> GridMap:
     while rows and not rows[-1].strip():
         rows.pop()
     if len(rows) < height:
-        raise WorldError(
-            f"{path}:{4 + len(rows) + 1}: expected {height} map rows, the file ends after {len(rows)}"
-        )
+        raise WorldError(f"{path}:{4 + len(rows) + 1}: expected {height} map rows, the file ends after {len(rows)}")
     if len(rows) > height:
         raise WorldError(f"{path}:{4 + height + 1}: expected {height} map rows, found more")
 
@@ -138,9 +136,7 @@ def read_map(path: str | os.PathLike[str]) -> GridMap:
         unknown = sorted(set(row) - PASSABLE - BLOCKED)
         if unknown:
             column = min(row.index(ch) for ch in unknown)
-            raise WorldError(
-                f"{path}:{lineno}: unknown terrain character {row[column]!r} in column {column}"
-            )
+            raise WorldError(f"{path}:{lineno}: unknown terrain character {row[column]!r} in column {column}")
         passable[y] = [ch in PASSABLE for ch in row]
     passable.setflags(write=False)
     return GridMap(passable=passable, name=Path(path).name)
@@ -160,9 +156,7 @@ def _scen_length(path: str | os.PathLike[str], lineno: int, text: str) -> float:
     except ValueError:
         value = math.nan
     if not (0.0 <= value < math.inf):
-        raise WorldError(
-            f"{path}:{lineno}: optimal length must be a finite non-negative number, got {text!r}"
-        )
+        raise WorldError(f"{path}:{lineno}: optimal length must be a finite non-negative number, got {text!r}")
     return value
 
 
@@ -186,9 +180,7 @@ def read_scen(path: str | os.PathLike[str]) -> list[Scenario]:
             continue
         fields = [f.strip() for f in line.rstrip("\r\n").split("\t")]
         if len(fields) != _SCEN_FIELDS:
-            raise WorldError(
-                f"{path}:{lineno}: expected {_SCEN_FIELDS} tab-separated fields, got {len(fields)}"
-            )
+            raise WorldError(f"{path}:{lineno}: expected {_SCEN_FIELDS} tab-separated fields, got {len(fields)}")
         bucket_s, map_name, width_s, height_s, sx_s, sy_s, gx_s, gy_s, length_s = fields
         bucket = _scen_int(path, lineno, "bucket", bucket_s)
         width = _scen_int(path, lineno, "map width", width_s)
@@ -197,9 +189,7 @@ def read_scen(path: str | os.PathLike[str]) -> list[Scenario]:
         goal = (_scen_int(path, lineno, "goal x", gx_s), _scen_int(path, lineno, "goal y", gy_s))
         for label, (x, y) in (("start", start), ("goal", goal)):
             if x >= width or y >= height:
-                raise WorldError(
-                    f"{path}:{lineno}: {label} ({x}, {y}) is outside the {width}x{height} map"
-                )
+                raise WorldError(f"{path}:{lineno}: {label} ({x}, {y}) is outside the {width}x{height} map")
         optimal = _scen_length(path, lineno, length_s)
         scenarios.append(Scenario(bucket, map_name, width, height, start, goal, optimal))
     return scenarios

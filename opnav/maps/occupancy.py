@@ -49,7 +49,8 @@ def scen_tasks(path: str | os.PathLike[str], grid: OccupancyGrid) -> list[tuple[
     for number, sc in enumerate(read_scen(path)):
         if (sc.width, sc.height) != (grid.width, grid.height):
             raise WorldError(
-                f"{path}: task {number} is for a {sc.width}x{sc.height} map, the world's grid is {grid.width}x{grid.height}"
+                f"{path}: task {number} is for a {sc.width}x{sc.height} map, the world's grid is "
+                f"{grid.width}x{grid.height}"
             )
         for label, (col, row) in (("start", sc.start), ("goal", sc.goal)):
             if grid.occupied[row, col]:
@@ -124,7 +125,9 @@ def read_map_file(path: str | os.PathLike[str], resolution: float | None = None)
     if path.suffix.lower() == ".map":
         return MapFile(movingai_grid(path, MOVINGAI_RESOLUTION if resolution is None else resolution))
     if resolution is not None:
-        raise WorldError(f"{path}: world.map_resolution is for MovingAI .map files; a ROS map's YAML gives its resolution")
+        raise WorldError(
+            f"{path}: world.map_resolution is for MovingAI .map files; a ROS map's YAML gives its resolution"
+        )
     ros = read_ros_map(path)
     grid = ros.grid
     start = None if ros.start is None else (*grid.to_arena(ros.start[:2]), ros.start[2])
@@ -164,5 +167,3 @@ def load_grid_scenario(
             raise WorldError(f"{source}: the map gives no {label}: set world.{label} (arena frame, m) or world.scen")
     heading = found.start[2] if found.start is not None else 0.0
     return grid_scenario(found.grid, name=path.stem, source=source, start=start, goal=goal, start_heading=heading)
-
-

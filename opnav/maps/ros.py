@@ -120,7 +120,9 @@ def read_ros_map(path: str | os.PathLike[str]) -> RosMap:
     )
 
 
-def classify(values: np.ndarray, maxval: int, *, negate: bool, occupied_thresh: float, free_thresh: float) -> np.ndarray:
+def classify(
+    values: np.ndarray, maxval: int, *, negate: bool, occupied_thresh: float, free_thresh: float
+) -> np.ndarray:
     """Each pixel's class by map_server's rule: occupancy p = (maxval - v) / maxval
     (v / maxval when negated); `OCCUPIED` when p > occupied_thresh, `FREE` when
     p < free_thresh, `UNKNOWN` otherwise."""
@@ -177,7 +179,8 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
         from PIL import Image
     except ImportError:
         raise WorldError(
-            f"{path}: reading {path.suffix or 'this'} map images needs Pillow (pip install pillow, or the opnav[maps] extra); PGM images need nothing"
+            f"{path}: reading {path.suffix or 'this'} map images needs Pillow (pip install pillow, or the opnav[maps] "
+            "extra); PGM images need nothing"
         ) from None
     try:
         with Image.open(path) as img:
@@ -222,12 +225,17 @@ def read_pgm(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
         dtype = np.dtype(np.uint8) if maxval < 256 else np.dtype(">u2")
         raster = data[pos + 1 : pos + 1 + count * dtype.itemsize]
         if len(raster) < count * dtype.itemsize:
-            raise WorldError(f"{path}: truncated PGM: {width}x{height} pixels need {count * dtype.itemsize} bytes, found {len(raster)}")
+            raise WorldError(
+                f"{path}: truncated PGM: {width}x{height} pixels need {count * dtype.itemsize} bytes, found "
+                f"{len(raster)}"
+            )
         values = np.frombuffer(raster, dtype=dtype).astype(np.uint16)
     else:
         text = re.sub(rb"#[^\n]*", b"", data[pos:]).split()
         if len(text) != count or not all(t.isdigit() for t in text):
-            raise WorldError(f"{path}: plain PGM: {width}x{height} pixels need {count} integer values, found {len(text)} tokens")
+            raise WorldError(
+                f"{path}: plain PGM: {width}x{height} pixels need {count} integer values, found {len(text)} tokens"
+            )
         values = np.array([int(t) for t in text], dtype=np.uint32)
     if values.max() > maxval:
         raise WorldError(f"{path}: PGM pixel value {int(values.max())} exceeds maxval {maxval}")
@@ -282,7 +290,10 @@ def parse_simple_yaml(text: str, source: str) -> dict[str, Any]:
         where = f"{source}:{lineno}"
         key, sep, value = line.partition(":")
         if line[0].isspace() or not sep or not _KEY.match(key) or not value.strip():
-            raise WorldError(f"{where}: only top-level `key: value` lines are understood without PyYAML (pip install pyyaml), got {raw.strip()!r}")
+            raise WorldError(
+                f"{where}: only top-level `key: value` lines are understood without PyYAML (pip install pyyaml), got "
+                f"{raw.strip()!r}"
+            )
         if key in out:
             raise WorldError(f"{where}: duplicate key '{key}'")
         value = value.strip()

@@ -62,7 +62,10 @@ def read_polygon_file(name_or_path: str) -> Scenario:
     else:
         shipped = resources.files(WORLDS) / f"{name_or_path}.toml"
         if not shipped.is_file():
-            raise WorldError(f"world.scenario: unknown scenario '{name_or_path}' (shipped: {', '.join(shipped_scenarios())}; or give a .toml or .json path)")
+            raise WorldError(
+                f"world.scenario: unknown scenario '{name_or_path}' (shipped: {', '.join(shipped_scenarios())}; or "
+                "give a .toml or .json path)"
+            )
         text, source = shipped.read_text(), f"scenario '{name_or_path}'"
     fmt, parse = ("JSON", json.loads) if path.suffix == ".json" else ("TOML", tomllib.loads)
     try:
@@ -81,7 +84,9 @@ def parse_scenario(data: dict, source: str) -> Scenario:
         if key not in data:
             raise WorldError(f"{source}: missing key '{key}'")
         value = data[key]
-        if n is not None and not (isinstance(value, list) and len(value) == n and all(isinstance(v, (int, float)) for v in value)):
+        if n is not None and not (
+            isinstance(value, list) and len(value) == n and all(isinstance(v, (int, float)) for v in value)
+        ):
             raise WorldError(f"{source}: '{key}' must be a list of {n} numbers (got {value!r})")
         return value
 
@@ -107,7 +112,9 @@ def parse_scenario(data: dict, source: str) -> Scenario:
             raise WorldError(f"{source}: obstacles[{i}] {problem}")
         for x, y in poly:
             if not (0 <= x <= w and 0 <= y <= h):
-                raise WorldError(f"{source}: obstacles[{i}] vertex ({x:g}, {y:g}) m lies outside the {w:g} x {h:g} m arena")
+                raise WorldError(
+                    f"{source}: obstacles[{i}] vertex ({x:g}, {y:g}) m lies outside the {w:g} x {h:g} m arena"
+                )
         obstacles.append(poly if signed_area(poly) > 0 else poly[::-1])
     return Scenario(
         name=str(data.get("name", source)),

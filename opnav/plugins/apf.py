@@ -58,10 +58,15 @@ class ApfConfig(ComponentConfig):
     repulsion: float = Field(
         0.5,
         ge=0,
-        description="repulsive gain k_rep, force units times m^2 (with the other defaults, one beam reading 0.5 m balances the full attraction k_att d*)",
+        description=(
+            "repulsive gain k_rep, force units times m^2 (with the other defaults, one beam reading 0.5 m "
+            "balances the full attraction k_att d*)"
+        ),
     )
     influence: float = Field(
-        1.0, gt=0, description="influence distance rho_0 in m from the robot's rim: beams reading rho_0 or more do not repel"
+        1.0,
+        gt=0,
+        description="influence distance rho_0 in m from the robot's rim: beams reading rho_0 or more do not repel",
     )
 
 
@@ -75,11 +80,17 @@ class ApfEscapeConfig(ApfConfig):
         "(keep it well below procedure.stuck_window, so the escape has time to carry the robot away)",
     )
     min_progress: float = Field(0.3, gt=0, description="m of goal distance that must be gained every `patience` steps")
-    follow_distance: float = Field(0.4, gt=0, description="m from the rim that wall-following keeps to the nearest obstacle")
-    leave_margin: float = Field(
-        0.2, ge=0, description="m: the escape ends once the goal is this much closer than it ever was in the stalled stretch"
+    follow_distance: float = Field(
+        0.4, gt=0, description="m from the rim that wall-following keeps to the nearest obstacle"
     )
-    max_escape_steps: int = Field(400, ge=1, description="steps: an escape that has not ended by then gives up and returns to the field")
+    leave_margin: float = Field(
+        0.2,
+        ge=0,
+        description="m: the escape ends once the goal is this much closer than it ever was in the stalled stretch",
+    )
+    max_escape_steps: int = Field(
+        400, ge=1, description="steps: an escape that has not ended by then gives up and returns to the field"
+    )
 
 
 def steer(actions: np.ndarray, direction: float) -> np.ndarray:
@@ -216,7 +227,9 @@ def opnav_register_learners():
             factory=build_apf,
             config=ApfConfig,
             selector="greedy",
-            summary="artificial potential field (Khatib): goal attraction + sonar repulsion, not trained (Fig. 9 baseline)",
+            summary=(
+                "artificial potential field (Khatib): goal attraction + sonar repulsion, not trained (Fig. 9 baseline)"
+            ),
         ),
         LearnerSpec(
             name="apf-escape",

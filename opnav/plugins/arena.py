@@ -21,9 +21,8 @@ from pydantic import Field
 from opnav.core.errors import WorldError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import BuildContext, RayCasting, World
-from opnav.core.types import Polygon
 from opnav.core.specs import ComponentConfig, WorldSpec
-from opnav.core.types import Pose, StepResult
+from opnav.core.types import Polygon, Pose, StepResult
 from opnav.geometry.paths import polygon_shortest_path
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.geometry.raycast import RayCaster, Segments
@@ -37,7 +36,11 @@ _ROBOT_CATEGORY = 0b10
 
 class ArenaConfig(ComponentConfig):
     scenario: str = Field(
-        "paper", description="shipped scenario name, path to a polygon TOML file, or a map: ROS .yaml/.yml or MovingAI .map (docs/interop.md)"
+        "paper",
+        description=(
+            "shipped scenario name, path to a polygon TOML file, or a map: ROS .yaml/.yml or MovingAI .map "
+            "(docs/interop.md)"
+        ),
     )
     robot_radius: float = Field(0.25, gt=0, description="robot disc radius in m (paper figures: ~0.5 m across)")
     step_length: float = Field(0.1, gt=0, description="distance moved per action in m (Sec. III-B)")
@@ -48,13 +51,24 @@ class ArenaConfig(ComponentConfig):
     )
     goal_radius: float = Field(0.3, gt=0, description="the goal is reached when the robot centre is this close (m)")
     max_steps: int = Field(1000, ge=1, description="round budget in steps (see docs/paper-mapping.md)")
-    start: tuple[float, float] | None = Field(None, description="override the scenario's start (m; for maps, arena frame: lower-left corner at 0, 0)")
-    goal: tuple[float, float] | None = Field(None, description="override the scenario's goal (m; for maps, arena frame)")
+    start: tuple[float, float] | None = Field(
+        None, description="override the scenario's start (m; for maps, arena frame: lower-left corner at 0, 0)"
+    )
+    goal: tuple[float, float] | None = Field(
+        None, description="override the scenario's goal (m; for maps, arena frame)"
+    )
     start_heading_deg: float | None = Field(None, description="override the scenario's start heading (degrees)")
     map_resolution: float | None = Field(
-        None, gt=0, description="metres per cell of a MovingAI .map world (default 1.0, so one-cell doors fit the robot); ROS maps give theirs"
+        None,
+        gt=0,
+        description=(
+            "metres per cell of a MovingAI .map world (default 1.0, so one-cell doors fit the robot); ROS "
+            "maps give theirs"
+        ),
     )
-    scen: str | None = Field(None, description="MovingAI .scen file: its task scen_index gives the start and goal cells of a map world")
+    scen: str | None = Field(
+        None, description="MovingAI .scen file: its task scen_index gives the start and goal cells of a map world"
+    )
     scen_index: int = Field(0, ge=0, description="task of `scen`, 0 = its first task line")
 
 
@@ -72,7 +86,9 @@ class Arena(World, RayCasting):
         self.bounds = (0.0, 0.0, w, h)
         self.obstacles = scenario.obstacles
         sx, sy = config.start or scenario.start
-        heading = math.radians(config.start_heading_deg) if config.start_heading_deg is not None else scenario.start_heading
+        heading = (
+            math.radians(config.start_heading_deg) if config.start_heading_deg is not None else scenario.start_heading
+        )
         self.start = Pose(float(sx), float(sy), heading)
         self.goal = tuple(float(v) for v in (config.goal or scenario.goal))
         self._check_free("start", (self.start.x, self.start.y))
@@ -99,10 +115,14 @@ class Arena(World, RayCasting):
         x0, y0, x1, y1 = self.bounds
         r = self.robot_radius
         if not (x0 + r <= p[0] <= x1 - r and y0 + r <= p[1] <= y1 - r):
-            raise WorldError(f"world: {what} ({p[0]:g}, {p[1]:g}) m is outside the arena (or within one robot radius of its wall)")
+            raise WorldError(
+                f"world: {what} ({p[0]:g}, {p[1]:g}) m is outside the arena (or within one robot radius of its wall)"
+            )
         for i, poly in enumerate(self.obstacles):
             if distance_to_polygon(p, poly) < r:
-                raise WorldError(f"world: {what} ({p[0]:g}, {p[1]:g}) m is inside obstacle {i} (for a robot of radius {r:g} m)")
+                raise WorldError(
+                    f"world: {what} ({p[0]:g}, {p[1]:g}) m is inside obstacle {i} (for a robot of radius {r:g} m)"
+                )
 
     def _build_space(self) -> None:
         static = self.space.static_body
@@ -110,7 +130,9 @@ class Arena(World, RayCasting):
         corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
         shapes: list[pymunk.Shape] = [pymunk.Segment(static, corners[i], corners[(i + 1) % 4], 0.0) for i in range(4)]
         for poly in self.obstacles:
-            pieces = [list(poly)] if _is_convex(poly) else pymunk.autogeometry.convex_decomposition([*poly, poly[0]], 1e-9)
+            pieces = (
+                [list(poly)] if _is_convex(poly) else pymunk.autogeometry.convex_decomposition([*poly, poly[0]], 1e-9)
+            )
             shapes.extend(pymunk.Poly(static, piece) for piece in pieces)
         for s in shapes:
             s.filter = _OBSTACLE

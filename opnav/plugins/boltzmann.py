@@ -24,7 +24,9 @@ from opnav.core.specs import ComponentConfig, SelectorSpec
 
 
 class BoltzmannConfig(ComponentConfig):
-    t0: float = Field(1.0, gt=0, description="initial temperature T0 (not given in the paper; see docs/paper-mapping.md)")
+    t0: float = Field(
+        1.0, gt=0, description="initial temperature T0 (not given in the paper; see docs/paper-mapping.md)"
+    )
     phi: float = Field(2.0, gt=0, description="annealing speed phi: T = T0 t^(-1/phi) (not given in the paper)")
     t_min: float = Field(1e-3, gt=0, description="temperature floor")
 

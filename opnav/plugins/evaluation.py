@@ -43,7 +43,9 @@ class PaperEvaluatorConfig(ComponentConfig):
     d_max: float = Field(5.0, gt=0, description="safe distance, m: eq. 4 at or beyond it")
     punishment: float = Field(-1.0, le=0, description="V below d_min or on collision")
     case_by: Literal["after", "before"] = Field("after", description="which percept's nearest obstacle picks the case")
-    theta_unit: Literal["rad", "deg"] = Field("rad", description="unit of dtheta in eq. 4 (degrees make it dwarf every other term)")
+    theta_unit: Literal["rad", "deg"] = Field(
+        "rad", description="unit of dtheta in eq. 4 (degrees make it dwarf every other term)"
+    )
 
     @model_validator(mode="after")
     def _order(self) -> PaperEvaluatorConfig:

@@ -56,14 +56,18 @@ class NeuralQConfig(ComponentConfig):
     input: Literal["percept", "state"] = Field(
         "percept", description="network input: the normalised continuous percept, or the one-hot Table I state"
     )
-    hidden: tuple[PositiveInt, ...] = Field((64, 64), description="widths of the hidden layers (ReLU); () is a linear Q")
+    hidden: tuple[PositiveInt, ...] = Field(
+        (64, 64), description="widths of the hidden layers (ReLU); () is a linear Q"
+    )
     eta: float = Field(0.9, ge=0, lt=1, description="discount factor, as eq. 7's eta")
     learning_rate: float = Field(1e-3, gt=0, description="Adam step size")
     batch_size: int = Field(32, ge=1, description="transitions per minibatch")
     buffer_size: int = Field(20_000, ge=1, description="replay buffer capacity in transitions (oldest overwritten)")
     warmup: int = Field(500, ge=1, description="transitions stored before the first gradient step")
     update_every: int = Field(1, ge=1, description="environment steps per gradient step")
-    target_sync: int = Field(250, ge=1, description="gradient steps between copies of the online network into the target")
+    target_sync: int = Field(
+        250, ge=1, description="gradient steps between copies of the online network into the target"
+    )
     huber_delta: float = Field(1.0, gt=0, description="Huber loss: quadratic below this |TD error|, linear above")
     distance_scale: float | None = Field(
         None, gt=0, description="m; the target distance is divided by it (default: the arena's diagonal)"
@@ -106,7 +110,9 @@ class StateInput:
     def __init__(self, n_states: int) -> None:
         # The buffer is float32, which holds every integer below 2^24 exactly.
         if n_states > 2**24:
-            raise ConfigError(f"learner neural-q with input = 'state': {n_states} states is more than one-hot input supports (2^24)")
+            raise ConfigError(
+                f"learner neural-q with input = 'state': {n_states} states is more than one-hot input supports (2^24)"
+            )
         self.width = n_states
 
     def row(self, state: int, percept: Percept) -> np.ndarray:
@@ -142,7 +148,9 @@ class ReplayBuffer:
 class NeuralQ(LearningCore):
     """An MLP Q(s, .) with replay, a target network, Huber loss and Adam (module doc)."""
 
-    def __init__(self, config: NeuralQConfig, encoder: PerceptInput | StateInput, n_actions: int, rng: np.random.Generator) -> None:
+    def __init__(
+        self, config: NeuralQConfig, encoder: PerceptInput | StateInput, n_actions: int, rng: np.random.Generator
+    ) -> None:
         torch = self.torch = require_torch()
         torch.set_num_threads(config.threads)
         self.c, self.encoder, self.rng = config, encoder, rng
@@ -151,7 +159,9 @@ class NeuralQ(LearningCore):
         self.online = self._init_layers((encoder.width, *config.hidden, n_actions))
         self.target = [(w.detach().clone(), b.detach().clone()) for w, b in self.online]
         # fused: one kernel for every parameter, the cheapest Adam step on CPU for a network this small.
-        self.optimizer = torch.optim.Adam([p for layer in self.online for p in layer], lr=config.learning_rate, fused=True)
+        self.optimizer = torch.optim.Adam(
+            [p for layer in self.online for p in layer], lr=config.learning_rate, fused=True
+        )
         self.buffer = ReplayBuffer(config.buffer_size, encoder.row_width)
         self.steps = self.updates = 0
 
@@ -239,7 +249,9 @@ class NeuralQ(LearningCore):
             raise ValueError(f"neural-q checkpoint: missing {missing or 'nothing'}, unexpected {extra or 'nothing'}")
         for key, value in state.items():
             if np.shape(value) != tuple(tensors[key].shape):
-                raise ValueError(f"neural-q checkpoint: {key} has shape {np.shape(value)}, expected {tuple(tensors[key].shape)}")
+                raise ValueError(
+                    f"neural-q checkpoint: {key} has shape {np.shape(value)}, expected {tuple(tensors[key].shape)}"
+                )
         with self.torch.no_grad():
             for key, tensor in tensors.items():
                 tensor.copy_(self.torch.from_numpy(np.asarray(state[key], dtype=np.float32)))

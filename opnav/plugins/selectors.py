@@ -89,12 +89,19 @@ def build_random(config: NoOptions, context: SelectorContext) -> Uniform:
 @hookimpl
 def opnav_register_selectors():
     return [
-        SelectorSpec(name="greedy", factory=build_greedy, config=NoOptions, summary="argmax, ties at random (evaluation)"),
+        SelectorSpec(
+            name="greedy", factory=build_greedy, config=NoOptions, summary="argmax, ties at random (evaluation)"
+        ),
         SelectorSpec(
             name="epsilon-greedy",
             factory=build_epsilon_greedy,
             config=EpsilonGreedyConfig,
             summary="argmax, uniform exploration with probability epsilon (geometric decay to a floor)",
         ),
-        SelectorSpec(name="random", factory=build_random, config=NoOptions, summary="uniform over actions, ignores values (baseline)"),
+        SelectorSpec(
+            name="random",
+            factory=build_random,
+            config=NoOptions,
+            summary="uniform over actions, ignores values (baseline)",
+        ),
     ]

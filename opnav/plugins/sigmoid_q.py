@@ -34,13 +34,22 @@ from opnav.plugins.q_learning import TabularCore
 class SigmoidQConfig(ComponentConfig):
     eta: float = Field(0.14, ge=0, lt=1, description="discount factor eta of eq. 7 (Sec. IV-A: 0.14)")
     q_init: float = Field(0.0, description="initial Q, equal for every action so p(0) = 1/r (Step 1)")
-    p_next: Literal["predict", "solve"] = Field("predict", description="how eq. 8's p(t+1) is obtained (see module doc)")
+    p_next: Literal["predict", "solve"] = Field(
+        "predict", description="how eq. 8's p(t+1) is obtained (see module doc)"
+    )
+
+
+EXP_LIMIT = 700.0
+"""math.exp overflows beyond about 709.78; past this exponent the sigmoid is 0 in double precision."""
+
+SOLVE_STEPS = 30
+"""Bisection steps of ``p_next = "solve"``: 30 halvings of [0, 1] bound g's error by 2^-30 (~1e-9)."""
 
 
 def gamma(p_now: float, p_next: float) -> float:
     """Eq. 8's learning-rate function."""
     x = (p_now - p_next) / p_now
-    return 1.0 / (1.0 + math.exp(x)) if x < 700 else 0.0
+    return 1.0 / (1.0 + math.exp(x)) if x < EXP_LIMIT else 0.0
 
 
 class SigmoidQ(TabularCore):
@@ -64,7 +73,7 @@ class SigmoidQ(TabularCore):
         if not self.solve:
             return gamma(p_now, p_after(0.5))
         lo, hi = 0.0, 1.0
-        for _ in range(30):
+        for _ in range(SOLVE_STEPS):
             mid = 0.5 * (lo + hi)
             if mid - gamma(p_now, p_after(mid)) > 0:
                 hi = mid

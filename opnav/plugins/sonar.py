@@ -20,8 +20,8 @@ from operator import itemgetter
 import numpy as np
 from pydantic import Field, model_validator
 
-from opnav.core.hookspecs import hookimpl
 from opnav.core.errors import ConfigError
+from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
 from opnav.core.specs import ComponentConfig, SensorSpec
 from opnav.core.types import Percept
@@ -30,11 +30,15 @@ PIONEER_RING = (90, 50, 30, 10, -10, -30, -50, -90, -90, -130, -150, -170, 170, 
 
 
 class SonarConfig(ComponentConfig):
-    angles_deg: tuple[float, ...] = Field(PIONEER_RING, min_length=1, description="mounting angles, 0 = ahead, positive = left")
+    angles_deg: tuple[float, ...] = Field(
+        PIONEER_RING, min_length=1, description="mounting angles, 0 = ahead, positive = left"
+    )
     min_range: float = Field(0.1, ge=0, description="shortest distance a sonar reports, m (paper: 100 mm)")
     max_range: float = Field(5.0, gt=0, description="longest distance a sonar reports, m (paper: 5000 mm)")
     front_deg: float = Field(30.0, gt=0, description="front group: |angle| <= front_deg")
-    side_deg: float = Field(135.0, gt=0, le=180, description="left group: front_deg < angle <= side_deg; right: mirrored")
+    side_deg: float = Field(
+        135.0, gt=0, le=180, description="left group: front_deg < angle <= side_deg; right: mirrored"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> SonarConfig:
@@ -89,7 +93,9 @@ class Sonar16(SensingModel):
 def build_sonar(config: SonarConfig, context: SensorContext) -> Sonar16:
     if not isinstance(context.world, RayCasting):
         world = type(context.world).__name__
-        raise ConfigError(f"sensor sonar-16 casts rays, and the world ({world}) cannot: choose a world that implements RayCasting")
+        raise ConfigError(
+            f"sensor sonar-16 casts rays, and the world ({world}) cannot: choose a world that implements RayCasting"
+        )
     return Sonar16(config)
 
 

@@ -25,9 +25,15 @@ from opnav.core.types import Percept
 
 
 class Table1Config(ComponentConfig):
-    obstacle_edges: tuple[float, ...] = Field((0.5, 1.5, 2.5, 4.0), min_length=1, description="level edges of d_rob_obs in m (Table I)")
-    target_edges: tuple[float, ...] = Field((0.5, 2.0, 4.0, 6.0), min_length=1, description="level edges of d_rob_tar in m (Table I)")
-    theta_edges_deg: tuple[float, ...] = Field((30.0, 70.0, 100.0, 140.0), min_length=1, description="level edges of |theta| in degrees (Table I)")
+    obstacle_edges: tuple[float, ...] = Field(
+        (0.5, 1.5, 2.5, 4.0), min_length=1, description="level edges of d_rob_obs in m (Table I)"
+    )
+    target_edges: tuple[float, ...] = Field(
+        (0.5, 2.0, 4.0, 6.0), min_length=1, description="level edges of d_rob_tar in m (Table I)"
+    )
+    theta_edges_deg: tuple[float, ...] = Field(
+        (30.0, 70.0, 100.0, 140.0), min_length=1, description="level edges of |theta| in degrees (Table I)"
+    )
 
     @field_validator("obstacle_edges", "target_edges", "theta_edges_deg")
     @classmethod

@@ -60,7 +60,9 @@ class RoomConfig(ComponentConfig):
     robot_radius: float = Field(0.2, gt=0, description="robot disc radius, m")
     step_length: float = Field(0.1, gt=0, description="distance moved per action, m")
     goal_radius: float = Field(0.3, gt=0, description="the goal is reached within this distance, m")
-    turns_deg: tuple[float, ...] = Field((30.0, 10.0, 0.0, -10.0, -30.0), min_length=1, description="turn of each action, degrees, positive = left")
+    turns_deg: tuple[float, ...] = Field(
+        (30.0, 10.0, 0.0, -10.0, -30.0), min_length=1, description="turn of each action, degrees, positive = left"
+    )
     max_steps: int = Field(100, ge=1, description="round budget in steps")
 
     @model_validator(mode="after")
@@ -152,7 +154,11 @@ class Rays(SensingModel):
     def sense(self, world: World) -> Percept:
         pose = world.pose
         r = world.robot_radius
-        ranges = np.clip(world.cast_rays(pose.x, pose.y, pose.heading + self.angles, self.max_range + r) - r, self.min_range, self.max_range)
+        ranges = np.clip(
+            world.cast_rays(pose.x, pose.y, pose.heading + self.angles, self.max_range + r) - r,
+            self.min_range,
+            self.max_range,
+        )
         gx, gy = world.goal
         bearing = math.remainder(math.atan2(gy - pose.y, gx - pose.x) - pose.heading, math.tau)
         left, front, right = (float(v) for v in ranges)
@@ -233,10 +239,17 @@ def build_no_tendency(config: NoOptions, context: TendencyContext) -> NoTendency
     return NoTendency()
 
 
-ROOM = WorldSpec(name="fake-room", factory=build_room, config=RoomConfig, summary="test fake: empty walled room, no pymunk")
-RAYS = SensorSpec(name="fake-rays", factory=build_rays, config=RaysConfig, summary="test fake: three rays, left/front/right")
+ROOM = WorldSpec(
+    name="fake-room", factory=build_room, config=RoomConfig, summary="test fake: empty walled room, no pymunk"
+)
+RAYS = SensorSpec(
+    name="fake-rays", factory=build_rays, config=RaysConfig, summary="test fake: three rays, left/front/right"
+)
 SECTORS = StateEditorSpec(
-    name="fake-sectors", factory=build_sectors, config=SectorsConfig, summary="test fake: target bearing sector x front blocked"
+    name="fake-sectors",
+    factory=build_sectors,
+    config=SectorsConfig,
+    summary="test fake: target bearing sector x front blocked",
 )
 PROGRESS = EvaluatorSpec(
     name="fake-progress",
@@ -244,7 +257,9 @@ PROGRESS = EvaluatorSpec(
     config=ProgressConfig,
     summary="test fake: progress towards the target per step, -1 on collision",
 )
-NO_TENDENCY = TendencySpec(name="fake-none", factory=build_no_tendency, config=NoOptions, summary="test fake: no tendency cell")
+NO_TENDENCY = TendencySpec(
+    name="fake-none", factory=build_no_tendency, config=NoOptions, summary="test fake: no tendency cell"
+)
 
 
 @hookimpl

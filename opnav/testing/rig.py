@@ -69,7 +69,14 @@ class Rig:
         """The runner's view of a learner's rig, for `opnav.core.runner.run_episode`."""
         p = self.parts
         return Components(
-            p["world"], p["sensor"], p["state_editor"], p["tendency"], p["evaluator"], p["learner"], p["selector"], p["evaluation"]
+            p["world"],
+            p["sensor"],
+            p["state_editor"],
+            p["tendency"],
+            p["evaluator"],
+            p["learner"],
+            p["selector"],
+            p["evaluation"],
         )
 
 

@@ -38,7 +38,17 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from opnav.plugin import ActionSelector, ComponentConfig, ConfigError, LearnerContext, LearnerSpec, LearningCore, Percept, Transition, hookimpl
+from opnav.plugin import (
+    ActionSelector,
+    ComponentConfig,
+    ConfigError,
+    LearnerContext,
+    LearnerSpec,
+    LearningCore,
+    Percept,
+    Transition,
+    hookimpl,
+)
 
 __version__ = "0.1.0"
 
@@ -52,11 +62,21 @@ class WallFollowConfig(ComponentConfig):
         description="side the obstacle is kept on while following; auto: the side where obstacles are nearer "
         "when it is met (the robot turns towards the more open side)",
     )
-    lookahead: float = Field(1.0, gt=0, description="m from the rim: the way towards the target is clear when nothing is nearer (or the target is)")
-    cone_deg: float = Field(25.0, gt=0, le=90, description="half-width in degrees of the cone around the target bearing that must be clear")
+    lookahead: float = Field(
+        1.0,
+        gt=0,
+        description="m from the rim: the way towards the target is clear when nothing is nearer (or the target is)",
+    )
+    cone_deg: float = Field(
+        25.0, gt=0, le=90, description="half-width in degrees of the cone around the target bearing that must be clear"
+    )
     wall_distance: float = Field(0.4, gt=0, description="m from the rim kept to the followed boundary")
-    gain: float = Field(1.5, gt=0, description="rad per m of wall-distance error: how hard the robot steers back to wall_distance")
-    leave_margin: float = Field(0.3, ge=0, description="m: leave the boundary only this much closer to the target than where it was met")
+    gain: float = Field(
+        1.5, gt=0, description="rad per m of wall-distance error: how hard the robot steers back to wall_distance"
+    )
+    leave_margin: float = Field(
+        0.3, ge=0, description="m: leave the boundary only this much closer to the target than where it was met"
+    )
 
 
 def wrap(angle: float | np.ndarray) -> float | np.ndarray:
@@ -69,7 +89,9 @@ class WallFollow(LearningCore):
 
     trainable = False
 
-    def __init__(self, config: WallFollowConfig, actions: tuple[float, ...], step_length: float, angles: np.ndarray) -> None:
+    def __init__(
+        self, config: WallFollowConfig, actions: tuple[float, ...], step_length: float, angles: np.ndarray
+    ) -> None:
         self.c = config
         self.actions = np.asarray(actions, dtype=float)
         self.step_length = step_length
@@ -125,7 +147,9 @@ def build_wall_follow(config: WallFollowConfig, context: LearnerContext) -> Wall
     world, sensor = context.world, context.sensor
     angles = getattr(sensor, "angles", None)
     if angles is None:
-        raise ConfigError("learner wall-follow needs a sensor that exposes its beam angles (`angles`, radians), e.g. sonar-16")
+        raise ConfigError(
+            "learner wall-follow needs a sensor that exposes its beam angles (`angles`, radians), e.g. sonar-16"
+        )
     return WallFollow(config, world.actions, world.step_length, np.asarray(angles, dtype=float))
 
 

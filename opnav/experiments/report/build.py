@@ -59,7 +59,9 @@ def rebuild_world(config: dict[str, Any], registry: Registry) -> tuple[World | N
         return None, f"The world could not be rebuilt ({exc}); trajectories are drawn without obstacles."
 
 
-def build_report(path: str | Path, registry: Registry, out: str | Path | None = None, animate: bool = True) -> list[Path]:
+def build_report(
+    path: str | Path, registry: Registry, out: str | Path | None = None, animate: bool = True
+) -> list[Path]:
     """Write the report of a run or sweep directory; returns the files written, report.html last."""
     path = Path(path)
     out_dir = Path(out) if out else path / "report"
@@ -120,7 +122,9 @@ def _run(path: Path, registry: Registry, animate: bool) -> tuple[dict[str, bytes
         "steps.png": "Steps per training round (filled: the round reached the goal) and collisions per round.",
         "entropy.png": "Mean entropy of the action probabilities of the states met (eq. 1).",
         "trajectories.png": "The first and last training rounds and the greedy episode after training.",
-        "greedy.gif": "The final greedy episode, animated." if "eval" in run.trajectories else "The last training round, animated.",
+        "greedy.gif": "The final greedy episode, animated."
+        if "eval" in run.trajectories
+        else "The last training round, animated.",
     }
     mimes = {"gif": "image/gif", "png": "image/png"}
     images = [Image(captions[n], data, mimes[n.rsplit(".", 1)[1]]) for n, data in files.items()]
@@ -128,7 +132,11 @@ def _run(path: Path, registry: Registry, animate: bool) -> tuple[dict[str, bytes
     if run.summary is None:
         notes.append("The run is not finished (no summary.json): the figures show the rounds recorded so far.")
     summary_section = Section("Summary", notes, _summary_tables(run.summary) if run.summary else [])
-    sections = [summary_section, Section("Figures", images=images), Section("Configuration (config.toml)", pre=run.config_text)]
+    sections = [
+        summary_section,
+        Section("Figures", images=images),
+        Section("Configuration (config.toml)", pre=run.config_text),
+    ]
     data = {"kind": "run", "config": run.config, "summary": run.summary, "episodes": run.episodes}
     return files, render(f"opnav run {path.name}", str(path), sections, data)
 
@@ -147,7 +155,11 @@ def _sweep(path: Path) -> tuple[dict[str, bytes], str]:
     files = {"ablation.png": figures.ablation_bars(agg), "curves.png": figures.learning_curves(curves)}
     head = ["point", "runs", *agg["metrics"].values()]
     rows = [
-        [p["label"], f"{p['finished']}/{p['runs']}", *(format_stat(p["metrics"][m], p["finished"]) for m in agg["metrics"])]
+        [
+            p["label"],
+            f"{p['finished']}/{p['runs']}",
+            *(format_stat(p["metrics"][m], p["finished"]) for m in agg["metrics"]),
+        ]
         for p in agg["points"]
     ]
     seeds = ", ".join(map(str, agg["seeds"]))
@@ -161,14 +173,22 @@ def _sweep(path: Path) -> tuple[dict[str, bytes], str]:
     if not agg["complete"]:
         notes.append("The sweep is not finished: the numbers are over the runs finished so far.")
     images = [
-        Image("Each point's mean with its 95% interval, one panel per metric (orange: the base of a one-at-a-time design).", files["ablation.png"]),
+        Image(
+            "Each point's mean with its 95% interval, one panel per metric (orange: the base of a one-at-a-time "
+            "design).",
+            files["ablation.png"],
+        ),
         Image("Steps and entropy per training round, mean over seeds with a 95% band.", files["curves.png"]),
     ]
     points = [[p["label"], ", ".join(f"{r['id']} (seed {r['seed']})" for r in p["runs"])] for p in manifest["points"]]
     sections = [
         Section("Aggregate", notes, [(head, rows)]),
         Section("Figures", images=images),
-        Section("Runs", ["Each run's directory is runs/<id>/; opnav report runs/<id> draws it."], [(["point", "runs"], points)]),
+        Section(
+            "Runs",
+            ["Each run's directory is runs/<id>/; opnav report runs/<id> draws it."],
+            [(["point", "runs"], points)],
+        ),
     ]
     data = {"kind": "sweep", "manifest": manifest, "aggregate": agg}
     return files, render(f"opnav sweep {manifest['name']}", str(path), sections, data)

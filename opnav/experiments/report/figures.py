@@ -190,7 +190,7 @@ def ablation_bars(agg: dict[str, Any]) -> bytes:
             ax.text(0.5, 0.5, "no run has this metric", transform=ax.transAxes, ha="center", color="0.4")
         ax.set_title(title, fontsize="small")
         ax.tick_params(labelsize="small")
-    for ax in axes[len(metrics):]:
+    for ax in axes[len(metrics) :]:
         ax.set_visible(False)
     for ax in axes[::cols]:
         ax.set_yticks(y, labels)
@@ -240,7 +240,9 @@ def band_per_round(curves: dict[str, list[list[dict[str, Any]]]], key: str, titl
             continue
         (line,) = ax.plot(x, [s.mean for s in stats], label=label, lw=1.4, marker=".")
         if all(s.ci_low is not None for s in stats):
-            ax.fill_between(x, [s.ci_low for s in stats], [s.ci_high for s in stats], color=line.get_color(), alpha=0.18)
+            ax.fill_between(
+                x, [s.ci_low for s in stats], [s.ci_high for s in stats], color=line.get_color(), alpha=0.18
+            )
     ax.set_title(title)
     ax.set_xlabel("training round")
     ax.set_ylabel(ylabel)
@@ -264,7 +266,9 @@ def ending_steps(curves: dict[str, list[list[dict[str, Any]]]]) -> bytes:
     ax = fig.subplots()
     for i, (label, runs) in enumerate(curves.items()):
         color = f"C{i}"
-        pts = [(e["episode"] + 0.15 * (i - 0.5), e["steps"]) for episodes in runs for e in _train(episodes) if e["reached"]]
+        pts = [
+            (e["episode"] + 0.15 * (i - 0.5), e["steps"]) for episodes in runs for e in _train(episodes) if e["reached"]
+        ]
         if pts:
             ax.scatter(*zip(*pts), s=9, color=color, alpha=0.5)
         x, stats = _by_round(runs, "steps", only_reached=True)

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 CSS = """
-body { font: 15px/1.45 system-ui, -apple-system, "Segoe UI", sans-serif; color: #1d2330; margin: 0; background: #f4f5f7; }
+body { font: 15px/1.45 system-ui, -apple-system, "Segoe UI", sans-serif; color: #1d2330; margin: 0;
+       background: #f4f5f7; }
 main { max-width: 1180px; margin: 0 auto; padding: 24px 28px 48px; background: #fff; }
 h1 { font-size: 1.6em; margin: 0 0 4px; }
 h2 { font-size: 1.2em; margin: 28px 0 8px; border-bottom: 1px solid #dde1e6; padding-bottom: 4px; }
@@ -62,7 +63,7 @@ def render(title: str, subtitle: str, sections: list[Section], data: dict[str, A
         '<html lang="en"><head><meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>{e(title)}</title><style>{CSS}</style></head><body><main>",
-        f"<h1>{e(title)}</h1><p class=\"sub\">{e(subtitle)}</p>",
+        f'<h1>{e(title)}</h1><p class="sub">{e(subtitle)}</p>',
     ]
     for s in sections:
         parts.append(f"<section><h2>{e(s.title)}</h2>")
@@ -72,7 +73,10 @@ def render(title: str, subtitle: str, sections: list[Section], data: dict[str, A
             parts += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in row) + "</tr>" for row in rows]
             parts.append("</tbody></table>")
         for img in s.images:
-            parts.append(f'<figure><img src="{img.uri()}" alt="{e(img.caption)}"><figcaption>{e(img.caption)}</figcaption></figure>')
+            parts.append(
+                f'<figure><img src="{img.uri()}" '
+                f'alt="{e(img.caption)}"><figcaption>{e(img.caption)}</figcaption></figure>'
+            )
         if s.pre is not None:
             parts.append(f"<pre>{e(s.pre)}</pre>")
         parts.append("</section>")

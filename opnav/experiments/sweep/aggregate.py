@@ -99,8 +99,15 @@ METRICS: tuple[Metric, ...] = (
     Metric("greedy_success", "greedy success rate", "greedy ok", ("evaluation", "success")),
     Metric("length_ratio", "path-length ratio (greedy)", "len ratio", ("evaluation", "length_ratio")),
     Metric("spl", "SPL (greedy)", "SPL", ("evaluation", "spl")),
-    Metric("rounds_to_converge", "rounds to converge (max |dQ| < epsilon)", "conv dQ", ("training", "rounds_to_converge")),
-    Metric("rounds_to_converge_success", "rounds to converge (success from then on)", "conv ok", ("training", "rounds_to_converge_success")),
+    Metric(
+        "rounds_to_converge", "rounds to converge (max |dQ| < epsilon)", "conv dQ", ("training", "rounds_to_converge")
+    ),
+    Metric(
+        "rounds_to_converge_success",
+        "rounds to converge (success from then on)",
+        "conv ok",
+        ("training", "rounds_to_converge_success"),
+    ),
     Metric("train_collisions", "collisions during training", "collisions", ("training", "collisions")),
     Metric("wall_s", "wall time (s)", "wall s", ("wall_s",)),
 )
@@ -180,7 +187,8 @@ def _num(x: float, digits: int = 3) -> str:
 
 
 def format_stat(stat: dict[str, Any], finished: int) -> str:
-    """`mean ±half-width` (so a narrow column wraps at the ±), with the count when some finished runs lack the metric."""
+    """`mean ±half-width` (so a narrow column wraps at the ±), with the count when some finished
+    runs lack the metric."""
     if stat["mean"] is None:
         return "-"
     text = _num(stat["mean"])

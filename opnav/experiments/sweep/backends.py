@@ -212,7 +212,9 @@ class RayBackend(Backend):
 
     name = "ray"
 
-    def __init__(self, workers: int = 1, retries: int = 2, fn: TaskFn = execute_task, address: str | None = None) -> None:
+    def __init__(
+        self, workers: int = 1, retries: int = 2, fn: TaskFn = execute_task, address: str | None = None
+    ) -> None:
         super().__init__(workers, retries, fn)
         self.address = address
 

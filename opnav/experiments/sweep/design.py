@@ -44,7 +44,9 @@ class SweepTable(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     name: str | None = Field(None, description="sweep name (default: the file's stem)")
-    design: Design = Field("one-at-a-time", description="one-at-a-time: each factor alone against the base; grid: every combination")
+    design: Design = Field(
+        "one-at-a-time", description="one-at-a-time: each factor alone against the base; grid: every combination"
+    )
     seeds: int | list[int] = Field(description="a count (seeds 0..N-1) or a list of root seeds")
     out: str | None = Field(None, description="sweep directory (default: runs/<name>)")
 
@@ -294,6 +296,4 @@ def _points(
             continue
         levels = {k: lv.label for k, lv in assignment.items()}
         by_config[cid] = {"label": label, "levels": levels, "same_as": [], "runs": tuple(runs)}
-    return tuple(
-        Point(p["label"], p["levels"], tuple(p["same_as"]), cid, p["runs"]) for cid, p in by_config.items()
-    )
+    return tuple(Point(p["label"], p["levels"], tuple(p["same_as"]), cid, p["runs"]) for cid, p in by_config.items())

@@ -35,7 +35,9 @@ def write_run(run_dir: Path, run: RunPlan, result: Finished, versions: dict[str,
     records.write_atomic(run_dir / "config.toml", records.to_toml(run.resolved.to_dict()))
     records.write_json(run_dir / "versions.json", versions)
     records.write_atomic(run_dir / "episodes.jsonl", episodes_jsonl(result.episodes))
-    write_outcome(run_dir, Outcome(run.resolved, result.episodes, result.trajectories, result.summary, result.checkpoint))
+    write_outcome(
+        run_dir, Outcome(run.resolved, result.episodes, result.trajectories, result.summary, result.checkpoint)
+    )
 
 
 @dataclass
@@ -51,7 +53,9 @@ class SweepOutcome:
 class _Writer:
     """The backend's listener: writes each result and advances the progress bar."""
 
-    def __init__(self, plan: Plan, registry: Registry, progress: Progress, bar: Any, outcome: SweepOutcome, quiet: bool) -> None:
+    def __init__(
+        self, plan: Plan, registry: Registry, progress: Progress, bar: Any, outcome: SweepOutcome, quiet: bool
+    ) -> None:
         self.plan, self.progress, self.bar, self.outcome, self.quiet = plan, progress, bar, outcome, quiet
         self.runs = {r.id: r for r in plan.runs}
         self.labels = {r.id: p.label for p in plan.points for r in p.runs}
@@ -60,7 +64,9 @@ class _Writer:
 
     def _line(self, task: Task, head: str, tail: str) -> None:
         run = self.runs[task.id]
-        self.progress.console.print(f"{head}  {task.id}  {escape(self.labels[task.id])}  seed {run.seed}: {escape(tail)}")
+        self.progress.console.print(
+            f"{head}  {task.id}  {escape(self.labels[task.id])}  seed {run.seed}: {escape(tail)}"
+        )
 
     def done(self, task: Task, result: Finished) -> None:
         write_run(self.plan.run_dir(task.id), self.runs[task.id], result, self.versions)
@@ -103,7 +109,8 @@ def run_sweep(
     todo = [r for r in plan.runs if not is_finished(plan.run_dir(r))]
     outcome = SweepOutcome(total=len(plan.runs), skipped=len(plan.runs) - len(todo))
     console.print(
-        f"[bold]opnav sweep[/] {plan.name}: {len(plan.points)} points x {len(plan.seeds)} seeds = {outcome.total} runs, "
+        f"[bold]opnav sweep[/] {plan.name}: {len(plan.points)} points x {len(plan.seeds)} seeds = {outcome.total} "
+        "runs, "
         f"{outcome.skipped} already finished; backend {backend.describe()}; {plan.out}"
     )
     columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())

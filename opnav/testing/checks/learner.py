@@ -99,7 +99,8 @@ def check_learner_checkpoint(subject: Subject) -> None:
         b = np.asarray(restored.values(t.state, t.percept), dtype=float)
         if not np.array_equal(a, b, equal_nan=True):
             fail(
-                f"values({t.state}, ...) after the round trip are {b.tolist()}, {what} {a.tolist()}: the checkpoint loses values"
+                f"values({t.state}, ...) after the round trip are {b.tolist()}, {what} {a.tolist()}: the checkpoint "
+                "loses values"
             )
     for key, value in saved.items():
         bad = {**saved, key: np.zeros((*value.shape, 2))}

@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-import opnav_wallfollow as wf
 import pytest
 from pydantic import ValidationError
 
+import opnav_wallfollow as wf
 from opnav.core.config import compose, resolve
 from opnav.core.registry import build_registry
 from opnav.core.runner import build, run_episode
@@ -45,7 +45,9 @@ def episode(scenario: str, *overrides: str):
     registry = build_registry()
     resolved = resolve(compose(None, {"learner": "wall-follow"}, [f"world.scenario={scenario}", *overrides]), registry)
     comp = build(resolved, registry)
-    return run_episode(comp, 1, learn=False, selector=comp.evaluation_selector, stuck_window=100, stuck_radius=0.3).stats
+    return run_episode(
+        comp, 1, learn=False, selector=comp.evaluation_selector, stuck_window=100, stuck_radius=0.3
+    ).stats
 
 
 @pytest.mark.parametrize("scenario", ["open", "paper"])
@@ -104,9 +106,27 @@ def test_options_are_validated() -> None:
 
 def test_runs_from_the_command_line(tmp_path: Path) -> None:
     run = subprocess.run(
-        [sys.executable, "-m", "opnav", "run", "--learner", "wall-follow", "--episodes", "1", "-o", "world.scenario=open",
-         "--out", str(tmp_path), "--name", "wf", "-q"],
-        capture_output=True, text=True, timeout=120, check=False,
+        [
+            sys.executable,
+            "-m",
+            "opnav",
+            "run",
+            "--learner",
+            "wall-follow",
+            "--episodes",
+            "1",
+            "-o",
+            "world.scenario=open",
+            "--out",
+            str(tmp_path),
+            "--name",
+            "wf",
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert run.returncode == 0, run.stderr
     summary = json.loads((tmp_path / "wf" / "summary.json").read_text())

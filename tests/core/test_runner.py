@@ -27,11 +27,18 @@ def test_a_run_writes_a_complete_run_directory(registry, tmp_path):
     d = result.run_dir
     assert d == tmp_path / "r"
     assert {p.name for p in d.iterdir()} == {
-        "config.toml", "versions.json", "episodes.jsonl", "summary.json", "trajectory.json", "checkpoint.npz"
+        "config.toml",
+        "versions.json",
+        "episodes.jsonl",
+        "summary.json",
+        "trajectory.json",
+        "checkpoint.npz",
     }
     lines = [json.loads(x) for x in (d / "episodes.jsonl").read_text().splitlines()]
     assert [x["phase"] for x in lines] == ["train", "train", "eval"]
-    assert {"steps", "collisions", "reached", "path_length", "return", "entropy", "max_dq", "temperature"} <= set(lines[0])
+    assert {"steps", "collisions", "reached", "path_length", "return", "entropy", "max_dq", "temperature"} <= set(
+        lines[0]
+    )
     summary = json.loads((d / "summary.json").read_text())
     assert summary["complete"] and summary["episodes"] == 2
     assert summary["evaluation"]["optimal_length"] > 0
@@ -61,7 +68,9 @@ def test_same_seed_gives_byte_identical_episodes(registry, tmp_path):
 
 def test_slot_streams_are_independent_of_the_components(registry, tmp_path):
     a = build(resolved(registry, tmp_path, seed=7), registry)
-    b = build(resolved(registry, tmp_path, {"learner": "q-learning", "state_editor": "table1-signed"}, seed=7), registry)
+    b = build(
+        resolved(registry, tmp_path, {"learner": "q-learning", "state_editor": "table1-signed"}, seed=7), registry
+    )
     assert a.selector.rng.random(8).tolist() == b.selector.rng.random(8).tolist()
     streams = slot_streams(7)
     draws = {k: g.random() for k, g in streams.items()}
@@ -114,7 +123,9 @@ def test_lifecycle_hooks_are_called_in_order(tmp_path):
 
 def test_unreachable_goal_is_refused_before_training(registry, tmp_path):
     wall = tmp_path / "wall.toml"
-    wall.write_text("size = [10, 4]\nstart = [1, 2]\ngoal = [9, 2]\n[[obstacles]]\npoints = [[5, 0], [5.5, 0], [5.5, 4], [5, 4]]\n")
+    wall.write_text(
+        "size = [10, 4]\nstart = [1, 2]\ngoal = [9, 2]\n[[obstacles]]\npoints = [[5, 0], [5.5, 0], [5.5, 4], [5, 4]]\n"
+    )
     with pytest.raises(WorldError, match="cannot be reached"):
         execute(resolved(registry, tmp_path, overrides=[f"world.scenario={json.dumps(str(wall))}"]), registry)
     assert not list(tmp_path.glob("*/episodes.jsonl"))
@@ -135,7 +146,11 @@ class Exploding:
                 self.n += 1
                 return float("nan") if self.n == 5 else super().update(t, selector)
 
-        return [LearnerSpec(name="nan-q", factory=lambda c, ctx: NaNQ(ctx.n_states, ctx.n_actions, c), config=QLearningConfig)]
+        return [
+            LearnerSpec(
+                name="nan-q", factory=lambda c, ctx: NaNQ(ctx.n_states, ctx.n_actions, c), config=QLearningConfig
+            )
+        ]
 
 
 def test_non_finite_learned_values_stop_the_run_naming_round_and_step(tmp_path):

@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 
 from opnav.core import records
-from opnav.experiments.sweep.aggregate import METRICS, aggregate, format_stat, mean_ci, t_quantile_975, to_csv, write_aggregate
+from opnav.experiments.sweep.aggregate import (
+    METRICS,
+    aggregate,
+    format_stat,
+    mean_ci,
+    t_quantile_975,
+    to_csv,
+    write_aggregate,
+)
 
 
 def t_cdf(x: float, df: int) -> float:
@@ -46,7 +54,12 @@ def _summary(success_rate: float, reached: bool, ratio: float | None) -> dict:
     return {
         "complete": True,
         "wall_s": 1.5,
-        "training": {"success_rate": success_rate, "collisions": 4, "rounds_to_converge": None, "rounds_to_converge_success": 3},
+        "training": {
+            "success_rate": success_rate,
+            "collisions": 4,
+            "rounds_to_converge": None,
+            "rounds_to_converge_success": 3,
+        },
         "evaluation": {"success": reached, "length_ratio": ratio, "spl": 1 / ratio if ratio else 0.0},
     }
 
@@ -62,7 +75,11 @@ def test_aggregate_reads_finished_runs_and_writes_csv_and_json(tmp_path):
         ],
     }
     records.write_json(tmp_path / "sweep.json", manifest)
-    for rid, summary in {"r0": _summary(0.5, True, 1.2), "r1": _summary(0.7, False, None), "r2": _summary(0.6, True, 1.4)}.items():
+    for rid, summary in {
+        "r0": _summary(0.5, True, 1.2),
+        "r1": _summary(0.7, False, None),
+        "r2": _summary(0.6, True, 1.4),
+    }.items():
         (tmp_path / "runs" / rid).mkdir(parents=True)
         records.write_json(tmp_path / "runs" / rid / "summary.json", summary)
     (tmp_path / "runs" / "q0").mkdir()  # started, not finished: no summary.json

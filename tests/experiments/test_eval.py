@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from test_occupancy import SHARED, needs_shared
 
 from opnav.cli import cli
 from opnav.maps.grid import OccupancyGrid
@@ -53,7 +52,19 @@ def test_apf_on_a_ros_map(invoke, ros_map: Path, tmp_path: Path) -> None:
 
 def test_start_and_goal_flags_are_in_the_map_frame(invoke, ros_map: Path, tmp_path: Path) -> None:
     out = tmp_path / "o.json"
-    r = invoke("eval", "--world-file", str(ros_map), "--learner", "apf", "--start", "4.5,-0.5", "--goal", "-1.5,4.5", "--out", str(out))
+    r = invoke(
+        "eval",
+        "--world-file",
+        str(ros_map),
+        "--learner",
+        "apf",
+        "--start",
+        "4.5,-0.5",
+        "--goal",
+        "-1.5,4.5",
+        "--out",
+        str(out),
+    )
     assert r.exit_code == 0, r.output
     (episode,) = json.loads(out.read_text())["episodes"]
     assert episode["start"] == [4.5, -0.5] and episode["goal"] == [-1.5, 4.5]
@@ -95,8 +106,16 @@ def test_a_checkpoint_that_does_not_fit(invoke, ros_map: Path, tmp_path: Path) -
         (["--learner", "apf", "--start", "1,1"], 2, "--start and --goal go together"),
         (["--learner", "apf", "--start", "1,x", "--goal", "1,1"], 2, "expected X,Y in metres"),
         (["--learner", "apf", "--scen", "__file__"], 1, "--scen needs a map world file"),
-        (["--learner", "apf", "-o", "world.max_steps=0"], 2, "world.max_steps: input should be greater than or equal to 1"),
-        (["--learner", "apf", "--start", "2,2", "--goal", "3,3", "--out", "/nonexistent/x.json"], 1, "--out /nonexistent/x.json: cannot write"),
+        (
+            ["--learner", "apf", "-o", "world.max_steps=0"],
+            2,
+            "world.max_steps: input should be greater than or equal to 1",
+        ),
+        (
+            ["--learner", "apf", "--start", "2,2", "--goal", "3,3", "--out", "/nonexistent/x.json"],
+            1,
+            "--out /nonexistent/x.json: cannot write",
+        ),
     ],
 )
 def test_usage_errors(invoke, args: list[str], code: int, needle: str) -> None:
@@ -110,11 +129,21 @@ def test_a_folder_that_is_not_a_run(invoke, tmp_path: Path) -> None:
     assert r.exit_code == 1 and "not a run directory (no config.toml)" in r.output
 
 
-@needs_shared
-def test_apf_on_movingai_scenarios(invoke, tmp_path: Path) -> None:
+def test_apf_on_movingai_scenarios(movingai: Path, invoke, tmp_path: Path) -> None:
     r = invoke(
-        "eval", "--world-file", str(SHARED / "random-32-32-10.map"), "--scen", str(SHARED / "random-32-32-10-random-1.scen"),
-        "--limit", "3", "--learner", "apf", "-o", "world.max_steps=400", "--out", "s.json",
+        "eval",
+        "--world-file",
+        str(movingai / "random-32-32-10.map"),
+        "--scen",
+        str(movingai / "random-32-32-10-random-1.scen"),
+        "--limit",
+        "3",
+        "--learner",
+        "apf",
+        "-o",
+        "world.max_steps=400",
+        "--out",
+        "s.json",
     )
     assert r.exit_code == 0, r.output
     report = json.loads((tmp_path / "s.json").read_text())
@@ -124,11 +153,21 @@ def test_apf_on_movingai_scenarios(invoke, tmp_path: Path) -> None:
     assert all(0.0 <= e["spl"] <= 1.0 for e in report["episodes"])
 
 
-@needs_shared
-def test_scenario_tasks_the_robot_cannot_use_are_skipped(invoke, tmp_path: Path) -> None:
+def test_scenario_tasks_the_robot_cannot_use_are_skipped(movingai: Path, invoke, tmp_path: Path) -> None:
     # At 0.4 m per cell the robot (0.5 m across) fits nowhere in a two-cell maze corridor.
     r = invoke(
-        "eval", "--world-file", str(SHARED / "maze-32-32-2.map"), "--scen", str(SHARED / "maze-32-32-2-random-1.scen"),
-        "--limit", "2", "--learner", "apf", "-o", "world.map_resolution=0.4", "--out", "s.json",
+        "eval",
+        "--world-file",
+        str(movingai / "maze-32-32-2.map"),
+        "--scen",
+        str(movingai / "maze-32-32-2-random-1.scen"),
+        "--limit",
+        "2",
+        "--learner",
+        "apf",
+        "-o",
+        "world.map_resolution=0.4",
+        "--out",
+        "s.json",
     )
     assert r.exit_code == 1 and "no task could be evaluated" in r.output

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from test_sweep import run_files, write_sweep
 
 from opnav.experiments.sweep.backends import RayBackend, SerialBackend
 from opnav.experiments.sweep.design import load_plan
 from opnav.experiments.sweep.engine import run_sweep
-from test_sweep import run_files, write_sweep
 
 
 @pytest.mark.slow

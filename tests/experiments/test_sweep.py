@@ -34,7 +34,7 @@ def write_sweep(
     path = tmp_path / "sweep.toml"
     path.write_text(
         f'[sweep]\nname = "tiny"\ndesign = "{design}"\nseeds = {seeds}\n{sweep_extra}'
-        f"[base.procedure]\nepisodes = {episodes}\n[base.world]\nname = \"arena\"\nmax_steps = {max_steps}\n"
+        f'[base.procedure]\nepisodes = {episodes}\n[base.world]\nname = "arena"\nmax_steps = {max_steps}\n'
         f"{base_extra}[factors]\n{factors}"
     )
     return path
@@ -171,7 +171,9 @@ def test_a_run_that_raises_fails_alone_and_the_sweep_exits_1(invoke, tmp_path):
     path = write_sweep(tmp_path, '"world.goal" = [[3.8, 3.0]]\n', seeds="1")
     r = invoke("sweep", str(path), "--backend", "serial", "--out", str(tmp_path / "out"))
     assert r.exit_code == 1
-    assert "failed" in r.text and "1 run(s) failed" in r.text and "WorldError: world: goal (3.8, 3) m is inside" in r.text
+    assert (
+        "failed" in r.text and "1 run(s) failed" in r.text and "WorldError: world: goal (3.8, 3) m is inside" in r.text
+    )
     agg = json.loads((tmp_path / "out" / "aggregate.json").read_text())
     assert [p["finished"] for p in agg["points"]] == [1, 0] and not agg["complete"]
 

@@ -32,6 +32,7 @@ from opnav.plugins.apf import ApfConfig, PotentialField, build_apf, steer
 from opnav.plugins.arena import ArenaConfig, build_arena
 from opnav.plugins.sonar import SonarConfig, build_sonar
 
+
 def components(registry, learner: str, scenario: str, *overrides: str) -> tuple[Components, cfg.Resolved]:
     data = cfg.compose(None, {"learner": learner}, [f"world.scenario={scenario}", *overrides])
     resolved = cfg.resolve(data, registry)
@@ -128,7 +129,7 @@ def test_is_trapped_in_the_u(registry):
     # Once inside the pocket (x 4.5..6.5, y 4..6) it never leaves it.
     xy = np.array([(x, y) for x, y, _ in ep.trajectory])
     inside = np.flatnonzero(xy[:, 0] > 4.75)
-    after = xy[inside[0]:]
+    after = xy[inside[0] :]
     assert (after[:, 0] > 4.5).all() and (after[:, 0] < 6.5).all()
     assert (after[:, 1] > 4.0).all() and (after[:, 1] < 6.0).all()
 

@@ -11,17 +11,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from opnav.core.errors import WorldError
-from opnav.maps.movingai import read_map, read_scen
-from opnav.geometry.paths import PathResult, grid_shortest_path, path_length, polygon_shortest_path
 from opnav.commands.oracle import oracle
+from opnav.core.errors import WorldError
+from opnav.geometry.paths import PathResult, grid_shortest_path, path_length, polygon_shortest_path
+from opnav.maps.movingai import read_map, read_scen
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "movingai"
 MAPS = ("maze-32-32-2", "random-32-32-10", "room-32-32-4")
 
-needs_shared = pytest.mark.skipif(
-    not SHARED.is_dir(), reason=f"shared MovingAI maps not found at {SHARED}"
-)
 
 SQRT2 = math.sqrt(2.0)
 
@@ -101,9 +97,7 @@ def test_grid_detour_around_wall() -> None:
     )
     result = grid_shortest_path(passable, (1, 2), (3, 2))
     assert result.length == 10.0
-    assert result.path == (
-        (1, 2), (0, 2), (0, 1), (0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (4, 1), (4, 2), (3, 2)
-    )
+    assert result.path == ((1, 2), (0, 2), (0, 1), (0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (4, 1), (4, 2), (3, 2))
 
 
 def test_grid_unreachable_goal() -> None:
@@ -135,11 +129,10 @@ def test_grid_bad_ends(start, goal, fragment) -> None:
         grid_shortest_path(grid(".@ .."), start, goal)
 
 
-@needs_shared
 @pytest.mark.parametrize("name", MAPS)
-def test_grid_matches_every_published_scenario(name: str) -> None:
-    grid_map = read_map(SHARED / f"{name}.map")
-    scenarios = read_scen(SHARED / f"{name}-random-1.scen")
+def test_grid_matches_every_published_scenario(movingai: Path, name: str) -> None:
+    grid_map = read_map(movingai / f"{name}.map")
+    scenarios = read_scen(movingai / f"{name}-random-1.scen")
     began = time.perf_counter()
     wrong = []
     for sc in scenarios:
@@ -151,15 +144,14 @@ def test_grid_matches_every_published_scenario(name: str) -> None:
     assert elapsed < 30.0, f"{len(scenarios)} scenarios took {elapsed:.1f} s"
 
 
-@needs_shared
 @pytest.mark.parametrize("name", MAPS)
-def test_published_lengths_use_a_nine_decimal_sqrt2(name: str) -> None:
+def test_published_lengths_use_a_nine_decimal_sqrt2(movingai: Path, name: str) -> None:
     # Why the published lengths differ from ours by up to ~1e-8 rather than the 5e-9 of
     # 8-decimal rounding: they are a + b * 1.414213562 rounded to 8 decimals, a and b the
     # straight and diagonal moves (unique, sqrt(2) being irrational). The gap grows by
     # 3.7e-10 per diagonal move, far below the 1e-6 tolerance on maps of this size.
-    grid_map = read_map(SHARED / f"{name}.map")
-    for sc in read_scen(SHARED / f"{name}-random-1.scen"):
+    grid_map = read_map(movingai / f"{name}.map")
+    for sc in read_scen(movingai / f"{name}-random-1.scen"):
         path = grid_shortest_path(grid_map.passable, sc.start, sc.goal).path
         diagonal = sum(1 for a, b in zip(path, path[1:]) if a[0] != b[0] and a[1] != b[1])
         straight = len(path) - 1 - diagonal
@@ -185,12 +177,7 @@ def wrapped_length(start, corners, goal, radius: float) -> float:
     heading_out = math.atan2(*(g - c[-1])[::-1]) - math.asin(radius / d_last)
     turn = (heading_in - heading_out) % (2 * math.pi)
     straight = float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum())
-    return (
-        math.sqrt(d_first**2 - radius**2)
-        + straight
-        + math.sqrt(d_last**2 - radius**2)
-        + radius * turn
-    )
+    return math.sqrt(d_first**2 - radius**2) + straight + math.sqrt(d_last**2 - radius**2) + radius * turn
 
 
 def segment_distance(p, q, a, b) -> float:
@@ -250,8 +237,7 @@ def test_polygon_square_brackets_exact_disc_path(segments: int) -> None:
 def test_polygon_square_converges_to_exact() -> None:
     exact = wrapped_length((-5, 0), [(-1, 1), (1, 1)], (5, 0), 0.5)
     errors = [
-        polygon_shortest_path([SQUARE], BIG, 0.5, (-5, 0), (5, 0), arc_segments=k).length - exact
-        for k in (8, 32, 128)
+        polygon_shortest_path([SQUARE], BIG, 0.5, (-5, 0), (5, 0), arc_segments=k).length - exact for k in (8, 32, 128)
     ]
     assert errors[0] > errors[1] > errors[2] >= -1e-12
     assert errors[2] < 1e-4
@@ -382,9 +368,7 @@ def star_world(seed: int, count: int = 11, vertices: int = 10) -> list[list[tupl
         # Jittered but with every angular gap below pi, so the polygon stays star-shaped.
         angles = (np.arange(vertices) + rng.uniform(0.0, 0.8, vertices)) * (2 * math.pi / vertices)
         radii = rng.uniform(0.4, 1.3, vertices)
-        world.append(
-            [(centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)) for a, r in zip(angles, radii)]
-        )
+        world.append([(centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)) for a, r in zip(angles, radii)])
     return world
 
 
@@ -420,21 +404,19 @@ def test_polygon_unreachable_goal_explores_everything_quickly() -> None:
 # ----------------------------------------------------------------------------- command
 
 
-@needs_shared
 @pytest.mark.parametrize("name", MAPS)
-def test_command_checks_a_scenario_file(name: str) -> None:
-    scen = SHARED / f"{name}-random-1.scen"
+def test_command_checks_a_scenario_file(movingai: Path, name: str) -> None:
+    scen = movingai / f"{name}-random-1.scen"
     count = len(read_scen(scen))
-    result = CliRunner().invoke(oracle, [str(SHARED / f"{name}.map"), "--scen", str(scen)])
+    result = CliRunner().invoke(oracle, [str(movingai / f"{name}.map"), "--scen", str(scen)])
     assert result.exit_code == 0, result.output
     assert result.output.splitlines()[-1] == f"{count}/{count} scenarios match"
     assert "bucket" in result.output
 
 
-@needs_shared
-def test_command_verbose_lists_every_scenario() -> None:
-    scen = SHARED / "maze-32-32-2-random-1.scen"
-    result = CliRunner().invoke(oracle, [str(SHARED / "maze-32-32-2.map"), "--scen", str(scen), "-v"])
+def test_command_verbose_lists_every_scenario(movingai: Path) -> None:
+    scen = movingai / "maze-32-32-2-random-1.scen"
+    result = CliRunner().invoke(oracle, [str(movingai / "maze-32-32-2.map"), "--scen", str(scen), "-v"])
     assert result.exit_code == 0
     lines = result.output.splitlines()
     assert sum(line.endswith(" ok") for line in lines) == len(read_scen(scen))

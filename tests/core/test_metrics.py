@@ -18,9 +18,19 @@ from opnav.core.metrics import (
 from opnav.core.types import EpisodeStats
 
 
-def episode(n: int, *, phase: str = "train", reached: bool = True, steps: int = 50, path: float = 5.0, **extras) -> EpisodeStats:
+def episode(
+    n: int, *, phase: str = "train", reached: bool = True, steps: int = 50, path: float = 5.0, **extras
+) -> EpisodeStats:
     return EpisodeStats(
-        episode=n, phase=phase, steps=steps, collisions=n % 3, reached=reached, path_length=path, ret=0.0, wall_s=0.1, extras=extras
+        episode=n,
+        phase=phase,
+        steps=steps,
+        collisions=n % 3,
+        reached=reached,
+        path_length=path,
+        ret=0.0,
+        wall_s=0.1,
+        extras=extras,
     )
 
 

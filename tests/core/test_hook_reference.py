@@ -28,7 +28,7 @@ from opnav.core.specs import KINDS
 from opnav.core.types import EpisodeStats
 from opnav.testing import fakes, registry_with
 
-REFERENCE = Path(__file__).resolve().parents[1] / "docs" / "plugins" / "hooks.md"
+REFERENCE = Path(__file__).resolve().parents[2] / "docs" / "plugins" / "hooks.md"
 HOOKS: dict[str, Callable] = {name: fn for name, fn in vars(hookspecs).items() if hasattr(fn, "opnav_spec")}
 REGISTRATION_HOOKS = {hook: kind for kind, (hook, _) in KINDS.items()}
 
@@ -179,7 +179,14 @@ class Recorder:
 
 def tiny_run(registry: Registry, out: Path) -> Any:
     """Two training rounds and a greedy one, on the hooked components."""
-    data = compose(None, {slot: f"hooked-{kind}" for slot, kind in SLOTS.items()}, ["world.max_steps=30"], episodes=2, out=str(out), name="hooks")
+    data = compose(
+        None,
+        {slot: f"hooked-{kind}" for slot, kind in SLOTS.items()},
+        ["world.max_steps=30"],
+        episodes=2,
+        out=str(out),
+        name="hooks",
+    )
     return execute(resolve(data, registry), registry)
 
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 from click.testing import CliRunner
+from test_sweep import write_sweep
 
 from opnav.cli import cli
 from opnav.core.errors import ConfigError
 from opnav.experiments.sweep.design import load_plan, run_id
-from test_sweep import write_sweep
 
 
 def test_one_at_a_time_runs_the_base_once_per_seed_and_each_level_alone(tmp_path, registry):
@@ -54,7 +54,9 @@ def test_a_table_level_sets_options_and_may_name_its_label(tmp_path, registry):
 
 
 def test_a_slot_level_drops_the_options_of_the_base_component(tmp_path, registry):
-    path = write_sweep(tmp_path, 'selector = ["epsilon-greedy"]\n', base_extra="[base.selector]\nname = \"boltzmann\"\nt0 = 0.5\n")
+    path = write_sweep(
+        tmp_path, 'selector = ["epsilon-greedy"]\n', base_extra='[base.selector]\nname = "boltzmann"\nt0 = 0.5\n'
+    )
     plan = load_plan(path, registry)
     assert plan.points[1].runs[0].resolved.components["selector"][0].spec.name == "epsilon-greedy"
 
@@ -72,12 +74,16 @@ def test_overrides_and_seeds_change_the_base_before_the_factors(tmp_path, regist
 @pytest.mark.parametrize(
     "factors, sweep, needle",
     [
-        ('bogus = [1]\n', "", "factors.bogus: not a slot (world, sensor"),
-        ('selector = []\n', "", "factors.selector: needs at least one level"),
-        ('seed = [1, 2]\n', "", "factors.seed: set seeds with sweep.seeds"),
+        ("bogus = [1]\n", "", "factors.bogus: not a slot (world, sensor"),
+        ("selector = []\n", "", "factors.selector: needs at least one level"),
+        ("seed = [1, 2]\n", "", "factors.seed: set seeds with sweep.seeds"),
         ('selector = ["boltzmann", "boltzmann"]\n', "", "level 'boltzmann' listed twice"),
-        ('selector = [3]\n', "", "factors.selector: a level is a component name or a table with a `name`"),
-        ('selector = ["boltzman"]\n', "", "sweep point selector=boltzman: selector: unknown selector 'boltzman': did you mean 'boltzmann'?"),
+        ("selector = [3]\n", "", "factors.selector: a level is a component name or a table with a `name`"),
+        (
+            'selector = ["boltzman"]\n',
+            "",
+            "sweep point selector=boltzman: selector: unknown selector 'boltzman': did you mean 'boltzmann'?",
+        ),
         ('"selector.t0" = [-1]\n', "", "sweep point selector.t0=-1: selector.t0: input should be greater than 0"),
         ('"selector.t00" = [1]\n', "", "selector.t00: not an option of boltzmann; did you mean 't0'?"),
         ("", 'desing = "grid"\n', "sweep.desing: unknown key; did you mean 'design'?"),

@@ -13,6 +13,7 @@ import pytest
 from opnav.core.errors import WorldError
 from opnav.core.runner import optimal_length
 from opnav.maps.grid import OccupancyGrid
+from opnav.maps.load import load_scenario
 from opnav.maps.ros import (
     FREE,
     OCCUPIED,
@@ -24,7 +25,6 @@ from opnav.maps.ros import (
     write_pgm,
     write_ros_map,
 )
-from opnav.maps.load import load_scenario
 from opnav.plugins.arena import Arena, ArenaConfig
 
 #: a 5 x 4 map: black = wall, 205 = unknown (map_saver's grey), 254 = free.
@@ -38,7 +38,9 @@ PIXELS = np.array(
     dtype=np.uint8,
 )
 
-YAML = "image: {image}\nresolution: 0.5\norigin: [-1.0, -2.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+YAML = (
+    "image: {image}\nresolution: 0.5\norigin: [-1.0, -2.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
 
 
 def write_map(tmp_path: Path, yaml_text: str = YAML, image: str = "map.pgm", pixels: np.ndarray = PIXELS) -> Path:
@@ -133,7 +135,10 @@ def test_png_without_pillow_names_the_extra(tmp_path: Path, monkeypatch: pytest.
 
 
 def test_yaml_without_pyyaml(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    path = write_map(tmp_path, "# a map\nimage: '{image}'  # quoted\nresolution: 5e-1\norigin: [-1, -2, 0]\nstart: [0.25, -0.75]\n---\n")
+    path = write_map(
+        tmp_path,
+        "# a map\nimage: '{image}'  # quoted\nresolution: 5e-1\norigin: [-1, -2, 0]\nstart: [0.25, -0.75]\n---\n",
+    )
     monkeypatch.setitem(sys.modules, "yaml", None)
     ros = read_ros_map(path)
     assert ros.grid.resolution == 0.5 and ros.grid.origin == (-1.0, -2.0) and ros.start == (0.25, -0.75, 0.0)
@@ -141,7 +146,10 @@ def test_yaml_without_pyyaml(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
 
 def test_simple_yaml_agrees_with_pyyaml() -> None:
     yaml = pytest.importorskip("yaml")
-    text = "image: \"a b.pgm\"\nresolution: 0.05\norigin: [-10.5, 3, 0.0]\nnegate: 1\nflag: true\nname: plain words # comment\nempty: []\n"
+    text = (
+        'image: "a b.pgm"\nresolution: 0.05\norigin: [-10.5, 3, 0.0]\nnegate: 1\nflag: true\nname: plain words # '
+        "comment\nempty: []\n"
+    )
     assert parse_simple_yaml(text, "t") == yaml.safe_load(text)
 
 
@@ -193,8 +201,14 @@ def test_bad_files_fail_in_one_line(tmp_path: Path, yaml_text: str, image_bytes:
 @pytest.mark.parametrize(
     "extra, needle",
     [
-        ("start: [0.25, -0.75]\ngoal: [-1.5, 0]\n", "goal (-0.5, 2) m (map frame (-1.5, 0) m) is outside the 2.5 x 2 m map"),
-        ("start: [-0.75, -1.75]\ngoal: [0.25, -0.75]\n", "start (0.25, 0.25) m (map frame (-0.75, -1.75) m) lies in occupied cell (col 0, row 3)"),
+        (
+            "start: [0.25, -0.75]\ngoal: [-1.5, 0]\n",
+            "goal (-0.5, 2) m (map frame (-1.5, 0) m) is outside the 2.5 x 2 m map",
+        ),
+        (
+            "start: [-0.75, -1.75]\ngoal: [0.25, -0.75]\n",
+            "start (0.25, 0.25) m (map frame (-0.75, -1.75) m) lies in occupied cell (col 0, row 3)",
+        ),
         ("", "the map gives no start"),
     ],
 )

@@ -19,7 +19,9 @@ from opnav.core.runner import Components, build, execute, run_episode
 from opnav.core.types import Transition
 from opnav.plugins.neural_q import MISSING_TORCH
 
-needs_torch = pytest.mark.skipif(importlib.util.find_spec("torch") is None, reason="neural-q needs torch: pip install 'opnav[torch]'")
+needs_torch = pytest.mark.skipif(
+    importlib.util.find_spec("torch") is None, reason="neural-q needs torch: pip install 'opnav[torch]'"
+)
 
 # A near goal in the empty arena: 3.5 m from the start, 200 steps per round. The random
 # selector reaches it in about 1 round in 10 (measured over 120 rounds, 3 seeds).

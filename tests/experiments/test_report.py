@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from test_sweep import write_sweep
 
 from opnav.cli import cli
 from opnav.core import config as cfg
@@ -18,7 +19,6 @@ from opnav.core.runner import execute
 from opnav.experiments.sweep.backends import SerialBackend
 from opnav.experiments.sweep.design import load_plan
 from opnav.experiments.sweep.engine import run_sweep
-from test_sweep import write_sweep
 
 pytest.importorskip("matplotlib", reason="matplotlib is not installed (the `report` extra)")
 
@@ -29,7 +29,9 @@ CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory, registry) -> Path:
-    data = cfg.compose(None, None, ["world.max_steps=40"], episodes=2, seed=1, out=str(tmp_path_factory.mktemp("runs")), name="r")
+    data = cfg.compose(
+        None, None, ["world.max_steps=40"], episodes=2, seed=1, out=str(tmp_path_factory.mktemp("runs")), name="r"
+    )
     return execute(cfg.resolve(data, registry), registry).run_dir
 
 
@@ -113,7 +115,11 @@ def test_report_cli_and_its_one_line_errors(run_dir, tmp_path, monkeypatch):
     assert r.exit_code == 0, r.output
     assert f"wrote {tmp_path / 'rep' / 'report.html'}" in r.output
     r = CliRunner().invoke(cli, ["report", str(tmp_path)])
-    assert r.exit_code == 1 and r.output.strip() == f"error: {tmp_path}: neither a run directory (episodes.jsonl) nor a sweep directory (sweep.json)"
+    assert (
+        r.exit_code == 1
+        and r.output.strip()
+        == f"error: {tmp_path}: neither a run directory (episodes.jsonl) nor a sweep directory (sweep.json)"
+    )
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     r = CliRunner().invoke(cli, ["report", str(run_dir)])
     assert r.exit_code == 2 and r.output.strip() == "error: opnav report needs matplotlib: pip install 'opnav[report]'"

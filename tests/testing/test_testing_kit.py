@@ -327,7 +327,13 @@ def editor(name: str, cls: type[Sectors]) -> StateEditorSpec:
 
 
 def learner(name: str, cls: type[QLearning], **kw: Any) -> LearnerSpec:
-    return LearnerSpec(name=name, factory=lambda c, ctx: cls(ctx.n_states, ctx.n_actions, c), config=QLearningConfig, summary="broken fake", **kw)
+    return LearnerSpec(
+        name=name,
+        factory=lambda c, ctx: cls(ctx.n_states, ctx.n_actions, c),
+        config=QLearningConfig,
+        summary="broken fake",
+        **kw,
+    )
 
 
 def selector(name: str, cls: type, config: type[ComponentConfig] = NoOptions) -> SelectorSpec:
@@ -350,13 +356,23 @@ class Case:
 CASES = [
     Case("spec", replace(fakes.ROOM, name="silent-room", summary=""), "summary is empty"),
     Case("spec", world("doubling-room", Room, DoublingConfig), "options change in a JSON round trip"),
-    Case("spec", learner("picky", QLearning, selector="no-such-selector"), "preferred selector 'no-such-selector' is not registered"),
-    Case("build", WorldSpec(name="not-a-world", factory=lambda c, ctx: Rays(RaysConfig()), summary="broken fake"), "not a World"),
+    Case(
+        "spec",
+        learner("picky", QLearning, selector="no-such-selector"),
+        "preferred selector 'no-such-selector' is not registered",
+    ),
+    Case(
+        "build",
+        WorldSpec(name="not-a-world", factory=lambda c, ctx: Rays(RaysConfig()), summary="broken fake"),
+        "not a World",
+    ),
     Case("attributes", world("goal-outside", GoalOutside), "goal (-1.0, 2.5) lies outside the bounds"),
     Case("reset", world("forgetful-reset", ForgetfulReset), "the same actions after a second reset() gave other steps"),
     Case("step_results", world("slippery", SlipOnCollision), "a blocked move must leave the robot in place"),
     Case("invalid_action", world("wrapping", WrappingActions), "step(-1) with 5 actions did not raise ValueError"),
-    Case("step_before_reset", world("no-reset-guard", NoResetGuard), "step(0) before reset() did not raise RuntimeError"),
+    Case(
+        "step_before_reset", world("no-reset-guard", NoResetGuard), "step(0) before reset() did not raise RuntimeError"
+    ),
     Case("close_twice", world("close-once", CloseOnce), "raised RuntimeError: already closed"),
     Case("cast_rays", world("endless-rays", EndlessRays), "with max_range=3.0 returned"),
     Case("optimal_length", world("short-cut", ShortCut), "it must be >= the straight line 2 m"),
@@ -364,28 +380,53 @@ CASES = [
     Case("rng_isolation", world("windy", WindyRoom), "numpy's global random state"),
     Case("range", sensor("nan-sensor", NaNSensor), "front = nan is outside the declared range"),
     Case("range", sensor("degrees-sensor", DegreesSensor), "must be finite and in [-pi, pi]"),
-    Case("range", sensor("unclipped-sensor", UnclippedSensor), "ranges[3] = 4.0 is outside the declared range [0.05, 3.0]"),
+    Case(
+        "range",
+        sensor("unclipped-sensor", UnclippedSensor),
+        "ranges[3] = 4.0 is outside the declared range [0.05, 3.0]",
+    ),
     Case("range", sensor("angleless-sensor", AnglelessSensor), "angles must give one beam direction per reading"),
     Case("boundaries", editor("unclamped-sectors", UnclampedSectors), "outside [0, 16)"),
     Case("boundaries", editor("float-sectors", FloatSectors), "returned float"),
-    Case("rounds", TendencySpec(name="over-deleting", factory=lambda c, ctx: OverDeleting(ctx.n_states), summary="broken fake"), "deleted state 16 is outside [0, 16)"),
-    Case("rounds", TendencySpec(name="nan-statistics", factory=lambda c, ctx: NaNStatistics(), summary="broken fake"), "statistic 'entropy' = nan"),
+    Case(
+        "rounds",
+        TendencySpec(name="over-deleting", factory=lambda c, ctx: OverDeleting(ctx.n_states), summary="broken fake"),
+        "deleted state 16 is outside [0, 16)",
+    ),
+    Case(
+        "rounds",
+        TendencySpec(name="nan-statistics", factory=lambda c, ctx: NaNStatistics(), summary="broken fake"),
+        "statistic 'entropy' = nan",
+    ),
     Case(
         "finite",
-        EvaluatorSpec(name="infinite-crash", factory=lambda c, ctx: InfiniteCrash(c, ctx.world.step_length), config=ProgressConfig, summary="broken fake"),
+        EvaluatorSpec(
+            name="infinite-crash",
+            factory=lambda c, ctx: InfiniteCrash(c, ctx.world.step_length),
+            config=ProgressConfig,
+            summary="broken fake",
+        ),
         "evaluate() returned -inf",
     ),
     Case("values", learner("too-wide", TooWide), "has shape (6,), expected (5,)"),
     Case("finite_after_updates", learner("exploding", Exploding), "became non-finite"),
     Case("checkpoint", learner("lossy-checkpoint", LossyCheckpoint), "the checkpoint loses values"),
-    Case("checkpoint", learner("shape-blind", ShapeBlind), "load_state_dict with 'q' of shape (16, 5, 2) (expected (16, 5)) did not raise ValueError"),
+    Case(
+        "checkpoint",
+        learner("shape-blind", ShapeBlind),
+        "load_state_dict with 'q' of shape (16, 5, 2) (expected (16, 5)) did not raise ValueError",
+    ),
     Case("better_than_random", learner("lazy", Lazy), "greedy episodes after 30 training rounds"),
     Case("deterministic", learner("global-init", GlobalInit), "two builds with seed 7 disagree"),
     Case("rng_isolation", learner("selector-thief", SelectorThief), "drew from the random stream of slot(s) selector"),
     Case("probabilities", selector("unnormalised", Unnormalised, BoltzmannConfig), "sum to 2.0"),
     Case("probabilities", selector("naive-softmax", NaiveSoftmax, BoltzmannConfig), "values huge (1e6): probabilities"),
     Case("probabilities", selector("first-of-ties", FirstOfTies), "tied actions get different probabilities"),
-    Case("probabilities", selector("stale-probability", StaleProbability, BoltzmannConfig), "after 1000 selections, values a tie at the maximum: probability(values, a) gives"),
+    Case(
+        "probabilities",
+        selector("stale-probability", StaleProbability, BoltzmannConfig),
+        "after 1000 selections, values a tie at the maximum: probability(values, a) gives",
+    ),
     Case("select", selector("off-by-one", OffByOne), "returned 5, not an action index in [0, 5)"),
     Case("greedy_limit", selector("boastful", BoastfulUniform), "not greedy", limit_options={}),
     Case("deterministic", selector("global-draws", GlobalDraws), "two builds with seed 7 disagree"),
@@ -414,7 +455,9 @@ CLASSES = [
 
 def test_every_check_has_a_broken_fake() -> None:
     caught = {case.check for case in CASES}
-    assert {c.name for c in CHECKS} <= caught, f"checks never shown failing: {sorted({c.name for c in CHECKS} - caught)}"
+    assert {c.name for c in CHECKS} <= caught, (
+        f"checks never shown failing: {sorted({c.name for c in CHECKS} - caught)}"
+    )
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.kind)
@@ -427,7 +470,7 @@ def test_each_pytest_class_has_one_written_method_per_check(cls: type) -> None:
 
 
 def test_every_check_is_documented() -> None:
-    text = (Path(__file__).resolve().parents[1] / "docs" / "plugins" / "testing.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "plugins" / "testing.md").read_text()
     assert not [c.name for c in CHECKS if f"`{c.name}`" not in text]
 
 
@@ -490,7 +533,9 @@ def test_a_failing_check_fails_its_test_with_the_message() -> None:
         component = "no-reset-guard"
         plugins = (_hookimpl_plugin(opnav_register_worlds=lambda: [world("no-reset-guard", NoResetGuard)]),)
 
-    with pytest.raises(pytest.fail.Exception, match=r"step_before_reset: step\(0\) before reset\(\) did not raise RuntimeError"):
+    with pytest.raises(
+        pytest.fail.Exception, match=r"step_before_reset: step\(0\) before reset\(\) did not raise RuntimeError"
+    ):
         Broken().test_step_before_reset()
     Broken().test_reset()  # the other checks still pass
 

@@ -17,15 +17,12 @@ from hypothesis.extra.numpy import arrays
 from opnav.cli import cli
 from opnav.core.errors import WorldError
 from opnav.core.runner import optimal_length
+from opnav.geometry.paths import polygon_shortest_path
 from opnav.geometry.polygons import signed_area
 from opnav.maps.grid import OccupancyGrid, _inflate, merge_rectangles, shortest_path
-from opnav.maps.occupancy import load_grid_scenario, movingai_grid
-from opnav.geometry.paths import polygon_shortest_path
 from opnav.maps.load import load_scenario
+from opnav.maps.occupancy import load_grid_scenario, movingai_grid
 from opnav.plugins.arena import Arena, ArenaConfig
-
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "movingai"
-needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason=f"shared MovingAI maps not found at {SHARED}")
 
 
 def cover_counts(shape: tuple[int, int], rects: list[tuple[int, int, int, int]]) -> np.ndarray:
@@ -51,10 +48,9 @@ def test_identical_runs_merge_vertically() -> None:
     assert merge_rectangles(occupied) == [(0, 4, 1, 5), (1, 0, 4, 3), (1, 3, 5, 4)]
 
 
-@needs_shared
 @pytest.mark.parametrize("name, count", [("maze-32-32-2", 74), ("random-32-32-10", 81), ("room-32-32-4", 134)])
-def test_shared_maps_become_few_rectangles(name: str, count: int) -> None:
-    grid = movingai_grid(SHARED / f"{name}.map")
+def test_shared_maps_become_few_rectangles(movingai: Path, name: str, count: int) -> None:
+    grid = movingai_grid(movingai / f"{name}.map")
     rects = merge_rectangles(grid.occupied)
     assert len(rects) == count < grid.occupied.sum()
     assert (cover_counts(grid.occupied.shape, rects) == grid.occupied).all()
@@ -70,10 +66,12 @@ def test_row_zero_is_the_top_of_the_arena() -> None:
     assert grid.cell_of((1.6, 0.2)) is None
 
 
-@needs_shared
-def test_movingai_map_with_scenario_and_resolution() -> None:
+def test_movingai_map_with_scenario_and_resolution(movingai: Path) -> None:
     config = ArenaConfig(
-        scenario=str(SHARED / "maze-32-32-2.map"), scen=str(SHARED / "maze-32-32-2-random-1.scen"), scen_index=1, map_resolution=2.0
+        scenario=str(movingai / "maze-32-32-2.map"),
+        scen=str(movingai / "maze-32-32-2-random-1.scen"),
+        scen_index=1,
+        map_resolution=2.0,
     )
     scenario = Arena.from_config(config).scenario
     # Task 1 of the file: start cell (5, 19), goal cell (14, 20) of the 32 x 32 map.
@@ -85,7 +83,6 @@ def test_movingai_map_with_scenario_and_resolution() -> None:
     assert 30.0 < optimal_length(world) + world.goal_radius < 36.5
 
 
-@needs_shared
 @pytest.mark.parametrize(
     "options, needle",
     [
@@ -94,14 +91,14 @@ def test_movingai_map_with_scenario_and_resolution() -> None:
         ({"scen": None}, "the map gives no start: set world.start"),
     ],
 )
-def test_scenario_problems(tmp_path: Path, options: dict, needle: str) -> None:
+def test_scenario_problems(movingai: Path, tmp_path: Path, options: dict, needle: str) -> None:
     small = tmp_path / "small.scen"
     small.write_text("version 1\n0\tx.map\t4\t4\t0\t0\t1\t1\t1.41421356\n")
-    options = {"scen": str(SHARED / "maze-32-32-2-random-1.scen"), **options}
+    options = {"scen": str(movingai / "maze-32-32-2-random-1.scen"), **options}
     if options["scen"] == "small":
         options["scen"] = str(small)
     with pytest.raises(WorldError, match=needle):
-        load_grid_scenario(SHARED / "maze-32-32-2.map", **options)
+        load_grid_scenario(movingai / "maze-32-32-2.map", **options)
 
 
 def test_option_and_file_problems(tmp_path: Path) -> None:
@@ -180,16 +177,27 @@ def test_optimal_length_uses_the_grid_and_refuses_unreachable_goals(tmp_path: Pa
     assert optimal_length(world) == pytest.approx(5.0 - world.goal_radius)
 
 
-@needs_shared
-def test_opnav_run_on_a_movingai_map(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_opnav_run_on_a_movingai_map(movingai: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
     result = CliRunner().invoke(
         cli,
         [
-            "run", "--episodes", "1", "--out", str(tmp_path), "--name", "m", "-q",
-            "-o", f"world.scenario={json.dumps(str(SHARED / 'room-32-32-4.map'))}",
-            "-o", f"world.scen={json.dumps(str(SHARED / 'room-32-32-4-random-1.scen'))}",
-            "-o", "world.scen_index=3", "-o", "world.max_steps=50",
+            "run",
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--name",
+            "m",
+            "-q",
+            "-o",
+            f"world.scenario={json.dumps(str(movingai / 'room-32-32-4.map'))}",
+            "-o",
+            f"world.scen={json.dumps(str(movingai / 'room-32-32-4-random-1.scen'))}",
+            "-o",
+            "world.scen_index=3",
+            "-o",
+            "world.max_steps=50",
         ],
         catch_exceptions=False,
     )

@@ -18,9 +18,10 @@ def arena(**options) -> Arena:
 
 def test_paper_scenario_is_a_marked_reconstruction():
     s = load_scenario("paper")
-    assert s.reconstruction and "RECONSTRUCTED" in open(
-        __import__("opnav.maps.worlds", fromlist=["x"]).__path__[0] + "/paper.toml"
-    ).read()
+    assert (
+        s.reconstruction
+        and "RECONSTRUCTED" in open(__import__("opnav.maps.worlds", fromlist=["x"]).__path__[0] + "/paper.toml").read()
+    )
     assert s.size == pytest.approx((14.0, 10.0))
     assert s.start == pytest.approx((2.0, 2.0)) and s.goal == pytest.approx((11.0, 7.0))
     assert len(s.obstacles) == 11
@@ -54,7 +55,9 @@ def test_turn_set_and_step_length():
     w.reset()
     r = w.step(0)  # +30 degrees, left
     assert r.pose.heading == pytest.approx(math.radians(30))
-    assert (r.pose.x, r.pose.y) == pytest.approx((2 + 0.1 * math.cos(math.radians(30)), 2 + 0.1 * math.sin(math.radians(30))))
+    assert (r.pose.x, r.pose.y) == pytest.approx(
+        (2 + 0.1 * math.cos(math.radians(30)), 2 + 0.1 * math.sin(math.radians(30)))
+    )
     assert r.moved == pytest.approx(0.1) and not r.collided
 
 
@@ -97,8 +100,8 @@ def test_rays_hit_a_concave_polygon_in_its_notch(tmp_path):
     # A U open to the left: a ray from inside the notch going right hits the U's bottom.
     path = tmp_path / "u.toml"
     path.write_text(
-        'size = [10, 10]\nstart = [1, 5]\ngoal = [9, 9]\n'
-        '[[obstacles]]\npoints = [[4, 3], [7, 3], [7, 7], [4, 7], [4, 6], [6, 6], [6, 4], [4, 4]]\n'
+        "size = [10, 10]\nstart = [1, 5]\ngoal = [9, 9]\n"
+        "[[obstacles]]\npoints = [[4, 3], [7, 3], [7, 7], [4, 7], [4, 6], [6, 6], [6, 4], [4, 4]]\n"
     )
     w = arena(scenario=str(path))
     assert w.cast_rays(4.5, 5.0, np.array([0.0]), 10.0)[0] == pytest.approx(1.5)
@@ -109,10 +112,22 @@ def test_rays_hit_a_concave_polygon_in_its_notch(tmp_path):
 @pytest.mark.parametrize(
     "body, message",
     [
-        ("size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[1, 1], [1.5, 1]]\n", "obstacles[0] has 2 vertices"),
-        ("size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[0, 0], [1, 1], [1, 0], [0, 1]]\n", "obstacles[0] is self-intersecting"),
-        ("size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[0, 0], [1, 1], [2, 2]]\n", "zero area"),
-        ("size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[1, 1], [9, 1], [1, 2]]\n", "outside the 4 x 4 m arena"),
+        (
+            "size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[1, 1], [1.5, 1]]\n",
+            "obstacles[0] has 2 vertices",
+        ),
+        (
+            "size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[0, 0], [1, 1], [1, 0], [0, 1]]\n",
+            "obstacles[0] is self-intersecting",
+        ),
+        (
+            "size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[0, 0], [1, 1], [2, 2]]\n",
+            "zero area",
+        ),
+        (
+            "size = [4, 4]\nstart = [2, 2]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[1, 1], [9, 1], [1, 2]]\n",
+            "outside the 4 x 4 m arena",
+        ),
         ("size = [4, 4]\ngoal = [3, 3]\n", "missing key 'start'"),
         ("size = [4, 4]\nstart = [2]\ngoal = [3, 3]\n", "'start' must be a list of 2 numbers"),
         ("size = [4, -4]\nstart = [2, 2]\ngoal = [3, 3]\n", "size must be positive"),
@@ -130,7 +145,9 @@ def test_bad_world_files_give_one_line(tmp_path, body, message):
 
 def test_start_or_goal_inside_an_obstacle_or_outside(tmp_path):
     path = tmp_path / "w.toml"
-    path.write_text("size = [4, 4]\nstart = [1, 1]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[0.5, 0.5], [1.5, 0.5], [1.5, 1.5]]\n")
+    path.write_text(
+        "size = [4, 4]\nstart = [1, 1]\ngoal = [3, 3]\n[[obstacles]]\npoints = [[0.5, 0.5], [1.5, 0.5], [1.5, 1.5]]\n"
+    )
     with pytest.raises(WorldError, match=r"start \(1, 1\) m is inside obstacle 0"):
         arena(scenario=str(path))
     with pytest.raises(WorldError, match="goal .* is outside the arena"):
@@ -174,7 +191,16 @@ def test_a_json_world_file_reads_like_toml(tmp_path):
     import json
 
     path = tmp_path / "w.json"
-    path.write_text(json.dumps({"size": [4, 4], "start": [1, 1], "goal": [3, 3], "obstacles": [{"points": [[2, 0.5], [2.5, 0.5], [2.5, 1.5]]}]}))
+    path.write_text(
+        json.dumps(
+            {
+                "size": [4, 4],
+                "start": [1, 1],
+                "goal": [3, 3],
+                "obstacles": [{"points": [[2, 0.5], [2.5, 0.5], [2.5, 1.5]]}],
+            }
+        )
+    )
     w = arena(scenario=str(path))
     assert w.bounds == (0.0, 0.0, 4.0, 4.0) and len(w.obstacles) == 1
     path.write_text("[1, 2]")

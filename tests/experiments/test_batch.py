@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from opnav.experiments import batch_kernels as bk
-from opnav.experiments.batch import CLEARANCE, _Arena, _Uniforms, run_batched
 from opnav.core import config as cfg
 from opnav.core.errors import ConfigError
 from opnav.core.metrics import smoothness
 from opnav.core.runner import build, episodes_jsonl, train
 from opnav.core.types import Percept, Pose, StepResult
+from opnav.experiments import batch_kernels as bk
+from opnav.experiments.batch import CLEARANCE, _Arena, _Uniforms, run_batched
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.plugins.arena import _OBSTACLE
 from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, _weights, draw
@@ -31,7 +31,12 @@ from opnav.testing.rig import boundary_percepts, walk
 
 TINY = ["world.max_steps=80"]
 SEEDS = [0, 1, 5]
-VARIANT = {"state_editor": "table1-signed", "evaluator": "progress", "learner": "q-learning", "selector": "epsilon-greedy"}
+VARIANT = {
+    "state_editor": "table1-signed",
+    "evaluator": "progress",
+    "learner": "q-learning",
+    "selector": "epsilon-greedy",
+}
 
 
 def resolved(registry, components=None, overrides=(), episodes=3, seed=0):
@@ -72,7 +77,13 @@ def test_random_selector_no_pruning_and_solved_rate_give_the_one_by_one_episodes
     assert_same_as_one_by_one(
         registry, {"selector": "random", "tendency": "none"}, ["learner.p_next='solve'"], seeds=[2, 3], episodes=2
     )
-    assert_same_as_one_by_one(registry, {"selector": "greedy"}, ["evaluator.case_by='before'", "evaluator.theta_unit='deg'"], seeds=[4], episodes=2)
+    assert_same_as_one_by_one(
+        registry,
+        {"selector": "greedy"},
+        ["evaluator.case_by='before'", "evaluator.theta_unit='deg'"],
+        seeds=[4],
+        episodes=2,
+    )
 
 
 def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(registry):
@@ -170,7 +181,9 @@ def percepts_of(ps: list[Percept]) -> bk.Percepts:
     return bk.Percepts(*(np.array(c) for c in cols))
 
 
-@pytest.mark.parametrize("editor", [Table1(Table1Config()), Table1Signed(Table1Config()), Table1(Table1Config(obstacle_edges=(0.35, 1.0)))])
+@pytest.mark.parametrize(
+    "editor", [Table1(Table1Config()), Table1Signed(Table1Config()), Table1(Table1Config(obstacle_edges=(0.35, 1.0)))]
+)
 def test_table1_states_is_encode_on_every_edge(editor):
     ps = boundary_percepts(editor)
     assert bk.table1_states(editor, percepts_of(ps)).tolist() == [editor.encode(p) for p in ps]
@@ -182,7 +195,13 @@ def random_percepts(rng, n):
 
 
 @pytest.mark.parametrize(
-    "config", [PaperEvaluatorConfig(), PaperEvaluatorConfig(case_by="before", theta_unit="deg", d_max=2.0), ProgressConfig(), ProgressConfig(k=0.3, goal_reward=0.0)]
+    "config",
+    [
+        PaperEvaluatorConfig(),
+        PaperEvaluatorConfig(case_by="before", theta_unit="deg", d_max=2.0),
+        ProgressConfig(),
+        ProgressConfig(k=0.3, goal_reward=0.0),
+    ],
 )
 def test_evaluator_twins_are_evaluate(config):
     rng = np.random.default_rng(4)
@@ -229,7 +248,12 @@ def free_moves(world, n, seed):
         if not world.robot_radius <= clearance < world.robot_radius + 0.3:
             continue
         a = rng.uniform(-math.pi, math.pi)
-        x0.append(x), y0.append(y), x1.append(x + world.step_length * math.cos(a)), y1.append(y + world.step_length * math.sin(a))
+        (
+            x0.append(x),
+            y0.append(y),
+            x1.append(x + world.step_length * math.cos(a)),
+            y1.append(y + world.step_length * math.sin(a)),
+        )
     return (np.array(v) for v in (x0, y0, x1, y1))
 
 
@@ -239,7 +263,9 @@ def test_clear_moves_are_pymunks_decision(registry, compiled, scenario):
     x0, y0, x1, y1 = free_moves(world, 4000, seed=6)
     clear = bk.clearance_many(world.caster.s, x0, y0, x1, y1, world.robot_radius, CLEARANCE)
     query = world.space.segment_query_first
-    hit = np.array([query((a, b), (c, d), world.robot_radius, _OBSTACLE) is not None for a, b, c, d in zip(x0, y0, x1, y1)])
+    hit = np.array(
+        [query((a, b), (c, d), world.robot_radius, _OBSTACLE) is not None for a, b, c, d in zip(x0, y0, x1, y1)]
+    )
     assert (clear != 0).mean() > 0.99 and hit.any() and not hit.all()
     assert (hit[clear < 0]).all() and not (hit[clear > 0]).any()
 
@@ -265,7 +291,9 @@ def test_the_arena_twin_moves_and_senses_as_the_arena_and_sonar(registry):
     assert collided.any() and not collided.all() and reached.any()
     assert nx.tolist() == [s.result.pose.x for s in steps] and ny.tolist() == [s.result.pose.y for s in steps]
     assert nh.tolist() == [s.result.pose.heading for s in steps]
-    assert collided.tolist() == [s.result.collided for s in steps] and reached.tolist() == [s.result.reached for s in steps]
+    assert collided.tolist() == [s.result.collided for s in steps] and reached.tolist() == [
+        s.result.reached for s in steps
+    ]
     got = twin.sense(x, y, h)
     want = percepts_of([s.before for s in steps])
     for field in ("left", "front", "right", "target_distance", "target_bearing"):

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from opnav.maps.load import load_scenario
 from opnav.plugins.arena import Arena, ArenaConfig
 from opnav.plugins.sonar import PIONEER_RING, Sonar16, SonarConfig
 
@@ -61,7 +60,9 @@ def test_groups_follow_the_sector_bounds():
 
 def test_group_minimum_sees_an_obstacle_on_one_side(tmp_path):
     path = tmp_path / "side.toml"
-    path.write_text("size = [10, 10]\nstart = [5, 5]\ngoal = [9, 9]\n[[obstacles]]\npoints = [[4, 6], [6, 6], [6, 6.5], [4, 6.5]]\n")
+    path.write_text(
+        "size = [10, 10]\nstart = [5, 5]\ngoal = [9, 9]\n[[obstacles]]\npoints = [[4, 6], [6, 6], [6, 6.5], [4, 6.5]]\n"
+    )
     p = Sonar16(SonarConfig()).sense(world(path))
     assert p.left == pytest.approx(0.75) and p.right > 4 and p.front > p.left
 

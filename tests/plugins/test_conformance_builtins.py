@@ -7,9 +7,8 @@ from typing import ClassVar
 
 import pytest
 
-from opnav.core.registry import build_registry
+from opnav.core.registry import BUILTIN_COMPONENTS, build_registry
 from opnav.core.specs import KINDS
-from opnav.core.registry import BUILTIN_COMPONENTS
 from opnav.testing import (
     Conformance,
     EvaluatorConformance,
@@ -106,7 +105,11 @@ class TestRandom(SelectorConformance):
 
 
 def _conformance_classes() -> list[type[Conformance]]:
-    return [c for c in globals().values() if isinstance(c, type) and issubclass(c, Conformance) and "component" in c.__dict__]
+    return [
+        c
+        for c in globals().values()
+        if isinstance(c, type) and issubclass(c, Conformance) and "component" in c.__dict__
+    ]
 
 
 def test_every_builtin_has_a_conformance_test() -> None:

@@ -23,7 +23,9 @@ def invoke(monkeypatch):
 
 
 def test_run_writes_a_run_directory(invoke, tmp_path):
-    r = invoke("run", "--episodes", "2", "--seed", "3", "--out", str(tmp_path), "--name", "x", "-o", "world.max_steps=50")
+    r = invoke(
+        "run", "--episodes", "2", "--seed", "3", "--out", str(tmp_path), "--name", "x", "-o", "world.max_steps=50"
+    )
     assert r.exit_code == 0, r.output
     assert "train   1" in r.output and "entropy" in r.output and "greedy evaluation" in r.output
     summary = json.loads((tmp_path / "x" / "summary.json").read_text())
@@ -32,16 +34,38 @@ def test_run_writes_a_run_directory(invoke, tmp_path):
 
 def test_run_with_every_slot_flag(invoke, tmp_path):
     r = invoke(
-        "run", "--world", "arena", "--sensor", "sonar-16", "--state-editor", "table1-signed", "--tendency", "none",
-        "--evaluator", "progress", "--learner", "q-learning", "--selector", "epsilon-greedy",
-        "--episodes", "1", "--out", str(tmp_path), "-q", "-o", "world.max_steps=30",
+        "run",
+        "--world",
+        "arena",
+        "--sensor",
+        "sonar-16",
+        "--state-editor",
+        "table1-signed",
+        "--tendency",
+        "none",
+        "--evaluator",
+        "progress",
+        "--learner",
+        "q-learning",
+        "--selector",
+        "epsilon-greedy",
+        "--episodes",
+        "1",
+        "--out",
+        str(tmp_path),
+        "-q",
+        "-o",
+        "world.max_steps=30",
     )
     assert r.exit_code == 0, r.output
 
 
 def test_run_from_a_config_file(invoke, tmp_path):
     conf = tmp_path / "c.toml"
-    conf.write_text('seed = 2\n[procedure]\nepisodes = 1\n[world]\nname = "arena"\nmax_steps = 20\n[selector]\nname = "boltzmann"\nt0 = 0.5\n')
+    conf.write_text(
+        'seed = 2\n[procedure]\nepisodes = 1\n[world]\nname = "arena"\nmax_steps = 20\n[selector]\nname = '
+        '"boltzmann"\nt0 = 0.5\n'
+    )
     r = invoke("run", "--config", str(conf), "--out", str(tmp_path), "--name", "f", "-q")
     assert r.exit_code == 0, r.output
     written = (tmp_path / "f" / "config.toml").read_text()
@@ -70,7 +94,10 @@ def test_misspelled_key_in_a_config_file(tmp_path):
     conf = tmp_path / "c.toml"
     conf.write_text("[procedure]\nepisodse = 3\n")
     r = CliRunner().invoke(cli, ["run", "--config", str(conf), "--out", str(tmp_path)])
-    assert r.exit_code == 2 and r.output.strip() == "error: procedure.episodse: unknown key; did you mean 'episodes'? (valid: episodes, epsilon, evaluate, stop_at_convergence, stuck_radius, stuck_window)"
+    assert r.exit_code == 2 and r.output.strip() == (
+        "error: procedure.episodse: unknown key; did you mean 'episodes'? (valid: episodes, epsilon, evaluate, "
+        "stop_at_convergence, stuck_radius, stuck_window)"
+    )
 
 
 def test_components_lists_arena_and_sonar_with_options(invoke):
@@ -94,7 +121,10 @@ def test_plugins_lists_builtins_and_hooks(invoke):
 
 @pytest.mark.parametrize("args", [["--help"], ["components"]])
 def test_help_and_listing_do_not_import_torch(args):
-    code = f"import sys; from opnav.cli import main; sys.argv=['opnav', *{args!r}]\ntry: main()\nexcept SystemExit: pass\nprint('torch' in sys.modules)"
+    code = (
+        f"import sys; from opnav.cli import main; sys.argv=['opnav', *{args!r}]\ntry: main()\nexcept SystemExit: "
+        "pass\nprint('torch' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "False"
 
@@ -102,8 +132,10 @@ def test_help_and_listing_do_not_import_torch(args):
 def test_help_lists_plugin_commands_without_importing_the_components():
     import os
 
-    code = ("import sys; from opnav.cli import main; sys.argv=['opnav', '--help']\ntry: main()\nexcept SystemExit: pass\n"
-            "print(sorted(m for m in ('numpy', 'pymunk', 'torch') if m in sys.modules))")
+    code = (
+        "import sys; from opnav.cli import main; sys.argv=['opnav', '--help']\ntry: main()\nexcept SystemExit: pass\n"
+        "print(sorted(m for m in ('numpy', 'pymunk', 'torch') if m in sys.modules))"
+    )
     env = {**os.environ, "OPNAV_LOAD_PLUGINS": ""}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
     assert out.strip().splitlines()[-1] == "[]"

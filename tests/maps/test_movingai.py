@@ -10,12 +10,8 @@ import pytest
 from opnav.core.errors import WorldError
 from opnav.maps.movingai import GridMap, Scenario, read_map, read_scen
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "movingai"
 MAPS = ("maze-32-32-2", "random-32-32-10", "room-32-32-4")
 
-needs_shared = pytest.mark.skipif(
-    not SHARED.is_dir(), reason=f"shared MovingAI maps not found at {SHARED}"
-)
 
 GOOD_MAP = "type octile\nheight 3\nwidth 4\nmap\n.@..\nGSTW\n..O.\n"
 
@@ -26,10 +22,9 @@ def write(tmp_path: Path, name: str, text: str) -> Path:
     return path
 
 
-@needs_shared
 @pytest.mark.parametrize("name", MAPS)
-def test_shared_maps_read_with_their_size(name: str) -> None:
-    grid = read_map(SHARED / f"{name}.map")
+def test_shared_maps_read_with_their_size(movingai: Path, name: str) -> None:
+    grid = read_map(movingai / f"{name}.map")
     assert isinstance(grid, GridMap)
     assert grid.name == f"{name}.map"
     assert grid.passable.shape == (32, 32) == (grid.height, grid.width)
@@ -37,12 +32,11 @@ def test_shared_maps_read_with_their_size(name: str) -> None:
     assert 0 < grid.passable.sum() < 32 * 32
 
 
-@needs_shared
 @pytest.mark.parametrize("name", MAPS)
-def test_shared_scenarios_refer_to_their_map(name: str) -> None:
-    scenarios = read_scen(SHARED / f"{name}-random-1.scen")
+def test_shared_scenarios_refer_to_their_map(movingai: Path, name: str) -> None:
+    scenarios = read_scen(movingai / f"{name}-random-1.scen")
     assert len(scenarios) > 300
-    grid = read_map(SHARED / f"{name}.map")
+    grid = read_map(movingai / f"{name}.map")
     for sc in scenarios:
         assert sc.map_name == f"{name}.map"
         assert (sc.width, sc.height) == (32, 32)
@@ -104,12 +98,7 @@ def test_missing_map_is_an_os_error(tmp_path: Path) -> None:
         read_map(tmp_path / "absent.map")
 
 
-SCEN = (
-    "version 1\n"
-    "0\ttiny.map\t4\t3\t0\t0\t3\t2\t3.41421356\n"
-    "\n"
-    "7\tmaps/tiny.map\t4\t3\t3\t0\t0\t1\t0\n"
-)
+SCEN = "version 1\n0\ttiny.map\t4\t3\t0\t0\t3\t2\t3.41421356\n\n7\tmaps/tiny.map\t4\t3\t3\t0\t0\t1\t0\n"
 
 
 @pytest.mark.parametrize("version", ["version 1", "version 1.0"])

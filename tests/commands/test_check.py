@@ -31,7 +31,11 @@ class BrokenPlugin:
     @staticmethod
     @hookimpl
     def opnav_register_worlds():
-        return [WorldSpec(name="no-reset-guard", factory=lambda c, ctx: NoResetGuard(c), config=RoomConfig, summary="broken")]
+        return [
+            WorldSpec(
+                name="no-reset-guard", factory=lambda c, ctx: NoResetGuard(c), config=RoomConfig, summary="broken"
+            )
+        ]
 
 
 @pytest.fixture(autouse=True)
@@ -97,12 +101,18 @@ def test_options_and_limit_options() -> None:
     [
         (("check", "lerner", "x"), "error: unknown component kind 'lerner': known: world, sensor"),
         (("check", "learner", "sigmoid-qq"), "error: unknown learner 'sigmoid-qq': did you mean 'sigmoid-q'?"),
-        (("check", "selector", "boltzmann", "-o", "t0=-1"), "error: selector.t0: input should be greater than 0 (got -1)"),
+        (
+            ("check", "selector", "boltzmann", "-o", "t0=-1"),
+            "error: selector.t0: input should be greater than 0 (got -1)",
+        ),
         (("check", "selector", "boltzmann", "-o", "tzero=1"), "error: selector.tzero: not an option of boltzmann"),
         (("check", "selector", "boltzmann", "-o", "t0"), "error: -o t0: expected KEY=VALUE"),
         (("check", "selector", "greedy", "--limit", "t0=0"), "error: selector.t0: not an option of greedy"),
         (("check", "selector", "boltzmann", "--skip", "select"), "error: --skip select: expected CHECK=REASON"),
-        (("check", "selector", "boltzmann", "--skip", "selcet=typo"), "error: --skip: 'selcet' is not a selector check"),
+        (
+            ("check", "selector", "boltzmann", "--skip", "selcet=typo"),
+            "error: --skip: 'selcet' is not a selector check",
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args: tuple[str, ...], message: str) -> None:
@@ -114,7 +124,13 @@ def test_bad_input_is_one_line_and_exit_2(args: tuple[str, ...], message: str) -
 
 def test_installed_command_line() -> None:
     """The real `opnav` entry point, through the plugin command hook."""
-    run = subprocess.run([sys.executable, "-m", "opnav", "check", "selector", "greedy"], capture_output=True, text=True, timeout=60, check=False)
+    run = subprocess.run(
+        [sys.executable, "-m", "opnav", "check", "selector", "greedy"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert run.returncode == 0, run.stderr
     assert "  pass  greedy_limit" in run.stdout
     assert run.stdout.strip().splitlines()[-1] == "7 passed, 0 failed"

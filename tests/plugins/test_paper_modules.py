@@ -257,7 +257,7 @@ def test_annealing_schedule_counts_selections():
     for _ in range(500):
         sel.select(np.zeros(5))
         temps.append(sel.temperature)
-    assert temps[0] == 2.0 and temps[3] == pytest.approx(2.0 * 4 ** -0.5)
+    assert temps[0] == 2.0 and temps[3] == pytest.approx(2.0 * 4**-0.5)
     assert temps[-1] == 0.1  # the floor: 2 * 500^-0.5 = 0.089
 
 
