@@ -20,7 +20,11 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     "opnav.geometry": ("opnav.core.types", "opnav.core.errors"),
     "opnav.core": ("opnav.geometry",),
     "opnav.maps": ("opnav.core", "opnav.geometry"),
-    "opnav.plugins": ("opnav.core", "opnav.maps", "opnav.geometry"),
+    "opnav.plugin": ("opnav.core",),
+    "opnav.plugins": ("opnav.core", "opnav.plugin", "opnav.maps", "opnav.geometry"),
+    "opnav.gym": ("opnav.core",),
+    "opnav.testing": ("opnav.core", "opnav.plugin"),
+    "opnav.experiments": ("opnav.core", "opnav.plugin", "opnav.plugins", "opnav.maps", "opnav.geometry"),
 }
 
 #: what no plugin, map or geometry module may import.

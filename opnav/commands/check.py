@@ -72,7 +72,7 @@ def check(
     from opnav.core.config import format_error
     from opnav.core.registry import get_registry
     from opnav.testing import Subject, run_checks
-    from opnav.testing.checks import validate_skips
+    from opnav.testing.checks.framework import validate_skips
 
     registry = get_registry()
     entry = registry.get(kind, name)

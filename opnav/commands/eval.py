@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from opnav.commands.options import Pair
+from opnav.commands.options import Pair, override_option
 from opnav.core.hookspecs import hookimpl
 
 
@@ -37,14 +37,7 @@ from opnav.core.hookspecs import hookimpl
 @click.option(
     "-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config (with --learner)."
 )
-@click.option(
-    "-o",
-    "--option",
-    "overrides",
-    multiple=True,
-    metavar="KEY=VALUE",
-    help="Set an option after the swap, e.g. world.max_steps=500.",
-)
+@override_option("Set an option after the swap, e.g. world.max_steps=500.")
 @click.option("--seed", type=int, default=None, help="Root seed (default: the run's).")
 @click.option(
     "--out",

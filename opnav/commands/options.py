@@ -39,3 +39,8 @@ def slot_options(fn):
         flag = "--" + slot.replace("_", "-")
         fn = click.option(flag, slot, default=None, metavar="NAME", help=f"{SLOTS[slot]} component")(fn)
     return fn
+
+
+def override_option(help: str):
+    """`-o/--option KEY=VALUE`, repeatable, into the parameter `overrides`."""
+    return click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help=help)

@@ -6,16 +6,14 @@ import sys
 
 import click
 
-from opnav.commands.options import slot_options
+from opnav.commands.options import override_option, slot_options
 from opnav.core.hookspecs import hookimpl
 
 
 @click.command("run")
 @slot_options
 @click.option("-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config.")
-@click.option(
-    "-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help="Set an option, e.g. selector.t0=2."
-)
+@override_option("Set an option, e.g. selector.t0=2.")
 @click.option("--episodes", type=int, default=None, help="Training rounds.")
 @click.option("--seed", type=int, default=None, help="Root seed.")
 @click.option("--out", default=None, help="Directory receiving the run directory (default runs/).")

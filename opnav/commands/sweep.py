@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from opnav.commands.options import override_option
 from opnav.core.hookspecs import hookimpl
 
 
@@ -24,14 +25,7 @@ from opnav.core.hookspecs import hookimpl
 )
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Replace the file's seeds by seeds 0..N-1.")
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training rounds of the base.")
-@click.option(
-    "-o",
-    "--option",
-    "overrides",
-    multiple=True,
-    metavar="KEY=VALUE",
-    help="Set a base option, e.g. world.max_steps=30.",
-)
+@override_option("Set a base option, e.g. world.max_steps=30.")
 @click.option("--dry-run", is_flag=True, help="Validate and list the runs; run nothing.")
 @click.option("-q", "--quiet", is_flag=True, help="No line per finished run.")
 def sweep(

@@ -209,9 +209,13 @@ class SensorContext(BuildContext):
 
 
 @dataclass(frozen=True)
-class StateEditorContext(BuildContext):
-    world: World
+class StateEditorContext(SensorContext):
     sensor: SensingModel
+
+
+@dataclass(frozen=True)
+class EvaluatorContext(StateEditorContext):
+    """The same neighbours as a state editor's: the world and the sensor."""
 
 
 @dataclass(frozen=True)
@@ -221,15 +225,7 @@ class TendencyContext(BuildContext):
 
 
 @dataclass(frozen=True)
-class EvaluatorContext(BuildContext):
-    world: World
-    sensor: SensingModel
-
-
-@dataclass(frozen=True)
-class LearnerContext(BuildContext):
-    world: World
-    sensor: SensingModel
+class LearnerContext(StateEditorContext):
     n_states: int
     n_actions: int
 

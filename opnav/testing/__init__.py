@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from opnav.testing import fakes
-from opnav.testing.checks import (
+from opnav.testing.checks.framework import (
     CHECKS,
     Check,
     CheckFailed,

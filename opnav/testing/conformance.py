@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 
 import pytest
 
-from opnav.testing.checks import CheckFailed, checks_for, run_check, validate_skips
+from opnav.testing.checks.framework import CheckFailed, checks_for, run_check, validate_skips
 from opnav.testing.rig import Bench, Subject, shared_registry, subject_for
 
 

@@ -22,32 +22,32 @@ import math
 import numpy as np
 from pydantic import Field, model_validator
 
-from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import (
+from opnav.plugin import (
     BuildContext,
+    ComponentConfig,
     Evaluator,
     EvaluatorContext,
+    EvaluatorSpec,
+    NoOptions,
+    Percept,
     Policy,
+    Pose,
     RayCasting,
     SensingModel,
     SensorContext,
+    SensorSpec,
     StateEditor,
     StateEditorContext,
+    StateEditorSpec,
+    StepResult,
     TendencyCell,
     TendencyContext,
     TendencyReport,
-    World,
-)
-from opnav.core.specs import (
-    ComponentConfig,
-    EvaluatorSpec,
-    NoOptions,
-    SensorSpec,
-    StateEditorSpec,
     TendencySpec,
+    World,
     WorldSpec,
+    hookimpl,
 )
-from opnav.core.types import Percept, Pose, StepResult
 
 # ---------------------------------------------------------------- world
 

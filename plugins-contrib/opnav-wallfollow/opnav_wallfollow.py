@@ -24,10 +24,9 @@ M-line is replaced by the distance rule. A blocked move leaves the target distan
 unchanged, which no free move does: that is the controller's bumper.
 
 The controller is stateful: each `values()` call is one control step (the runner calls it
-once per step). A learning core is not told when an episode begins, so a new one is
-recognised by the target distance jumping by more than a step length between two calls,
-which no move can do. Its mode is per-episode memory, not a learned parameter: the
-checkpoint is empty.
+once per step), and `begin_episode()`, which the runner calls after every reset of the
+world, forgets the previous episode. Its mode is per-episode memory, not a learned
+parameter: the checkpoint is empty.
 """
 
 from __future__ import annotations
@@ -89,14 +88,14 @@ class WallFollow(LearningCore):
 
     trainable = False
 
-    def __init__(
-        self, config: WallFollowConfig, actions: tuple[float, ...], step_length: float, angles: np.ndarray
-    ) -> None:
+    def __init__(self, config: WallFollowConfig, actions: tuple[float, ...], angles: np.ndarray) -> None:
         self.c = config
         self.actions = np.asarray(actions, dtype=float)
-        self.step_length = step_length
         self.angles = angles
         self.cone = math.radians(config.cone_deg)
+        self.begin_episode()
+
+    def begin_episode(self) -> None:
         self.side = 0.0  # 0: going to the goal; LEFT / RIGHT: following, the obstacle on that side
         self.hit_distance = math.inf
         self.last_distance: float | None = None
@@ -107,8 +106,6 @@ class WallFollow(LearningCore):
     def wanted(self, p: Percept) -> float:
         """The turn (radians, positive left) of this control step; updates the mode."""
         d, last = p.target_distance, self.last_distance
-        if last is not None and abs(d - last) > 1.5 * self.step_length:
-            self.side, last = 0.0, None  # a new episode
         self.last_distance = d
         bumped = last is not None and d == last
         ranges = np.asarray(p.ranges, dtype=float)
@@ -150,7 +147,7 @@ def build_wall_follow(config: WallFollowConfig, context: LearnerContext) -> Wall
         raise ConfigError(
             "learner wall-follow needs a sensor that exposes its beam angles (`angles`, radians), e.g. sonar-16"
         )
-    return WallFollow(config, world.actions, world.step_length, np.asarray(angles, dtype=float))
+    return WallFollow(config, world.actions, np.asarray(angles, dtype=float))
 
 
 @hookimpl

@@ -13,20 +13,22 @@ import numpy as np
 import pytest
 from pydantic import Field, field_validator
 
-from opnav.core.interfaces import TendencyReport
-from opnav.core.specs import (
+from opnav.core.specs import ComponentSpec
+from opnav.plugin import (
     ComponentConfig,
-    ComponentSpec,
     EvaluatorSpec,
     LearnerSpec,
     NoOptions,
+    Percept,
+    Pose,
     SelectorSpec,
     SensorSpec,
     StateEditorSpec,
+    StepResult,
+    TendencyReport,
     TendencySpec,
     WorldSpec,
 )
-from opnav.core.types import Percept, Pose, StepResult
 from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, softmax
 from opnav.plugins.q_learning import QLearning, QLearningConfig
 from opnav.plugins.selectors import Greedy, Uniform

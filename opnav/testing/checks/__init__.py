@@ -6,7 +6,7 @@ components are held to; `common.py` holds the checks of every kind (spec, build,
 determinism, RNG isolation). Importing this package registers them all, in that order.
 """
 
-from opnav.testing.checks import (  # noqa: F401 - registers the checks
+from opnav.testing.checks import (  # noqa: F401 - importing a kind's module registers its checks
     common,
     evaluator,
     learner,
@@ -16,50 +16,3 @@ from opnav.testing.checks import (  # noqa: F401 - registers the checks
     tendency,
     world,
 )
-from opnav.testing.checks.framework import (
-    CHECKS,
-    EXERCISES,
-    Check,
-    CheckFailed,
-    CheckResult,
-    ConformanceError,
-    NotApplicable,
-    Report,
-    check,
-    check_component,
-    check_evaluator,
-    check_learner,
-    check_selector,
-    check_sensor,
-    check_state_editor,
-    check_tendency,
-    check_world,
-    checks_for,
-    run_check,
-    run_checks,
-    validate_skips,
-)
-
-__all__ = [
-    "CHECKS",
-    "EXERCISES",
-    "Check",
-    "CheckFailed",
-    "CheckResult",
-    "ConformanceError",
-    "NotApplicable",
-    "Report",
-    "check",
-    "check_component",
-    "check_evaluator",
-    "check_learner",
-    "check_selector",
-    "check_sensor",
-    "check_state_editor",
-    "check_tendency",
-    "check_world",
-    "checks_for",
-    "run_check",
-    "run_checks",
-    "validate_skips",
-]

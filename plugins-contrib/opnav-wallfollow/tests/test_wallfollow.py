@@ -61,7 +61,7 @@ def test_reaches_the_goal_on_the_shipped_worlds(scenario: str, side: str) -> Non
 def learner(**options: object) -> wf.WallFollow:
     turns = tuple(math.radians(t) for t in (30, 10, 0, -10, -30))
     angles = np.radians([90, 45, 0, -45, -90])
-    return wf.WallFollow(wf.WallFollowConfig(**options), turns, 0.1, angles)
+    return wf.WallFollow(wf.WallFollowConfig(**options), turns, angles)
 
 
 def percept(ranges: tuple[float, ...], distance: float = 5.0, bearing: float = 0.0) -> Percept:
