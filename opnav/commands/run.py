@@ -19,7 +19,13 @@ from opnav.core.hookspecs import hookimpl
 @click.option("--out", default=None, help="Directory receiving the run directory (default runs/).")
 @click.option("--name", default=None, help="Run directory name.")
 @click.option("-q", "--quiet", is_flag=True, help="No per-episode lines.")
-def run(config_file, overrides, episodes, seed, out, name, quiet, **components) -> None:
+@click.option(
+    "--control",
+    type=click.Choice(["none", "goal-blind"]),
+    default=None,
+    help="Run a control of the configuration: goal-blind zeroes the evaluator's goal terms.",
+)
+def run(config_file, overrides, episodes, seed, out, name, quiet, control, **components) -> None:
     """Train and evaluate one configuration; writes a run directory."""
     from opnav.commands.console import RichReporter
     from opnav.core import config as cfg
@@ -35,6 +41,7 @@ def run(config_file, overrides, episodes, seed, out, name, quiet, **components) 
         seed=seed,
         out=out,
         name=name,
+        control=control,
     )
     resolved = cfg.resolve(data, registry)
     result = execute(resolved, registry, RichReporter(quiet=quiet))

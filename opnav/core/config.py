@@ -18,6 +18,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from opnav.core.controls import Control, goal_blind
 from opnav.core.errors import ConfigError
 from opnav.core.registry import Entry, Registry
 from opnav.core.slots import DEFAULTS, SLOTS  # noqa: F401 -- re-exported
@@ -59,6 +60,11 @@ class ProcedureConfig(ComponentConfig):
         description="episodes without learning end as stuck when the last stuck_window positions ... (0: off)",
     )
     stuck_radius: float = Field(0.5, gt=0, description="... all lie within this many metres of their centroid")
+    deploy: str = Field(
+        "greedy",
+        description="the policy of the episode after training: a registered selector (greedy, greedy-unblocked, "
+        "random...) or 'final', the training selector frozen as training ended (eq. 9 at the final temperature)",
+    )
 
 
 class RunConfig(BaseModel):
@@ -69,6 +75,9 @@ class RunConfig(BaseModel):
     out: str = Field("runs", description="directory that receives the run directory")
     name: str | None = Field(None, description="run directory name (default: derived, never overwritten)")
     procedure: ProcedureConfig = Field(default_factory=ProcedureConfig)
+    control: Control = Field(
+        "none", description="a control of the configuration: goal-blind zeroes the evaluator's goal terms"
+    )
     world: ComponentRef = ComponentRef(name=DEFAULTS["world"])
     sensor: ComponentRef = ComponentRef(name=DEFAULTS["sensor"])
     state_editor: ComponentRef = ComponentRef(name=DEFAULTS["state_editor"])
@@ -90,6 +99,8 @@ class Resolved:
         out: dict[str, Any] = {"seed": self.run.seed, "out": self.run.out}
         if self.run.name:
             out["name"] = self.run.name
+        if self.run.control != "none":
+            out["control"] = self.run.control
         out["procedure"] = self.run.procedure.model_dump(mode="json")
         for slot, (entry, options) in self.components.items():
             out[slot] = {"name": entry.spec.name, **_drop_none(options.model_dump(mode="json"))}
@@ -188,7 +199,15 @@ def resolve(data: dict[str, Any], registry: Registry) -> Resolved:
             options = entry.spec.config.model_validate(ref.options)
         except ValidationError as exc:
             raise ConfigError(format_error(exc, slot, entry.spec.config, entry.spec.name)) from None
+        if slot == "evaluator" and run.control == "goal-blind":
+            options = goal_blind(entry, options)
         components[slot] = (entry, options)
+    deploy = run.procedure.deploy
+    if deploy != "final":
+        try:
+            registry.get("selector", deploy)
+        except ConfigError as exc:
+            raise ConfigError(f"procedure.deploy: {exc}; or 'final'") from None
     return Resolved(run, components)
 
 

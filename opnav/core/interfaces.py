@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from opnav.core.errors import ConfigError
 from opnav.core.types import Percept, Polygon, Pose, StepResult, Transition
 
 Policy = Callable[[Sequence[int], Sequence["Percept | None"]], np.ndarray]
@@ -107,6 +108,12 @@ class StateEditor(ABC):
         """The level of each state variable of `state`, for reports."""
         return {"state": state}
 
+    def begin_episode(self) -> None:
+        """Called after each reset of the world; an editor with memory of the last step forgets it."""
+
+    def after_step(self, action: int, result: StepResult) -> None:
+        """Called right after each move, before its percept is encoded (editors with memory)."""
+
 
 @dataclass(frozen=True)
 class TendencyReport:
@@ -161,6 +168,17 @@ class ActionSelector(ABC):
     def report(self) -> dict[str, float]:
         """Per-round extras for `episodes.jsonl` (e.g. the temperature)."""
         return {}
+
+    def begin_episode(self) -> None:
+        """Called after each reset of the world (selectors with per-episode memory)."""
+
+    def after_step(self, action: int, result: StepResult) -> None:
+        """Called right after each move with its result (selectors with per-episode memory)."""
+
+    def final(self, rng: np.random.Generator) -> ActionSelector:
+        """The policy this selector ends training with, frozen, drawing from `rng`: what
+        ``procedure.deploy = "final"`` deploys. Selectors without one raise ConfigError."""
+        raise ConfigError(f"procedure.deploy = 'final': the selector {type(self).__name__} has no final policy")
 
 
 class LearningCore(ABC):
@@ -233,6 +251,7 @@ class LearnerContext(StateEditorContext):
 @dataclass(frozen=True)
 class SelectorContext(BuildContext):
     n_actions: int
+    turns: tuple[float, ...]  # the world's turn of each action, radians (World.actions)
 
 
 #: kind -> the context its factory receives (kinds as in `opnav.core.specs.KINDS`).

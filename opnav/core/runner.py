@@ -33,7 +33,6 @@ from opnav.core.interfaces import (
 )
 from opnav.core.metrics import smoothness, summarize
 from opnav.core.registry import Registry
-from opnav.core.specs import NoOptions
 from opnav.core.types import EpisodeStats, Percept, Transition
 
 #: the stream after the slots' streams: the evaluation selector's.
@@ -75,10 +74,26 @@ def build(resolved: Resolved, registry: Registry) -> Components:
     evaluator = make("evaluator", world=world, sensor=sensor)
     shape = dict(world=world, sensor=sensor, n_states=editor.n_states, n_actions=world.n_actions)
     learner = make("learner", **shape)
-    selector = make("selector", n_actions=world.n_actions)
-    greedy = registry.get("selector", "greedy").spec
-    evaluation = greedy.build(NoOptions(), SelectorContext(rng=rngs["evaluation"], n_actions=world.n_actions))
+    selector = make("selector", n_actions=world.n_actions, turns=world.actions)
+    evaluation = deployed_selector(resolved.run.procedure.deploy, selector, registry, rngs["evaluation"], world.actions)
     return Components(world, sensor, editor, tendency, evaluator, learner, selector, evaluation)
+
+
+def deployed_selector(
+    deploy: str, training: ActionSelector, registry: Registry, rng: np.random.Generator, turns: tuple[float, ...]
+) -> ActionSelector:
+    """The selector of the episode after training (`procedure.deploy`): a registered selector
+    with its default options, or ``final``, the training selector frozen as training ends."""
+    if deploy == "final":
+        return training.final(rng)
+    spec = registry.get("selector", deploy).spec
+    return spec.build(spec.config.model_validate({}), SelectorContext(rng=rng, n_actions=len(turns), turns=turns))
+
+
+def step_listeners(*parts: StateEditor | ActionSelector) -> list[StateEditor | ActionSelector]:
+    """The parts that override `after_step` (per-episode memory): the only ones the episode
+    loop calls back, so components without memory cost nothing per step."""
+    return [p for p in parts if type(p).after_step not in (StateEditor.after_step, ActionSelector.after_step)]
 
 
 @dataclass
@@ -111,6 +126,10 @@ def run_episode(
     t0 = time.perf_counter()
     pose = world.reset()
     learner.begin_episode()
+    listeners = step_listeners(editor, selector)
+    for part in listeners:
+        part.begin_episode()
+    after_step = [part.after_step for part in listeners]
     percept = sensor.sense(world)
     state = editor.encode(percept)
     trajectory: list[tuple[float, float, float]] = [pose]  # a Pose is the tuple (x, y, heading)
@@ -125,6 +144,8 @@ def run_episode(
             tendency.observe(state, percept)
         action = selector.select(learner.values(state, percept))
         result = world.step(action)
+        for hook in after_step:
+            hook(action, result)
         next_percept = sensor.sense(world)
         next_state = editor.encode(next_percept)
         value = evaluate(percept, next_percept, result)

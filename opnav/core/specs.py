@@ -80,7 +80,21 @@ class TendencySpec(ComponentSpec):
 
 @dataclass(frozen=True)
 class EvaluatorSpec(ComponentSpec):
+    """An evaluation signal. `goal_terms` are its options that make V depend on the target
+    (the paper's beta1, beta2, beta4): its goal-blind control sets them to 0
+    (`opnav.core.controls`). None means undeclared, and the goal-blind control is refused;
+    an evaluator that never looks at the target declares ()."""
+
     kind: ClassVar[str] = "evaluator"
+    goal_terms: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        unknown = [t for t in self.goal_terms or () if t not in self.config.model_fields]
+        if unknown:
+            raise PluginError(
+                f"evaluator {self.name!r}: goal_terms {unknown} are not options of {self.config.__name__}"
+            )
 
 
 @dataclass(frozen=True)

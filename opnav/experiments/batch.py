@@ -91,6 +91,14 @@ def check_supported(resolved: Resolved) -> None:
                 f"batched mode does not support {slot} '{name}' (supported: {', '.join(names)}); run these seeds one "
                 "by one"
             )
+    options = resolved.components["evaluator"][1]
+    if getattr(options, "d_obs", "min") != "min":
+        raise ConfigError("batched mode does not support evaluator.d_obs = 'front'; run these seeds one by one")
+    if resolved.run.procedure.deploy != "greedy":
+        raise ConfigError(
+            f"batched mode deploys greedy only (procedure.deploy = '{resolved.run.procedure.deploy}'); "
+            "run these seeds one by one"
+        )
 
 
 def run_batched(resolved: Resolved, registry: Registry, seeds: Sequence[int]) -> list[Outcome]:

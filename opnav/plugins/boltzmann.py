@@ -89,6 +89,26 @@ class Boltzmann(ActionSelector):
     def report(self) -> dict[str, float]:
         return {"temperature": round(self.temperature, 9)}
 
+    def final(self, rng: np.random.Generator) -> FinalBoltzmann:
+        return FinalBoltzmann(self, rng)
+
+
+class FinalBoltzmann(ActionSelector):
+    """Eq. 9 at the temperature its training selector has reached, not annealed further: the
+    stochastic policy of the last training round (the paper's Fig. 7(b)), deployed frozen."""
+
+    def __init__(self, training: Boltzmann, rng: np.random.Generator) -> None:
+        self.training, self.rng = training, rng
+
+    def probabilities(self, values: np.ndarray) -> np.ndarray:
+        return softmax(np.asarray(values, dtype=float), self.training.temperature)
+
+    def select(self, values: np.ndarray) -> int:
+        return draw(self.rng, _weights(np.asarray(values, dtype=float).tolist(), self.training.temperature))
+
+    def report(self) -> dict[str, float]:
+        return {"temperature": round(self.training.temperature, 9)}
+
 
 def build_boltzmann(config: BoltzmannConfig, context: SelectorContext) -> Boltzmann:
     return Boltzmann(config, context.rng)

@@ -2,7 +2,8 @@
 
 The case is picked by the nearest obstacle after the action, d_obs = min(d_l, d_f, d_r)
 of the new percept, the situation the action led to (`case_by = "before"` picks it from the
-percept the action was chosen in):
+percept the action was chosen in; `d_obs = "front"` reads the paper's d_rob_obs as the front
+group's distance d_f instead, for the case and for eq. 5-6):
 
 1. d_obs >= d_max (nothing within sensing range), eq. 4:
    V = -beta1 sign(dd_tar) dd_tar^2 - beta2 sign(dtheta) dtheta^2
@@ -19,6 +20,11 @@ towards the target, V = k (d_tar(t) - d_tar(t+1)), plus a reward on reaching the
 paper's signal squares its terms, so approaching by one 0.1 m step earns 0.44 * 0.01 while
 stepping 0.1 m away from an obstacle earns 0.72 * 0.01: the goal barely counts (see
 docs/paper-mapping.md). `progress` exists so an ablation can show that difference.
+
+Each spec lists its goal terms, the options that make V depend on the target: the
+goal-blind control sets them to 0 (`opnav.core.controls`; paper: beta1, beta2, beta4;
+progress: k and goal_reward). A weight of 0 is therefore allowed, though the paper asks for
+0 < beta < 1; the defaults are the paper's.
 """
 
 from __future__ import annotations
@@ -35,14 +41,17 @@ from opnav.core.types import Percept, StepResult
 
 
 class PaperEvaluatorConfig(ComponentConfig):
-    beta1: float = Field(0.65, gt=0, lt=1, description="eq. 4 weight of the target-distance change")
-    beta2: float = Field(0.36, gt=0, lt=1, description="eq. 4 weight of the bearing change")
-    beta3: float = Field(0.72, gt=0, lt=1, description="eq. 6 weight of the obstacle-distance change")
-    beta4: float = Field(0.44, gt=0, lt=1, description="eq. 6 weight of the target-distance change")
+    beta1: float = Field(0.65, ge=0, lt=1, description="eq. 4 weight of the target-distance change")
+    beta2: float = Field(0.36, ge=0, lt=1, description="eq. 4 weight of the bearing change")
+    beta3: float = Field(0.72, ge=0, lt=1, description="eq. 6 weight of the obstacle-distance change")
+    beta4: float = Field(0.44, ge=0, lt=1, description="eq. 6 weight of the target-distance change")
     d_min: float = Field(0.1, ge=0, description="dangerous distance, m: V = -1 at or below it")
     d_max: float = Field(5.0, gt=0, description="safe distance, m: eq. 4 at or beyond it")
     punishment: float = Field(-1.0, le=0, description="V below d_min or on collision")
     case_by: Literal["after", "before"] = Field("after", description="which percept's nearest obstacle picks the case")
+    d_obs: Literal["min", "front"] = Field(
+        "min", description="d_rob_obs of eq. 2-6: the nearest of the three sonar groups, or the front group"
+    )
     theta_unit: Literal["rad", "deg"] = Field(
         "rad", description="unit of dtheta in eq. 4 (degrees make it dwarf every other term)"
     )
@@ -65,8 +74,10 @@ class PaperEvaluator(Evaluator):
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         c = self.c
-        d_after = after.obstacle_distance
-        d_case = d_after if c.case_by == "after" else before.obstacle_distance
+        front = c.d_obs == "front"
+        d_after = after.front if front else after.obstacle_distance
+        d_before = before.front if front else before.obstacle_distance
+        d_case = d_after if c.case_by == "after" else d_before
         if result.collided or d_after <= c.d_min or d_case <= c.d_min:
             return c.punishment
         dd_tar = after.target_distance - before.target_distance
@@ -75,12 +86,12 @@ class PaperEvaluator(Evaluator):
             if c.theta_unit == "deg":
                 dtheta = math.degrees(dtheta)
             return -c.beta1 * signed_square(dd_tar) - c.beta2 * signed_square(dtheta)
-        dd_obs = d_after - before.obstacle_distance
+        dd_obs = d_after - d_before
         return c.beta3 * signed_square(dd_obs) - c.beta4 * signed_square(dd_tar)
 
 
 class ProgressConfig(ComponentConfig):
-    k: float = Field(1.0, gt=0, description="reward per metre of progress towards the target")
+    k: float = Field(1.0, ge=0, description="reward per metre of progress towards the target")
     goal_reward: float = Field(1.0, ge=0, description="added when the step reaches the goal")
     d_min: float = Field(0.1, ge=0, description="dangerous distance, m: V = punishment at or below it")
     punishment: float = Field(-1.0, le=0, description="V below d_min or on collision")
@@ -113,12 +124,14 @@ def opnav_register_evaluators():
             name="paper",
             factory=build_paper_evaluator,
             config=PaperEvaluatorConfig,
+            goal_terms=("beta1", "beta2", "beta4"),
             summary="eq. 2-6: three cases by the nearest obstacle, beta = 0.65/0.36/0.72/0.44, V = -1 below d_min",
         ),
         EvaluatorSpec(
             name="progress",
             factory=build_progress_evaluator,
             config=ProgressConfig,
+            goal_terms=("k", "goal_reward"),
             summary="not the paper's: progress towards the target per metre, goal bonus, V = -1 below d_min",
         ),
     ]

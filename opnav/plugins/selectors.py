@@ -1,11 +1,16 @@
-"""Action selectors `greedy`, `epsilon-greedy` and `random`: the usual reference points.
+"""Action selectors `greedy`, `greedy-unblocked`, `epsilon-greedy` and `random`.
 
-`greedy` takes the best action (ties broken at random) and is used for evaluation;
+`greedy` takes the best action (ties broken at random) and is the default deployed policy;
+`greedy-unblocked` (not the paper's) is greedy that never repeats a move already blocked
+from the same position and heading: under Table I's aliasing a blocked straight move leaves
+the percept and so the state unchanged, and plain greedy repeats it for ever;
 `epsilon-greedy` explores uniformly with probability epsilon, which decays geometrically
 to a floor; `random` ignores the values (the "better than random" baseline).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from pydantic import Field
@@ -13,6 +18,7 @@ from pydantic import Field
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, SelectorContext
 from opnav.core.specs import ComponentConfig, NoOptions, SelectorSpec
+from opnav.core.types import Pose, StepResult
 from opnav.plugins.boltzmann import draw
 
 
@@ -34,6 +40,60 @@ class Greedy(ActionSelector):
 
     def select(self, values: np.ndarray) -> int:
         return draw(self.rng, self.probabilities(values).tolist())
+
+
+class GreedyUnblocked(Greedy):
+    """Greedy over the actions whose move has not yet been blocked from where the robot stands.
+
+    A blocked move leaves the robot in place with the new heading (`StepResult`): the
+    selector remembers the headings blocked at that position, learnt from `after_step`, and
+    excludes every action that would try one of them again until the robot has moved. With
+    every action excluded it takes the widest turn, which brings new headings into reach.
+    Where nothing has been blocked it is exactly greedy, with the same random draws.
+    """
+
+    def __init__(self, turns: tuple[float, ...], rng: np.random.Generator) -> None:
+        super().__init__(rng)
+        self.turns = turns
+        widest = max(abs(t) for t in turns)
+        self.widest = [a for a, t in enumerate(turns) if abs(t) == widest]
+        self.begin_episode()
+        self.masked_steps = 0  # selections that excluded a blocked move, over the selector's life
+
+    def begin_episode(self) -> None:
+        self.pose: Pose | None = None  # where the robot stands, once it has moved
+        self.blocked: list[float] = []  # headings blocked at `pose`
+
+    def after_step(self, action: int, result: StepResult) -> None:
+        here = result.pose
+        if self.pose is None or (here.x, here.y) != (self.pose.x, self.pose.y):
+            self.blocked = []
+        self.pose = here
+        if result.collided:
+            self.blocked.append(here.heading)
+
+    def allowed(self) -> list[int]:
+        if not self.blocked:
+            return list(range(len(self.turns)))
+        heading = self.pose.heading
+        free = [
+            a
+            for a, turn in enumerate(self.turns)
+            if all(abs(math.remainder(heading + turn - b, math.tau)) > 1e-9 for b in self.blocked)
+        ]
+        return free or self.widest
+
+    def select(self, values: np.ndarray) -> int:
+        allowed = self.allowed()
+        if len(allowed) == len(self.turns):
+            return super().select(values)
+        self.masked_steps += 1
+        sub = np.asarray(values, dtype=float)[allowed]
+        best = [a for a, v in zip(allowed, sub.tolist()) if v == sub.max()]
+        return best[0] if len(best) == 1 else best[int(self.rng.integers(len(best)))]
+
+    def report(self) -> dict[str, float]:
+        return {"masked_steps": self.masked_steps}
 
 
 class EpsilonGreedyConfig(ComponentConfig):
@@ -78,6 +138,10 @@ def build_greedy(config: NoOptions, context: SelectorContext) -> Greedy:
     return Greedy(context.rng)
 
 
+def build_greedy_unblocked(config: NoOptions, context: SelectorContext) -> GreedyUnblocked:
+    return GreedyUnblocked(context.turns, context.rng)
+
+
 def build_epsilon_greedy(config: EpsilonGreedyConfig, context: SelectorContext) -> EpsilonGreedy:
     return EpsilonGreedy(config, context.rng)
 
@@ -91,6 +155,12 @@ def opnav_register_selectors():
     return [
         SelectorSpec(
             name="greedy", factory=build_greedy, config=NoOptions, summary="argmax, ties at random (evaluation)"
+        ),
+        SelectorSpec(
+            name="greedy-unblocked",
+            factory=build_greedy_unblocked,
+            config=NoOptions,
+            summary="not the paper's: greedy that never repeats a move blocked from the same position (deployment)",
         ),
         SelectorSpec(
             name="epsilon-greedy",

@@ -82,11 +82,17 @@ class SigmoidQ(TabularCore):
         return 0.5 * (lo + hi)
 
     def update(self, t: Transition, selector: ActionSelector) -> float:
-        target = self.target(t.value, t.next_state, t.done, self.eta)
-        g = self.rate(t.state, t.action, target, selector)
-        old = self.q[t.state, t.action]
+        return self.learn(t.state, t.action, t.value, t.next_state, t.done, selector)
+
+    def learn(
+        self, state: int, action: int, value: float, next_state: int, done: bool, selector: ActionSelector
+    ) -> float:
+        """Eq. 7 with eq. 8's rate for one (s, a, V, s', done); returns |dQ|."""
+        target = self.target(value, next_state, done, self.eta)
+        g = self.rate(state, action, target, selector)
+        old = self.q[state, action]
         new = (1.0 - g) * old + g * target  # eq. 7 as written
-        self.q[t.state, t.action] = new
+        self.q[state, action] = new
         return abs(new - old)
 
 

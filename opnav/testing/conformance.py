@@ -172,6 +172,9 @@ class EvaluatorConformance(Conformance):
     def test_finite(self) -> None:
         self.run_conformance_check("finite")
 
+    def test_goal_terms(self) -> None:
+        self.run_conformance_check("goal_terms")
+
 
 class LearnerConformance(Conformance):
     """opnav/testing/checks/learner.py"""

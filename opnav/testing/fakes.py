@@ -194,19 +194,20 @@ class Sectors(StateEditor):
 
 class ProgressConfig(ComponentConfig):
     collision: float = Field(-1.0, le=0, description="V of a blocked move")
+    k: float = Field(1.0, ge=0, description="weight of the progress (the goal term)")
 
 
 class Progress(Evaluator):
-    """V = (d_tar(t) - d_tar(t+1)) / step_length, in [-1, 1]; `collision` when blocked."""
+    """V = k (d_tar(t) - d_tar(t+1)) / step_length, in [-k, k]; `collision` when blocked."""
 
     def __init__(self, config: ProgressConfig, step_length: float) -> None:
-        self.collision, self.step_length = config.collision, step_length
+        self.collision, self.k, self.step_length = config.collision, config.k, step_length
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         if result.collided:
             return self.collision
         gain = (before.target_distance - after.target_distance) / self.step_length
-        return min(1.0, max(-1.0, gain))
+        return self.k * min(1.0, max(-1.0, gain))
 
 
 class NoTendency(TendencyCell):
@@ -255,6 +256,7 @@ PROGRESS = EvaluatorSpec(
     name="fake-progress",
     factory=build_progress,
     config=ProgressConfig,
+    goal_terms=("k",),
     summary="test fake: progress towards the target per step, -1 on collision",
 )
 NO_TENDENCY = TendencySpec(

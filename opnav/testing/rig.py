@@ -161,10 +161,10 @@ class Subject:
         if "learner" in needs:
             make("learner", world=world, sensor=sensor, n_states=n_states, n_actions=world.n_actions)
         if "selector" in needs:
-            make("selector", n_actions=world.n_actions)
+            make("selector", n_actions=world.n_actions, turns=world.actions)
         if self.kind == "learner":
             # The runner's evaluation selector; never drawn from by the checks that watch streams.
-            context = SelectorContext(rng=streams["evaluation"], n_actions=world.n_actions)
+            context = SelectorContext(rng=streams["evaluation"], n_actions=world.n_actions, turns=world.actions)
             parts["evaluation"] = self.selector_spec("greedy").build(NoOptions(), context)
         return Rig(parts[self.slot], world, sensor, parts)
 

@@ -44,6 +44,14 @@ class TestTable1Signed(StateEditorConformance):
     component = "table1-signed"
 
 
+class TestTable1Blocked(StateEditorConformance):
+    component = "table1-blocked"
+
+
+class TestTable1PrevAction(StateEditorConformance):
+    component = "table1-prev-action"
+
+
 class TestEntropy(TendencyConformance):
     component = "entropy"
 
@@ -67,6 +75,10 @@ class TestSigmoidQ(LearnerConformance):
 class TestSigmoidQSolve(LearnerConformance):
     component = "sigmoid-q"
     options: ClassVar = {"p_next": "solve"}
+
+
+class TestSigmoidQReplay(LearnerConformance):
+    component = "sigmoid-q-replay"
 
 
 class TestQLearning(LearnerConformance):
@@ -93,6 +105,10 @@ class TestBoltzmann(SelectorConformance):
 
 class TestGreedy(SelectorConformance):
     component = "greedy"
+
+
+class TestGreedyUnblocked(SelectorConformance):
+    component = "greedy-unblocked"
 
 
 class TestEpsilonGreedy(SelectorConformance):

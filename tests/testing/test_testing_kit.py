@@ -196,6 +196,13 @@ class NaNStatistics(NoTendency):
         return TendencyReport(stats={"entropy": math.nan})
 
 
+class BearingLeak(Progress):
+    """Rewards facing the target through no declared goal term."""
+
+    def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
+        return super().evaluate(before, after, result) - 0.1 * abs(after.target_bearing)
+
+
 class InfiniteCrash(Progress):
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         return -math.inf if result.collided else super().evaluate(before, after, result)
@@ -409,6 +416,27 @@ CASES = [
             summary="broken fake",
         ),
         "evaluate() returned -inf",
+    ),
+    Case(
+        "goal_terms",
+        EvaluatorSpec(
+            name="undeclared-goal",
+            factory=lambda c, ctx: Progress(c, ctx.world.step_length),
+            config=ProgressConfig,
+            summary="broken fake",
+        ),
+        "declares no goal_terms",
+    ),
+    Case(
+        "goal_terms",
+        EvaluatorSpec(
+            name="bearing-leak",
+            factory=lambda c, ctx: BearingLeak(c, ctx.world.step_length),
+            config=ProgressConfig,
+            goal_terms=("k",),
+            summary="broken fake",
+        ),
+        "moving the target changed V",
     ),
     Case("values", learner("too-wide", TooWide), "has shape (6,), expected (5,)"),
     Case("finite_after_updates", learner("exploding", Exploding), "became non-finite"),

@@ -126,7 +126,9 @@ def check_learner_better_than_random(subject: Subject) -> None:
         spec = subject.selector_spec(selector_name)
         count = 0
         for i in range(episodes):
-            selector = spec.build(NoOptions(), SelectorContext(rng=rngs[offset + i], n_actions=n))
+            selector = spec.build(
+                NoOptions(), SelectorContext(rng=rngs[offset + i], n_actions=n, turns=comp.world.actions)
+            )
             count += run_episode(comp, trained + 1 + i, learn=False, selector=selector).stats.reached
         return count
 
