@@ -64,7 +64,7 @@ def resolve_config(
     registry: Registry | None = None,
 ) -> Resolved:
     """A run config as `opnav run` composes it: a dict or TOML path, then `KEY=VALUE` overrides."""
-    data = cfg.load_toml(config) if isinstance(config, (str, Path)) else dict(config or {})
+    data = cfg.load_config(config) if isinstance(config, (str, Path)) else dict(config or {})
     return cfg.resolve(cfg.compose(data, None, tuple(overrides)), registry or get_registry())
 
 

@@ -11,6 +11,9 @@ from opnav.core.hookspecs import hookimpl
 
 @click.command("reproduce")
 @click.option("--seeds", type=click.IntRange(min=2), default=20, show_default=True, help="Seeds per variant.")
+@click.option(
+    "--first-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds FIRST .. FIRST+SEEDS-1."
+)
 @click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True, help="Training rounds per run.")
 @click.option(
     "--out", default="runs/reproduce", show_default=True, help="Directory receiving figures and results.json."
@@ -18,7 +21,9 @@ from opnav.core.hookspecs import hookimpl
 @click.option("--doc", default=None, help="Where to write the Markdown (default: OUT/reproduction.md).")
 @click.option("--backend", default="local", show_default=True, help="serial, local or ray.")
 @click.option("--workers", type=int, default=None, help="Worker processes (default: one per core).")
-def reproduce(seeds: int, episodes: int, out: str, doc: str | None, backend: str, workers: int | None) -> None:
+def reproduce(
+    seeds: int, first_seed: int, episodes: int, out: str, doc: str | None, backend: str, workers: int | None
+) -> None:
     """Train the paper's method and table1-signed over SEEDS seeds; write Figs. 5-9 and the claims.
 
     Needs the `report` extra (matplotlib) for the figures.
@@ -34,9 +39,11 @@ def reproduce(seeds: int, episodes: int, out: str, doc: str | None, backend: str
     registry = get_registry()
     chosen = make_backend(backend, workers)
     total = len(rp.VARIANTS) * (len(rp.TRAIN_WORLDS) + len(rp.TRANSFER_WORLDS)) * seeds
+    total += len(rp.CONFIGURATIONS) * (6 * seeds + 3)  # the cells of opnav.experiments.claims
     with Progress(transient=True) as bar:
         task = bar.add_task("reproduce", total=total)
-        results = rp.reproduce(registry, range(seeds), chosen, episodes, lambda: bar.advance(task))
+        chosen_seeds = range(first_seed, first_seed + seeds)
+        results = rp.reproduce(registry, chosen_seeds, chosen, episodes, lambda: bar.advance(task))
     for path in rp.write_all(results, registry, Path(out), Path(doc) if doc else None):
         click.echo(f"wrote {path}")
     click.echo(f"{seeds} seeds in {results.wall_s:.0f} s")

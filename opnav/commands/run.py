@@ -12,7 +12,7 @@ from opnav.core.hookspecs import hookimpl
 
 @click.command("run")
 @slot_options
-@click.option("-c", "--config", "config_file", type=click.Path(dir_okay=False), help="TOML run config.")
+@click.option("-c", "--config", "config_file", help="TOML run config, or a named one: paper, oc-nav.")
 @override_option("Set an option, e.g. selector.t0=2.")
 @click.option("--episodes", type=int, default=None, help="Training rounds.")
 @click.option("--seed", type=int, default=None, help="Root seed.")
@@ -34,7 +34,7 @@ def run(config_file, overrides, episodes, seed, out, name, quiet, control, **com
 
     registry = get_registry()
     data = cfg.compose(
-        cfg.load_toml(config_file) if config_file else None,
+        cfg.load_config(config_file) if config_file else None,
         components,
         overrides,
         episodes=episodes,

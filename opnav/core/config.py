@@ -13,6 +13,7 @@ import difflib
 import math
 import tomllib
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -112,6 +113,33 @@ def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------- composing
+
+
+CONFIGS = "opnav.configs"
+"""The package holding the named run configurations (`paper`, `oc-nav`)."""
+
+
+def named_configs() -> list[str]:
+    return sorted(p.name[:-5] for p in resources.files(CONFIGS).iterdir() if p.name.endswith(".toml"))
+
+
+def config_path(name_or_path: str | Path) -> Path:
+    """A run config file: a path, or the name of a shipped configuration (`paper`, `oc-nav`)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists() or "/" in str(name_or_path):
+        return path
+    shipped = resources.files(CONFIGS) / f"{name_or_path}.toml"
+    if not shipped.is_file():
+        raise ConfigError(
+            f"config '{name_or_path}': no such file and no such named configuration "
+            f"(named: {', '.join(named_configs())}; or give a .toml path)"
+        )
+    return Path(str(shipped))
+
+
+def load_config(name_or_path: str | Path) -> dict[str, Any]:
+    """A run config file's data, by path or by name (`config_path`)."""
+    return load_toml(config_path(name_or_path))
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

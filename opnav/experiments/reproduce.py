@@ -9,6 +9,10 @@ of Fig. 8; APF runs on the paper and dense worlds (Fig. 9). Runs go through the 
 The representative seed of Figs. 7 and 8 is chosen by a rule, not by its result: the seed
 whose total number of training steps is the median over seeds (the lower median; ties go to
 the smaller seed).
+
+Beside the paper's claims, each named configuration of `CONFIGURATIONS` (the paper's and
+oc-nav) is measured against its controls (`opnav.experiments.claims`): its deployed policy,
+its goal-blind control, a random policy, moved goals, transfer and the dense world.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from opnav.core.interfaces import BuildContext, World
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
 from opnav.core.runner import build, optimal_length, run_episode, train
+from opnav.experiments import claims as against
 from opnav.experiments.sweep.aggregate import mean_ci
 from opnav.experiments.sweep.backends import Backend, Finished, Task
 
@@ -38,6 +43,8 @@ VARIANTS: dict[str, dict[str, str]] = {"paper": {}, "table1-signed": {"state_edi
 TRAIN_WORLDS = ("paper", "dense")
 TRANSFER_WORLDS = ("transfer-a", "transfer-b")
 APF_WORLDS = ("paper", "dense")
+CONFIGURATIONS = ("paper", "oc-nav")
+"""The named configurations measured against their controls, each with its own rounds."""
 
 
 @dataclass
@@ -49,6 +56,7 @@ class Results:
     representative: dict[str, int]
     wall_s: float
     episodes: int
+    controls: dict[str, against.Measured]
 
 
 def _data(variant: str, world: str, seed: int, episodes: int) -> dict[str, Any]:
@@ -115,8 +123,15 @@ def representative_seed(runs: dict[int, Finished]) -> int:
 
 
 def reproduce(
-    registry: Registry, seeds: Sequence[int], backend: Backend, episodes: int = 20, progress=lambda: None
+    registry: Registry,
+    seeds: Sequence[int],
+    backend: Backend,
+    episodes: int = 20,
+    progress=lambda: None,
+    control_episodes: int | None = None,
 ) -> Results:
+    """Every run of the reproduction; `control_episodes` replaces the named configurations'
+    own rounds (for quick checks; the document's figures use their own)."""
     t0 = time.perf_counter()
     todo = tasks(registry, seeds, episodes)
     collect = _Collect(progress)
@@ -134,7 +149,11 @@ def reproduce(
                 progress()
     apf = {world: apf_episode(registry, world) for world in APF_WORLDS}
     rep = {v: representative_seed({s: trained[(v, "paper", s)] for s in seeds}) for v in VARIANTS}
-    return Results(tuple(seeds), trained, transfer, apf, rep, time.perf_counter() - t0, episodes)
+    configurations = {
+        name: cfg.compose(cfg.load_config(name), None, (), episodes=control_episodes) for name in CONFIGURATIONS
+    }
+    measured = against.measure(configurations, registry, seeds, backend, progress)
+    return Results(tuple(seeds), trained, transfer, apf, rep, time.perf_counter() - t0, episodes, measured)
 
 
 # ---------------------------------------------------------------- statistics
@@ -390,8 +409,25 @@ def claims(stats: dict[str, Any], n: int) -> list[tuple[str, str, str, str]]:
     ]
 
 
+def _verdict(name: str, m: against.Measured) -> str:
+    ok, facts = m.learns_the_goal(), m.as_dict()
+    return (
+        f"- **{name}**: {'learns' if ok else 'does not learn'} to reach the goal (deployed success "
+        f"{'above' if ok else 'not above'} its goal-blind control, 95% intervals {'apart' if ok else 'overlapping'}); "
+        f"training takes {facts['train_wall_s_median']} s and {facts['train_steps_median']:.0f} environment steps "
+        "per seed (median)."
+    )
+
+
 def markdown(r: Results, stats: dict[str, Any], figure_dir: str) -> str:
     n = len(r.seeds)
+    moved = ", ".join(f"{name} ({x:g}, {y:g}) m" for name, (x, y) in against.MOVED_GOALS.items())
+    apf_dense = (
+        "stuck"
+        if stats["apf"]["dense"]["stuck"]
+        else ("reaching it" if stats["apf"]["dense"]["success"] else "not reaching it")
+    )
+    verdicts = "\n".join(_verdict(name, m) for name, m in r.controls.items())
     rows = "\n".join(
         f"| {c} | {m} | **{v}** | {w if v != 'yes' else 'as the paper reports'} |" for c, m, v, w in claims(stats, n)
     )
@@ -411,6 +447,21 @@ intervals of the mean over seeds (t distribution). `table1-signed` keeps the tar
 | claim | measured | reproduced | why |
 | --- | --- | --- | --- |
 {rows}
+
+## Learning against controls
+
+Each named configuration (`opnav run --config NAME`: `paper` as the paper wrote it, 20 rounds;
+`oc-nav`, the fewest changes that navigate, docs/paper-mapping.md) over the same {n} seeds.
+Every row is the *deployed* policy (`procedure.deploy`), one episode from the start after
+training; success means reaching the goal without a collision, with its 95% Wilson interval.
+Controls: `goal-blind` (the evaluator's goal terms at 0), `random policy` (a uniformly random
+policy on the same world), moved goals (trained there; goals fixed before measuring, from the
+start (2, 2) m: {moved}). `transfer` deploys the policy trained on the paper world, without
+retraining; `dense` trains on the dense world, where APF is {apf_dense}.
+
+{against.table(r.controls)}
+
+{verdicts}
 
 ## Figures
 
@@ -457,6 +508,7 @@ def write_all(r: Results, registry: Registry, out: Path, doc: Path | None) -> li
         "transfer": {
             f"{v}|{w}|{s}": {k: x for k, x in t.items() if k != "trajectory"} for (v, w, s), t in r.transfer.items()
         },
+        "controls": {name: m.as_dict() for name, m in r.controls.items()},
     }
     records.write_json(out / "results.json", _finite(data))
     doc = doc or out / "reproduction.md"

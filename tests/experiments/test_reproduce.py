@@ -12,7 +12,7 @@ from opnav.experiments.sweep.backends import make_backend  # noqa: E402
 
 @pytest.fixture(scope="module")
 def results(registry):
-    return rp.reproduce(registry, range(2), make_backend("serial"), episodes=2)
+    return rp.reproduce(registry, range(2), make_backend("serial"), episodes=2, control_episodes=2)
 
 
 def test_every_run_and_evaluation_is_there(results):
@@ -34,8 +34,12 @@ def test_figures_results_and_the_claim_table(results, registry, tmp_path):
     assert {"fig5a-steps-per-round.png", "fig5b-ending-step.png", "fig6-entropy.png", "fig9-apf.png"} <= names
     assert all(p.stat().st_size > 0 for p in written)
     doc = (tmp_path / "doc.md").read_text()
-    table = [line for line in doc.splitlines() if line.startswith("| ") and not line.startswith(("| claim", "| ---"))]
+    table = [line for line in doc.splitlines() if line.startswith("| ") and "**" in line]
     assert len(table) == 6 and all(("**yes**" in row) or ("**partly**" in row) or ("**no**" in row) for row in table)
+    controls = [line for line in doc.splitlines() if line.startswith(("| paper |", "| oc-nav |"))]
+    assert len(controls) == 2 * len(rp.against.CELL_ORDER)
+    assert "- **oc-nav**: does not learn to reach the goal" in doc  # 2 rounds are not enough
     assert "](out/fig5a-steps-per-round.png)" in doc
     data = json.loads((tmp_path / "out" / "results.json").read_text())
     assert data["seeds"] == [0, 1] and "paper" in data["statistics"]
+    assert data["controls"]["oc-nav"]["cells"]["goal-blind"]["n"] == 2

@@ -77,6 +77,17 @@ def mean_ci(values: Sequence[float | None]) -> Stat:
     return Stat(n, mean, sd, mean - half, mean + half)
 
 
+def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The 95% Wilson score interval of a proportion (E. B. Wilson, 1927): unlike the normal
+    interval it stays inside [0, 1] and does not shrink to a point at 0/n or n/n."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
 @dataclass(frozen=True)
 class Metric:
     """A number read from a run's summary.json at `path`."""
