@@ -1,5 +1,5 @@
 # Two entry points do all set-up on a fresh machine (Python >= 3.11 as python3):
-#   make paper  - install opnav and run the paper's method on the paper scenario
+#   make paper  - install opnav; run the paper's method and oc-nav on the paper scenario, side by side
 #   make test   - install opnav with the test and torch extras, run the whole test suite
 PYTHON ?= python3
 VENV := .venv
@@ -23,8 +23,9 @@ $(VENV)/.test: pyproject.toml $(CONTRIB)/pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e $(CONTRIB)
 	touch $@
 
+# The paper's configuration and oc-nav side by side, each trained and deployed once.
 paper: $(VENV)/.core
-	$(BIN)/opnav run --learner paper --selector boltzmann --config examples/paper.toml
+	$(BIN)/opnav compare paper oc-nav
 
 LINTED := opnav tests plugins-contrib examples
 

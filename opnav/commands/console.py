@@ -24,6 +24,7 @@ class RichReporter(Reporter):
         self.progress: Progress | None = None
 
     def start(self, resolved: Resolved, run_dir: Path | None) -> None:
+        self.deploy = resolved.run.procedure.deploy
         names = ", ".join(f"{slot}={e.spec.name}" for slot, (e, _) in resolved.components.items())
         self.console.print(f"[bold]opnav run[/] seed={resolved.run.seed} {names}")
         if run_dir is not None:
@@ -72,7 +73,8 @@ class RichReporter(Reporter):
         ev = summary.get("evaluation")
         if ev:
             self.console.print(
-                f"greedy evaluation: {'reached' if ev['success'] else 'not reached'}, collisions {ev['collisions']}, "
+                f"deployed ({self.deploy}): {'reached' if ev['success'] else 'not reached'}, "
+                f"collisions {ev['collisions']}, "
                 f"path {ev['path_length']} m (optimal {ev['optimal_length']} m), SPL {ev['spl']}"
             )
 

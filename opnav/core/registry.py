@@ -50,7 +50,18 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
 #: these and the third-party plugins, not the components.
 BUILTIN_COMMANDS: tuple[str, ...] = tuple(
     f"opnav.commands.{m}"
-    for m in ("run", "components", "plugins", "check", "sweep", "report", "eval", "reproduce", "oracle")
+    for m in (
+        "run",
+        "compare",
+        "components",
+        "plugins",
+        "check",
+        "sweep",
+        "report",
+        "eval",
+        "reproduce",
+        "oracle",
+    )
 )
 
 BUILTINS: tuple[str, ...] = BUILTIN_COMPONENTS + BUILTIN_COMMANDS

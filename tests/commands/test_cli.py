@@ -27,7 +27,7 @@ def test_run_writes_a_run_directory(invoke, tmp_path):
         "run", "--episodes", "2", "--seed", "3", "--out", str(tmp_path), "--name", "x", "-o", "world.max_steps=50"
     )
     assert r.exit_code == 0, r.output
-    assert "train   1" in r.output and "entropy" in r.output and "greedy evaluation" in r.output
+    assert "train   1" in r.output and "entropy" in r.output and "deployed (greedy)" in r.output
     summary = json.loads((tmp_path / "x" / "summary.json").read_text())
     assert summary["complete"]
 
