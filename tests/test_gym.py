@@ -169,3 +169,11 @@ def test_sb3_dqn_trains_saves_and_reloads(make, tmp_path: Path) -> None:
     assert np.array_equal(actions, again)
     obs, _ = env.reset(seed=0)
     assert env.action_space.contains(int(loaded.predict(obs, deterministic=True)[0]))
+
+
+def test_the_env_takes_a_named_configuration_and_its_goal_blind_control(registry):
+    env = OpnavEnv(config="oc-nav", overrides=["control=goal-blind", *OPEN], registry=registry)
+    assert env.resolved.run.control == "goal-blind" and env.resolved.components["evaluator"][1].k == 0
+    env.reset(seed=0)
+    rewards = {env.step(2)[1] for _ in range(5)}
+    assert rewards <= {0.0, -1.0}  # nothing rewards approaching the target

@@ -71,10 +71,22 @@ def test_overrides_and_seeds_change_the_base_before_the_factors(tmp_path, regist
     assert load_plan(path, registry, seeds=4).seeds == (0, 1, 2, 3)
 
 
+def test_a_control_is_a_factor(tmp_path, registry):
+    plan = load_plan(write_sweep(tmp_path, 'control = ["goal-blind"]\n'), registry)
+    base, blind = (p.runs[0].resolved for p in plan.points)
+    assert base.run.control == "none" and blind.run.control == "goal-blind"
+    assert base.components["evaluator"][1].beta1 == 0.65 and blind.components["evaluator"][1].beta1 == 0
+
+
 @pytest.mark.parametrize(
     "factors, sweep, needle",
     [
         ("bogus = [1]\n", "", "factors.bogus: not a slot (world, sensor"),
+        (
+            'control = ["goal-blnd"]\n',
+            "",
+            "sweep point control=goal-blnd: control: input should be 'none' or 'goal-blind'",
+        ),
         ("selector = []\n", "", "factors.selector: needs at least one level"),
         ("seed = [1, 2]\n", "", "factors.seed: set seeds with sweep.seeds"),
         ('selector = ["boltzmann", "boltzmann"]\n', "", "level 'boltzmann' listed twice"),

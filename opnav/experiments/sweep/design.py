@@ -4,7 +4,8 @@ A sweep file (TOML) has three tables::
 
     [sweep]                 # design = "one-at-a-time" (default) or "grid"; seeds = 10 or [0, 4, 7]
     [base]                  # a run config, the shape of examples/paper.toml
-    [factors]               # "selector" = ["boltzmann", "epsilon-greedy"], "selector.t0" = [0.1, 1.0]
+    [factors]               # "selector" = ["boltzmann", "epsilon-greedy"], "selector.t0" = [0.1, 1.0],
+                            # control = ["goal-blind"] (the goal-blind control of the base)
 
 A factor named after a slot lists components, each a name or an inline table with `name`, its
 options and an optional `label`; it means what `--<slot> NAME` means on `opnav run` (options
@@ -208,11 +209,13 @@ def _factor(key: str, values: list[Any]) -> Factor:
     slot, _, option = key.partition(".")
     if slot in SWEEP_OWNED:
         raise ConfigError(f"{where}: set seeds with sweep.seeds; the sweep owns seed, out and name")
-    if not option and slot not in cfg.SLOTS:
-        raise ConfigError(f"{where}: not a slot ({', '.join(cfg.SLOTS)}) nor a dotted option such as selector.t0")
+    if not option and slot not in cfg.SLOTS and key != "control":
+        raise ConfigError(
+            f"{where}: not a slot ({', '.join(cfg.SLOTS)}), 'control' nor a dotted option such as selector.t0"
+        )
     if not values:
         raise ConfigError(f"{where}: needs at least one level")
-    levels = tuple(_slot_level(where, v) if not option else Level(_label(v), v) for v in values)
+    levels = tuple(_slot_level(where, v) if slot in cfg.SLOTS and not option else Level(_label(v), v) for v in values)
     labels = [lv.label for lv in levels]
     twice = sorted({lb for lb in labels if labels.count(lb) > 1})
     if twice:
