@@ -1,4 +1,4 @@
-"""A Gymnasium environment over an opnav world: `opnav/Arena-v0`.
+"""A Gymnasium environment over an opnav world: `opnav/Arena-v0`, and one id per shipped scenario.
 
 The environment composes a run exactly as `opnav run` does (defaults <- a config dict or
 TOML file <- `-o` style overrides, validated by `opnav.core.config.resolve`) and builds it
@@ -16,11 +16,14 @@ selectors are the agent's business.
 - `reset(seed=s)` rebuilds the components from root seed s (the run's `seed` until then),
   so every slot's random stream restarts as in a run with that seed.
 
-Gymnasium is an optional extra, imported by this module only (never by `import opnav`)::
+Importing this module registers `opnav/Arena-v0` (any configuration) and one id per shipped
+scenario, `opnav/Paper-v0`, `opnav/Dense-v0`, `opnav/Open-v0`, `opnav/TransferA-v0`,
+`opnav/TransferB-v0`, `opnav/UTrap-v0`, as Gymnasium environment packages do, so one line
+makes an env::
 
-    import gymnasium
-    from opnav.gym import register
-    env = gymnasium.make(register(), config="run.toml", overrides=["world.scenario=open"])
+    env = gymnasium.make("opnav.gym:opnav/Paper-v0", config="oc-nav")
+
+Gymnasium is an optional extra, imported by this module only (never by `import opnav`).
 """
 
 from __future__ import annotations
@@ -43,18 +46,27 @@ from opnav.core.config import Resolved
 from opnav.core.registry import Registry, get_registry
 from opnav.core.runner import Components, build
 from opnav.core.types import Percept
+from opnav.maps.scenario import shipped_scenarios
 
-__all__ = ["ENV_ID", "OpnavEnv", "register", "resolve_config"]
+__all__ = ["ENV_ID", "OpnavEnv", "register", "resolve_config", "scenario_id"]
 
 ENV_ID = "opnav/Arena-v0"
 
 Observation = Literal["percept", "state"]
 
 
+def scenario_id(scenario: str) -> str:
+    """The id of a shipped scenario's env: `transfer-a` -> `opnav/TransferA-v0`."""
+    return f"opnav/{''.join(part.capitalize() for part in scenario.split('-'))}-v0"
+
+
 def register() -> str:
-    """Register `ENV_ID` with gymnasium, once; returns the id for `gymnasium.make`."""
+    """Register `ENV_ID` and every shipped scenario's id with gymnasium, once (done on import);
+    returns `ENV_ID`."""
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(id=ENV_ID, entry_point="opnav.gym:OpnavEnv")
+        for name in shipped_scenarios():
+            gymnasium.register(id=scenario_id(name), entry_point="opnav.gym:OpnavEnv", kwargs={"scenario": name})
     return ENV_ID
 
 
@@ -79,10 +91,13 @@ class OpnavEnv(gymnasium.Env):
         overrides: Sequence[str] = (),
         observation: Observation = "percept",
         registry: Registry | None = None,
+        scenario: str | None = None,
     ) -> None:
+        """`scenario` (the per-scenario ids set it) sets `world.scenario` before `overrides`."""
         if observation not in ("percept", "state"):
             raise ValueError(f"observation must be 'percept' or 'state' (got {observation!r})")
         self.registry = registry or get_registry()
+        overrides = ([f"world.scenario={scenario}"] if scenario else []) + list(overrides)
         self.resolved = resolve_config(config, overrides, self.registry)
         self.observation = observation
         self.components = self._build(self.resolved.run.seed)
@@ -140,3 +155,6 @@ class OpnavEnv(gymnasium.Env):
 
     def close(self) -> None:
         self.components.world.close()
+
+
+register()

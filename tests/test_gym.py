@@ -177,3 +177,27 @@ def test_the_env_takes_a_named_configuration_and_its_goal_blind_control(registry
     env.reset(seed=0)
     rewards = {env.step(2)[1] for _ in range(5)}
     assert rewards <= {0.0, -1.0}  # nothing rewards approaching the target
+
+
+def test_importing_the_module_registers_every_shipped_scenario(registry: Registry) -> None:
+    from opnav.gym import scenario_id
+    from opnav.maps.scenario import shipped_scenarios
+
+    assert scenario_id("transfer-a") == "opnav/TransferA-v0" and scenario_id("u-trap") == "opnav/UTrap-v0"
+    for name in shipped_scenarios():
+        assert scenario_id(name) in gymnasium.registry
+    env = gymnasium.make("opnav.gym:opnav/Dense-v0", overrides=["world.max_steps=5"], registry=registry)
+    assert env.unwrapped.resolved.components["world"][1].scenario == "dense"
+    env.close()
+
+
+def test_one_line_make_in_a_fresh_process() -> None:
+    code = (
+        "import gymnasium\n"
+        "env = gymnasium.make('opnav.gym:opnav/Paper-v0', config='oc-nav')\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "print(env.unwrapped.resolved.components['evaluator'][0].spec.name, obs.shape)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "progress (19,)"
