@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
@@ -19,10 +20,23 @@ from opnav.core.hookspecs import hookimpl
     "--out", default="runs/reproduce", show_default=True, help="Directory receiving figures and results.json."
 )
 @click.option("--doc", default=None, help="Where to write the Markdown (default: OUT/reproduction.md).")
+@click.option(
+    "--anchor",
+    type=click.Path(dir_okay=False, exists=True),
+    default=None,
+    help="Results of examples/ppo_anchor.py to report beside the configuration they were run for.",
+)
 @click.option("--backend", default="local", show_default=True, help="serial, local or ray.")
 @click.option("--workers", type=int, default=None, help="Worker processes (default: one per core).")
 def reproduce(
-    seeds: int, first_seed: int, episodes: int, out: str, doc: str | None, backend: str, workers: int | None
+    seeds: int,
+    first_seed: int,
+    episodes: int,
+    out: str,
+    doc: str | None,
+    anchor: str | None,
+    backend: str,
+    workers: int | None,
 ) -> None:
     """Train the paper's method and table1-signed over SEEDS seeds; write Figs. 5-9 and the claims.
 
@@ -44,9 +58,22 @@ def reproduce(
         task = bar.add_task("reproduce", total=total)
         chosen_seeds = range(first_seed, first_seed + seeds)
         results = rp.reproduce(registry, chosen_seeds, chosen, episodes, lambda: bar.advance(task))
-    for path in rp.write_all(results, registry, Path(out), Path(doc) if doc else None):
+    anchored = _read_anchor(anchor) if anchor else None
+    for path in rp.write_all(results, registry, Path(out), Path(doc) if doc else None, anchored):
         click.echo(f"wrote {path}")
     click.echo(f"{seeds} seeds in {results.wall_s:.0f} s")
+
+
+def _read_anchor(path: str) -> dict:
+    from opnav.core.errors import ConfigError
+
+    try:
+        data = json.loads(Path(path).read_text())
+        if not (isinstance(data, dict) and isinstance(data.get("runs"), list) and data["runs"]):
+            raise ValueError("no runs")
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"--anchor {path}: not a results file of examples/ppo_anchor.py ({exc})") from None
+    return data
 
 
 @hookimpl

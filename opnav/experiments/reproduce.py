@@ -36,7 +36,7 @@ from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
 from opnav.core.runner import build, optimal_length, run_episode, train
 from opnav.experiments import claims as against
-from opnav.experiments.sweep.aggregate import mean_ci
+from opnav.experiments.sweep.aggregate import mean_ci, wilson
 from opnav.experiments.sweep.backends import Backend, Finished, Task
 
 VARIANTS: dict[str, dict[str, str]] = {"paper": {}, "table1-signed": {"state_editor": "table1-signed"}}
@@ -496,7 +496,46 @@ Fig. 9, APF on the paper world and on the dense world:
 """
 
 
-def write_all(r: Results, registry: Registry, out: Path, doc: Path | None) -> list[Path]:
+def anchor_section(anchor: dict[str, Any], measured: dict[str, against.Measured]) -> str:
+    """The outside reference beside the configuration it was run for (examples/ppo_anchor.py's file)."""
+    runs = anchor["runs"]
+    name = anchor.get("config", "oc-nav")
+    n, ok = len(runs), sum(bool(r["success"]) for r in runs)
+    low, high = wilson(ok, n)
+    ratios = sorted(r["length_ratio"] for r in runs if r["length_ratio"] is not None)
+    wall = statistics.median(r["train_wall_s"] for r in runs)
+    steps = statistics.median(r["steps"] for r in runs)
+    lines = [
+        "## The anchor: Stable-Baselines3 PPO",
+        "",
+        f"PPO with its default settings (`MlpPolicy`), trained through `opnav.gym` on the world and reward of "
+        f"`{name}` for {steps:.0f} environment steps per seed, seeds {runs[0]['seed']}-{runs[-1]['seed']} "
+        f"(`python examples/ppo_anchor.py`), then its deterministic policy for one episode from the start.",
+        "",
+        "| method | seeds | success (no collision) | 95% interval | path / optimal (median) | training wall time per "
+        "seed (median) | environment steps per seed (median) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+        f"| SB3 PPO | {n} | {ok}/{n} | [{low:.2f}, {high:.2f}] | "
+        f"{statistics.median(ratios) if ratios else float('nan'):.2f} | {wall:.0f} s | {steps:.0f} |",
+    ]
+    m = measured.get(name)
+    if m is not None:
+        s, facts = m.cells["trained"].summary(), m.as_dict()
+        lines.append(
+            f"| {name} | {s['n']} | {s['success']}/{s['n']} | [{s['success_ci'][0]:.2f}, {s['success_ci'][1]:.2f}] | "
+            f"{s['length_ratio_median'] or float('nan'):.2f} | {facts['train_wall_s_median']:.1f} s | "
+            f"{facts['train_steps_median']:.0f} |"
+        )
+        lines += [
+            "",
+            f"{name} trains {wall / facts['train_wall_s_median']:.0f} times faster in wall time on this machine.",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def write_all(
+    r: Results, registry: Registry, out: Path, doc: Path | None, anchor: dict[str, Any] | None = None
+) -> list[Path]:
     stats = statistics_of(r)
     names = write_figures(r, registry, out)
     data = {
@@ -512,7 +551,11 @@ def write_all(r: Results, registry: Registry, out: Path, doc: Path | None) -> li
     }
     records.write_json(out / "results.json", _finite(data))
     doc = doc or out / "reproduction.md"
-    records.write_atomic(doc, markdown(r, stats, os.path.relpath(out.resolve(), doc.parent.resolve())))
+    text = markdown(r, stats, os.path.relpath(out.resolve(), doc.parent.resolve()))
+    if anchor is not None:
+        at = text.index("## Figures")
+        text = text[:at] + anchor_section(anchor, r.controls) + "\n" + text[at:]
+    records.write_atomic(doc, text)
     return [out / n for n in names] + [out / "results.json", doc]
 
 

@@ -43,3 +43,14 @@ def test_figures_results_and_the_claim_table(results, registry, tmp_path):
     data = json.loads((tmp_path / "out" / "results.json").read_text())
     assert data["seeds"] == [0, 1] and "paper" in data["statistics"]
     assert data["controls"]["oc-nav"]["cells"]["goal-blind"]["n"] == 2
+
+
+def test_the_anchor_is_reported_beside_its_configuration(results, registry, tmp_path):
+    runs = [
+        {"seed": s, "steps": 5000, "train_wall_s": 100.0, "success": s < 1, "length_ratio": 1.1 if s < 1 else None}
+        for s in (0, 1)
+    ]
+    rp.write_all(results, registry, tmp_path / "out", tmp_path / "doc.md", {"config": "oc-nav", "runs": runs})
+    doc = (tmp_path / "doc.md").read_text()
+    assert "## The anchor: Stable-Baselines3 PPO" in doc and "| SB3 PPO | 2 | 1/2 |" in doc
+    assert "| oc-nav | 2 |" in doc and doc.index("## The anchor") < doc.index("## Figures")
