@@ -125,22 +125,75 @@ def test_report_cli_and_its_one_line_errors(run_dir, tmp_path, monkeypatch):
     assert r.exit_code == 2 and r.output.strip() == "error: opnav report needs matplotlib: pip install 'opnav[report]'"
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="no chromium at /usr/bin/chromium for the screenshot")
-def test_headless_chromium_renders_the_page(run_dir, registry, tmp_path):
-    html = build_report(run_dir, registry, out=tmp_path / "rep", animate=False)[-1]
-    shot = tmp_path / "shot.png"
-    subprocess.run(
+needs_chromium = pytest.mark.skipif(
+    not Path(CHROMIUM).exists(), reason="no chromium at /usr/bin/chromium (.ci/run installs it where apt can)"
+)
+
+
+def read_netlog(path: Path) -> dict:
+    """Chromium's net log; one cut short at exit lacks its closing `]}`."""
+    text = path.read_text().rstrip()
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return json.loads(text.rstrip(",") + "]}")
+
+
+def browse(page: Path, tmp: Path) -> tuple[Path, list[str], list[str]]:
+    """Load `page` in headless Chromium: its screenshot, its console messages and every URL the
+    page asked the network for (from Chromium's own net log), besides file: and data: URLs."""
+    shot, netlog = tmp / "shot.png", tmp / "netlog.json"
+    done = subprocess.run(
         [
             CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-            "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
-            f"--screenshot={shot}", "--window-size=1200,900", "--virtual-time-budget=3000", html.as_uri(),
+            "--disable-component-update", "--disable-sync", "--no-first-run", "--enable-logging=stderr", "--v=0",
+            # Nothing leaves the machine: every host name fails to resolve (IP literals stay).
+            "--host-resolver-rules=MAP * ~NOTFOUND", "--no-pings", "--disable-domain-reliability",
+            f"--log-net-log={netlog}", f"--user-data-dir={tmp / 'profile'}", f"--screenshot={shot}",
+            "--window-size=1200,900", "--virtual-time-budget=3000", page.as_uri(),
         ],
-        check=True, capture_output=True, timeout=120,
+        check=True, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
+    console = [line for line in done.stderr.splitlines() if ":CONSOLE" in line]
+    log = read_netlog(netlog)
+    start = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    # The page's own requests; the browser's background ones have no origin.
+    urls = {
+        e["params"]["url"]
+        for e in log.get("events", [])
+        if e.get("type") == start and e.get("params", {}).get("initiator", "not an origin") != "not an origin"
+    }
+    requests = sorted(u for u in urls if not u.startswith(("file:", "data:")))
+    return shot, console, requests
+
+
+@pytest.mark.slow
+@needs_chromium
+@pytest.mark.parametrize("which", ["run", "sweep"])
+def test_headless_chromium_renders_each_report_page(which, run_dir, sweep_dir, registry, tmp_path):
+    html = build_report(run_dir if which == "run" else sweep_dir, registry, out=tmp_path / "rep", animate=False)[-1]
+    shot, console, requests = browse(html, tmp_path)
+    assert console == [], f"console messages: {console}"
+    assert requests == [], f"the page asked the network for {requests}"
     from PIL import Image
 
     with Image.open(shot) as im:
         assert im.size == (1200, 900)
         # A blank or error page is (almost) one colour; the report has text, tables and figures.
         assert len(im.convert("RGB").getcolors(maxcolors=1 << 20) or ()) > 50
+
+
+@pytest.mark.slow
+@needs_chromium
+def test_the_browser_check_sees_console_errors_network_requests_and_blank_pages(tmp_path):
+    broken = tmp_path / "broken.html"
+    broken.write_text(
+        "<html><body><script>console.error('boom'); fetch('http://127.0.0.1:9/x');</script></body></html>"
+    )
+    shot, console, requests = browse(broken, tmp_path)
+    assert any("boom" in line for line in console)
+    assert "http://127.0.0.1:9/x" in requests
+    from PIL import Image
+
+    with Image.open(shot) as im:
+        assert len(im.convert("RGB").getcolors(maxcolors=1 << 20) or ()) <= 50
