@@ -8,10 +8,12 @@ failed, 1 otherwise, 2 for an unknown kind or name or bad options.
 
 from __future__ import annotations
 
+import json
 import sys
 
 import click
 
+from opnav.commands.options import json_option
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.slots import SLOTS
@@ -60,8 +62,15 @@ def parse_skips(items: tuple[str, ...]) -> dict[str, str]:
 )
 @click.option("--skip", "skips", multiple=True, metavar="CHECK=REASON", help="Skip a check, giving the reason.")
 @click.option("--slow", is_flag=True, help="Include the slow checks (learning better than random).")
+@json_option
 def check(
-    kind: str, name: str, options: tuple[str, ...], limit: tuple[str, ...], skips: tuple[str, ...], slow: bool
+    kind: str,
+    name: str,
+    options: tuple[str, ...],
+    limit: tuple[str, ...],
+    skips: tuple[str, ...],
+    slow: bool,
+    as_json: bool,
 ) -> None:
     """Run the conformance checks on the installed component NAME of KIND.
 
@@ -89,8 +98,14 @@ def check(
     except ValueError as exc:
         raise ConfigError(f"--skip: {exc}") from None
     subject = Subject(spec, registry, chosen, limit_options=limit_options)
-    click.echo(f"opnav check {kind} '{spec.name}' from plugin {entry.plugin} ({entry.distribution})")
+    if not as_json:
+        click.echo(f"opnav check {kind} '{spec.name}' from plugin {entry.plugin} ({entry.distribution})")
     report = run_checks(subject, slow=slow, skip_checks=skip_checks)
+    if as_json:
+        results = [{"name": r.name, "status": r.status, "message": r.message} for r in report.results]
+        data = {"kind": kind, "name": spec.name, "plugin": entry.plugin, "ok": report.ok, "results": results}
+        click.echo(json.dumps(data, indent=1))
+        sys.exit(0 if report.ok else 1)
     for result in report.results:
         mark, colour = _MARK[result.status]
         detail = f": {result.message}" if result.message else ""

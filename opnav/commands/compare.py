@@ -24,7 +24,6 @@ from opnav.core.hookspecs import hookimpl
 @click.option("--out", default="runs", show_default=True, help="Directory receiving the run directories.")
 def compare(configs: tuple[str, ...], seed: int, overrides: tuple[str, ...], out: str) -> None:
     """Train and deploy each CONFIG (a named configuration or a TOML file) once; compare them."""
-    from rich.console import Console
     from rich.table import Table
 
     from opnav.core import config as cfg
@@ -33,9 +32,9 @@ def compare(configs: tuple[str, ...], seed: int, overrides: tuple[str, ...], out
     from opnav.core.runner import execute
 
     registry = get_registry()
-    console = Console()
-    if not console.is_terminal:  # a log or a pipe: never cut the table
-        console.width = max(console.width, 120)
+    from opnav.commands.terminal import make_console
+
+    console = make_console()
     stamp = time.strftime("%Y%m%d-%H%M%S")
     resolved = {
         name: cfg.resolve(

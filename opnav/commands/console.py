@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from opnav.commands.terminal import Heartbeat, make_console
 from opnav.core.config import Resolved
 from opnav.core.registry import Registry
 from opnav.core.runner import Outcome, Reporter
@@ -19,7 +21,7 @@ class RichReporter(Reporter):
     """A progress bar over the rounds and one compact line per episode."""
 
     def __init__(self, console: Console | None = None, quiet: bool = False) -> None:
-        self.console = console or Console()
+        self.console = console or make_console()
         self.quiet = quiet
         self.progress: Progress | None = None
 
@@ -40,6 +42,7 @@ class RichReporter(Reporter):
         )
         self.progress.start()
         self.task = self.progress.add_task("rounds", total=episodes)
+        self.heartbeat = Heartbeat(self.console, "rounds", episodes)
 
     def episode(self, stats: EpisodeStats) -> None:
         x = stats.extras
@@ -58,6 +61,8 @@ class RichReporter(Reporter):
             self.console.print("  ".join(parts))
         if self.progress is not None and stats.phase == "train":
             self.progress.advance(self.task)
+            if self.quiet:
+                self.heartbeat.tick()
 
     def end(self, outcome: Outcome) -> None:
         if self.progress is not None:
@@ -79,8 +84,60 @@ class RichReporter(Reporter):
             )
 
 
+def components_data(registry: Registry, kind: str | None) -> list[dict[str, Any]]:
+    """Every component (of `kind`, when given) as data: what `opnav components --json` prints."""
+    out = []
+    for k in [kind] if kind else list(KINDS):
+        for name in registry.names(k):
+            entry = registry.get(k, name)
+            spec = entry.spec
+            options = {
+                option: {
+                    "type": _type_name(field.annotation),
+                    "default": _jsonable(field.get_default(call_default_factory=True)),
+                    "description": field.description or "",
+                }
+                for option, field in spec.config.model_fields.items()
+            }
+            out.append(
+                {
+                    "kind": k,
+                    "name": name,
+                    "aliases": list(spec.aliases),
+                    "plugin": entry.plugin,
+                    "distribution": entry.distribution,
+                    "summary": spec.summary,
+                    "options": options,
+                }
+            )
+    return out
+
+
+def plugins_data(registry: Registry) -> dict[str, Any]:
+    """The loaded plugins and the problems met loading them: what `opnav plugins --json` prints."""
+    plugins = [
+        {
+            "plugin": name,
+            "distribution": registry.distributions.get(name, "?"),
+            "hooks": sorted(h.name for h in registry.pm.get_hookcallers(plugin) or ()),
+        }
+        for name, plugin in sorted(registry.pm.list_name_plugin(), key=lambda p: p[0])
+    ]
+    return {"plugins": plugins, "problems": list(registry.problems)}
+
+
+def _type_name(annotation: Any) -> str:
+    return getattr(annotation, "__name__", None) or str(annotation).replace("typing.", "")
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, (str, int, float, bool, type(None))):
+        return value
+    return list(value) if isinstance(value, (tuple, list)) else repr(value)
+
+
 def print_components(registry: Registry, kind: str | None, verbose: bool, console: Console | None = None) -> None:
-    console = console or Console()
+    console = console or make_console()
     kinds = [kind] if kind else list(KINDS)
     for k in kinds:
         title = "tendencies" if k == "tendency" else f"{k.replace('-', ' ')}s"
@@ -97,8 +154,7 @@ def print_components(registry: Registry, kind: str | None, verbose: bool, consol
 def _options(model, verbose: bool) -> str:
     lines = []
     for name, field in model.model_fields.items():
-        ann = getattr(field.annotation, "__name__", None) or str(field.annotation).replace("typing.", "")
-        line = f"{name}: {ann} = {field.get_default(call_default_factory=True)!r}"
+        line = f"{name}: {_type_name(field.annotation)} = {field.get_default(call_default_factory=True)!r}"
         if verbose and field.description:
             line += f"  - {field.description}"
         lines.append(line)
@@ -106,13 +162,13 @@ def _options(model, verbose: bool) -> str:
 
 
 def print_plugins(registry: Registry, console: Console | None = None) -> None:
-    console = console or Console()
+    console = console or make_console()
     table = Table(title="plugins", title_justify="left")
     for col in ("plugin", "distribution", "hooks"):
         table.add_column(col, overflow="fold")
-    for name, plugin in sorted(registry.pm.list_name_plugin(), key=lambda p: p[0]):
-        hooks = sorted(h.name for h in registry.pm.get_hookcallers(plugin) or ())
-        table.add_row(name, registry.distributions.get(name, "?"), ", ".join(hooks))
+    data = plugins_data(registry)
+    for p in data["plugins"]:
+        table.add_row(p["plugin"], p["distribution"], ", ".join(p["hooks"]))
     console.print(table)
-    for line in registry.problems:
+    for line in data["problems"]:
         console.print(f"[yellow]skipped:[/] {line}")

@@ -6,11 +6,12 @@ commands (`opnav --help`) stays cheap.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
 
-from opnav.commands.options import Pair, override_option
+from opnav.commands.options import Pair, json_option, override_option
 from opnav.core.hookspecs import hookimpl
 
 
@@ -46,6 +47,7 @@ from opnav.core.hookspecs import hookimpl
     default=None,
     help="JSON results (default: RUN_DIR/eval-WORLD.json, else ./eval-WORLD.json).",
 )
+@json_option
 def eval_cmd(
     run_dir: str | None,
     world_file: str,
@@ -58,6 +60,7 @@ def eval_cmd(
     overrides: tuple[str, ...],
     seed: int | None,
     out_file: str | None,
+    as_json: bool,
 ) -> None:
     """Evaluate a trained RUN_DIR, or a controller (--learner), on WORLD.
 
@@ -75,8 +78,6 @@ def eval_cmd(
     if scen_file is not None and start is not None:
         raise click.UsageError("--scen cannot be combined with --start/--goal")
 
-    from rich.console import Console
-
     from opnav.core import records
     from opnav.core.errors import OpnavError
     from opnav.core.registry import get_registry
@@ -86,18 +87,24 @@ def eval_cmd(
     data = ev.evaluation_config(
         world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
     )
-    console = Console()
+    from opnav.commands.terminal import make_console
+
+    console = make_console()
     report = ev.evaluate(
         data, world_file, registry, run_dir=run_dir, start=start, goal=goal, scen=scen_file, limit=limit
     )
-    ev.print_report(report, console)
+    if as_json:
+        click.echo(json.dumps(report, indent=1))
+    else:
+        ev.print_report(report, console)
     stem = Path(world_file).stem
     target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path.cwd()) / f"eval-{stem}.json"
     try:
         records.write_json(target, report)
     except OSError as exc:
         raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
-    console.print(f"wrote {target}")
+    if not as_json:
+        console.print(f"wrote {target}")
 
 
 @hookimpl

@@ -41,6 +41,11 @@ def slot_options(fn):
     return fn
 
 
+def json_option(fn):
+    """`--json`: the command's result as one JSON document on stdout instead of tables."""
+    return click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of tables.")(fn)
+
+
 def override_option(help: str):
     """`-o/--option KEY=VALUE`, repeatable, into the parameter `overrides`."""
     return click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help=help)

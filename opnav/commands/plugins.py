@@ -2,18 +2,25 @@
 
 from __future__ import annotations
 
+import json
+
 import click
 
+from opnav.commands.options import json_option
 from opnav.core.hookspecs import hookimpl
 
 
 @click.command("plugins")
-def plugins() -> None:
+@json_option
+def plugins(as_json: bool) -> None:
     """List loaded plugins: distribution, version and the hooks each implements."""
-    from opnav.commands.console import print_plugins
+    from opnav.commands.console import plugins_data, print_plugins
     from opnav.core.registry import get_registry
 
-    print_plugins(get_registry())
+    if as_json:
+        click.echo(json.dumps(plugins_data(get_registry()), indent=1))
+    else:
+        print_plugins(get_registry())
 
 
 @hookimpl

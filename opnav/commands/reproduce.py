@@ -54,10 +54,19 @@ def reproduce(
     chosen = make_backend(backend, workers)
     total = len(rp.VARIANTS) * (len(rp.TRAIN_WORLDS) + len(rp.TRANSFER_WORLDS)) * seeds
     total += len(rp.CONFIGURATIONS) * (6 * seeds + 3)  # the cells of opnav.experiments.claims
-    with Progress(transient=True) as bar:
+    from opnav.commands.terminal import Heartbeat, make_console
+
+    console = make_console()
+    heartbeat = Heartbeat(console, "reproduce", total)
+    with Progress(transient=True, console=console) as bar:
         task = bar.add_task("reproduce", total=total)
         chosen_seeds = range(first_seed, first_seed + seeds)
-        results = rp.reproduce(registry, chosen_seeds, chosen, episodes, lambda: bar.advance(task))
+
+        def advance() -> None:
+            bar.advance(task)
+            heartbeat.tick()
+
+        results = rp.reproduce(registry, chosen_seeds, chosen, episodes, advance)
     anchored = _read_anchor(anchor) if anchor else None
     for path in rp.write_all(results, registry, Path(out), Path(doc) if doc else None, anchored):
         click.echo(f"wrote {path}")

@@ -48,8 +48,8 @@ def sweep(
     command again to resume. Exit status: 0 when every run finished, 1 when some failed,
     2 for a bad sweep file, 130 after Ctrl-C.
     """
-    from rich.console import Console
 
+    from opnav.commands.terminal import make_console
     from opnav.core.errors import OpnavError
     from opnav.core.registry import get_registry
     from opnav.experiments.sweep import aggregate
@@ -57,7 +57,7 @@ def sweep(
     from opnav.experiments.sweep.design import load_plan
     from opnav.experiments.sweep.engine import is_finished, run_sweep
 
-    console = Console()
+    console = make_console()
     registry = get_registry()
     plan = load_plan(sweep_file, registry, out=out, seeds=seeds, overrides=overrides, episodes=episodes)
     runner = make_backend(backend, workers, retries, address)
