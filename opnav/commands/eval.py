@@ -45,7 +45,7 @@ from opnav.core.hookspecs import hookimpl
     "out_file",
     type=click.Path(dir_okay=False),
     default=None,
-    help="JSON results (default: RUN_DIR/eval-WORLD.json, else ./eval-WORLD.json).",
+    help="JSON results (default: RUN_DIR/eval-WORLD.json, else runs/eval/eval-WORLD.json).",
 )
 @json_option
 def eval_cmd(
@@ -98,8 +98,10 @@ def eval_cmd(
     else:
         ev.print_report(report, console)
     stem = Path(world_file).stem
-    target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path.cwd()) / f"eval-{stem}.json"
+    target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path("runs") / "eval") / f"eval-{stem}.json"
     try:
+        if out_file is None:  # the default folder; a given --out's folder must exist
+            target.parent.mkdir(parents=True, exist_ok=True)
         records.write_json(target, report)
     except OSError as exc:
         raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None

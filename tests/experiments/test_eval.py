@@ -41,7 +41,8 @@ def test_apf_on_a_ros_map(invoke, ros_map: Path, tmp_path: Path) -> None:
     r = invoke("eval", "--world-file", str(ros_map), "--learner", "apf", "-o", "world.max_steps=300")
     assert r.exit_code == 0, r.output
     assert "SPL" in r.output and "mean of 1" in r.output and "eval-room.json" in r.output
-    report = json.loads((tmp_path / "eval-room.json").read_text())
+    assert not (tmp_path / "eval-room.json").exists()  # never into the current directory unasked
+    report = json.loads((tmp_path / "runs" / "eval" / "eval-room.json").read_text())
     (episode,) = report["episodes"]
     assert report["learner"] == "apf" and report["frame"] == "map" and report["run_dir"] is None
     assert episode["start"] == [-1.0, 0.0] and episode["goal"] == [5.0, 4.0]  # the YAML's, map frame
