@@ -1,17 +1,34 @@
 """The `opnav` command line (click, rendered with rich).
 
 Errors are one line on stderr: exit status 2 for bad input (`ConfigError`), 1 for other
-failures, 130 after Ctrl-C; `--debug` shows the traceback instead.
+failures, 130 after Ctrl-C, 143 after SIGTERM (which stops a run as Ctrl-C does: what
+finished is kept and the summary says `complete: false`); `--debug` shows the traceback instead.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Any
 
 import click
 
 _DEBUG = False
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that a run or sweep stops as after Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    # Once: a second SIGTERM during the clean-up ends the process the default way.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    raise Terminated()
+
+
+def handle_sigterm() -> None:
+    """Make SIGTERM behave as Ctrl-C (KeyboardInterrupt) in this process."""
+    signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 class OpnavGroup(click.Group):
@@ -55,6 +72,9 @@ class OpnavGroup(click.Group):
             where = f" ({exc.filename})" if exc.filename else ""
             click.echo(f"error: {exc.strerror or exc}{where}; files already written are kept", err=True)
             sys.exit(1)
+        except Terminated:
+            click.echo("terminated", err=True)
+            sys.exit(143)
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)
             sys.exit(130)
@@ -70,6 +90,7 @@ def cli(debug: bool) -> None:
 
 
 def main() -> None:
+    handle_sigterm()
     cli(prog_name="opnav")
 
 

@@ -124,7 +124,46 @@ class SerialBackend(Backend):
             listener.done(task, result)
 
 
-def _ignore_sigint() -> None:
+#: how often a worker's watchdog checks that its parent is still alive (seconds).
+WATCHDOG_PERIOD_S = 0.5
+
+
+def _die_with(parent: int) -> None:
+    """Make this process end when the process `parent` ends, however it ends (kill -9 too).
+
+    Linux: the kernel sends SIGKILL on the parent's death (`prctl(PR_SET_PDEATHSIG)`).
+    Everywhere: a daemon thread polls `os.getppid()`, which changes once the parent is gone
+    (the orphan is re-parented), and exits the process. Without this, a pool worker whose
+    parent was killed waits forever on its task queue: it holds the queue's write end itself,
+    so it never sees end-of-file.
+    """
+    import sys
+    import threading
+    import time
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # no libc / no prctl: the watchdog alone
+            pass
+    if os.getppid() != parent:  # the parent died before the death signal was set up
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(WATCHDOG_PERIOD_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="opnav-parent-watchdog", daemon=True).start()
+
+
+def _init_worker(parent: int) -> None:
+    """A pool worker's set-up: die with the parent, and leave Ctrl-C to it."""
+    _die_with(parent)
     # A Ctrl-C in the terminal reaches the whole process group; the parent alone decides
     # what stops, so the workers do not each print a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -145,7 +184,7 @@ class LocalBackend(Backend):
         # spawn: each worker starts from a clean interpreter, not a fork of a parent whose
         # threads (rich's refresh, the pool's manager) may hold locks.
         context = multiprocessing.get_context("spawn")
-        return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_ignore_sigint)
+        return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),))
 
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         queue = deque(tasks)
