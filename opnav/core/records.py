@@ -26,21 +26,45 @@ os.umask(_UMASK)
 
 
 def write_atomic(path: Path, data: bytes | str) -> None:
-    """Write `data` to `path` via a temporary file and `os.replace`."""
+    """Write `data` to `path` via a temporary file and `os.replace`.
+
+    A failure (a full disk, a file-size limit) raises an `OSError` whose `filename` is
+    `path`, so the one-line message names the file; the old file, if any, stands. Temporary
+    files a killed writer left beside `path` are removed once the new file is in place.
+    """
     path = Path(path)
     payload = data.encode() if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; a result file is as readable as any other
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.filename in (None, tmp):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         raise
+    _remove_stale_temporaries(path, keep=tmp)
+
+
+def _remove_stale_temporaries(path: Path, keep: str) -> None:
+    """Remove `.NAME.*.tmp` files beside `path`: what a writer killed mid-write left."""
+    for stale in path.parent.glob(f".{glob_escape(path.name)}.*.tmp"):
+        if str(stale) != keep:
+            try:
+                stale.unlink()
+            except OSError:
+                pass
+
+
+def glob_escape(name: str) -> str:
+    """`name` with the glob characters quoted."""
+    return "".join(f"[{c}]" if c in "*?[" else c for c in name)
 
 
 def write_json(path: Path, obj: Any) -> None:

@@ -304,6 +304,7 @@ def train(
             r.episode(ep.stats)
         hook.opnav_episode_end(run=context, stats=ep.stats)
 
+    raised = True
     try:
         for i in range(1, rounds + 1):
             ep = run_episode(comp, i, learn=True, **watch)
@@ -315,15 +316,24 @@ def train(
                 run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch), "eval"
             )
         complete = True
+        raised = False
     finally:
         wall = time.perf_counter() - t0
         summary = summarize(episodes, comp.world.max_steps, proc.epsilon, optimal, complete=complete, wall_s=wall)
         checkpoint = comp.learner.state_dict() if comp.learner.trainable else None
         outcome = Outcome(resolved, episodes, trajectories, summary, checkpoint)
         hook.opnav_run_end(run=context, outcome=outcome)
+        # Every reporter ends, even after one failed (the writer on a full disk); the first
+        # failure is raised unless another exception is already on its way.
+        failures: list[Exception] = []
         for r in reporters:
-            r.end(outcome)
+            try:
+                r.end(outcome)
+            except Exception as exc:  # noqa: BLE001 -- raised below, after the others ended
+                failures.append(exc)
         comp.world.close()
+        if failures and not raised:
+            raise failures[0]
     return outcome
 
 
@@ -354,12 +364,29 @@ def episodes_jsonl(episodes: list[EpisodeStats]) -> str:
 
 
 def write_outcome(run_dir: Path, outcome: Outcome) -> None:
-    """The end-of-run files; `summary.json` last, so its presence means the rest is there."""
+    """The end-of-run files; `summary.json` last, so a complete summary means the rest is there.
+
+    A file that cannot be written (a full disk) does not stop the summary: it is still
+    written, with `complete: false` and the file named under `unwritten`, and then the
+    first failure is raised (an `OSError` naming its file).
+    """
     traj = {k: [[round(float(x), 6) for x in p] for p in v] for k, v in outcome.trajectories.items()}
-    records.write_json(run_dir / "trajectory.json", traj)
+    writes: list[tuple[str, Callable[[Path], None]]] = [("trajectory.json", lambda p: records.write_json(p, traj))]
     if outcome.checkpoint is not None:
-        records.save_checkpoint(run_dir / "checkpoint.npz", outcome.checkpoint)
-    records.write_json(run_dir / "summary.json", outcome.summary)
+        writes.append(("checkpoint.npz", lambda p: records.save_checkpoint(p, outcome.checkpoint)))
+    failures: list[tuple[str, OSError]] = []
+    for name, write in writes:
+        try:
+            write(run_dir / name)
+        except OSError as exc:
+            failures.append((name, exc))
+    summary = outcome.summary
+    if failures:
+        summary = {**summary, "complete": False, "unwritten": [name for name, _ in failures]}
+        outcome.summary = summary
+    records.write_json(run_dir / "summary.json", summary)
+    if failures:
+        raise failures[0][1]
 
 
 @dataclass
