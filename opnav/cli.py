@@ -39,9 +39,9 @@ class OpnavGroup(click.Group):
     def _load_plugin_commands(self) -> None:
         if not self._plugins_loaded:
             type(self)._plugins_loaded = True
-            from opnav.core.registry import command_plugin_manager
+            from opnav.core.registry import register_commands
 
-            command_plugin_manager().hook.opnav_register_commands(cli=self)
+            register_commands(self)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         self._guarded(self._load_plugin_commands)

@@ -165,7 +165,7 @@ def _load_entry_points(plugins: Plugins, strict: bool) -> None:
         try:
             pm.register(ep.load(), name=ep.name)
             pm.check_pending()
-        except Exception as exc:  # a broken third-party plugin must not take the CLI down
+        except (Exception, SystemExit) as exc:  # a broken third-party plugin must not take the CLI down
             if pm.has_plugin(ep.name):
                 pm.unregister(name=ep.name)
             _problem(
@@ -194,7 +194,7 @@ def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, E
                 for spec in specs:
                     if not isinstance(spec, spec_cls):
                         raise PluginError(f"{hook} returned {type(spec).__name__}, expected {spec_cls.__name__}")
-            except Exception as exc:
+            except (Exception, SystemExit) as exc:
                 if trusted:
                     raise
                 _problem(
@@ -244,6 +244,30 @@ def command_plugin_manager() -> pluggy.PluginManager:
     plugins = load_plugins(strict=strict_from_env(), builtins=BUILTIN_COMMANDS)
     warn(plugins.problems)
     return plugins.pm
+
+
+def register_commands(cli: object) -> None:
+    """Call every plugin's `opnav_register_commands(cli)`, each alone.
+
+    A third-party implementation that raises (or calls `sys.exit`) is reported in one line
+    and skipped, so every other command still works; opnav's own propagate. Under
+    `OPNAV_STRICT_PLUGINS=1` the failure is fatal.
+    """
+    strict = strict_from_env()
+    for impl in command_plugin_manager().hook.opnav_register_commands.get_hookimpls():
+        try:
+            impl.function(cli=cli)
+        except (Exception, SystemExit) as exc:
+            if impl.plugin_name.startswith("opnav."):
+                raise
+            problems: list[str] = []
+            _problem(
+                problems,
+                strict,
+                f"plugin '{impl.plugin_name}' skipped in opnav_register_commands: {type(exc).__name__}: "
+                f"{_first_line(exc)}",
+            )
+            warn(problems)
 
 
 def strict_from_env() -> bool:

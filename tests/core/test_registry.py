@@ -1,10 +1,14 @@
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 
+import opnav
 from opnav.core.errors import PluginError, UnknownComponentError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.registry import build_registry
@@ -171,3 +175,44 @@ def test_strict_errors_say_failed_to_load(plugin_dir):
     _dist(plugin_dir, "brokenplug", "no_such_module_anywhere")
     with pytest.raises(PluginError, match="plugin 'brokenplug' \\(brokenplug\\) failed to load"):
         build_registry(strict=True)
+
+
+def _cli(plugin_dir: Path, *args: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OPNAV_")}
+    env["PYTHONPATH"] = os.pathsep.join([str(plugin_dir), str(Path(opnav.__file__).parents[1])])
+    return subprocess.run(
+        [sys.executable, "-m", "opnav", *args], env=env, capture_output=True, text=True, timeout=60, check=False
+    )
+
+
+BROKEN_COMMANDS = """
+from opnav.plugin import hookimpl
+
+@hookimpl
+def opnav_register_commands(cli):
+    raise RuntimeError("boom while adding commands")
+"""
+
+
+def test_a_plugin_whose_command_hook_raises_is_one_warning_and_the_cli_works(plugin_dir):
+    _dist(plugin_dir, "badcmds", "badcmds_mod", BROKEN_COMMANDS)
+    for args in (["--help"], ["components", "world"]):
+        r = _cli(plugin_dir, *args)
+        assert r.returncode == 0, r.stderr
+        assert "Traceback" not in r.stderr
+        (line,) = [x for x in r.stderr.splitlines() if "badcmds" in x]
+        assert line == (
+            "opnav: warning: plugin 'badcmds' skipped in opnav_register_commands: RuntimeError: boom while adding "
+            "commands"
+        )
+    assert "run" in _cli(plugin_dir, "--help").stdout
+
+
+def test_a_plugin_calling_sys_exit_at_import_is_one_warning_and_the_cli_works(plugin_dir):
+    _dist(plugin_dir, "exiter", "exiter_mod", "import sys\nsys.exit(3)\n")
+    r = _cli(plugin_dir, "components", "world")
+    assert r.returncode == 0, r.stderr
+    assert "arena" in r.stdout and "Traceback" not in r.stderr
+    assert [x for x in r.stderr.splitlines() if "exiter" in x] == [
+        "opnav: warning: plugin 'exiter' (exiter) skipped: SystemExit: 3"
+    ]
