@@ -55,13 +55,14 @@ def sweep(
     from opnav.experiments.sweep import aggregate
     from opnav.experiments.sweep.backends import make_backend
     from opnav.experiments.sweep.design import load_plan
-    from opnav.experiments.sweep.engine import is_finished, run_sweep
+    from opnav.experiments.sweep.engine import check_same_sweep, is_finished, run_sweep
 
     console = Console()
     registry = get_registry()
     plan = load_plan(sweep_file, registry, out=out, seeds=seeds, overrides=overrides, episodes=episodes)
     runner = make_backend(backend, workers, retries, address)
     if dry_run:
+        check_same_sweep(plan)
         for point in plan.points:
             for run in point.runs:
                 state = "finished" if is_finished(plan.run_dir(run)) else "to run"

@@ -25,3 +25,8 @@ class PluginError(OpnavError):
 
 class WorldError(ConfigError):
     """A world file or scenario that cannot be used (bad polygon, start inside an obstacle...)."""
+
+
+class DamagedFileError(OpnavError):
+    """A file opnav wrote (summary.json, sweep.json, episodes.jsonl...) that exists but cannot
+    be read back as what it should be: truncated, overwritten, of the wrong shape."""

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from opnav.core.errors import OpnavError
+from opnav.core.errors import DamagedFileError, OpnavError
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -87,6 +87,193 @@ def load_checkpoint(path: Path) -> dict[str, np.ndarray]:
         raise OpnavError(f"checkpoint {path}: unreadable ({type(exc).__name__}: {exc}); it was not loaded") from None
     except Exception as exc:  # zipfile.BadZipFile and friends
         raise OpnavError(f"checkpoint {path}: corrupt ({type(exc).__name__}); it was not loaded") from None
+
+
+# ---------------------------------------------------------------- reading back
+
+
+def read_text(path: Path) -> str:
+    """A text file opnav wrote, as UTF-8; binary garbage is a `DamagedFileError` naming it.
+    A missing file raises `FileNotFoundError` (the caller knows what its absence means)."""
+    path = Path(path)
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DamagedFileError(f"{path}: damaged: not UTF-8 text (byte {exc.start})") from None
+    except IsADirectoryError:
+        raise DamagedFileError(f"{path}: damaged: a directory, not a file") from None
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise OpnavError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"non-finite number {name}")
+
+
+def parse_json(text: str, path: Path) -> Any:
+    """Strict JSON (no NaN or Infinity; numbers must fit a float); a `DamagedFileError` naming `path`."""
+    try:
+        value = json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise DamagedFileError(f"{path}: damaged: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except (ValueError, RecursionError) as exc:
+        raise DamagedFileError(f"{path}: damaged: {_first(exc)}") from None
+    bad = _non_finite(value)
+    if bad is not None:
+        raise DamagedFileError(f"{path}: damaged: non-finite number at {bad}")
+    return value
+
+
+def _first(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _non_finite(value: Any, where: str = "top level") -> str | None:
+    """Where in a parsed JSON value a float is not finite (1e999 parses to inf), or None."""
+    stack = [(value, where)]
+    while stack:
+        node, at = stack.pop()
+        if isinstance(node, float) and not np.isfinite(node):
+            return at
+        if isinstance(node, dict):
+            stack.extend((v, str(k)) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, f"{at}[{i}]") for i, v in enumerate(node))
+    return None
+
+
+def read_json(path: Path) -> Any:
+    """A JSON file opnav wrote, strictly parsed (see `parse_json`)."""
+    return parse_json(read_text(path), Path(path))
+
+
+def _number(value: Any, nullable: bool = True, flag: bool = False) -> bool:
+    if value is None:
+        return nullable
+    if isinstance(value, bool):
+        return flag
+    return isinstance(value, float) or isinstance(value, int) and abs(value) < 1e300
+
+
+#: the summary's typed fields: path -> (nullable, a bool allowed). `complete` and `training`
+#: are required; the rest are checked where present.
+SUMMARY_FIELDS: dict[tuple[str, ...], tuple[bool, bool]] = {
+    ("wall_s",): (False, False),
+    ("episodes",): (False, False),
+    ("steps_total",): (False, False),
+    ("steps_per_s",): (True, False),
+    ("training", "success_rate"): (True, False),
+    ("training", "collisions"): (True, False),
+    ("training", "steps_first"): (True, False),
+    ("training", "steps_last"): (True, False),
+    ("training", "first_success"): (True, False),
+    ("training", "rounds_to_converge"): (True, False),
+    ("training", "rounds_to_converge_success"): (True, False),
+    ("evaluation", "success"): (True, True),
+    ("evaluation", "length_ratio"): (True, False),
+    ("evaluation", "spl"): (True, False),
+    ("evaluation", "path_length"): (True, False),
+    ("evaluation", "collisions"): (True, False),
+}
+
+
+def check_summary(summary: Any, path: Path) -> dict[str, Any]:
+    """`summary` if it has the shape `summarize` gives; else a `DamagedFileError` naming the field."""
+
+    def damaged(what: str) -> DamagedFileError:
+        return DamagedFileError(f"{path}: damaged: {what}")
+
+    if not isinstance(summary, dict):
+        raise damaged(f"expected a JSON object, found {type(summary).__name__}")
+    if not isinstance(summary.get("complete"), bool):
+        raise damaged("'complete' must be true or false")
+    if not isinstance(summary.get("training"), dict):
+        raise damaged("'training' must be an object")
+    if not isinstance(summary.get("evaluation", {}), (dict, type(None))):
+        raise damaged("'evaluation' must be an object or null")
+    if "wall_s" not in summary:
+        raise damaged("'wall_s' is missing")
+    for keys, (nullable, flag) in SUMMARY_FIELDS.items():
+        node: Any = summary
+        for key in keys:
+            node = node.get(key, _ABSENT) if isinstance(node, dict) else _ABSENT
+        if node is not _ABSENT and not _number(node, nullable, flag):
+            raise damaged(f"'{'.'.join(keys)}' must be a number, found {type(node).__name__} {json.dumps(node)[:40]}")
+    return summary
+
+
+_ABSENT = object()
+
+
+def read_summary(run_dir: Path) -> dict[str, Any] | None:
+    """A run's schema-checked `summary.json`; None when there is none (the run is unfinished).
+    A damaged one raises `DamagedFileError` naming it."""
+    path = Path(run_dir) / "summary.json"
+    try:
+        return check_summary(read_json(path), path)
+    except FileNotFoundError:
+        return None
+
+
+def read_episodes(path: Path) -> list[dict[str, Any]]:
+    """`episodes.jsonl`: one JSON object per line; a damaged line names the file and the line."""
+    path = Path(path)
+    episodes = []
+    for number, line in enumerate(read_text(path).splitlines(), 1):
+        if line.strip():
+            record = parse_json(line, Path(f"{path}:{number}"))
+            if not isinstance(record, dict):
+                raise DamagedFileError(f"{path}:{number}: damaged: expected a JSON object per line")
+            episodes.append(record)
+    return episodes
+
+
+def read_trajectories(path: Path) -> dict[str, list[list[float]]]:
+    """`trajectory.json`: name -> list of [x, y, heading]; a damaged one names the file."""
+    path = Path(path)
+    data = read_json(path)
+    if not isinstance(data, dict) or not all(
+        isinstance(v, list)
+        and all(isinstance(p, list) and len(p) == 3 and all(_number(x, False) for x in p) for p in v)
+        for v in data.values()
+    ):
+        raise DamagedFileError(f"{path}: damaged: expected name -> list of [x, y, heading]")
+    return data
+
+
+def read_toml(path: Path) -> tuple[str, dict[str, Any]]:
+    """A TOML file opnav wrote (a run's config.toml): its text and its table."""
+    import tomllib
+
+    path = Path(path)
+    text = read_text(path)
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DamagedFileError(f"{path}: damaged: invalid TOML ({_first(exc)})") from None
+
+
+def run_problem(run_dir: Path) -> str | None:
+    """Why a run directory does not count as finished, or None when it does: a complete,
+    schema-checked summary.json and readable config.toml, episodes.jsonl, trajectory.json."""
+    run_dir = Path(run_dir)
+    try:
+        summary = read_summary(run_dir)
+        if summary is None:
+            return "no summary.json"
+        if not summary["complete"]:
+            return f"{run_dir / 'summary.json'} says complete: false"
+        read_toml(run_dir / "config.toml")
+        read_episodes(run_dir / "episodes.jsonl")
+        read_trajectories(run_dir / "trajectory.json")
+    except FileNotFoundError as exc:
+        return f"{exc.filename}: missing"
+    except OpnavError as exc:
+        return str(exc)
+    return None
 
 
 def make_run_dir(out: str | Path, name: str) -> Path:

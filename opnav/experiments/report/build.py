@@ -8,8 +8,6 @@ Every file is written atomically; `report.html` embeds all of it and loads nothi
 
 from __future__ import annotations
 
-import json
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,7 +16,7 @@ import numpy as np
 
 from opnav.core import config as cfg
 from opnav.core import records
-from opnav.core.errors import OpnavError
+from opnav.core.errors import DamagedFileError, OpnavError
 from opnav.core.interfaces import BuildContext, World
 from opnav.core.registry import Registry
 from opnav.experiments.report import figures
@@ -39,15 +37,16 @@ class RunFiles:
 
 
 def load_run(path: Path) -> RunFiles:
+    """A run directory's records, each read back strictly: a damaged file (truncated,
+    binary, of the wrong shape) is one `DamagedFileError` naming it."""
     try:
-        config_text = (path / "config.toml").read_text()
-        lines = (path / "episodes.jsonl").read_text().splitlines()
+        config_text, config = records.read_toml(path / "config.toml")
+        episodes = records.read_episodes(path / "episodes.jsonl")
     except FileNotFoundError as exc:
         raise OpnavError(f"{path}: not a run directory ({Path(exc.filename).name} missing)") from None
     traj_path = path / "trajectory.json"
-    trajectories = json.loads(traj_path.read_text()) if traj_path.is_file() else {}
-    episodes = [json.loads(line) for line in lines if line.strip()]
-    return RunFiles(path, config_text, tomllib.loads(config_text), episodes, trajectories, read_summary(path))
+    trajectories = records.read_trajectories(traj_path) if traj_path.is_file() else {}
+    return RunFiles(path, config_text, config, episodes, trajectories, read_summary(path))
 
 
 def rebuild_world(config: dict[str, Any], registry: Registry) -> tuple[World | None, str | None]:
@@ -144,6 +143,9 @@ def _run(path: Path, registry: Registry, animate: bool) -> tuple[dict[str, bytes
 def _sweep(path: Path) -> tuple[dict[str, bytes], str]:
     manifest = read_manifest(path)
     agg = aggregate(path)
+    if agg.get("damaged"):
+        more = f" (and {len(agg['damaged']) - 1} more)" if len(agg["damaged"]) > 1 else ""
+        raise DamagedFileError(f"{agg['damaged'][0]}{more}; run the sweep again to repair it")
     curves: dict[str, list[list[dict[str, Any]]]] = {}
     for point in manifest["points"]:
         runs = []

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.table import Table
 
 from opnav.core import records
-from opnav.core.errors import OpnavError
+from opnav.core.errors import DamagedFileError, OpnavError
 
 #: t(0.975, df) for df = 1..30, the two-sided 95% quantiles of Student's t.
 T975 = (
@@ -124,40 +124,77 @@ METRICS: tuple[Metric, ...] = (
 )
 
 
+_RUN_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
+
+
 def read_manifest(sweep_dir: Path) -> dict[str, Any]:
+    """A sweep directory's schema-checked `sweep.json`; a damaged one is a `DamagedFileError`."""
     path = Path(sweep_dir) / "sweep.json"
     try:
-        return json.loads(path.read_text())
+        manifest = records.read_json(path)
     except FileNotFoundError:
         raise OpnavError(f"{sweep_dir}: not a sweep directory (no sweep.json)") from None
+    problem = _manifest_problem(manifest)
+    if problem:
+        raise DamagedFileError(f"{path}: damaged: {problem}")
+    return manifest
+
+
+def _manifest_problem(m: Any) -> str | None:
+    if not isinstance(m, dict):
+        return f"expected a JSON object, found {type(m).__name__}"
+    for key, kind in (("name", str), ("design", str), ("seeds", list), ("points", list)):
+        if not isinstance(m.get(key), kind):
+            return f"'{key}' must be a {'string' if kind is str else 'list'}"
+    for i, p in enumerate(m["points"]):
+        if not isinstance(p, dict):
+            return f"points[{i}] must be an object"
+        if not isinstance(p.get("label"), str) or not isinstance(p.get("levels"), dict):
+            return f"points[{i}] needs a 'label' string and a 'levels' object"
+        if not isinstance(p.get("same_as", []), list) or not isinstance(p.get("runs"), list):
+            return f"points[{i}] needs 'runs' and 'same_as' lists"
+        for j, r in enumerate(p["runs"]):
+            if not (isinstance(r, dict) and isinstance(r.get("id"), str) and _RUN_ID.fullmatch(r["id"])):
+                return f"points[{i}].runs[{j}] needs an 'id' naming a run directory"
+    return None
 
 
 def read_summary(run_dir: Path) -> dict[str, Any] | None:
-    """A finished run's summary; None while the run is not finished (no summary.json)."""
-    try:
-        return json.loads((run_dir / "summary.json").read_text())
-    except FileNotFoundError:
-        return None
+    """A finished run's schema-checked summary; None while the run is not finished (no
+    summary.json). A damaged one raises `DamagedFileError` naming the file."""
+    return records.read_summary(run_dir)
 
 
 def aggregate(sweep_dir: Path) -> dict[str, Any]:
-    """`aggregate.json`: the manifest's points with each metric's Stat over finished runs."""
+    """`aggregate.json`: the manifest's points with each metric's Stat over finished runs.
+
+    A run whose summary.json is damaged counts as unfinished; its file is listed under
+    `damaged` (present only when some are)."""
     sweep_dir = Path(sweep_dir)
     manifest = read_manifest(sweep_dir)
     points = []
+    damaged: list[str] = []
     for point in manifest["points"]:
-        summaries = [s for r in point["runs"] if (s := read_summary(sweep_dir / "runs" / r["id"])) is not None]
+        summaries = []
+        for r in point["runs"]:
+            try:
+                s = read_summary(sweep_dir / "runs" / r["id"])
+            except DamagedFileError as exc:
+                damaged.append(str(exc))
+                continue
+            if s is not None and s["complete"]:
+                summaries.append(s)
         points.append(
             {
                 "label": point["label"],
                 "levels": point["levels"],
-                "same_as": point["same_as"],
+                "same_as": point.get("same_as", []),
                 "runs": len(point["runs"]),
                 "finished": len(summaries),
                 "metrics": {m.key: asdict(mean_ci([m.read(s) for s in summaries])) for m in METRICS},
             }
         )
-    return {
+    agg = {
         "sweep": manifest["name"],
         "design": manifest["design"],
         "seeds": manifest["seeds"],
@@ -166,6 +203,9 @@ def aggregate(sweep_dir: Path) -> dict[str, Any]:
         "complete": all(p["finished"] == p["runs"] for p in points),
         "points": points,
     }
+    if damaged:
+        agg["damaged"] = damaged
+    return agg
 
 
 def to_csv(agg: dict[str, Any]) -> str:

@@ -26,7 +26,34 @@ from opnav.experiments.sweep.design import Plan, RunPlan
 
 
 def is_finished(run_dir: Path) -> bool:
-    return (run_dir / "summary.json").is_file()
+    """Whether a run directory holds a finished run: a complete, schema-checked summary.json
+    and readable records (see `records.run_problem`); a damaged one is run again."""
+    return records.run_problem(run_dir) is None
+
+
+def check_same_sweep(plan: Plan) -> None:
+    """Refuse to write `plan` into a sweep directory that holds another sweep's sweep.json.
+
+    The same sweep (same name, design, seeds, factors and points; the file it came from
+    may have moved) resumes there. A damaged sweep.json is refused too, naming it: runs are
+    stored by the hash of their config, so removing it loses no result.
+    """
+    path = plan.out / "sweep.json"
+    try:
+        existing = records.read_json(path)
+    except FileNotFoundError:
+        return
+    except OpnavError as exc:
+        raise OpnavError(f"{exc}; remove it to write this sweep into {plan.out}") from None
+    ours = plan.manifest()
+    if not isinstance(existing, dict):
+        raise OpnavError(f"{path}: damaged: not a JSON object; remove it to write this sweep into {plan.out}")
+    if {k: v for k, v in existing.items() if k != "source"} != {k: v for k, v in ours.items() if k != "source"}:
+        what = existing.get("name") if isinstance(existing.get("name"), str) else "?"
+        raise OpnavError(
+            f"{path}: {plan.out} holds another sweep ('{what}', not this '{plan.name}' with these points and "
+            "seeds); use another --out"
+        )
 
 
 def write_run(run_dir: Path, run: RunPlan, result: Finished, versions: dict[str, Any]) -> None:
@@ -105,8 +132,15 @@ def run_sweep(
         (plan.out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OpnavError(f"sweep directory {plan.out}: cannot write ({exc.strerror or exc})") from None
+    check_same_sweep(plan)
     records.write_json(plan.out / "sweep.json", plan.manifest())
-    todo = [r for r in plan.runs if not is_finished(plan.run_dir(r))]
+    todo = []
+    for r in plan.runs:
+        problem = records.run_problem(plan.run_dir(r))
+        if problem is not None:
+            todo.append(r)
+            if plan.run_dir(r).exists() and problem != "no summary.json":
+                console.print(f"[yellow]rerun[/] {r.id}: {escape(problem)}")
     outcome = SweepOutcome(total=len(plan.runs), skipped=len(plan.runs) - len(todo))
     console.print(
         f"[bold]opnav sweep[/] {plan.name}: {len(plan.points)} points x {len(plan.seeds)} seeds = {outcome.total} "
