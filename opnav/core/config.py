@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -151,6 +152,31 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"config file {path}: not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {path}: not UTF-8 text (byte {exc.start}): is it a TOML file?") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file {path}: a directory, not a file") from None
+    except OSError as exc:
+        raise ConfigError(f"config file {path}: cannot read ({exc.strerror or exc})") from None
+
+
+def machine_memory() -> int | None:
+    """This machine's physical memory in bytes, or None where it cannot be told."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def check_allocation(option: str, value: Any, nbytes: float) -> None:
+    """Refuse, before allocating, an option whose memory need exceeds this machine's memory:
+    a one-line `ConfigError` naming the option."""
+    total = machine_memory()
+    if total is not None and nbytes > total:
+        raise ConfigError(
+            f"{option}: {value} needs {nbytes / 2**30:.3g} GiB of memory, more than this machine's "
+            f"{total / 2**30:.3g} GiB"
+        )
 
 
 def parse_value(raw: str) -> Any:

@@ -191,7 +191,7 @@ def _load_policy(learner: LearningCore, name: str, checkpoint: dict | None, run_
         raise OpnavError(f"{run_dir}: no checkpoint.npz to load into learner '{name}' (did the run finish?)")
     try:
         learner.load_state_dict(checkpoint)
-    except ValueError as exc:
+    except (ValueError, KeyError, TypeError) as exc:
         raise OpnavError(f"{run_dir}/checkpoint.npz does not fit learner '{name}' on this world: {exc}") from None
 
 

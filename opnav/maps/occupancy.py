@@ -40,18 +40,24 @@ def movingai_grid(path: str | os.PathLike[str], resolution: float = MOVINGAI_RES
     return OccupancyGrid(~read_map(path).passable, float(resolution))
 
 
-def scen_tasks(path: str | os.PathLike[str], grid: OccupancyGrid) -> list[tuple[Point, Point]]:
+def scen_tasks(
+    path: str | os.PathLike[str], grid: OccupancyGrid, map_path: str | os.PathLike[str] | None = None
+) -> list[tuple[Point, Point]]:
     """Every task of a MovingAI `.scen` file as (start, goal) cell centres in the arena frame.
 
-    The scenario's stated map size must match the grid, and its cells must be free.
+    The scenario's stated map size must match the grid, and its cells must be free. When
+    the world is a MovingAI `.map` (`map_path`), each task must name that map's file.
     """
     tasks = []
+    own = Path(map_path).name if map_path is not None and Path(map_path).suffix == ".map" else None
     for number, sc in enumerate(read_scen(path)):
         if (sc.width, sc.height) != (grid.width, grid.height):
             raise WorldError(
                 f"{path}: task {number} is for a {sc.width}x{sc.height} map, the world's grid is "
                 f"{grid.width}x{grid.height}"
             )
+        if own is not None and Path(sc.map_name.replace("\\", "/")).name != own:
+            raise WorldError(f"{path}: task {number} is for the map '{sc.map_name}', the world's map is '{own}'")
         for label, (col, row) in (("start", sc.start), ("goal", sc.goal)):
             if grid.occupied[row, col]:
                 raise WorldError(f"{path}: task {number}: {label} cell ({col}, {row}) is occupied in the map")
@@ -156,7 +162,7 @@ def load_grid_scenario(
     own_start = None if found.start is None else found.start[:2]
     own_goal = found.goal
     if scen is not None:
-        tasks = scen_tasks(scen, found.grid)
+        tasks = scen_tasks(scen, found.grid, path)
         if not 0 <= scen_index < len(tasks):
             raise WorldError(f"world.scen_index: {scen} has {len(tasks)} tasks, there is no task {scen_index}")
         own_start, own_goal = tasks[scen_index]

@@ -236,7 +236,10 @@ def read_pgm(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
             raise WorldError(
                 f"{path}: plain PGM: {width}x{height} pixels need {count} integer values, found {len(text)} tokens"
             )
-        values = np.array([int(t) for t in text], dtype=np.uint32)
+        ints = [int(t) for t in text]
+        if ints and max(ints) > maxval:
+            raise WorldError(f"{path}: PGM pixel value {max(ints)} exceeds maxval {maxval}")
+        values = np.array(ints, dtype=np.uint32)
     if values.max() > maxval:
         raise WorldError(f"{path}: PGM pixel value {int(values.max())} exceeds maxval {maxval}")
     return values.reshape(height, width), maxval

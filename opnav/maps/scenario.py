@@ -8,6 +8,7 @@ scenarios through `opnav.maps.occupancy`; `opnav.maps.load.load_scenario` reads 
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import tomllib
@@ -58,7 +59,12 @@ def read_polygon_file(name_or_path: str) -> Scenario:
     if path.suffix in (".toml", ".json") or path.exists():
         if not path.is_file():
             raise WorldError(f"world file {path}: not found")
-        text, source = path.read_text(), str(path)
+        try:
+            text, source = path.read_bytes().decode("utf-8"), str(path)
+        except UnicodeDecodeError as exc:
+            raise WorldError(f"world file {path}: not UTF-8 text (byte {exc.start}): is it a world file?") from None
+        except OSError as exc:
+            raise WorldError(f"world file {path}: cannot read ({exc.strerror or exc})") from None
     else:
         shipped = resources.files(WORLDS) / f"{name_or_path}.toml"
         if not shipped.is_file():
@@ -77,15 +83,35 @@ def read_polygon_file(name_or_path: str) -> Scenario:
     return parse_scenario(data, source)
 
 
+#: the keys a polygon world file may hold.
+WORLD_KEYS = (
+    "name", "description", "reconstruction", "units", "cell_size", "size", "start", "goal", "start_heading_deg",
+    "obstacles",
+)  # fmt: skip
+
+
 def parse_scenario(data: dict, source: str) -> Scenario:
     """Validate the data of a world file; every problem is one line naming the source."""
+    unknown = [k for k in data if k not in WORLD_KEYS]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], WORLD_KEYS, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise WorldError(f"{source}: unknown key '{unknown[0]}'{hint} (valid: {', '.join(WORLD_KEYS)})")
+
+    def number(key: str, default: float) -> float:
+        value = data.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise WorldError(f"{source}: '{key}' must be a finite number (got {value!r})")
+        return float(value)
 
     def need(key: str, n: int | None = None) -> list:
         if key not in data:
             raise WorldError(f"{source}: missing key '{key}'")
         value = data[key]
         if n is not None and not (
-            isinstance(value, list) and len(value) == n and all(isinstance(v, (int, float)) for v in value)
+            isinstance(value, list)
+            and len(value) == n
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
         ):
             raise WorldError(f"{source}: '{key}' must be a list of {n} numbers (got {value!r})")
         return value
@@ -93,7 +119,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     units = data.get("units", "m")
     if units not in ("m", "cells"):
         raise WorldError(f"{source}: units must be 'm' or 'cells' (got {units!r})")
-    scale = float(data.get("cell_size", 0)) if units == "cells" else 1.0
+    scale = number("cell_size", 0) if units == "cells" else 1.0
     if scale <= 0:
         raise WorldError(f"{source}: units = 'cells' needs cell_size > 0")
     w, h = (float(v) * scale for v in need("size", 2))
@@ -102,10 +128,18 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     start = tuple(float(v) * scale for v in need("start", 2))
     goal = tuple(float(v) * scale for v in need("goal", 2))
     obstacles = []
-    for i, ob in enumerate(data.get("obstacles", [])):
+    listed = data.get("obstacles", [])
+    if not isinstance(listed, list):
+        raise WorldError(f"{source}: 'obstacles' must be a list of {{points = [[x, y], ...]}} (got {listed!r})")
+    for i, ob in enumerate(listed):
         pts = ob.get("points") if isinstance(ob, dict) else None
-        if not isinstance(pts, list) or not all(isinstance(p, list) and len(p) == 2 for p in pts):
-            raise WorldError(f"{source}: obstacles[{i}].points must be a list of [x, y] pairs")
+        if not isinstance(pts, list) or not all(
+            isinstance(p, list)
+            and len(p) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p)
+            for p in pts
+        ):
+            raise WorldError(f"{source}: obstacles[{i}].points must be a list of [x, y] number pairs")
         poly = tuple((float(x) * scale, float(y) * scale) for x, y in pts)
         problem = polygon_problem(poly)
         if problem:
@@ -122,7 +156,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
         reconstruction=bool(data.get("reconstruction", False)),
         size=(w, h),
         start=start,
-        start_heading=math.radians(float(data.get("start_heading_deg", 0.0))),
+        start_heading=math.radians(number("start_heading_deg", 0.0)),
         goal=goal,
         obstacles=tuple(obstacles),
         source=source,

@@ -35,11 +35,12 @@ from __future__ import annotations
 import math
 from itertools import pairwise
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, PositiveInt
+from pydantic import Field
 
+from opnav.core.config import check_allocation
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
@@ -52,12 +53,17 @@ if TYPE_CHECKING:
 MISSING_TORCH = "learner neural-q needs torch: pip install 'opnav[torch]'"
 
 
+#: the widest hidden layer accepted: wider is no longer a Q network for 16 sonar beams, and
+#: drawing its weights alone would take minutes.
+MAX_WIDTH = 65_536
+
+
 class NeuralQConfig(ComponentConfig):
     input: Literal["percept", "state"] = Field(
         "percept", description="network input: the normalised continuous percept, or the one-hot Table I state"
     )
-    hidden: tuple[PositiveInt, ...] = Field(
-        (64, 64), description="widths of the hidden layers (ReLU); () is a linear Q"
+    hidden: tuple[Annotated[int, Field(ge=1, le=MAX_WIDTH)], ...] = Field(
+        (64, 64), description=f"widths of the hidden layers (ReLU), each at most {MAX_WIDTH}; () is a linear Q"
     )
     eta: float = Field(0.9, ge=0, lt=1, description="discount factor, as eq. 7's eta")
     learning_rate: float = Field(1e-3, gt=0, description="Adam step size")
@@ -123,6 +129,17 @@ class StateInput:
         return torch.nn.functional.one_hot(index, self.width).to(torch.float32)
 
 
+def check_sizes(config: NeuralQConfig, width: int, row_width: int, n_actions: int) -> None:
+    """Refuse a buffer or a network larger than this machine's memory, naming the option,
+    before anything is allocated."""
+    check_allocation("learner.buffer_size", config.buffer_size, config.buffer_size * (8 * row_width + 16))
+    widths = (width, *config.hidden, n_actions)
+    params = sum(a * b + b for a, b in pairwise(widths))
+    # online + target + gradients + Adam's two moments, float32; and one batch of activations.
+    need = 4 * (5 * params + config.batch_size * sum(widths))
+    check_allocation("learner.hidden", list(config.hidden), need)
+
+
 class ReplayBuffer:
     """A ring buffer of transitions in preallocated numpy arrays."""
 
@@ -151,6 +168,7 @@ class NeuralQ(LearningCore):
     def __init__(
         self, config: NeuralQConfig, encoder: PerceptInput | StateInput, n_actions: int, rng: np.random.Generator
     ) -> None:
+        check_sizes(config, encoder.width, encoder.row_width, n_actions)
         torch = self.torch = require_torch()
         torch.set_num_threads(config.threads)
         self.c, self.encoder, self.rng = config, encoder, rng
@@ -248,6 +266,8 @@ class NeuralQ(LearningCore):
             missing, extra = sorted(set(tensors) - set(state)), sorted(set(state) - set(tensors))
             raise ValueError(f"neural-q checkpoint: missing {missing or 'nothing'}, unexpected {extra or 'nothing'}")
         for key, value in state.items():
+            if np.asarray(value).dtype.kind != "f" or not np.isfinite(value).all():
+                raise ValueError(f"neural-q checkpoint: {key} must hold finite floating-point values")
             if np.shape(value) != tuple(tensors[key].shape):
                 raise ValueError(
                     f"neural-q checkpoint: {key} has shape {np.shape(value)}, expected {tuple(tensors[key].shape)}"

@@ -37,7 +37,14 @@ class TabularCore(LearningCore):
         return {"q": self.q.copy()}
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        q = np.asarray(state["q"], dtype=float)
+        if "q" not in state:
+            raise ValueError(f"checkpoint has no array 'q' (it holds: {', '.join(sorted(state)) or 'nothing'})")
+        q = np.asarray(state["q"])
+        if q.dtype.kind != "f":
+            raise ValueError(f"checkpoint Q table holds {q.dtype} values, expected floating point")
+        if not np.isfinite(q).all():
+            raise ValueError("checkpoint Q table holds non-finite values (NaN or inf)")
+        q = q.astype(float)
         if q.shape != self.q.shape:
             raise ValueError(f"checkpoint Q table has shape {q.shape}, expected {self.q.shape}")
         self.q = q.copy()

@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -190,14 +191,30 @@ def load_plan(
     base = {k: v for k, v in spec.base.items() if k not in SWEEP_OWNED}
     base = cfg.compose(base, None, overrides, episodes=episodes)
     sweep_out = Path(out or spec.sweep.out or Path("runs") / name)
+    n_points = (
+        len(_assignments(spec.sweep.design, factors))
+        if spec.sweep.design != "grid"
+        else math.prod(len(f.levels) for f in factors)
+    )
+    if n_points * len(seed_list) > MAX_RUNS:
+        raise ConfigError(
+            f"sweep.seeds: {len(seed_list)} seeds x {n_points} points = {n_points * len(seed_list)} runs, more than a "
+            f"sweep may run (at most {MAX_RUNS})"
+        )
     points = _points(spec.sweep.design, base, factors, seed_list, registry, sweep_out)
     return Plan(name, spec.sweep.design, str(path), sweep_out, seed_list, factors, points)
+
+
+#: the most runs one sweep may plan: each is resolved and validated before any runs.
+MAX_RUNS = 100_000
 
 
 def _seeds(seeds: int | list[int]) -> tuple[int, ...]:
     if isinstance(seeds, int):
         if seeds < 1:
             raise ConfigError(f"sweep.seeds: a count must be >= 1 (got {seeds})")
+        if seeds > MAX_RUNS:
+            raise ConfigError(f"sweep.seeds: {seeds} seeds is more than a sweep may run (at most {MAX_RUNS} runs)")
         return tuple(range(seeds))
     if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
         raise ConfigError(f"sweep.seeds: a list must hold distinct seeds >= 0 (got {seeds})")

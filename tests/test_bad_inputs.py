@@ -1,0 +1,138 @@
+"""Bad input files and oversized options: one line, exit 1 or 2, nothing allocated or run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from opnav.cli import cli
+from opnav.core.errors import WorldError
+from opnav.maps.occupancy import load_grid_scenario
+from opnav.maps.ros import read_pgm
+
+BINARY = b"\xff\xfe\x00\x9c binary garbage \x00\x01"
+WORLD = 'name = "b"\nsize = [4, 4]\nstart = [1, 1]\ngoal = [3.5, 3.5]\n'
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(cli, list(args), catch_exceptions=False, env={"OPNAV_LOAD_PLUGINS": ""})
+
+
+def one_line(result, code: int, *needles: str) -> str:
+    assert result.exit_code == code, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in result.output, result.output
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+def test_binary_garbage_as_a_config_file(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_bytes(BINARY)
+    one_line(invoke("run", "-c", str(path), "--out", str(tmp_path / "o")), 2, str(path), "not UTF-8")
+    assert not (tmp_path / "o").exists()
+
+
+def test_binary_garbage_as_a_sweep_file(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_bytes(BINARY)
+    one_line(invoke("sweep", str(path), "--dry-run"), 2, str(path), "not UTF-8")
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        (None, "not UTF-8"),
+        (WORLD + "obstacles = 5\n", "'obstacles' must be a list"),
+        (WORLD + '[[obstacles]]\npoints = [[1, 2], ["a", 2], [2, 3]]\n', "obstacles[0].points"),
+        (WORLD + "[[obstacles]]\npoints = [[1, 2], [true, 2], [2, 3]]\n", "obstacles[0].points"),
+        (WORLD + "obstacles = []\ncolour = 3\n", "unknown key 'colour'"),
+        (WORLD + "obstacles = []\nstrat = [1, 1]\n", "did you mean 'start'"),
+        (WORLD + 'start_heading_deg = "north"\n', "'start_heading_deg' must be a finite number"),
+        (WORLD.replace('units = "m"', "") + 'units = "cells"\ncell_size = "big"\n', "'cell_size'"),
+    ],
+)
+def test_bad_world_files_are_one_line_naming_the_file(tmp_path, text, needle):
+    path = tmp_path / "w.toml"
+    path.write_bytes(BINARY) if text is None else path.write_text(text)
+    r = invoke("run", "-o", f"world.scenario={path}", "--episodes", "1", "--out", str(tmp_path / "o"))
+    one_line(r, 2, str(path), needle)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_plain_pgm_value_too_large_for_any_integer_type(tmp_path):
+    path = tmp_path / "m.pgm"
+    path.write_text("P2\n2 2\n255\n0 99999999999999999999999 0 0\n")
+    with pytest.raises(WorldError, match=r"m\.pgm: PGM pixel value 9+ exceeds maxval 255"):
+        read_pgm(path)
+
+
+def test_a_scen_naming_another_map_is_refused(tmp_path):
+    (tmp_path / "tiny.map").write_text("type octile\nheight 3\nwidth 4\nmap\n....\n....\n....\n")
+    scen = tmp_path / "other.scen"
+    scen.write_text("version 1\n0\tmaps/other.map\t4\t3\t0\t0\t3\t2\t3.41421356\n")
+    with pytest.raises(WorldError, match=r"other\.scen: task 0 is for the map 'maps/other.map'.*'tiny.map'"):
+        load_grid_scenario(tmp_path / "tiny.map", resolution=1.0, scen=str(scen))
+    scen.write_text("version 1\n0\tmaps/tiny.map\t4\t3\t0\t0\t3\t2\t3.41421356\n")
+    assert load_grid_scenario(tmp_path / "tiny.map", resolution=1.0, scen=str(scen)).start
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("trained")
+    r = invoke("run", "--episodes", "1", "-o", "world.max_steps=20", "--out", str(out), "--name", "r", "-q")
+    assert r.exit_code == 0, r.output
+    return out / "r"
+
+
+@pytest.mark.parametrize(
+    "arrays, needle",
+    [
+        ({"z": np.zeros(3)}, "no array 'q'"),
+        ({"q": "nan"}, "non-finite"),
+        ({"q": "complex"}, "complex128 values, expected floating point"),
+        ({"q": "int8"}, "int8 values, expected floating point"),
+    ],
+)
+def test_a_bad_q_table_in_a_checkpoint_is_refused_by_eval(trained, tmp_path, arrays, needle):
+    import shutil
+
+    from opnav.core import records
+
+    run = tmp_path / "r"
+    shutil.copytree(trained, run)
+    q = records.load_checkpoint(run / "checkpoint.npz")["q"]
+    kind = arrays.get("q")
+    if kind == "nan":
+        arrays = {"q": np.where(np.arange(q.size).reshape(q.shape) == 3, np.nan, q)}
+    elif kind == "complex":
+        arrays = {"q": q.astype(complex)}
+    elif kind == "int8":
+        arrays = {"q": q.astype(np.int8)}
+    records.save_checkpoint(run / "checkpoint.npz", arrays)
+    before = (run / "checkpoint.npz").read_bytes()
+    r = invoke("eval", str(run), "--world-file", "paper", "--out", str(tmp_path / "e.json"))
+    one_line(r, 1, "checkpoint.npz", needle)
+    assert (run / "checkpoint.npz").read_bytes() == before
+
+
+def test_neural_q_widths_beyond_the_limit_are_refused_naming_the_option(tmp_path):
+    r = invoke("run", "--learner", "neural-q", "-o", "learner.hidden=[1e8]", "--out", str(tmp_path / "o"))
+    one_line(r, 2, "learner.hidden")
+
+
+def test_a_neural_q_buffer_larger_than_memory_is_refused_before_allocating(tmp_path):
+    pytest.importorskip("torch", reason="neural-q needs torch")
+    r = invoke("run", "--learner", "neural-q", "-o", "learner.buffer_size=1e10", "--episodes", "1")
+    one_line(r, 2, "learner.buffer_size: 10000000000 needs", "GiB of memory")
+
+
+def test_a_sweep_of_a_billion_seeds_is_refused_at_once(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[sweep]\nname = "big"\nseeds = 1e9\n[factors]\nselector = ["boltzmann"]\n')
+    one_line(invoke("sweep", str(path), "--dry-run"), 2, "sweep.seeds: 1000000000 seeds")
+    path.write_text('[sweep]\nname = "big"\nseeds = 60000\n[factors]\nselector = ["boltzmann", "epsilon-greedy"]\n')
+    one_line(invoke("sweep", str(path), "--dry-run"), 2, "sweep.seeds: 60000 seeds x 3 points = 180000 runs")
+    one_line(invoke("sweep", str(path), "--dry-run", "--seeds", "1000000000"), 2, "1000000000 seeds")
