@@ -136,3 +136,15 @@ def test_a_sweep_of_a_billion_seeds_is_refused_at_once(tmp_path):
     path.write_text('[sweep]\nname = "big"\nseeds = 60000\n[factors]\nselector = ["boltzmann", "epsilon-greedy"]\n')
     one_line(invoke("sweep", str(path), "--dry-run"), 2, "sweep.seeds: 60000 seeds x 3 points = 180000 runs")
     one_line(invoke("sweep", str(path), "--dry-run", "--seeds", "1000000000"), 2, "1000000000 seeds")
+
+
+@pytest.mark.parametrize("where", ["missing/e.json", "file/e.json"])
+def test_an_unwritable_eval_out_is_found_before_evaluating(tmp_path, where):
+    (tmp_path / "file").write_text("a file, not a folder")
+    (tmp_path / "folder").mkdir()
+    target = tmp_path / where
+    r = invoke(
+        "eval", "--world-file", "open", "--learner", "apf", "--start", "2,2", "--goal", "6,5", "--out", str(target)
+    )
+    one_line(r, 1, f"--out {target}: cannot write")
+    assert "SPL" not in r.stdout and "success" not in r.stdout  # nothing was evaluated

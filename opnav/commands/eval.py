@@ -82,6 +82,12 @@ def eval_cmd(
     from opnav.core.registry import get_registry
     from opnav.experiments import evaluate as ev
 
+    stem = Path(world_file).stem
+    target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path.cwd()) / f"eval-{stem}.json"
+    try:  # before evaluating: an unwritable --out is found in a moment, not after the episodes
+        records.check_writable(target)
+    except OSError as exc:
+        raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
     registry = get_registry()
     data = ev.evaluation_config(
         world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
@@ -91,8 +97,6 @@ def eval_cmd(
         data, world_file, registry, run_dir=run_dir, start=start, goal=goal, scen=scen_file, limit=limit
     )
     ev.print_report(report, console)
-    stem = Path(world_file).stem
-    target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path.cwd()) / f"eval-{stem}.json"
     try:
         records.write_json(target, report)
     except OSError as exc:
