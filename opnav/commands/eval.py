@@ -83,6 +83,14 @@ def eval_cmd(
     from opnav.core.registry import get_registry
     from opnav.experiments import evaluate as ev
 
+    stem = Path(world_file).stem
+    target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path("runs") / "eval") / f"eval-{stem}.json"
+    try:  # before evaluating: an unwritable --out is found in a moment, not after the episodes
+        if out_file is None:  # the default folder; a given --out's folder must exist
+            target.parent.mkdir(parents=True, exist_ok=True)
+        records.check_writable(target)
+    except OSError as exc:
+        raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
     registry = get_registry()
     data = ev.evaluation_config(
         world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
@@ -97,11 +105,7 @@ def eval_cmd(
         click.echo(json.dumps(report, indent=1))
     else:
         ev.print_report(report, console)
-    stem = Path(world_file).stem
-    target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path("runs") / "eval") / f"eval-{stem}.json"
     try:
-        if out_file is None:  # the default folder; a given --out's folder must exist
-            target.parent.mkdir(parents=True, exist_ok=True)
         records.write_json(target, report)
     except OSError as exc:
         raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
