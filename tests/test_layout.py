@@ -22,7 +22,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     "opnav.maps": ("opnav.core", "opnav.geometry"),
     "opnav.plugin": ("opnav.core",),
     "opnav.plugins": ("opnav.core", "opnav.plugin", "opnav.maps", "opnav.geometry"),
-    "opnav.gym": ("opnav.core",),
+    "opnav.gym": ("opnav.core", "opnav.maps"),
     "opnav.testing": ("opnav.core", "opnav.plugin"),
     "opnav.experiments": ("opnav.core", "opnav.plugin", "opnav.plugins", "opnav.maps", "opnav.geometry"),
 }
