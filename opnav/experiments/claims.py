@@ -209,7 +209,7 @@ def table(measured: dict[str, Measured]) -> str:
     """The Markdown table of every cell, one row per configuration and cell."""
     rows = [
         "| configuration | cell | success (no collision) | 95% interval | reached | collisions "
-        "| path / optimal (median) | SPL |",
+        "| path / optimal (median of arrivals) | SPL |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, m in measured.items():

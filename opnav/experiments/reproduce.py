@@ -496,9 +496,11 @@ Fig. 9, APF on the paper world and on the dense world:
 """
 
 
-def anchor_section(anchor: dict[str, Any], measured: dict[str, against.Measured]) -> str:
-    """The outside reference beside the configuration it was run for (examples/ppo_anchor.py's file)."""
-    runs = anchor["runs"]
+def anchor_section(anchor: dict[str, Any], controls: dict[str, dict[str, Any]]) -> str:
+    """The outside reference beside the configuration it was run for: `anchor` is what
+    examples/ppo_anchor.py writes, `controls` the results' "controls" (`Measured.as_dict`)."""
+    budget = max(r["steps"] for r in anchor["runs"])
+    runs = sorted((r for r in anchor["runs"] if r["steps"] == budget), key=lambda r: r["seed"])
     name = anchor.get("config", "oc-nav")
     n, ok = len(runs), sum(bool(r["success"]) for r in runs)
     low, high = wilson(ok, n)
@@ -518,9 +520,9 @@ def anchor_section(anchor: dict[str, Any], measured: dict[str, against.Measured]
         f"| SB3 PPO | {n} | {ok}/{n} | [{low:.2f}, {high:.2f}] | "
         f"{statistics.median(ratios) if ratios else float('nan'):.2f} | {wall:.0f} s | {steps:.0f} |",
     ]
-    m = measured.get(name)
-    if m is not None:
-        s, facts = m.cells["trained"].summary(), m.as_dict()
+    facts = controls.get(name)
+    if facts is not None:
+        s = facts["cells"]["trained"]
         lines.append(
             f"| {name} | {s['n']} | {s['success']}/{s['n']} | [{s['success_ci'][0]:.2f}, {s['success_ci'][1]:.2f}] | "
             f"{s['length_ratio_median'] or float('nan'):.2f} | {facts['train_wall_s_median']:.1f} s | "
@@ -554,7 +556,8 @@ def write_all(
     text = markdown(r, stats, os.path.relpath(out.resolve(), doc.parent.resolve()))
     if anchor is not None:
         at = text.index("## Figures")
-        text = text[:at] + anchor_section(anchor, r.controls) + "\n" + text[at:]
+        controls = {name: m.as_dict() for name, m in r.controls.items()}
+        text = text[:at] + anchor_section(anchor, controls) + "\n" + text[at:]
     records.write_atomic(doc, text)
     return [out / n for n in names] + [out / "results.json", doc]
 
