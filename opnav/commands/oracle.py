@@ -17,8 +17,10 @@ MATCH_TOLERANCE = 1e-6
 
 
 @click.command("oracle")
-@click.argument("map_path", metavar="MAP", type=click.Path(dir_okay=False))
-@click.option("--scen", "scen_path", type=click.Path(dir_okay=False), help="MovingAI .scen file to check.")
+# Plain strings: a missing file or a directory is checked when read, one line naming it
+# (`error: FILE: not found`, exit 2), not click's three-line usage error.
+@click.argument("map_path", metavar="MAP")
+@click.option("--scen", "scen_path", help="MovingAI .scen file to check.")
 @click.option("--start", type=Pair(int, "integer cells"), metavar="X,Y", help="Start cell (column,row).")
 @click.option("--goal", type=Pair(int, "integer cells"), metavar="X,Y", help="Goal cell (column,row).")
 @click.option("-v", "--verbose", is_flag=True, help="One line per scenario instead of a table per bucket.")

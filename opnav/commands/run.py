@@ -29,12 +29,14 @@ def run(config_file, overrides, episodes, seed, out, name, quiet, control, **com
     """Train and evaluate one configuration; writes a run directory."""
     from opnav.commands.console import RichReporter
     from opnav.core import config as cfg
+    from opnav.core.errors import ConfigError
     from opnav.core.registry import get_registry
     from opnav.core.runner import execute
 
     registry = get_registry()
+    file_data = cfg.load_config(config_file) if config_file else None
     data = cfg.compose(
-        cfg.load_config(config_file) if config_file else None,
+        file_data,
         components,
         overrides,
         episodes=episodes,
@@ -43,8 +45,12 @@ def run(config_file, overrides, episodes, seed, out, name, quiet, control, **com
         name=name,
         control=control,
     )
-    resolved = cfg.resolve(data, registry)
-    result = execute(resolved, registry, RichReporter(quiet=quiet))
+    source = cfg.config_path(config_file) if config_file else None
+    resolved = cfg.resolve_file(data, registry, source, file_data)
+    try:
+        result = execute(resolved, registry, RichReporter(quiet=quiet))
+    except ConfigError as exc:  # the world file a config file names: name the config file too
+        raise ConfigError(cfg.blame_file(str(exc), source, file_data, data)) from None
     if not result.summary["complete"]:
         sys.exit(1)
 

@@ -265,6 +265,39 @@ def resolve(data: dict[str, Any], registry: Registry) -> Resolved:
     return Resolved(run, components)
 
 
+def resolve_file(data: dict[str, Any], registry: Registry, source: str | Path | None, file_data: Any) -> Resolved:
+    """`resolve`, with an error about a key whose value came from the config file `source`
+    (no flag replaced it) prefixed `config file SOURCE: `, so that the line names the file."""
+    try:
+        return resolve(data, registry)
+    except ConfigError as exc:
+        raise ConfigError(blame_file(str(exc), source, file_data, data)) from None
+
+
+_MISSING = object()
+
+
+def _at(node: Any, path: list[str]) -> Any:
+    for part in path:
+        if isinstance(node, str) and part == "name":
+            return node  # `selector = "boltzmann"` is `selector.name`
+        if not isinstance(node, dict) or part not in node:
+            return _MISSING
+        node = node[part]
+    return node
+
+
+def blame_file(message: str, source: str | Path | None, file_data: Any, data: dict[str, Any]) -> str:
+    """`message` (`KEY: what is wrong`) prefixed with the config file when KEY's value is the file's."""
+    if source is None or not isinstance(file_data, dict) or message.startswith("config file "):
+        return message
+    path = message.split(": ", 1)[0].split(".")
+    value = _at(file_data, path)
+    if value is _MISSING or _at(data, path) != value:
+        return message
+    return f"config file {source}: {message}"
+
+
 def _preferred_selector(data: dict[str, Any], registry: Registry) -> str:
     learner = data.get("learner", DEFAULTS["learner"])
     name = learner.get("name") if isinstance(learner, dict) else learner

@@ -225,9 +225,11 @@ def optimal_length(world: World) -> float:
     is trained."""
     length = world.optimal_length()
     if not math.isfinite(length):
+        source = getattr(world, "source", None)  # the arena's world file, when it has one
+        where = f" (world file {source})" if isinstance(source, str) else ""
         raise WorldError(
             f"world: the goal {world.goal} cannot be reached from the start by a robot of radius "
-            f"{world.robot_radius} m: no collision-free path exists"
+            f"{world.robot_radius} m: no collision-free path exists{where}"
         )
     return max(0.0, length - world.goal_radius)
 

@@ -75,8 +75,16 @@ class Scenario:
 
 
 def _read_lines(path: str | os.PathLike[str]) -> list[str]:
-    """The file's lines without their line ends; OSError propagates for the caller."""
-    data = Path(path).read_bytes()
+    """The file's lines without their line ends; a missing or unreadable file (a directory,
+    a file without read permission) is a `WorldError` naming it, never the raw `[Errno N]`."""
+    try:
+        data = Path(path).read_bytes()
+    except IsADirectoryError:
+        raise WorldError(f"{path}: is a directory, not a map or scenario file") from None
+    except FileNotFoundError:
+        raise WorldError(f"{path}: not found") from None
+    except OSError as exc:
+        raise WorldError(f"{path}: cannot read ({exc.strerror or exc})") from None
     try:
         text = data.decode("ascii")
     except UnicodeDecodeError as exc:

@@ -12,6 +12,7 @@ Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`pape
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pymunk
@@ -32,6 +33,16 @@ from opnav.maps.scenario import Scenario
 
 _OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
 _ROBOT_CATEGORY = 0b10
+
+
+def _is_path(value: str) -> bool:
+    """A path-like option value (a shipped scenario name is not)."""
+    return Path(value).suffix != "" or "/" in value
+
+
+def _not_a_file(value: str) -> bool:
+    """A path-like option value that names no file."""
+    return _is_path(value) and not Path(value).is_file()
 
 
 class ArenaConfig(ComponentConfig):
@@ -77,6 +88,8 @@ class Arena(World, RayCasting):
 
     def __init__(self, scenario: Scenario, config: ArenaConfig) -> None:
         self.scenario = scenario
+        self.source = config.scenario if _is_path(config.scenario) else None
+        """The world file this arena was read from (None for a shipped scenario), for messages."""
         self.actions = tuple(math.radians(t) for t in config.turns_deg)
         self.step_length = config.step_length
         self.robot_radius = config.robot_radius
@@ -100,16 +113,33 @@ class Arena(World, RayCasting):
 
     @classmethod
     def from_config(cls, config: ArenaConfig) -> Arena:
-        """The arena of `config.scenario`, a shipped name or a world file (`opnav.maps.load`)."""
-        scenario = load_scenario(
-            config.scenario,
-            map_resolution=config.map_resolution,
-            scen=config.scen,
-            scen_index=config.scen_index,
-            start=config.start,
-            goal=config.goal,
-        )
-        return cls(scenario, config)
+        """The arena of `config.scenario`, a shipped name or a world file (`opnav.maps.load`).
+
+        A world or .scen file that is not there (or is a directory) is named with its option,
+        `world.scenario: world file X: not found`, so that the line can name the config file
+        that set it."""
+        try:
+            scenario = load_scenario(
+                config.scenario,
+                map_resolution=config.map_resolution,
+                scen=config.scen,
+                scen_index=config.scen_index,
+                start=config.start,
+                goal=config.goal,
+            )
+        except WorldError as exc:
+            message = str(exc)
+            for key, value in (("scenario", config.scenario), ("scen", config.scen)):
+                if value is not None and not message.startswith("world.") and _not_a_file(value):
+                    if f"{value}" in message:
+                        raise WorldError(f"world.{key}: {message}") from None
+            raise
+        try:
+            return cls(scenario, config)
+        except WorldError as exc:  # start or goal outside or inside an obstacle: which file
+            if _is_path(config.scenario) and config.scenario not in str(exc):
+                raise WorldError(f"{exc} (world file {config.scenario})") from None
+            raise
 
     def _check_free(self, what: str, p: tuple[float, float]) -> None:
         x0, y0, x1, y1 = self.bounds

@@ -93,9 +93,12 @@ def test_binary_map_is_a_world_error(tmp_path: Path) -> None:
         read_map(path)
 
 
-def test_missing_map_is_an_os_error(tmp_path: Path) -> None:
-    with pytest.raises(OSError):
+def test_a_missing_map_or_a_directory_is_one_line_naming_it(tmp_path: Path) -> None:
+    """Was the raw OSError (`[Errno 2] No such file or directory: ...`, shown by `opnav oracle`)."""
+    with pytest.raises(WorldError, match=r"absent\.map: not found$"):
         read_map(tmp_path / "absent.map")
+    with pytest.raises(WorldError, match="is a directory"):
+        read_scen(tmp_path)
 
 
 SCEN = "version 1\n0\ttiny.map\t4\t3\t0\t0\t3\t2\t3.41421356\n\n7\tmaps/tiny.map\t4\t3\t3\t0\t0\t1\t0\n"

@@ -1,0 +1,106 @@
+"""Defects the fuzz test (tests/test_fuzz.py) found, each pinned by a regression test, and
+`opnav oracle`'s bad inputs: one line `error: ...` naming the file, exit 2."""
+
+from __future__ import annotations
+
+from click.testing import CliRunner
+
+from opnav.cli import cli
+
+TINY_MAP = "type octile\nheight 3\nwidth 4\nmap\n....\n....\n....\n"
+SCEN = "version 1\n0\ttiny.map\t4\t3\t0\t0\t3\t2\t3.82842712\n"
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(cli, list(args), env={"OPNAV_LOAD_PLUGINS": ""})
+
+
+def one_line(result, code: int, *needles: str) -> str:
+    assert result.exit_code == code, (result.output, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    assert "Traceback" not in result.output + result.stderr and "Errno" not in lines[0], lines[0]
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+# ------------------------------------------------------------------ opnav oracle
+
+
+def test_oracle_on_a_missing_map_or_scen_is_one_line_naming_it(tmp_path):
+    (tmp_path / "tiny.map").write_text(TINY_MAP)
+    missing = str(tmp_path / "nope.map")
+    one_line(invoke("oracle", missing, "--start", "0,0", "--goal", "1,1"), 2, f"{missing}: not found")
+    one_line(invoke("oracle", str(tmp_path / "tiny.map"), "--scen", missing), 2, f"{missing}: not found")
+
+
+def test_oracle_on_a_directory_is_one_line_naming_it(tmp_path):
+    (tmp_path / "tiny.map").write_text(TINY_MAP)
+    one_line(invoke("oracle", str(tmp_path), "--start", "0,0", "--goal", "1,1"), 2, str(tmp_path), "is a directory")
+    r = invoke("oracle", str(tmp_path / "tiny.map"), "--scen", str(tmp_path))
+    one_line(r, 2, str(tmp_path), "is a directory")
+
+
+def test_oracle_on_binary_garbage_is_one_line_naming_it(tmp_path):
+    path = tmp_path / "g.map"
+    path.write_bytes(b"\xff\xfe\x00\x9c binary garbage\n\x00\x01")
+    one_line(invoke("oracle", str(path), "--start", "0,0", "--goal", "1,1"), 2, str(path), "not an ASCII text file")
+    (tmp_path / "tiny.map").write_text(TINY_MAP)
+    one_line(invoke("oracle", str(tmp_path / "tiny.map"), "--scen", str(path)), 2, str(path))
+
+
+def test_oracle_on_a_malformed_scen_is_one_line_naming_it(tmp_path):
+    (tmp_path / "tiny.map").write_text(TINY_MAP)
+    scen = tmp_path / "bad.scen"
+    for text, needle in [
+        ("version 1\n0\ttiny.map\t4\tx\n", ":2: expected 9 tab-separated fields"),
+        ("version 2\n", ":1: expected 'version 1'"),
+        (SCEN.replace("3.82842712", "nan"), ":2: optimal length must be a finite"),
+        (SCEN.replace("\t3\t2\t", "\t9\t2\t"), "outside the 4x3 map"),
+    ]:
+        scen.write_text(text)
+        one_line(invoke("oracle", str(tmp_path / "tiny.map"), "--scen", str(scen)), 2, str(scen), needle)
+    scen.write_text(SCEN)
+    assert invoke("oracle", str(tmp_path / "tiny.map"), "--scen", str(scen)).exit_code == 0
+
+
+# ------------------------------------------------------------------ found by the fuzzer
+
+
+def test_an_error_in_a_config_file_names_the_file(tmp_path, box_world):
+    """Found: `reed = 3` (a flipped byte) gave `error: reed: unknown key` without the file."""
+    config = tmp_path / "c.toml"
+    config.write_text(f'reed = 3\n[world]\nname = "arena"\nscenario = "{box_world}"\nmax_steps = -3\n')
+    out = str(tmp_path / "o")
+    one_line(invoke("run", "-c", str(config), "--out", out), 2, f"config file {config}: reed: unknown key")
+    config.write_text(f'[world]\nname = "arena"\nscenario = "{box_world}"\nmax_steps = -3\n')
+    one_line(invoke("run", "-c", str(config), "--out", out), 2, f"config file {config}: world.max_steps")
+    # A value a flag replaced is the flag's: the file is not blamed for it.
+    line = one_line(invoke("run", "-c", str(config), "-o", "world.max_steps=0", "--out", out), 2, "world.max_steps")
+    assert "config file" not in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_missing_world_file_named_by_a_config_file_names_both(tmp_path):
+    """Found: `scenario = "wor]d.toml"` gave `world file wor]d.toml: not found` alone."""
+    config = tmp_path / "c.toml"
+    missing = tmp_path / "wor]d.toml"
+    config.write_text(f'[world]\nname = "arena"\nscenario = "{missing}"\nmax_steps = 5\n')
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"), "--episodes", "1")
+    one_line(r, 2, f"config file {config}: world.scenario: world file {missing}: not found")
+
+
+def test_a_start_or_goal_outside_the_arena_names_the_world_file(tmp_path):
+    """Found: a world file's goal damaged to (3, -0) gave `world: goal (3, -0) m is outside
+    the arena` without the file."""
+    world = tmp_path / "w.toml"
+    world.write_text('name = "b"\nsize = [4, 4]\nstart = [1, 1]\ngoal = [3, 0]\nobstacles = []\n')
+    r = invoke("run", "-o", f"world.scenario={world}", "--out", str(tmp_path / "o"), "--episodes", "1")
+    one_line(r, 2, "goal (3, 0) m is outside the arena", f"(world file {world})")
+    world.write_text(
+        'name = "b"\nsize = [4, 4]\nstart = [1, 1]\ngoal = [3, 3]\n'
+        "[[obstacles]]\npoints = [[2, 0], [2.2, 0], [2.2, 4], [2, 4]]\n"
+    )
+    r = invoke("run", "-o", f"world.scenario={world}", "--out", str(tmp_path / "o"), "--episodes", "1")
+    one_line(r, 2, "cannot be reached", f"(world file {world})")
