@@ -104,3 +104,37 @@ def test_a_start_or_goal_outside_the_arena_names_the_world_file(tmp_path):
     )
     r = invoke("run", "-o", f"world.scenario={world}", "--out", str(tmp_path / "o"), "--episodes", "1")
     one_line(r, 2, "cannot be reached", f"(world file {world})")
+
+
+def test_an_empty_world_scenario_is_refused_naming_the_option(tmp_path):
+    """Found: `scenario = ""` in a config file gave `world file .: not found`."""
+    config = tmp_path / "c.toml"
+    config.write_text('[world]\nname = "arena"\nscenario = ""\n')
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"), "--episodes", "1")
+    one_line(r, 2, f"config file {config}: world.scenario")
+
+
+def test_a_map_header_with_a_huge_width_is_one_line(tmp_path):
+    """Found: `width 99999999999999999999999` gave numpy's ValueError 'Maximum allowed
+    dimension exceeded' (a traceback) from `opnav oracle`, before the rows were checked."""
+    path = tmp_path / "tiny.map"
+    path.write_text(TINY_MAP.replace("width 4", "width 99999999999999999999999"))
+    r = invoke("oracle", str(path), "--start", "0,0", "--goal", "1,1")
+    one_line(r, 2, f"{path}:5: expected a row of 99999999999999999999999 characters, got 4")
+
+
+def test_a_bad_value_in_a_runs_config_names_it_in_eval(tmp_path, box_world):
+    """Found: a run's config.toml with `max_range = 0` gave `error: sensor.max_range: ...`
+    from `opnav eval`, without naming the file."""
+    out = tmp_path / "runs"
+    r = invoke(
+        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "1",
+        "--out", str(out), "--name", "r", "-q",
+    )  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    config = out / "r" / "config.toml"
+    config.write_text(config.read_text().replace("max_range = 5.0", "max_range = 0"))
+    before = config.read_bytes()
+    r = invoke("eval", str(out / "r"), "--world-file", str(box_world), "--out", str(tmp_path / "e.json"))
+    one_line(r, 2, f"config file {config}: sensor.max_range")
+    assert config.read_bytes() == before

@@ -92,15 +92,21 @@ def eval_cmd(
     except OSError as exc:
         raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
     registry = get_registry()
-    data = ev.evaluation_config(
-        world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
-    )
     from opnav.commands.terminal import make_console
+    from opnav.core.errors import ConfigError
 
     console = make_console()
-    report = ev.evaluate(
-        data, world_file, registry, run_dir=run_dir, start=start, goal=goal, scen=scen_file, limit=limit
-    )
+    data = None
+    try:
+        data = ev.evaluation_config(
+            world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
+        )
+        report = ev.evaluate(
+            data, world_file, registry, run_dir=run_dir, start=start, goal=goal, scen=scen_file, limit=limit
+        )
+    except ConfigError as exc:  # a bad value in the run's config.toml (or --config): name that file
+        source = Path(run_dir) / "config.toml" if run_dir else (Path(config_file) if config_file else None)
+        raise ConfigError(_blame(str(exc), source, data)) from None
     if as_json:
         click.echo(json.dumps(report, indent=1))
     else:
@@ -111,6 +117,20 @@ def eval_cmd(
         raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
     if not as_json:
         console.print(f"wrote {target}")
+
+
+def _blame(message: str, source: Path | None, data) -> str:
+    """`message` naming `source` when the key it is about has the file's value."""
+    from opnav.core import config as cfg
+    from opnav.core.errors import ConfigError
+
+    if source is None or message.startswith(f"{source}") or str(source) in message:
+        return message
+    try:
+        file_data = cfg.load_toml(source)
+    except ConfigError:
+        return message
+    return cfg.blame_file(message, source, file_data, data if isinstance(data, dict) else file_data)
 
 
 @hookimpl

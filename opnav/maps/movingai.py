@@ -134,7 +134,9 @@ def read_map(path: str | os.PathLike[str]) -> GridMap:
     if len(rows) > height:
         raise WorldError(f"{path}:{4 + height + 1}: expected {height} map rows, found more")
 
-    passable = np.zeros((height, width), dtype=bool)
+    # Every row is checked before the grid is allocated: a header claiming a width of
+    # 10**23 is a one-line error, not numpy's "Maximum allowed dimension exceeded".
+    cleaned = []
     for y, row in enumerate(rows):
         lineno = 5 + y
         # Trailing spaces are layout, never terrain (a space is not a terrain character).
@@ -145,6 +147,9 @@ def read_map(path: str | os.PathLike[str]) -> GridMap:
         if unknown:
             column = min(row.index(ch) for ch in unknown)
             raise WorldError(f"{path}:{lineno}: unknown terrain character {row[column]!r} in column {column}")
+        cleaned.append(row)
+    passable = np.zeros((height, width), dtype=bool)
+    for y, row in enumerate(cleaned):
         passable[y] = [ch in PASSABLE for ch in row]
     passable.setflags(write=False)
     return GridMap(passable=passable, name=Path(path).name)

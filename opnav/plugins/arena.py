@@ -48,6 +48,7 @@ def _not_a_file(value: str) -> bool:
 class ArenaConfig(ComponentConfig):
     scenario: str = Field(
         "paper",
+        min_length=1,  # "" would read as the current folder
         description=(
             "shipped scenario name, path to a polygon TOML file, or a map: ROS .yaml/.yml or MovingAI .map "
             "(docs/interop.md)"
