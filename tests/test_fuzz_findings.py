@@ -138,3 +138,24 @@ def test_a_bad_value_in_a_runs_config_names_it_in_eval(tmp_path, box_world):
     r = invoke("eval", str(out / "r"), "--world-file", str(box_world), "--out", str(tmp_path / "e.json"))
     one_line(r, 2, f"config file {config}: sensor.max_range")
     assert config.read_bytes() == before
+
+
+def test_a_huge_seed_in_a_config_file_is_refused_naming_the_file(tmp_path, box_world):
+    """Found: a 400-digit seed gave `output directory X: cannot write (File name too long)`:
+    the run directory's name carries the seed. Seeds are 64-bit."""
+    config = tmp_path / "c.toml"
+    config.write_text(f'seed = {"9" * 400}\n[world]\nname = "arena"\nscenario = "{box_world}"\n')
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"), "--episodes", "1")
+    one_line(r, 2, f"config file {config}: seed: input should be less than or equal to 18446744073709551615")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_bad_list_item_in_a_config_file_names_the_file(tmp_path, box_world):
+    """Found: `angles_deg = [nan, ...]` gave `sensor.angles_deg.0: ...` without the file."""
+    config = tmp_path / "c.toml"
+    config.write_text(
+        f'[world]\nname = "arena"\nscenario = "{box_world}"\n[sensor]\nname = "sonar-16"\n'
+        "angles_deg = [nan, 50, 30, 10, -10, -30, -50, -90, -90, -130, -150, -170, 170, 150, 130, 90]\n"
+    )
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"), "--episodes", "1")
+    one_line(r, 2, f"config file {config}: sensor.angles_deg.0: input should be a finite number")

@@ -136,3 +136,64 @@ def test_sigterm_of_opnav_run_keeps_the_summary_and_the_checkpoint(tmp_path):
     summary = json.loads((out / "r" / "summary.json").read_text())
     assert summary["complete"] is False and summary["episodes"] >= 1
     assert (out / "r" / "checkpoint.npz").is_file()
+
+
+def test_the_next_run_removes_temporaries_of_dead_writers_only(tmp_path):
+    """`.NAME.HOST-PID.*.tmp` files: a dead writer's are removed, a live one's (another run
+    into the same --out), another host's and untagged ones stay."""
+    import socket
+
+    from opnav.core import records
+
+    host = socket.gethostname()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    run = tmp_path / "r"
+    run.mkdir()
+    stale = run / f".episodes.jsonl.{host}-{dead.pid}.abc123.tmp"
+    live = run / f".episodes.jsonl.{host}-{os.getpid()}.def456.tmp"
+    other_host = run / f".episodes.jsonl.{host}x-{dead.pid}.ghi789.tmp"
+    untagged = run / ".summary.json.jkl012.tmp"
+    for p in (stale, live, other_host, untagged):
+        p.write_text("half a file")
+    assert records.remove_dead_temporaries(tmp_path) == [stale]
+    assert not stale.exists() and live.exists() and other_host.exists() and untagged.exists()
+    # write_atomic tags its temporary file with this host and pid.
+    names = []
+    real = os.replace
+    try:
+        os.replace = lambda src, dst: (names.append(Path(src).name), real(src, dst))[1]
+        records.write_atomic(tmp_path / "x.json", "{}")
+    finally:
+        os.replace = real
+    assert names and names[0].startswith(f".x.json.{host}-{os.getpid()}.") and names[0].endswith(".tmp")
+
+
+@pytest.mark.slow
+def test_kill_9_mid_write_leaves_no_temporary_after_the_next_run(tmp_path, box_world):
+    """A real `kill -9` of `opnav run` while it writes episodes.jsonl (polled until a kill
+    lands mid-write): the killed run's directory keeps a `.episodes.jsonl.HOST-PID.*.tmp`
+    (and no summary.json); the next `opnav run` into the same --out removes it."""
+    out = tmp_path / "out"
+    base = [sys.executable, "-m", "opnav", "run", "--out", str(out), "--name", "r", "-q"]
+    world = ["-o", f"world.scenario={box_world}", "-o", "world.max_steps=3"]
+    left: list[Path] = []
+    for _attempt in range(10):
+        proc = subprocess.Popen([*base, *world, "--episodes", "100000"], env=ENV, stderr=subprocess.DEVNULL)
+        try:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and proc.poll() is None:
+                if list(out.glob("*/.episodes.jsonl.*.tmp")):
+                    proc.kill()  # SIGKILL: no handler, no clean-up
+                    break
+        finally:
+            proc.kill()
+            proc.wait(timeout=30)
+        left = list(out.glob("*/.*.tmp"))
+        if left:
+            break
+    assert left, "no kill landed while episodes.jsonl was being written in 10 tries"
+    assert all(not (p.parent / "summary.json").exists() for p in left)
+    r = subprocess.run([*base, *world, "--episodes", "1"], env=ENV, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert not list(out.glob("*/.*.tmp")) and not list(out.glob(".*.tmp"))

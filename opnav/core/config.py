@@ -73,7 +73,12 @@ class RunConfig(BaseModel):
     """The run envelope: everything but the components' own options."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-    seed: int = Field(0, ge=0, description="root seed, split into one stream per slot")
+    seed: int = Field(
+        0,
+        ge=0,
+        le=2**64 - 1,  # a 400-digit seed made a run directory name too long for the file system
+        description="root seed, split into one stream per slot",
+    )
     out: str = Field("runs", description="directory that receives the run directory")
     name: str | None = Field(None, description="run directory name (default: derived, never overwritten)")
     procedure: ProcedureConfig = Field(default_factory=ProcedureConfig)
@@ -281,6 +286,9 @@ def _at(node: Any, path: list[str]) -> Any:
     for part in path:
         if isinstance(node, str) and part == "name":
             return node  # `selector = "boltzmann"` is `selector.name`
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]  # `sensor.angles_deg.0`
+            continue
         if not isinstance(node, dict) or part not in node:
             return _MISSING
         node = node[part]
@@ -293,7 +301,8 @@ def blame_file(message: str, source: str | Path | None, file_data: Any, data: di
         return message
     path = message.split(": ", 1)[0].split(".")
     value = _at(file_data, path)
-    if value is _MISSING or _at(data, path) != value:
+    composed = _at(data, path)
+    if value is _MISSING or not (composed is value or composed == value):  # `is`: NaN != NaN
         return message
     return f"config file {source}: {message}"
 

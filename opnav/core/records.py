@@ -10,6 +10,8 @@ import io
 import json
 import os
 import platform
+import re
+import socket
 import subprocess
 import tempfile
 from collections.abc import Mapping
@@ -36,7 +38,7 @@ def write_atomic(path: Path, data: bytes | str) -> None:
     payload = data.encode() if isinstance(data, str) else data
     tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{_writer_tag()}.", suffix=".tmp")
         os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; a result file is as readable as any other
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
@@ -60,6 +62,52 @@ def _remove_stale_temporaries(path: Path, keep: str) -> None:
                 stale.unlink()
             except OSError:
                 pass
+
+
+def _writer_tag() -> str:
+    """`HOST-PID` of this writer, in its temporary files' names: a later run can tell a file
+    a killed writer left (same host, no such process) from one a live writer is filling."""
+    return f"{socket.gethostname()}-{os.getpid()}"
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: a process of another user
+        return True
+    return True
+
+
+def remove_dead_temporaries(out: str | Path) -> list[Path]:
+    """Remove the temporary files that writers killed with -9 left in `out` and in the run
+    directories right under it: `.NAME.HOST-PID.*.tmp` of this host whose process is gone.
+    A live writer's file (another `opnav run` into the same folder), another host's (a shared
+    file system) and any untagged file are left alone. Returns what was removed."""
+    root = Path(out)
+    removed = []
+    tagged = re.compile(rf"^\..+\.{re.escape(socket.gethostname())}-(?P<pid>\d+)\.[^.]+\.tmp$")
+    try:
+        folders = [root, *(p for p in root.iterdir() if p.is_dir())]
+    except OSError:
+        return removed
+    for folder in folders:
+        try:
+            candidates = list(folder.glob(".*.tmp"))
+        except OSError:
+            continue
+        for stale in candidates:
+            m = tagged.match(stale.name)
+            if m and not _pid_alive(int(m["pid"])):
+                try:
+                    stale.unlink()
+                    removed.append(stale)
+                except OSError:
+                    pass
+    return removed
 
 
 def glob_escape(name: str) -> str:

@@ -403,5 +403,8 @@ def execute(resolved: Resolved, registry: Registry, reporter: Reporter | None = 
     writer = RunWriter(registry)
     reporters = (writer,) + ((reporter,) if reporter else ())
     name = resolved.run.name or default_run_name(resolved)
+    # What an earlier `opnav run` killed with -9 mid-write left beside its files (its run
+    # directory has no summary.json and is never written again): removed here.
+    records.remove_dead_temporaries(resolved.run.out)
     outcome = train(resolved, registry, reporters, lambda: records.make_run_dir(resolved.run.out, name))
     return RunResult(writer.run_dir, outcome.summary, outcome.episodes)
