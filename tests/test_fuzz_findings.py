@@ -159,3 +159,23 @@ def test_a_bad_list_item_in_a_config_file_names_the_file(tmp_path, box_world):
     )
     r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"), "--episodes", "1")
     one_line(r, 2, f"config file {config}: sensor.angles_deg.0: input should be a finite number")
+
+
+def test_huge_numbers_in_a_world_file_are_one_line_naming_it(tmp_path):
+    """Found: a goal of 10**400 gave OverflowError (`math.isfinite` of a huge int, a
+    traceback from `opnav eval`), a size of 1e23 m `obstacle 0: needs at least three
+    non-collinear vertices` (every obstacle lost to rounding), without the file."""
+    world = tmp_path / "w.toml"
+    base = 'name = "b"\nsize = [4, 4]\nstart = [1, 1]\ngoal = [3, 3]\nobstacles = []\n'
+    for text, needle in [
+        (base.replace("goal = [3, 3]", f"goal = [{'9' * 400}, 3]"), "'goal' must be a list of 2 numbers"),
+        (base.replace("size = [4, 4]", "size = [99999999999999999999999, 4]"), "is larger than 100000 m a side"),
+        (base.replace("start = [1, 1]", "start = [1e300, 1]"), "'start' (1e+300, 1) m is beyond 100000 m"),
+        (base + 'units = "cells"\ncell_size = ' + "9" * 400 + "\n", "'cell_size' must be a finite number"),
+    ]:
+        world.write_text(text)
+        r = invoke("run", "-o", f"world.scenario={world}", "--out", str(tmp_path / "o"), "--episodes", "1")
+        one_line(r, 2, str(world), needle)
+        r = invoke("eval", "--learner", "apf", "--world-file", str(world), "--out", str(tmp_path / "e.json"))
+        one_line(r, 2, str(world), needle)
+    assert not (tmp_path / "o").exists()

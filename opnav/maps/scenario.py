@@ -90,6 +90,22 @@ WORLD_KEYS = (
 )  # fmt: skip
 
 
+MAX_EXTENT_M = 1e5
+"""Largest arena side (100 km) and coordinate a world file may give: a size of 1e23 m loses
+every obstacle to rounding (found by tests/test_fuzz.py)."""
+
+
+def _is_finite_number(v: object) -> bool:
+    """A TOML number usable as a float: not a bool, finite, and an integer small enough for
+    a float (`math.isfinite(10**400)` raises OverflowError)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
 def parse_scenario(data: dict, source: str) -> Scenario:
     """Validate the data of a world file; every problem is one line naming the source."""
     unknown = [k for k in data if k not in WORLD_KEYS]
@@ -100,7 +116,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
 
     def number(key: str, default: float) -> float:
         value = data.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not _is_finite_number(value):
             raise WorldError(f"{source}: '{key}' must be a finite number (got {value!r})")
         return float(value)
 
@@ -109,9 +125,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
             raise WorldError(f"{source}: missing key '{key}'")
         value = data[key]
         if n is not None and not (
-            isinstance(value, list)
-            and len(value) == n
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+            isinstance(value, list) and len(value) == n and all(_is_finite_number(v) for v in value)
         ):
             raise WorldError(f"{source}: '{key}' must be a list of {n} numbers (got {value!r})")
         return value
@@ -125,8 +139,13 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     w, h = (float(v) * scale for v in need("size", 2))
     if w <= 0 or h <= 0:
         raise WorldError(f"{source}: size must be positive (got {w} x {h} m)")
+    if max(w, h) > MAX_EXTENT_M:
+        raise WorldError(f"{source}: size {w:g} x {h:g} m is larger than {MAX_EXTENT_M:g} m a side")
     start = tuple(float(v) * scale for v in need("start", 2))
     goal = tuple(float(v) * scale for v in need("goal", 2))
+    for key, (x, y) in (("start", start), ("goal", goal)):
+        if max(abs(x), abs(y)) > MAX_EXTENT_M:
+            raise WorldError(f"{source}: '{key}' ({x:g}, {y:g}) m is beyond {MAX_EXTENT_M:g} m")
     obstacles = []
     listed = data.get("obstacles", [])
     if not isinstance(listed, list):
@@ -134,10 +153,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     for i, ob in enumerate(listed):
         pts = ob.get("points") if isinstance(ob, dict) else None
         if not isinstance(pts, list) or not all(
-            isinstance(p, list)
-            and len(p) == 2
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p)
-            for p in pts
+            isinstance(p, list) and len(p) == 2 and all(_is_finite_number(v) for v in p) for p in pts
         ):
             raise WorldError(f"{source}: obstacles[{i}].points must be a list of [x, y] number pairs")
         poly = tuple((float(x) * scale, float(y) * scale) for x, y in pts)
