@@ -179,3 +179,39 @@ def test_huge_numbers_in_a_world_file_are_one_line_naming_it(tmp_path):
         r = invoke("eval", "--learner", "apf", "--world-file", str(world), "--out", str(tmp_path / "e.json"))
         one_line(r, 2, str(world), needle)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_billion_billion_episodes_is_refused_not_run(tmp_path, box_world):
+    """Found: `episodes = 99999999999999999999999` in a config file trained until the fuzz
+    test's 60 s guard stopped it. Rounds are at most 10**7, a round's steps at most 10**8."""
+    config = tmp_path / "c.toml"
+    config.write_text(f'[procedure]\nepisodes = {"9" * 23}\n[world]\nname = "arena"\nscenario = "{box_world}"\n')
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"))
+    one_line(r, 2, f"config file {config}: procedure.episodes: input should be less than or equal to 10000000")
+    r = invoke("run", "-o", f"world.scenario={box_world}", "-o", f"world.max_steps={'9' * 23}", "--out", str(tmp_path))
+    one_line(r, 2, "world.max_steps: input should be less than or equal to 100000000")
+
+
+def test_an_error_in_a_sweep_point_names_the_sweep_file(tmp_path, box_world):
+    """Found: `scenario = [[1]]` in a sweep's base gave `sweep point base: world.scenario: ...`."""
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(
+        '[sweep]\nname = "s"\nseeds = 1\n[base.world]\nname = "arena"\nscenario = [[1]]\n'
+        '[factors]\nselector = ["boltzmann", "epsilon-greedy"]\n'
+    )
+    r = invoke("sweep", str(sweep), "--out", str(tmp_path / "o"), "--dry-run")
+    one_line(r, 2, f"sweep file {sweep}: sweep point base: world.scenario: input should be a valid string")
+
+
+def test_a_huge_integer_in_a_ros_map_yaml_is_one_line(tmp_path):
+    """Found: `origin: [0.0, 10**400, 0.0]` gave OverflowError (a traceback from eval)."""
+    (tmp_path / "m.pgm").write_text("P2\n3 3\n255\n254 254 254\n254 254 254\n254 254 254\n")
+    yaml = tmp_path / "m.yaml"
+    for line in (
+        f"origin: [0.0, {'9' * 400}, 0.0]\nfree_thresh: 0.196\n",
+        f"origin: [0, 0, 0]\nfree_thresh: {'9' * 400}\n",
+    ):
+        yaml.write_text("image: m.pgm\nresolution: 0.5\nnegate: 0\noccupied_thresh: 0.65\n" + line)
+        r = invoke("eval", "--learner", "apf", "--world-file", str(yaml), "--start", "0.5,0.5", "--goal", "1,1",
+                   "--out", str(tmp_path / "e.json"))  # fmt: skip
+        one_line(r, 2, str(yaml), "must be a finite number (got 9999")

@@ -52,7 +52,12 @@ class ComponentRef(BaseModel):
 class ProcedureConfig(ComponentConfig):
     """The learning procedure of Sec. III-F."""
 
-    episodes: int = Field(20, ge=1, description="training rounds (Sec. IV-B: twenty)")
+    episodes: int = Field(
+        20,
+        ge=1,
+        le=10_000_000,  # 1e23 rounds never end (found by tests/test_fuzz.py)
+        description="training rounds (Sec. IV-B: twenty)",
+    )
     evaluate: bool = Field(True, description="after training, one greedy episode from the start")
     epsilon: float = Field(0.01, gt=0, description="Step 8: a round converges when max |dQ| < epsilon")
     stop_at_convergence: bool = Field(False, description="end training at the first converged round (Step 9)")

@@ -342,8 +342,13 @@ def _number(data: dict[str, Any], key: str, source: str, default: float | None =
     value = data.get(key, default)
     if value is None:
         raise WorldError(f"{source}: missing key '{key}'")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise WorldError(f"{source}: '{key}' must be a finite number (got {value!r})")
+    try:  # a 400-digit integer: float() overflows (found by tests/test_fuzz.py)
+        finite = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(float(value))
+    except OverflowError:
+        finite = False
+    if not finite:
+        shown = f"{value!r}" if len(repr(value)) <= 40 else f"{repr(value)[:40]}..."
+        raise WorldError(f"{source}: '{key}' must be a finite number (got {shown})")
     return float(value)
 
 

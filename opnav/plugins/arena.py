@@ -62,7 +62,7 @@ class ArenaConfig(ComponentConfig):
         description="turn of each action in degrees, positive = left (Sec. III-B: a1..a5)",
     )
     goal_radius: float = Field(0.3, gt=0, description="the goal is reached when the robot centre is this close (m)")
-    max_steps: int = Field(1000, ge=1, description="round budget in steps (see docs/paper-mapping.md)")
+    max_steps: int = Field(1000, ge=1, le=100_000_000, description="round budget in steps (see docs/paper-mapping.md)")
     start: tuple[float, float] | None = Field(
         None, description="override the scenario's start (m; for maps, arena frame: lower-left corner at 0, 0)"
     )

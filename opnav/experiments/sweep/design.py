@@ -21,6 +21,7 @@ rerun or a resume finds the same directory and points that resolve to the same c
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -186,8 +187,9 @@ def load_plan(
     except ValidationError as exc:
         raise ConfigError(f"sweep file {path}: {cfg.format_error(exc, '', SweepFile)}") from None
     name = spec.sweep.name or path.stem
-    seed_list = _seeds(seeds if seeds is not None else spec.sweep.seeds)
-    factors = tuple(_factor(key, values) for key, values in spec.factors.items())
+    with _naming(path):
+        seed_list = _seeds(seeds if seeds is not None else spec.sweep.seeds)
+        factors = tuple(_factor(key, values) for key, values in spec.factors.items())
     base = {k: v for k, v in spec.base.items() if k not in SWEEP_OWNED}
     base = cfg.compose(base, None, overrides, episodes=episodes)
     sweep_out = Path(out or spec.sweep.out or Path("runs") / name)
@@ -201,8 +203,21 @@ def load_plan(
             f"sweep.seeds: {len(seed_list)} seeds x {n_points} points = {n_points * len(seed_list)} runs, more than a "
             f"sweep may run (at most {MAX_RUNS})"
         )
-    points = _points(spec.sweep.design, base, factors, seed_list, registry, sweep_out)
+    with _naming(path):
+        points = _points(spec.sweep.design, base, factors, seed_list, registry, sweep_out)
     return Plan(name, spec.sweep.design, str(path), sweep_out, seed_list, factors, points)
+
+
+@contextlib.contextmanager
+def _naming(path: Path):
+    """A ConfigError about the sweep file's contents names the file (found by tests/test_fuzz.py:
+    `sweep point base: world.scenario: ...` did not)."""
+    try:
+        yield
+    except ConfigError as exc:
+        if str(path) in str(exc):
+            raise
+        raise ConfigError(f"sweep file {path}: {exc}") from None
 
 
 #: the most runs one sweep may plan: each is resolved and validated before any runs.
