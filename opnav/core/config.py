@@ -52,7 +52,12 @@ class ComponentRef(BaseModel):
 class ProcedureConfig(ComponentConfig):
     """The learning procedure of Sec. III-F."""
 
-    episodes: int = Field(20, ge=1, description="training rounds (Sec. IV-B: twenty)")
+    episodes: int = Field(
+        20,
+        ge=1,
+        le=10_000_000,  # 1e23 rounds never end (found by tests/test_fuzz.py)
+        description="training rounds (Sec. IV-B: twenty)",
+    )
     evaluate: bool = Field(True, description="after training, one greedy episode from the start")
     epsilon: float = Field(0.01, gt=0, description="Step 8: a round converges when max |dQ| < epsilon")
     stop_at_convergence: bool = Field(False, description="end training at the first converged round (Step 9)")
@@ -73,7 +78,12 @@ class RunConfig(BaseModel):
     """The run envelope: everything but the components' own options."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-    seed: int = Field(0, ge=0, description="root seed, split into one stream per slot")
+    seed: int = Field(
+        0,
+        ge=0,
+        le=2**64 - 1,  # a 400-digit seed made a run directory name too long for the file system
+        description="root seed, split into one stream per slot",
+    )
     out: str = Field("runs", description="directory that receives the run directory")
     name: str | None = Field(None, description="run directory name (default: derived, never overwritten)")
     procedure: ProcedureConfig = Field(default_factory=ProcedureConfig)
@@ -263,6 +273,43 @@ def resolve(data: dict[str, Any], registry: Registry) -> Resolved:
         except ConfigError as exc:
             raise ConfigError(f"procedure.deploy: {exc}; or 'final'") from None
     return Resolved(run, components)
+
+
+def resolve_file(data: dict[str, Any], registry: Registry, source: str | Path | None, file_data: Any) -> Resolved:
+    """`resolve`, with an error about a key whose value came from the config file `source`
+    (no flag replaced it) prefixed `config file SOURCE: `, so that the line names the file."""
+    try:
+        return resolve(data, registry)
+    except ConfigError as exc:
+        raise ConfigError(blame_file(str(exc), source, file_data, data)) from None
+
+
+_MISSING = object()
+
+
+def _at(node: Any, path: list[str]) -> Any:
+    for part in path:
+        if isinstance(node, str) and part == "name":
+            return node  # `selector = "boltzmann"` is `selector.name`
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]  # `sensor.angles_deg.0`
+            continue
+        if not isinstance(node, dict) or part not in node:
+            return _MISSING
+        node = node[part]
+    return node
+
+
+def blame_file(message: str, source: str | Path | None, file_data: Any, data: dict[str, Any]) -> str:
+    """`message` (`KEY: what is wrong`) prefixed with the config file when KEY's value is the file's."""
+    if source is None or not isinstance(file_data, dict) or message.startswith("config file "):
+        return message
+    path = message.split(": ", 1)[0].split(".")
+    value = _at(file_data, path)
+    composed = _at(data, path)
+    if value is _MISSING or not (composed is value or composed == value):  # `is`: NaN != NaN
+        return message
+    return f"config file {source}: {message}"
 
 
 def _preferred_selector(data: dict[str, Any], registry: Registry) -> str:

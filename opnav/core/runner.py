@@ -225,9 +225,11 @@ def optimal_length(world: World) -> float:
     is trained."""
     length = world.optimal_length()
     if not math.isfinite(length):
+        source = getattr(world, "source", None)  # the arena's world file, when it has one
+        where = f" (world file {source})" if isinstance(source, str) else ""
         raise WorldError(
             f"world: the goal {world.goal} cannot be reached from the start by a robot of radius "
-            f"{world.robot_radius} m: no collision-free path exists"
+            f"{world.robot_radius} m: no collision-free path exists{where}"
         )
     return max(0.0, length - world.goal_radius)
 
@@ -401,5 +403,8 @@ def execute(resolved: Resolved, registry: Registry, reporter: Reporter | None = 
     writer = RunWriter(registry)
     reporters = (writer,) + ((reporter,) if reporter else ())
     name = resolved.run.name or default_run_name(resolved)
+    # What an earlier `opnav run` killed with -9 mid-write left beside its files (its run
+    # directory has no summary.json and is never written again): removed here.
+    records.remove_dead_temporaries(resolved.run.out)
     outcome = train(resolved, registry, reporters, lambda: records.make_run_dir(resolved.run.out, name))
     return RunResult(writer.run_dir, outcome.summary, outcome.episodes)
