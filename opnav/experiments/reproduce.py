@@ -498,39 +498,45 @@ Fig. 9, APF on the paper world and on the dense world:
 
 def anchor_section(anchor: dict[str, Any], controls: dict[str, dict[str, Any]]) -> str:
     """The outside reference beside the configuration it was run for: `anchor` is what
-    examples/ppo_anchor.py writes, `controls` the results' "controls" (`Measured.as_dict`)."""
-    budget = max(r["steps"] for r in anchor["runs"])
-    runs = sorted((r for r in anchor["runs"] if r["steps"] == budget), key=lambda r: r["seed"])
+    examples/ppo_anchor.py writes (one row per budget of environment steps), `controls` the
+    results' "controls" (`Measured.as_dict`)."""
     name = anchor.get("config", "oc-nav")
-    n, ok = len(runs), sum(bool(r["success"]) for r in runs)
-    low, high = wilson(ok, n)
-    ratios = sorted(r["length_ratio"] for r in runs if r["length_ratio"] is not None)
-    wall = statistics.median(r["train_wall_s"] for r in runs)
-    steps = statistics.median(r["steps"] for r in runs)
+    facts = controls.get(name)
     lines = [
         "## The anchor: Stable-Baselines3 PPO",
         "",
         f"PPO with its default settings (`MlpPolicy`), trained through `opnav.gym` on the world and reward of "
-        f"`{name}` for {steps:.0f} environment steps per seed, seeds {runs[0]['seed']}-{runs[-1]['seed']} "
-        f"(`python examples/ppo_anchor.py`), then its deterministic policy for one episode from the start.",
+        f"`{name}` for a budget of environment steps per seed (`python examples/ppo_anchor.py`), then its "
+        "deterministic policy for one episode from the start.",
         "",
         "| method | seeds | success (no collision) | 95% interval | path / optimal (median) | training wall time per "
-        "seed (median) | environment steps per seed (median) |",
+        "seed (median) | environment steps per seed |",
         "| --- | --- | --- | --- | --- | --- | --- |",
-        f"| SB3 PPO | {n} | {ok}/{n} | [{low:.2f}, {high:.2f}] | "
-        f"{statistics.median(ratios) if ratios else float('nan'):.2f} | {wall:.0f} s | {steps:.0f} |",
     ]
-    facts = controls.get(name)
+    walls = {}
+    for budget in sorted({r["steps"] for r in anchor["runs"]}):
+        runs = sorted((r for r in anchor["runs"] if r["steps"] == budget), key=lambda r: r["seed"])
+        n, ok = len(runs), sum(bool(r["success"]) for r in runs)
+        low, high = wilson(ok, n)
+        ratios = sorted(r["length_ratio"] for r in runs if r["length_ratio"] is not None)
+        walls[budget] = wall = statistics.median(r["train_wall_s"] for r in runs)
+        seeds = ", ".join(str(r["seed"]) for r in runs)
+        ratio = f"{statistics.median(ratios):.2f}" if ratios else "-"
+        lines.append(
+            f"| SB3 PPO | {n} ({seeds}) | {ok}/{n} | [{low:.2f}, {high:.2f}] | {ratio} | {wall:.0f} s | {budget} |"
+        )
     if facts is not None:
         s = facts["cells"]["trained"]
+        ratio = "-" if s["length_ratio_median"] is None else f"{s['length_ratio_median']:.2f}"
         lines.append(
             f"| {name} | {s['n']} | {s['success']}/{s['n']} | [{s['success_ci'][0]:.2f}, {s['success_ci'][1]:.2f}] | "
-            f"{s['length_ratio_median'] or float('nan'):.2f} | {facts['train_wall_s_median']:.1f} s | "
-            f"{facts['train_steps_median']:.0f} |"
+            f"{ratio} | {facts['train_wall_s_median']:.1f} s | {facts['train_steps_median']:.0f} (median) |"
         )
+        same = min(walls, key=lambda b: abs(b - facts["train_steps_median"]))
         lines += [
             "",
-            f"{name} trains {wall / facts['train_wall_s_median']:.0f} times faster in wall time on this machine.",
+            f"At the budget nearest oc-nav's ({same} steps) PPO's training takes "
+            f"{walls[same] / facts['train_wall_s_median']:.0f} times as long in wall time on this machine.",
         ]
     return "\n".join(lines) + "\n"
 

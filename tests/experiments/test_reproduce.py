@@ -52,5 +52,5 @@ def test_the_anchor_is_reported_beside_its_configuration(results, registry, tmp_
     ]
     rp.write_all(results, registry, tmp_path / "out", tmp_path / "doc.md", {"config": "oc-nav", "runs": runs})
     doc = (tmp_path / "doc.md").read_text()
-    assert "## The anchor: Stable-Baselines3 PPO" in doc and "| SB3 PPO | 2 | 1/2 |" in doc
+    assert "## The anchor: Stable-Baselines3 PPO" in doc and "| SB3 PPO | 2 (0, 1) | 1/2 |" in doc
     assert "| oc-nav | 2 |" in doc and doc.index("## The anchor") < doc.index("## Figures")
