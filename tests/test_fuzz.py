@@ -16,7 +16,8 @@ in-process with click's CliRunner. It asserts what docs/reliability.md promises:
 - no hang: every invocation is bounded by a SIGALRM deadline.
 
 Default mode is bounded (derandomized, a few examples per command: a few seconds each);
-`OPNAV_FUZZ=full` runs at least 500 fuzzed inputs per command.
+`OPNAV_FUZZ=full` runs at least 500 fuzzed inputs per command (random, not derandomized);
+`OPNAV_FUZZ_EXAMPLES=N` sets the count.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ from hypothesis import strategies as st
 from opnav.cli import cli
 
 FULL = os.environ.get("OPNAV_FUZZ") == "full"
-EXAMPLES = 500 if FULL else 12
+EXAMPLES = int(os.environ.get("OPNAV_FUZZ_EXAMPLES", 500 if FULL else 12))
+"""Examples per command; OPNAV_FUZZ_EXAMPLES=N sets another count."""
 DEADLINE_S = 60 if FULL else 30
 """A generous bound for one invocation on a loaded 2-core machine; a valid input takes < 3 s."""
 
@@ -53,7 +55,7 @@ FUZZ = settings(
     deadline=None,  # the per-invocation SIGALRM guard below bounds the time instead
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
 )
-REPORT_FUZZ = settings(FUZZ, max_examples=500 if FULL else 4)
+REPORT_FUZZ = settings(FUZZ, max_examples=EXAMPLES if FULL or "OPNAV_FUZZ_EXAMPLES" in os.environ else 4)
 """A report that draws its figures takes seconds: fewer examples in default mode."""
 ENV = {"OPNAV_LOAD_PLUGINS": ""}
 FRESH = "fresh-out"
@@ -279,7 +281,9 @@ def check(base: Path, target: str, args: list[str], data, allowed: tuple[str, ..
         if r.exit_code != 0 or lines:
             if not (args[0] == "oracle" and r.exit_code == 1 and not lines):  # a mismatch, on stdout
                 assert len(lines) == 1 and lines[0].startswith("error: "), said
-                assert path.name in lines[0] or target in lines[0], said
+                # A ROS map's image is named through the .yaml that names it.
+                names = (path.name, target, "m.yaml") if path.name == "m.pgm" else (path.name, target)
+                assert any(name in lines[0] for name in names), said
         assert before == after, said + f"\nchanged: {sorted(set(before.items()) ^ set(after.items()))}"
     finally:
         shutil.rmtree(work, ignore_errors=True)

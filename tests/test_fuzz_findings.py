@@ -215,3 +215,18 @@ def test_a_huge_integer_in_a_ros_map_yaml_is_one_line(tmp_path):
         r = invoke("eval", "--learner", "apf", "--world-file", str(yaml), "--start", "0.5,0.5", "--goal", "1,1",
                    "--out", str(tmp_path / "e.json"))  # fmt: skip
         one_line(r, 2, str(yaml), "must be a finite number (got 9999")
+
+
+def test_a_nan_seed_in_a_runs_config_names_it_in_eval(tmp_path, box_world):
+    """Found: `seed = nan` in a run's config.toml gave `error: seed: ...` from eval: the file
+    is read twice and NaN != NaN, so the value did not look like the file's."""
+    out = tmp_path / "runs"
+    r = invoke(
+        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "1",
+        "--out", str(out), "--name", "r", "-q",
+    )  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    config = out / "r" / "config.toml"
+    config.write_text("seed = nan\n" + "\n".join(config.read_text().splitlines()[1:]) + "\n")
+    r = invoke("eval", str(out / "r"), "--world-file", str(box_world), "--out", str(tmp_path / "e.json"))
+    one_line(r, 2, f"config file {config}: seed: input should be a finite number")

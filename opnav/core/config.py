@@ -307,7 +307,8 @@ def blame_file(message: str, source: str | Path | None, file_data: Any, data: di
     path = message.split(": ", 1)[0].split(".")
     value = _at(file_data, path)
     composed = _at(data, path)
-    if value is _MISSING or not (composed is value or composed == value):  # `is`: NaN != NaN
+    same = composed is value or composed == value or repr(composed) == repr(value)  # repr: NaN != NaN
+    if value is _MISSING or not same:
         return message
     return f"config file {source}: {message}"
 
