@@ -230,3 +230,22 @@ def test_a_nan_seed_in_a_runs_config_names_it_in_eval(tmp_path, box_world):
     config.write_text("seed = nan\n" + "\n".join(config.read_text().splitlines()[1:]) + "\n")
     r = invoke("eval", str(out / "r"), "--world-file", str(box_world), "--out", str(tmp_path / "e.json"))
     one_line(r, 2, f"config file {config}: seed: input should be a finite number")
+
+
+def test_several_errors_from_a_config_file_name_it(tmp_path):
+    """Found: `[world] nameJ= "arena"` gave `world.name: field required; world.nameJ: unknown
+    key; ...`: the first key is not in the file, the others are."""
+    config = tmp_path / "c.toml"
+    config.write_text('[world]\nnameJ = "arena"\nmaF_steps = 30\n')
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"))
+    one_line(r, 2, f"config file {config}: world.name: field required; world.nameJ: unknown key")
+
+
+def test_eval_on_a_scen_without_tasks_names_it(tmp_path):
+    """Found: a .scen truncated to its version line gave `no task could be evaluated ()`."""
+    (tmp_path / "tiny.map").write_text(TINY_MAP)
+    scen = tmp_path / "t.scen"
+    scen.write_text("version 1\n")
+    r = invoke("eval", "--learner", "apf", "--world-file", str(tmp_path / "tiny.map"), "--scen", str(scen),
+               "-o", "world.map_resolution=1", "--out", str(tmp_path / "e.json"))  # fmt: skip
+    one_line(r, 2, f"{scen}: no tasks")

@@ -304,13 +304,14 @@ def blame_file(message: str, source: str | Path | None, file_data: Any, data: di
     """`message` (`KEY: what is wrong`) prefixed with the config file when KEY's value is the file's."""
     if source is None or not isinstance(file_data, dict) or message.startswith("config file "):
         return message
-    path = message.split(": ", 1)[0].split(".")
-    value = _at(file_data, path)
-    composed = _at(data, path)
-    same = composed is value or composed == value or repr(composed) == repr(value)  # repr: NaN != NaN
-    if value is _MISSING or not same:
-        return message
-    return f"config file {source}: {message}"
+    for part in message.split("; "):  # pydantic's errors, joined: any key of the file's
+        path = part.split(": ", 1)[0].split(".")
+        value = _at(file_data, path)
+        composed = _at(data, path)
+        same = composed is value or composed == value or repr(composed) == repr(value)  # repr: NaN != NaN
+        if value is not _MISSING and same:
+            return f"config file {source}: {message}"
+    return message
 
 
 def _preferred_selector(data: dict[str, Any], registry: Registry) -> str:

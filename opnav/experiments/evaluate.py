@@ -108,6 +108,8 @@ def evaluate(
         if grid is None:
             raise OpnavError(f"--scen needs a map world file ({', '.join(MAP_SUFFIXES)}), got {world_file}")
         tasks = [Task(i, s, g) for i, (s, g) in enumerate(scen_tasks(scen, grid)[:limit])]
+        if not tasks:  # a truncated .scen (found by tests/test_fuzz.py: `no task could be evaluated ()`)
+            raise WorldError(f"{scen}: no tasks (a .scen file lists one task per line after 'version 1')")
     elif start is not None and goal is not None:
         tasks = [Task(0, grid.to_arena(start), grid.to_arena(goal)) if grid else Task(0, start, goal)]
     else:
@@ -126,7 +128,8 @@ def evaluate(
             skipped.append({"task": task.index, "reason": str(exc)})
     if not episodes:
         reasons = "; ".join(f"task {s['task']}: {s['reason']}" for s in skipped[:3])
-        raise OpnavError(f"no task could be evaluated ({reasons})")
+        where = f" from {scen}" if scen is not None else ""
+        raise OpnavError(f"no task could be evaluated{where} ({reasons})")
     return {
         "world_file": str(world_file),
         "scen": scen,
