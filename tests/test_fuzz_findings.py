@@ -249,3 +249,11 @@ def test_eval_on_a_scen_without_tasks_names_it(tmp_path):
     r = invoke("eval", "--learner", "apf", "--world-file", str(tmp_path / "tiny.map"), "--scen", str(scen),
                "-o", "world.map_resolution=1", "--out", str(tmp_path / "e.json"))  # fmt: skip
     one_line(r, 2, f"{scen}: no tasks")
+
+
+def test_a_table_missing_its_name_names_the_config_file(tmp_path):
+    """Found: a config file truncated after `[world]` gave `world.name: field required`."""
+    config = tmp_path / "c.toml"
+    config.write_text("seed = 3\n[world]\n")
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"))
+    one_line(r, 2, f"config file {config}: world.name: field required")

@@ -305,7 +305,10 @@ def blame_file(message: str, source: str | Path | None, file_data: Any, data: di
     if source is None or not isinstance(file_data, dict) or message.startswith("config file "):
         return message
     for part in message.split("; "):  # pydantic's errors, joined: any key of the file's
-        path = part.split(": ", 1)[0].split(".")
+        key, _, what = part.partition(": ")
+        path = key.split(".")
+        if what.startswith("field required") and len(path) > 1:
+            path = path[:-1]  # `[world]` without its `name`: the table is the file's
         value = _at(file_data, path)
         composed = _at(data, path)
         same = composed is value or composed == value or repr(composed) == repr(value)  # repr: NaN != NaN
