@@ -257,3 +257,21 @@ def test_a_table_missing_its_name_names_the_config_file(tmp_path):
     config.write_text("seed = 3\n[world]\n")
     r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"))
     one_line(r, 2, f"config file {config}: world.name: field required")
+
+
+def test_a_wrong_typed_field_in_episodes_jsonl_is_named_by_report(tmp_path, box_world):
+    """Found: `"entropy": "x"` in a run's episodes.jsonl gave ValueError from `opnav report`."""
+    out = tmp_path / "runs"
+    r = invoke(
+        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "2",
+        "--out", str(out), "--name", "r", "-q",
+    )  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    episodes = out / "r" / "episodes.jsonl"
+    lines = episodes.read_text().splitlines()
+    for key, bad in (("steps", '"x"'), ("reached", "1"), ("phase", "[]")):
+        fixed = list(lines)
+        fixed[0] = __import__("re").sub(rf'"{key}": [^,}}]+', f'"{key}": {bad}', fixed[0])
+        episodes.write_text("\n".join(fixed) + "\n")
+        r = invoke("report", str(out / "r"), "--out", str(tmp_path / "rep"), "--no-animation")
+        one_line(r, 1, f"{episodes}:1: damaged: '{key}' must be")

@@ -277,6 +277,26 @@ def read_summary(run_dir: Path) -> dict[str, Any] | None:
         return None
 
 
+#: the typed fields of an episode record (a plugin's extras are not checked): found by
+#: tests/test_fuzz.py, `"entropy": "x"` gave ValueError from `opnav report`.
+_EPISODE_NUMBERS = frozenset(
+    "episode steps collisions path_length return wall_s entropy entropy_visited active_states states_at_max "
+    "states_visited max_dq smoothness epsilon".split()
+)
+_EPISODE_FLAGS = frozenset({"reached", "stuck"})
+
+
+def _episode_problem(record: dict[str, Any]) -> str | None:
+    for key, value in record.items():
+        if key in _EPISODE_NUMBERS and not _number(value):
+            return f"'{key}' must be a number (got {json.dumps(value)[:40]})"
+        if key in _EPISODE_FLAGS and not isinstance(value, bool):
+            return f"'{key}' must be true or false (got {json.dumps(value)[:40]})"
+        if key == "phase" and not isinstance(value, str):
+            return f"'phase' must be a string (got {json.dumps(value)[:40]})"
+    return None
+
+
 def read_episodes(path: Path) -> list[dict[str, Any]]:
     """`episodes.jsonl`: one JSON object per line; a damaged line names the file and the line."""
     path = Path(path)
@@ -286,6 +306,9 @@ def read_episodes(path: Path) -> list[dict[str, Any]]:
             record = parse_json(line, Path(f"{path}:{number}"))
             if not isinstance(record, dict):
                 raise DamagedFileError(f"{path}:{number}: damaged: expected a JSON object per line")
+            problem = _episode_problem(record)
+            if problem:
+                raise DamagedFileError(f"{path}:{number}: damaged: {problem}")
             episodes.append(record)
     return episodes
 
