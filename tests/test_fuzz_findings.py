@@ -215,3 +215,63 @@ def test_a_huge_integer_in_a_ros_map_yaml_is_one_line(tmp_path):
         r = invoke("eval", "--learner", "apf", "--world-file", str(yaml), "--start", "0.5,0.5", "--goal", "1,1",
                    "--out", str(tmp_path / "e.json"))  # fmt: skip
         one_line(r, 2, str(yaml), "must be a finite number (got 9999")
+
+
+def test_a_nan_seed_in_a_runs_config_names_it_in_eval(tmp_path, box_world):
+    """Found: `seed = nan` in a run's config.toml gave `error: seed: ...` from eval: the file
+    is read twice and NaN != NaN, so the value did not look like the file's."""
+    out = tmp_path / "runs"
+    r = invoke(
+        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "1",
+        "--out", str(out), "--name", "r", "-q",
+    )  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    config = out / "r" / "config.toml"
+    config.write_text("seed = nan\n" + "\n".join(config.read_text().splitlines()[1:]) + "\n")
+    r = invoke("eval", str(out / "r"), "--world-file", str(box_world), "--out", str(tmp_path / "e.json"))
+    one_line(r, 2, f"config file {config}: seed: input should be a finite number")
+
+
+def test_several_errors_from_a_config_file_name_it(tmp_path):
+    """Found: `[world] nameJ= "arena"` gave `world.name: field required; world.nameJ: unknown
+    key; ...`: the first key is not in the file, the others are."""
+    config = tmp_path / "c.toml"
+    config.write_text('[world]\nnameJ = "arena"\nmaF_steps = 30\n')
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"))
+    one_line(r, 2, f"config file {config}: world.name: field required; world.nameJ: unknown key")
+
+
+def test_eval_on_a_scen_without_tasks_names_it(tmp_path):
+    """Found: a .scen truncated to its version line gave `no task could be evaluated ()`."""
+    (tmp_path / "tiny.map").write_text(TINY_MAP)
+    scen = tmp_path / "t.scen"
+    scen.write_text("version 1\n")
+    r = invoke("eval", "--learner", "apf", "--world-file", str(tmp_path / "tiny.map"), "--scen", str(scen),
+               "-o", "world.map_resolution=1", "--out", str(tmp_path / "e.json"))  # fmt: skip
+    one_line(r, 2, f"{scen}: no tasks")
+
+
+def test_a_table_missing_its_name_names_the_config_file(tmp_path):
+    """Found: a config file truncated after `[world]` gave `world.name: field required`."""
+    config = tmp_path / "c.toml"
+    config.write_text("seed = 3\n[world]\n")
+    r = invoke("run", "-c", str(config), "--out", str(tmp_path / "o"))
+    one_line(r, 2, f"config file {config}: world.name: field required")
+
+
+def test_a_wrong_typed_field_in_episodes_jsonl_is_named_by_report(tmp_path, box_world):
+    """Found: `"entropy": "x"` in a run's episodes.jsonl gave ValueError from `opnav report`."""
+    out = tmp_path / "runs"
+    r = invoke(
+        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "2",
+        "--out", str(out), "--name", "r", "-q",
+    )  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    episodes = out / "r" / "episodes.jsonl"
+    lines = episodes.read_text().splitlines()
+    for key, bad in (("steps", '"x"'), ("reached", "1"), ("phase", "[]")):
+        fixed = list(lines)
+        fixed[0] = __import__("re").sub(rf'"{key}": [^,}}]+', f'"{key}": {bad}', fixed[0])
+        episodes.write_text("\n".join(fixed) + "\n")
+        r = invoke("report", str(out / "r"), "--out", str(tmp_path / "rep"), "--no-animation")
+        one_line(r, 1, f"{episodes}:1: damaged: '{key}' must be")
