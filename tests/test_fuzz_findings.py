@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import pytest
 from click.testing import CliRunner
 
 from opnav.cli import cli
@@ -275,3 +276,14 @@ def test_a_wrong_typed_field_in_episodes_jsonl_is_named_by_report(tmp_path, box_
         episodes.write_text("\n".join(fixed) + "\n")
         r = invoke("report", str(out / "r"), "--out", str(tmp_path / "rep"), "--no-animation")
         one_line(r, 1, f"{episodes}:1: damaged: '{key}' must be")
+
+
+def test_a_nan_in_a_runs_config_toml_is_a_damaged_file(tmp_path) -> None:
+    """Fuzz finding: `report` on a run whose config.toml holds `beta3 = nan` raised ValueError."""
+    from opnav.core.errors import DamagedFileError
+    from opnav.core.records import read_toml
+
+    path = tmp_path / "config.toml"
+    path.write_text('seed = 3\n[evaluator]\nname = "paper"\nbeta3 = nan\nturns = [1.0, inf]\n')
+    with pytest.raises(DamagedFileError, match=r"config.toml: damaged: evaluator.beta3 is not a finite number"):
+        read_toml(path)

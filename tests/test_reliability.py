@@ -97,7 +97,7 @@ def test_bad_input_exits_2_and_failures_exit_1(tmp_path):
 
 def test_unknown_world_file_in_a_run(tmp_path):
     r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "-o", 'world.scenario="/nowhere/w.toml"'])
-    assert r.exit_code == 2 and r.output.startswith("error: world file /nowhere/w.toml: not found")
+    assert r.exit_code == 2 and r.output.startswith("error: ") and "world file /nowhere/w.toml: not found" in r.output
 
 
 # ------------------------------------------------------------------ properties

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import platform
 import re
@@ -333,9 +334,26 @@ def read_toml(path: Path) -> tuple[str, dict[str, Any]]:
     path = Path(path)
     text = read_text(path)
     try:
-        return text, tomllib.loads(text)
+        table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise DamagedFileError(f"{path}: damaged: invalid TOML ({_first(exc)})") from None
+    where = _non_finite(table)
+    if where is not None:  # every config refuses NaN and inf, so opnav never writes one
+        raise DamagedFileError(f"{path}: damaged: {where} is not a finite number")
+    return text, table
+
+
+def _non_finite(node: Any, where: str = "") -> str | None:
+    """The dotted key of the first NaN or infinity in a TOML table, or None."""
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for key, value in items:
+        here = f"{where}.{key}" if where and isinstance(key, str) else (f"{where}[{key}]" if where else str(key))
+        if isinstance(value, float) and not math.isfinite(value):
+            return here
+        found = _non_finite(value, here)
+        if found is not None:
+            return found
+    return None
 
 
 def run_problem(run_dir: Path) -> str | None:
