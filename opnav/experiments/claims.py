@@ -145,7 +145,9 @@ def deploy_elsewhere(
         comp.world.close()
 
 
-class _Collect:
+class Collect:
+    """A backend's listener that keeps every result; a failed run stops the measurement."""
+
     def __init__(self, progress: Callable[[], None]) -> None:
         self.results: dict[str, Finished] = {}
         self.progress = progress
@@ -171,7 +173,7 @@ def measure(
     """Train every cell of every configuration over `seeds` (through `backend`), then deploy
     the transfer and random-policy episodes in this process."""
     todo = [t for name, data in configurations.items() for t in tasks(name, data, registry, seeds)]
-    collect = _Collect(progress)
+    collect = Collect(progress)
     backend.run(todo, collect)
     out: dict[str, Measured] = {}
     for name, data in configurations.items():

@@ -30,7 +30,6 @@ import numpy as np
 
 from opnav.core import config as cfg
 from opnav.core import records
-from opnav.core.errors import OpnavError
 from opnav.core.interfaces import BuildContext, World
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
@@ -72,24 +71,6 @@ def tasks(registry: Registry, seeds: Sequence[int], episodes: int) -> list[Task]
                 resolved = cfg.resolve(_data(variant, world, seed, episodes), registry)
                 out.append(Task(f"{variant}|{world}|{seed}", resolved.to_dict()))
     return out
-
-
-class _Collect:
-    """The backend's listener: keeps every result; a failed run stops the reproduction."""
-
-    def __init__(self, progress) -> None:
-        self.results: dict[str, Finished] = {}
-        self.progress = progress
-
-    def done(self, task: Task, result: Finished) -> None:
-        self.results[task.id] = result
-        self.progress()
-
-    def failed(self, task: Task, message: str) -> None:
-        raise OpnavError(f"reproduce: run {task.id} failed: {message}")
-
-    def retry(self, task: Task, message: str) -> None:
-        pass
 
 
 def evaluate_policy(registry: Registry, variant: str, world: str, seed: int, checkpoint: dict) -> dict[str, Any]:
@@ -134,7 +115,7 @@ def reproduce(
     own rounds (for quick checks; the document's figures use their own)."""
     t0 = time.perf_counter()
     todo = tasks(registry, seeds, episodes)
-    collect = _Collect(progress)
+    collect = against.Collect(progress)
     backend.run(todo, collect)
     trained = {}
     for key, result in collect.results.items():
