@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from opnav.core import records
-from opnav.core.config import SLOTS, Resolved
+from opnav.core.config import SLOTS, ProcedureConfig, Resolved
 from opnav.core.errors import OpnavError, WorldError
 from opnav.core.interfaces import (
     CONTEXTS,
@@ -197,6 +197,14 @@ def run_episode(
     return Episode(stats, trajectory)
 
 
+def deployed_episode(comp: Components, procedure: ProcedureConfig, index: int = 1) -> Episode:
+    """One episode of the deployed policy (`comp.evaluation_selector`) without learning,
+    ended as stuck by the procedure's watch: what follows training, and what `opnav eval`
+    and the reproduction run on other worlds."""
+    watch = {"stuck_window": procedure.stuck_window, "stuck_radius": procedure.stuck_radius}
+    return run_episode(comp, index, learn=False, selector=comp.evaluation_selector, **watch)
+
+
 def policy_of(learner: LearningCore, selector: ActionSelector) -> Policy:
     """The current action probabilities of many states at once, for the tendency cell."""
 
@@ -314,9 +322,7 @@ def train(
             if proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon:
                 break
         if proc.evaluate or not rounds:
-            finished(
-                run_episode(comp, len(episodes) + 1, learn=False, selector=comp.evaluation_selector, **watch), "eval"
-            )
+            finished(deployed_episode(comp, proc, len(episodes) + 1), "eval")
         complete = True
         raised = False
     finally:

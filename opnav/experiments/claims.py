@@ -27,7 +27,7 @@ from opnav.core import config as cfg
 from opnav.core.errors import OpnavError
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
-from opnav.core.runner import build, optimal_length, run_episode
+from opnav.core.runner import build, deployed_episode, optimal_length
 from opnav.experiments.sweep.aggregate import wilson
 from opnav.experiments.sweep.backends import Backend, Finished, Task
 
@@ -131,15 +131,7 @@ def deploy_elsewhere(
     try:
         if checkpoint is not None:
             comp.learner.load_state_dict(checkpoint)
-        proc = resolved.run.procedure
-        ep = run_episode(
-            comp,
-            1,
-            learn=False,
-            selector=comp.evaluation_selector,
-            stuck_window=proc.stuck_window,
-            stuck_radius=proc.stuck_radius,
-        )
+        ep = deployed_episode(comp, resolved.run.procedure)
         return episode_metrics(ep.stats, comp.world.max_steps, optimal_length(comp.world))
     finally:
         comp.world.close()

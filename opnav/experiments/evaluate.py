@@ -31,7 +31,7 @@ from opnav.core.errors import OpnavError, WorldError
 from opnav.core.interfaces import LearningCore
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
-from opnav.core.runner import build, optimal_length, run_episode
+from opnav.core.runner import build, deployed_episode, optimal_length
 from opnav.maps.occupancy import MAP_SUFFIXES, OccupancyGrid, read_map_file, scen_tasks
 
 #: world options that describe the old world, not the robot: dropped by the swap.
@@ -162,14 +162,7 @@ def _run_task(
         _load_policy(comp.learner, learner, checkpoint, run_dir)
         optimal = optimal_length(comp.world)
         proc = resolved.run.procedure
-        ep = run_episode(
-            comp,
-            task.index,
-            learn=False,
-            selector=comp.evaluation_selector,
-            stuck_window=proc.stuck_window,
-            stuck_radius=proc.stuck_radius,
-        )
+        ep = deployed_episode(comp, proc, task.index)
     finally:
         comp.world.close()
     w = comp.world

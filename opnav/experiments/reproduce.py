@@ -33,7 +33,7 @@ from opnav.core import records
 from opnav.core.interfaces import BuildContext, World
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
-from opnav.core.runner import build, optimal_length, run_episode, train
+from opnav.core.runner import build, deployed_episode, optimal_length, train
 from opnav.experiments import claims as against
 from opnav.experiments.sweep.aggregate import mean_ci, wilson
 from opnav.experiments.sweep.backends import Backend, Finished, Task
@@ -78,15 +78,7 @@ def evaluate_policy(registry: Registry, variant: str, world: str, seed: int, che
     resolved = cfg.resolve(_data(variant, world, seed, 1), registry)
     comp = build(resolved, registry)
     comp.learner.load_state_dict(checkpoint)
-    proc = resolved.run.procedure
-    ep = run_episode(
-        comp,
-        1,
-        learn=False,
-        selector=comp.evaluation_selector,
-        stuck_window=proc.stuck_window,
-        stuck_radius=proc.stuck_radius,
-    )
+    ep = deployed_episode(comp, resolved.run.procedure)
     metrics = episode_metrics(ep.stats, comp.world.max_steps, optimal_length(comp.world))
     return {**metrics, "trajectory": ep.trajectory}
 
