@@ -44,6 +44,7 @@ class World(ABC):
     goal: tuple[float, float]
     bounds: tuple[float, float, float, float]
     obstacles: tuple[Polygon, ...] = ()
+    source: str | None = None  # the world file it was read from, named in its error messages
 
     @property
     def n_actions(self) -> int:

@@ -233,8 +233,7 @@ def optimal_length(world: World) -> float:
     is trained."""
     length = world.optimal_length()
     if not math.isfinite(length):
-        source = getattr(world, "source", None)  # the arena's world file, when it has one
-        where = f" (world file {source})" if isinstance(source, str) else ""
+        where = f" (world file {world.source})" if world.source else ""
         raise WorldError(
             f"world: the goal {world.goal} cannot be reached from the start by a robot of radius "
             f"{world.robot_radius} m: no collision-free path exists{where}"
