@@ -16,6 +16,15 @@ def invoke(*args: str):
     return CliRunner().invoke(cli, list(args), env={"OPNAV_LOAD_PLUGINS": ""})
 
 
+def tiny_run(tmp_path, world, episodes: int = 1):
+    """A finished run `r` of a few 10-step rounds on `world`, under tmp_path/runs (returned)."""
+    out = tmp_path / "runs"
+    args = ["-o", f"world.scenario={world}", "-o", "world.max_steps=10", "--episodes", str(episodes)]
+    r = invoke("run", *args, "--out", str(out), "--name", "r", "-q")
+    assert r.exit_code == 0, r.stderr
+    return out
+
+
 def one_line(result, code: int, *needles: str) -> str:
     assert result.exit_code == code, (result.output, result.stderr)
     lines = result.stderr.strip().splitlines()
@@ -127,12 +136,7 @@ def test_a_map_header_with_a_huge_width_is_one_line(tmp_path):
 def test_a_bad_value_in_a_runs_config_names_it_in_eval(tmp_path, box_world):
     """Found: a run's config.toml with `max_range = 0` gave `error: sensor.max_range: ...`
     from `opnav eval`, without naming the file."""
-    out = tmp_path / "runs"
-    r = invoke(
-        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "1",
-        "--out", str(out), "--name", "r", "-q",
-    )  # fmt: skip
-    assert r.exit_code == 0, r.stderr
+    out = tiny_run(tmp_path, box_world, episodes=1)
     config = out / "r" / "config.toml"
     config.write_text(config.read_text().replace("max_range = 5.0", "max_range = 0"))
     before = config.read_bytes()
@@ -221,12 +225,7 @@ def test_a_huge_integer_in_a_ros_map_yaml_is_one_line(tmp_path):
 def test_a_nan_seed_in_a_runs_config_names_it_in_eval(tmp_path, box_world):
     """Found: `seed = nan` in a run's config.toml gave `error: seed: ...` from eval: the file
     is read twice and NaN != NaN, so the value did not look like the file's."""
-    out = tmp_path / "runs"
-    r = invoke(
-        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "1",
-        "--out", str(out), "--name", "r", "-q",
-    )  # fmt: skip
-    assert r.exit_code == 0, r.stderr
+    out = tiny_run(tmp_path, box_world, episodes=1)
     config = out / "r" / "config.toml"
     config.write_text("seed = nan\n" + "\n".join(config.read_text().splitlines()[1:]) + "\n")
     r = invoke("eval", str(out / "r"), "--world-file", str(box_world), "--out", str(tmp_path / "e.json"))
@@ -262,12 +261,7 @@ def test_a_table_missing_its_name_names_the_config_file(tmp_path):
 
 def test_a_wrong_typed_field_in_episodes_jsonl_is_named_by_report(tmp_path, box_world):
     """Found: `"entropy": "x"` in a run's episodes.jsonl gave ValueError from `opnav report`."""
-    out = tmp_path / "runs"
-    r = invoke(
-        "run", "-o", f"world.scenario={box_world}", "-o", "world.max_steps=10", "--episodes", "2",
-        "--out", str(out), "--name", "r", "-q",
-    )  # fmt: skip
-    assert r.exit_code == 0, r.stderr
+    out = tiny_run(tmp_path, box_world, episodes=2)
     episodes = out / "r" / "episodes.jsonl"
     lines = episodes.read_text().splitlines()
     for key, bad in (("steps", '"x"'), ("reached", "1"), ("phase", "[]")):
