@@ -19,20 +19,30 @@ from opnav.core.hookspecs import hookimpl
 @click.argument("run_dir", required=False, type=click.Path(file_okay=False, exists=True))
 @click.option(
     "--world-file",
+    "world_files",
     required=True,
+    multiple=True,
     metavar="WORLD",
-    help="Map (.yaml/.yml ROS, .map MovingAI), polygon .toml or shipped scenario name.",
+    help=(
+        "Map (.yaml/.yml ROS, .map MovingAI), polygon .toml or shipped scenario name; repeat it, or give a quoted "
+        "glob ('maps/*.map'), for a suite."
+    ),
 )
 @click.option("--start", type=Pair(float), metavar="X,Y", help="Start in metres, map frame (with --goal).")
 @click.option("--goal", type=Pair(float), metavar="X,Y", help="Goal in metres, map frame (with --start).")
 @click.option(
     "--scen",
-    "scen_file",
+    "scen_files",
+    multiple=True,
     type=click.Path(dir_okay=False, exists=True),
-    help="MovingAI .scen file: one episode per task.",
+    help="MovingAI .scen file of a map (default: MAP.scen or the one MAP-*.scen beside it); repeatable.",
 )
 @click.option(
-    "--limit", type=click.IntRange(min=1), default=10, show_default=True, help="Run the first N tasks of --scen."
+    "--limit",
+    type=click.IntRange(min=1),
+    default=10,
+    show_default=True,
+    help="Tasks per .scen, spread evenly over its buckets.",
 )
 @click.option("--learner", default=None, metavar="NAME", help="A controller to evaluate without a run (e.g. apf).")
 @click.option(
@@ -45,15 +55,18 @@ from opnav.core.hookspecs import hookimpl
     "out_file",
     type=click.Path(dir_okay=False),
     default=None,
-    help="JSON results (default: RUN_DIR/eval-WORLD.json, else runs/eval/eval-WORLD.json).",
+    help=(
+        "JSON results (default: RUN_DIR/eval-WORLD.json, else runs/eval/eval-WORLD.json; eval-suite.json for "
+        "several worlds)."
+    ),
 )
 @json_option
 def eval_cmd(
     run_dir: str | None,
-    world_file: str,
+    world_files: tuple[str, ...],
     start: tuple[float, float] | None,
     goal: tuple[float, float] | None,
-    scen_file: str | None,
+    scen_files: tuple[str, ...],
     limit: int,
     learner: str | None,
     config_file: str | None,
@@ -62,12 +75,14 @@ def eval_cmd(
     out_file: str | None,
     as_json: bool,
 ) -> None:
-    """Evaluate a trained RUN_DIR, or a controller (--learner), on WORLD.
+    """Evaluate a trained RUN_DIR, or a controller (--learner), on each WORLD.
 
-    Tasks come from --scen (the first --limit tasks), from --start and --goal, or from the
-    world file itself. Prints one row per episode (success, collisions, path length, the
-    oracle's optimal length, SPL) and their means, and writes them as JSON. Exit status 1
-    when no task could be evaluated.
+    Tasks come from each map's .scen (--limit of them), from --start and --goal, or from the
+    world file itself. One world: one row per episode (success, collisions, path length, the
+    oracle's optimal length, SPL) and their means. Several worlds (a suite): one row per
+    world and an overall row (success k/n with its 95% interval, SPL, collisions, path /
+    optimal, tasks unsolvable for this robot). The results are written as JSON, after each
+    world of a suite. Exit status 1 when no task could be evaluated.
     """
     if run_dir is None and learner is None:
         raise click.UsageError("give RUN_DIR (a trained run) or --learner NAME (a controller such as apf)")
@@ -75,7 +90,7 @@ def eval_cmd(
         raise click.UsageError("RUN_DIR brings its own learner and config: drop --learner and --config")
     if (start is None) != (goal is None):
         raise click.UsageError("--start and --goal go together")
-    if scen_file is not None and start is not None:
+    if scen_files and start is not None:
         raise click.UsageError("--scen cannot be combined with --start/--goal")
 
     from opnav.core import records
@@ -83,7 +98,10 @@ def eval_cmd(
     from opnav.core.registry import get_registry
     from opnav.experiments import evaluate as ev
 
-    stem = Path(world_file).stem
+    suite = len(world_files) > 1 or any(ev.is_pattern(w) for w in world_files)
+    if suite and start is not None:
+        raise click.UsageError("--start and --goal are for one world: a suite takes each world's own tasks")
+    stem = "suite" if suite else Path(world_files[0]).stem
     target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path("runs") / "eval") / f"eval-{stem}.json"
     try:  # before evaluating: an unwritable --out is found in a moment, not after the episodes
         if out_file is None:  # the default folder; a given --out's folder must exist
@@ -91,32 +109,70 @@ def eval_cmd(
         records.check_writable(target)
     except OSError as exc:
         raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
+
+    def write(report: dict) -> None:
+        try:
+            records.write_json(target, report if suite else report["maps"][0])
+        except OSError as exc:
+            raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
+
     registry = get_registry()
-    from opnav.commands.terminal import make_console
+    from rich.progress import Progress
+
+    from opnav.commands.terminal import Heartbeat, make_console
     from opnav.core.errors import ConfigError
 
     console = make_console()
+    progress = make_console(stderr=as_json)  # stdout is the JSON's alone
     data = None
     try:
         data = ev.evaluation_config(
-            world_file, run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
+            run_dir=run_dir, learner=learner, config_file=config_file, overrides=overrides, seed=seed
         )
-        report = ev.evaluate(
-            data, world_file, registry, run_dir=run_dir, start=start, goal=goal, scen=scen_file, limit=limit
-        )
+        plans = ev.plan_suite(world_files, data, registry, scens=scen_files, start=start, goal=goal, limit=limit)
+        total = sum(len(p.tasks) for p in plans)
+        heartbeat = Heartbeat(progress, "eval tasks", total)
+        with Progress(transient=True, console=progress) as bar:
+            bar_task = bar.add_task("tasks", total=total)
+
+            def task_done() -> None:
+                bar.advance(bar_task)
+                heartbeat.tick()
+
+            def map_done(report: dict) -> None:  # a suite's finished worlds outlast a Ctrl-C
+                if suite:
+                    write(report)
+                    progress.print(_map_line(report, len(plans)))
+
+            report = ev.evaluate_suite(plans, registry, run_dir=run_dir, on_task=task_done, on_map=map_done)
     except ConfigError as exc:  # a bad value in the run's config.toml (or --config): name that file
         source = Path(run_dir) / "config.toml" if run_dir else (Path(config_file) if config_file else None)
         raise ConfigError(_blame(str(exc), source, data)) from None
+    shown = report if suite else report["maps"][0]
     if as_json:
-        click.echo(json.dumps(report, indent=1))
+        click.echo(json.dumps(shown, indent=1))
+    elif suite:
+        ev.print_suite(report, console)
     else:
-        ev.print_report(report, console)
-    try:
-        records.write_json(target, report)
-    except OSError as exc:
-        raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
+        ev.print_report(shown, console)
+    write(report)
     if not as_json:
         console.print(f"wrote {target}")
+    failure = ev.nothing_evaluated(report)
+    if failure is not None:
+        raise OpnavError(failure)
+
+
+def _map_line(report: dict, worlds: int) -> str:
+    """The progress line of the world a suite just finished."""
+    m = report["maps"][-1]
+    a = m["aggregate"]
+    unsolvable = f", {a['unsolvable']} unsolvable for this robot" if a["unsolvable"] else ""
+    spl = "-" if a["spl"] is None else format(a["spl"], ".3f")
+    name = Path(m["world_file"]).name
+    return (
+        f"world {len(report['maps'])}/{worlds} {name}: {a['successes']}/{a['evaluated']} reached{unsolvable}, SPL {spl}"
+    )
 
 
 def _blame(message: str, source: Path | None, data) -> str:

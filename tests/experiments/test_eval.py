@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 from opnav.cli import cli
 from opnav.maps.grid import OccupancyGrid
+from opnav.maps.movingai import read_scen
 from opnav.maps.ros import write_ros_map
 
 
@@ -148,13 +149,20 @@ def test_apf_on_movingai_scenarios(movingai: Path, invoke, tmp_path: Path) -> No
     )
     assert r.exit_code == 0, r.output
     report = json.loads((tmp_path / "s.json").read_text())
-    assert [e["task"] for e in report["episodes"]] == [0, 1, 2] and report["skipped"] == []
-    # Task 0: cells (11, 6) -> (7, 18) at 1 m per cell, their centres in the map frame.
-    assert report["episodes"][0]["start"] == [11.5, 25.5] and report["episodes"][0]["goal"] == [7.5, 13.5]
+    assert report["unsolvable"] == [] and report["aggregate"]["tasks"] == 3
+    # 3 tasks spread over the 461 tasks sorted by bucket (0: 15 of them, 1: 40, 2: 72, 3: 81,
+    # 4: 69, 5: 66, 6: 52, ...): sorted positions 76, 230 and 384, in buckets 2, 4 and 6.
+    assert [e["bucket"] for e in report["episodes"]] == [2, 4, 6]
+    first = report["episodes"][0]
+    task = read_scen(movingai / "random-32-32-10-random-1.scen")[first["task"]]
+    (col, row), (gcol, grow) = task.start, task.goal
+    # Cell centres in the map frame at 1 m per cell; row 0 is the top of the 32-row map.
+    assert first["start"] == [col + 0.5, 31.5 - row] and first["goal"] == [gcol + 0.5, 31.5 - grow]
+    assert first["scen_optimal_length"] == pytest.approx(task.optimal_length)
     assert all(0.0 <= e["spl"] <= 1.0 for e in report["episodes"])
 
 
-def test_scenario_tasks_the_robot_cannot_use_are_skipped(movingai: Path, invoke, tmp_path: Path) -> None:
+def test_scenario_tasks_the_robot_cannot_use_are_unsolvable(movingai: Path, invoke, tmp_path: Path) -> None:
     # At 0.4 m per cell the robot (0.5 m across) fits nowhere in a two-cell maze corridor.
     r = invoke(
         "eval",
@@ -172,3 +180,6 @@ def test_scenario_tasks_the_robot_cannot_use_are_skipped(movingai: Path, invoke,
         "s.json",
     )
     assert r.exit_code == 1 and "no task could be evaluated" in r.output
+    assert "all 2 are unsolvable for this robot (radius 0.25 m)" in r.output
+    report = json.loads((tmp_path / "s.json").read_text())  # written all the same, saying why
+    assert report["episodes"] == [] and [u["task"] for u in report["unsolvable"]] == [58, 162]
