@@ -118,9 +118,13 @@ def evaluation_config(
 
 
 def with_world(data: dict[str, Any], world_file: str) -> dict[str, Any]:
-    """`data` (an `evaluation_config`) on the world file `world_file`."""
+    """`data` (an `evaluation_config`) on the world file `world_file`. `world.map_resolution`
+    is kept for a MovingAI `.map` only: a ROS map and a polygon world carry their own scale,
+    so one option sets every MovingAI map of a mixed suite."""
     world = data.get("world")
     world = {"name": world} if isinstance(world, str) else dict(world or {})
+    if Path(world_file).suffix.lower() != ".map":
+        world.pop("map_resolution", None)
     return {**data, "world": {**world, "scenario": str(world_file)}}
 
 
