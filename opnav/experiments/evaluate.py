@@ -43,6 +43,7 @@ from opnav.core.runner import build, deployed_episode, optimal_length
 from opnav.experiments.sweep.aggregate import wilson
 from opnav.maps.grid import OccupancyGrid
 from opnav.maps.load import load_scenario
+from opnav.maps.movingai import Scenario as MovingAITask
 from opnav.maps.movingai import read_scen
 from opnav.maps.occupancy import MAP_SUFFIXES, read_map_file, scen_tasks
 
@@ -175,10 +176,7 @@ def pair_scens(worlds: Sequence[str], scens: Sequence[str]) -> dict[str, str]:
         paired[worlds[0]] = scens[0]
     else:
         for scen in scens:
-            rows = read_scen(scen)
-            if not rows:
-                raise WorldError(f"{scen}: no tasks (a .scen file lists one task per line after 'version 1')")
-            name = Path(rows[0].map_name.replace("\\", "/")).name
+            name = Path(_scen_rows(scen)[0].map_name.replace("\\", "/")).name
             matches = [w for w in worlds if Path(w).name == name]
             if not matches:
                 raise ConfigError(f"--scen {scen}: its tasks are for '{name}', which no --world-file names")
@@ -190,6 +188,15 @@ def pair_scens(worlds: Sequence[str], scens: Sequence[str]) -> dict[str, str]:
         if world not in paired and (found := scen_beside(world)) is not None:
             paired[world] = found
     return paired
+
+
+def _scen_rows(scen: str) -> list[MovingAITask]:
+    """The tasks of a `.scen` file; one without any is a `WorldError` (a truncated file, found
+    by tests/test_fuzz.py as `no task could be evaluated ()`)."""
+    rows = read_scen(scen)
+    if not rows:
+        raise WorldError(f"{scen}: no tasks (a .scen file lists one task per line after 'version 1')")
+    return rows
 
 
 def spread_tasks(buckets: Sequence[int], limit: int | None) -> list[int]:
@@ -232,10 +239,8 @@ def plan_map(
     if scen is not None:
         if grid is None:
             raise OpnavError(f"--scen needs a map world file ({', '.join(MAP_SUFFIXES)}), got {world_file}")
+        rows = _scen_rows(scen)
         points = scen_tasks(scen, grid, world_file)
-        if not points:  # a truncated .scen (found by tests/test_fuzz.py: `no task could be evaluated ()`)
-            raise WorldError(f"{scen}: no tasks (a .scen file lists one task per line after 'version 1')")
-        rows = read_scen(scen)
         tasks = tuple(
             Task(i, *points[i], bucket=rows[i].bucket, scen_optimal=rows[i].optimal_length * grid.resolution)
             for i in spread_tasks([r.bucket for r in rows], limit)
