@@ -272,6 +272,16 @@ def plan_suite(
     anything runs: a missing or damaged map or `.scen` is an error naming it before the
     first episode."""
     worlds = world_files(values)
+    world = data.get("world")
+    if (
+        isinstance(world, dict)
+        and "map_resolution" in world
+        and not any(Path(w).suffix.lower() == ".map" for w in worlds)
+    ):
+        raise ConfigError(
+            "world.map_resolution: it scales MovingAI .map worlds and this evaluation has none; "
+            "drop it (ROS maps and polygon worlds carry their own scale)"
+        )
     paired = {} if start is not None else pair_scens(worlds, scens)
     return [
         plan_map(w, with_world(data, w), registry, scen=paired.get(w), start=start, goal=goal, limit=limit)

@@ -169,3 +169,23 @@ def test_ctrl_c_keeps_the_finished_worlds(movingai: Path, tmp_path: Path, monkey
     report = json.loads(out.read_text())
     assert not report["complete"] and [Path(m["world_file"]).name for m in report["maps"]] == ["maze-32-32-2.map"]
     assert report["overall"]["tasks"] == 1
+
+
+def test_map_resolution_without_a_movingai_map_is_refused(tmp_path):
+    result = CliRunner().invoke(
+        cli,
+        [
+            "eval",
+            "--learner",
+            "apf",
+            "--world-file",
+            "paper",
+            "-o",
+            "world.map_resolution=0.5",
+            "--out",
+            str(tmp_path / "e.json"),
+        ],
+    )
+    assert result.exit_code == 2
+    assert "world.map_resolution" in result.output and "has none" in result.output
+    assert not (tmp_path / "e.json").exists()
