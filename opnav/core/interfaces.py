@@ -9,7 +9,8 @@ Data flow of one step (Sec. III-F, Steps 2-7)::
     Evaluator(Percept before, Percept after) --V--> LearningCore.update
 
 Every component is built by its spec's factory as ``factory(config, context)``; see
-`opnav.core.specs`.
+`opnav.core.specs`. Each interface may also have a batched form, ``batched(members)``, that
+runs many robots at once (`opnav.core.batched`).
 """
 
 from __future__ import annotations
@@ -20,13 +21,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from opnav.core.batched import Batchable
 from opnav.core.errors import ConfigError
 from opnav.core.types import Percept, Polygon, Pose, StepResult, Transition
 
 Policy = Callable[[Sequence[int], Sequence["Percept | None"]], np.ndarray]
 
 
-class World(ABC):
+class World(Batchable, ABC):
     """An arena with static obstacles, a robot, a start and a goal.
 
     `reset()` puts the robot at the start; `step(a)` turns by `actions[a]` radians and moves
@@ -80,7 +82,7 @@ class RayCasting(ABC):
         """Distance from (x, y) to the first obstacle along each absolute angle, capped at `max_range`."""
 
 
-class SensingModel(ABC):
+class SensingModel(Batchable, ABC):
     """Turns the world around the robot into a `Percept` (Sec. III-A, Fig. 3).
 
     `angles` are the beams' directions relative to the heading (radians, positive = left),
@@ -96,7 +98,7 @@ class SensingModel(ABC):
         """Read the sensors at the world's current pose."""
 
 
-class StateEditor(ABC):
+class StateEditor(Batchable, ABC):
     """Maps a percept to one of `n_states` discrete states (Sec. III-A, Table I)."""
 
     n_states: int
@@ -124,7 +126,7 @@ class TendencyReport:
     deleted: tuple[int, ...] = ()
 
 
-class TendencyCell(ABC):
+class TendencyCell(Batchable, ABC):
     """Weighs how settled each state's choice of action is (Sec. III-C, eq. 1)."""
 
     def begin_round(self) -> None:
@@ -140,7 +142,7 @@ class TendencyCell(ABC):
         of each state (one row per state; the percept last seen in it, or None)."""
 
 
-class Evaluator(ABC):
+class Evaluator(Batchable, ABC):
     """The evaluation signal V of one action, from the percepts before and after (eq. 2-6)."""
 
     @abstractmethod
@@ -148,7 +150,7 @@ class Evaluator(ABC):
         """V for the transition `before` -> `after`."""
 
 
-class ActionSelector(ABC):
+class ActionSelector(Batchable, ABC):
     """Chooses an action index from action values (Sec. III-E)."""
 
     greedy_limit: bool = False
@@ -182,7 +184,7 @@ class ActionSelector(ABC):
         raise ConfigError(f"procedure.deploy = 'final': the selector {type(self).__name__} has no final policy")
 
 
-class LearningCore(ABC):
+class LearningCore(Batchable, ABC):
     """Action values for a state, and their update from a transition (Sec. III-D)."""
 
     trainable: bool = True

@@ -13,7 +13,8 @@ is taken between measurements interleaved in the same run.
   (`Arena.cast_rays_pymunk`) and a plain numpy Q update;
 - CartPole: a Gymnasium CartPole-v1 step, when gymnasium is installed;
 - IR-SIM: 457-850 us per step, quoted, not measured;
-- batched: `opnav.experiments.batch.run_batched` on 64 seeds of the paper config, robot-steps per CPU s;
+- batched: `opnav.core.lockstep.train_lockstep` on 1, 4, 8, 64 and 256 seeds of the paper config,
+  robot-steps per CPU s, against the same seeds one by one;
 - sweep: N short paper runs one after the other, then on a 2-process pool (wall time);
 - start-up: `opnav --help`, median of 5 subprocesses;
 - paper run: a 20-round paper run by the CLI in a subprocess with OPNAV_LOAD_PLUGINS='',
@@ -272,17 +273,33 @@ def pipeline_and_references(registry: Registry, rounds: int, max_steps: int) -> 
 # ---------------------------------------------------------------- batched, sweep
 
 
-def batched(registry: Registry, seeds: int, rounds: int, max_steps: int) -> dict[str, float]:
-    """Robot-steps per CPU second of `run_batched` over `seeds` seeds, build included."""
-    from opnav.experiments.batch import run_batched
+#: Robot counts of the lockstep figures.
+LOCKSTEP_ROBOTS = (1, 4, 8, 64, 256)
+
+
+def batched(registry: Registry, robots: tuple[int, ...], rounds: int, max_steps: int) -> dict[str, Any]:
+    """Robot-steps per CPU second of `train_lockstep` at each robot count (seeds 0..n-1, build
+    included), and of the first four seeds one by one (`train`), interleaved, medians of 3."""
+    from opnav.core.lockstep import train_lockstep
 
     resolved = paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}",))
-    run_batched(paper_config(registry, 1, overrides=("world.max_steps=5",)), registry, [0, 1])  # warm-up
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    outcomes = run_batched(resolved, registry, list(range(seeds)))
-    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    steps = sum(e.steps for o in outcomes for e in o.episodes)
-    return {"robot_steps": steps, "cpu_s": cpu, "wall_s": wall, "per_cpu_s": steps / cpu, "per_wall_s": steps / wall}
+    train_lockstep(paper_config(registry, 1, overrides=("world.max_steps=5",)), registry, [0, 1])  # warm-up
+
+    def lockstep(n: int) -> int:
+        return sum(e.steps for o in train_lockstep(resolved, registry, list(range(n))) for e in o.episodes)
+
+    def one_by_one() -> int:
+        over = (f"world.max_steps={max_steps}",)
+        runs = (train(paper_config(registry, rounds, seed, over), registry) for seed in range(4))
+        return sum(e.steps for o in runs for e in o.episodes)
+
+    per_s: dict[int, list[float]] = {n: [] for n in robots}
+    alone: list[float] = []
+    for _ in range(3):
+        alone.append(1e6 / cpu_us(one_by_one))
+        for n in robots:
+            per_s[n].append(1e6 / cpu_us(lambda n=n: lockstep(n)))
+    return {"one_by_one_per_cpu_s": statistics.median(alone), **{n: statistics.median(v) for n, v in per_s.items()}}
 
 
 _WORKER_REGISTRY: Registry | None = None
@@ -409,7 +426,7 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     }
     raw["pipeline"] = pipe = pipeline_and_references(registry, rounds, max_steps)
     raw["modules_us"] = modules = module_costs(registry, max_steps, 3 if quick else 5)
-    raw["batched"] = batch = batched(registry, 64, 1 if quick else 2, 300 if quick else 1000)
+    raw["batched"] = batch = batched(registry, LOCKSTEP_ROBOTS, 1 if quick else 2, 300 if quick else 1000)
     raw["sweep"] = sw = sweep(4, 2 if quick else 3, max_steps, 1 if quick else 3)
     raw["startup_s"] = start = startup()
     raw["paper_run"] = run = paper_run(20)
@@ -446,17 +463,15 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     figures += [Figure(f"module:{k}", f"  {k}", v, "us (CPU)") for k, v in modules.items()]
     # What the modules cost more when interleaved (caches, branch predictors), and the runner's bookkeeping.
     figures.append(Figure("module:rest", "  rest: pipeline - the modules alone", us - total, "us (CPU)"))
-    per_s = batch["per_cpu_s"]
+    alone = batch["one_by_one_per_cpu_s"]
+    figures.append(Figure("one_by_one_per_s", "seeds one by one, robot-steps per CPU s", alone, "robot-steps/s"))
+    for n in LOCKSTEP_ROBOTS:
+        target = {64: (">= 200,000 /core", batch[n] >= 200_000), 4: (">= 1x one-by-one", batch[n] >= alone)}
+        figures.append(
+            Figure(f"batched_per_s:{n}", f"lockstep, {n} seeds", batch[n], "robot-steps/s", *target.get(n, ()))
+        )
+        figures.append(Figure(f"batched_over_one_by_one:{n}", "  / one-by-one", batch[n] / alone, "x"))
     figures += [
-        Figure(
-            "batched_per_s",
-            "batched, 64 seeds, robot-steps per CPU s",
-            per_s,
-            "robot-steps/s",
-            ">= 150,000 /core",
-            per_s >= 150_000,
-        ),
-        Figure("batched_over_pipeline", "batched / one-by-one, per step", per_s * us / 1e6, "x"),
         Figure("sweep_speedup", "2-worker sweep speed-up (wall)", sw["speedup"], "x", ">= 1.8x", sw["speedup"] >= 1.8),
         Figure("startup_s", "`opnav --help` start-up (wall, median of 5)", start, "s", "<= 0.3 s", start <= 0.3),
         Figure(

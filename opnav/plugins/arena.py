@@ -12,6 +12,7 @@ Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`pape
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -19,11 +20,13 @@ import pymunk
 import pymunk.autogeometry
 from pydantic import Field
 
+from opnav.core.batched import BatchedRayCasting, BatchedWorld, Moves, Poses, exact
 from opnav.core.errors import WorldError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import BuildContext, RayCasting, World
 from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
+from opnav.geometry.clearance import clearance_many
 from opnav.geometry.paths import polygon_shortest_path
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.geometry.raycast import RayCaster, Segments
@@ -33,6 +36,11 @@ from opnav.maps.scenario import Scenario
 
 _OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
 _ROBOT_CATEGORY = 0b10
+
+#: Batched moves whose swept disc passes more than CLEARANCE (m) clear of touching an
+#: obstacle, or overlaps one by more than that, are decided by geometry; pymunk decides the
+#: rest. The two tests can disagree only where rounding decides (~1e-15 m on arenas of metres).
+CLEARANCE = 1e-7
 
 
 def _is_path(value: str) -> bool:
@@ -199,6 +207,26 @@ class Arena(World, RayCasting):
         reached = math.hypot(self.goal[0] - nx, self.goal[1] - ny) <= self.goal_radius
         return StepResult(self._pose, collided=False, reached=reached, moved=self.step_length)
 
+    @classmethod
+    def batched(cls, members: Sequence[Arena]) -> BatchedArena | None:
+        """One arena for many robots; None unless every member is this class with the
+        same geometry (the members of one configuration are: an arena draws nothing)."""
+        if cls is not Arena or len({m._geometry() for m in members}) != 1:
+            return None
+        return BatchedArena(members)
+
+    def _geometry(self) -> tuple:
+        return (
+            self.obstacles,
+            self.bounds,
+            self.start,
+            self.goal,
+            self.actions,
+            self.step_length,
+            self.robot_radius,
+            self.goal_radius,
+        )
+
     def optimal_length(self) -> float:
         """Shortest collision-free path of the robot disc from the start to the goal point.
 
@@ -226,6 +254,61 @@ class Arena(World, RayCasting):
             if hit is not None:
                 out[i] = hit.alpha * max_range
         return out
+
+
+class BatchedArena(BatchedWorld, BatchedRayCasting):
+    """`Arena.step` and `Arena.cast_rays` for many robots in one arena (Sec. III-B).
+
+    A collision is the arena's own decision: the swept disc's distance to the obstacle
+    segments (`opnav.geometry.clearance`) decides the moves that clear every obstacle, or
+    overlap one, by more than `CLEARANCE`, far above rounding, and the arena's pymunk query
+    decides the few in between (and every move without numba). The pose arithmetic is
+    `Arena.step`'s, elementwise, with `exact` for its `math` functions.
+    """
+
+    def __init__(self, members: Sequence[Arena]) -> None:
+        super().__init__(members)
+        self.arena = arena = members[0]
+        self.turns = np.asarray(arena.actions)
+        self.query = arena.space.segment_query_first
+
+    def reset(self, ids: np.ndarray) -> Poses:
+        start, n = self.arena.start, len(ids)
+        return Poses(np.full(n, start.x), np.full(n, start.y), np.full(n, start.heading))
+
+    def step(self, ids: np.ndarray, poses: Poses, actions: np.ndarray) -> Moves:
+        a = self.arena
+        x, y = poses.x, poses.y
+        heading = exact(math.remainder, poses.heading + self.turns[actions], math.tau)
+        nx = x + a.step_length * exact(math.cos, heading)
+        ny = y + a.step_length * exact(math.sin, heading)
+        collided = self._blocked(x, y, nx, ny)
+        nx = np.where(collided, x, nx)
+        ny = np.where(collided, y, ny)
+        gx, gy = a.goal
+        reached = ~collided & (exact(math.hypot, gx - nx, gy - ny) <= a.goal_radius)
+        moved = np.where(collided, 0.0, a.step_length)
+        return Moves(nx, ny, heading, collided, reached, moved)
+
+    def _blocked(self, x: np.ndarray, y: np.ndarray, nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
+        """`Arena.step`'s pymunk swept-disc query, asked only where the geometry is not clear."""
+        r = self.arena.robot_radius
+        clear = clearance_many(self.arena.caster.s, x, y, nx, ny, r, CLEARANCE)
+        if clear is None:
+            clear = np.zeros(len(x), dtype=np.int8)
+        blocked = clear < 0
+        ask = np.flatnonzero(clear == 0)
+        query = self.query
+        for k, x0, y0, x1, y1 in zip(
+            ask.tolist(), x[ask].tolist(), y[ask].tolist(), nx[ask].tolist(), ny[ask].tolist()
+        ):
+            blocked[k] = query((x0, y0), (x1, y1), r, _OBSTACLE) is not None
+        return blocked
+
+    def cast_rays_many(
+        self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, angles: np.ndarray, max_range: float
+    ) -> np.ndarray:
+        return self.arena.caster.cast_many(x, y, angles, max_range)
 
 
 def _is_convex(poly: Polygon) -> bool:

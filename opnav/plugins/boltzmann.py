@@ -13,11 +13,13 @@ for five actions that is several times faster than numpy, with the same numbers.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field
 
+from opnav.core.batched import BatchedSelector, Uniforms, exact
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, SelectorContext
 from opnav.core.specs import ComponentConfig, SelectorSpec
@@ -47,6 +49,30 @@ def draw(rng: np.random.Generator, weights: Sequence[float]) -> int:
         if u < acc:
             return i
     return len(weights) - 1
+
+
+if sys.version_info >= (3, 12):
+
+    def row_sums(rows: np.ndarray) -> np.ndarray:
+        """Python's `sum` of each row: the total `draw` divides by. Python 3.12 sums floats
+        with compensation, so its own `sum` is called."""
+        return np.fromiter(map(sum, rows.tolist()), dtype=float, count=len(rows))
+
+else:
+
+    def row_sums(rows: np.ndarray) -> np.ndarray:
+        """Python's `sum` of each row: the total `draw` divides by. Before 3.12, `sum` adds
+        left to right, as the running sum `cumsum` does."""
+        return np.cumsum(rows, axis=1)[:, -1]
+
+
+def draw_rows(u: np.ndarray, weights: np.ndarray, totals: np.ndarray) -> np.ndarray:
+    """`draw` for each row, given its uniform number `u` and its `row_sums` total: the first
+    index whose running sum exceeds u * total, else the last."""
+    threshold = u * totals
+    acc = np.cumsum(weights, axis=1)  # the running sum, added left to right as draw adds it
+    above = threshold[:, None] < acc
+    return np.where(above.any(axis=1), above.argmax(axis=1), weights.shape[1] - 1)
 
 
 def _weights(values: Sequence[float], temperature: float) -> list[float]:
@@ -89,8 +115,61 @@ class Boltzmann(ActionSelector):
     def report(self) -> dict[str, float]:
         return {"temperature": round(self.temperature, 9)}
 
+    @classmethod
+    def batched(cls, members: Sequence[Boltzmann]) -> BatchedBoltzmann | None:
+        if cls is not Boltzmann or len({(m.t0, m.phi, m.t_min) for m in members}) != 1:
+            return None
+        return BatchedBoltzmann(members)
+
     def final(self, rng: np.random.Generator) -> FinalBoltzmann:
         return FinalBoltzmann(self, rng)
+
+
+class BatchedBoltzmann(BatchedSelector):
+    """`Boltzmann` for many robots: eq. 9 at each robot's temperature T = T0 t^(-1/phi)."""
+
+    def __init__(self, members: Sequence[Boltzmann]) -> None:
+        super().__init__(members)
+        first = members[0]
+        self.t0, self.phi, self.t_min = first.t0, first.phi, first.t_min
+        self.t = np.array([m.t for m in members], dtype=np.int64)
+        self.temperature = np.array([m.temperature for m in members], dtype=float)
+        self.uniforms = Uniforms([m.rng for m in members])
+        # The last selection's (ids, values, weights, totals), as `Boltzmann._last`.
+        self.last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def temperatures(self, t: np.ndarray) -> np.ndarray:
+        """`select`'s T = max(t_min, T0 t^(-1/phi)) for integer clocks `t`."""
+        return np.maximum(self.t_min, self.t0 * exact(pow, t.astype(float), -1.0 / self.phi))
+
+    def select(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
+        temperature = self.temperatures(self.t[ids])
+        self.temperature[ids] = temperature
+        self.t[ids] += 1
+        weights = weights_many(values, temperature)
+        totals = row_sums(weights)
+        self.last = (ids, values, weights, totals)
+        return draw_rows(self.uniforms.take(ids), weights, totals)
+
+    def probability(self, ids: np.ndarray, values: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        last = self.last
+        if last is not None and np.array_equal(last[0], ids) and np.array_equal(last[1], values):
+            weights, totals = last[2], last[3]  # the same temperatures too: no select since
+        else:
+            weights = weights_many(values, self.temperature[ids])
+            totals = row_sums(weights)
+        return weights[np.arange(len(ids)), actions] / totals
+
+    def sync(self, ids: np.ndarray) -> None:
+        for k in ids.tolist():
+            self.members[k].t = int(self.t[k])
+            self.members[k].temperature = float(self.temperature[k])
+            self.members[k]._last = None
+
+
+def weights_many(values: np.ndarray, temperature: np.ndarray) -> np.ndarray:
+    """`_weights` per row: exp((Q - max Q) / T) with each row's temperature, eq. 9's numerators."""
+    return exact(math.exp, (values - values.max(axis=1, keepdims=True)) / temperature[:, None])
 
 
 class FinalBoltzmann(ActionSelector):

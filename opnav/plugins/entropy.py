@@ -19,10 +19,12 @@ are chosen; it shrinks the state space the statistics (and the paper's Fig. 6) a
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field
 
+from opnav.core.batched import BatchedTendency
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import Policy, TendencyCell, TendencyContext, TendencyReport
 from opnav.core.specs import ComponentConfig, TendencySpec
@@ -90,6 +92,28 @@ class EntropyCell(TendencyCell):
             "active_states": self.n_states - len(self.deleted),
         }
         return TendencyReport(stats, deleted)
+
+    @classmethod
+    def batched(cls, members: Sequence[EntropyCell]) -> BatchedEntropy | None:
+        return BatchedEntropy(members) if cls is EntropyCell else None
+
+
+class BatchedEntropy(BatchedTendency):
+    """A round of each robot's own cell, from the states it met.
+
+    Observing a state again within a round changes nothing (the cell keeps sets and
+    first-insertion-ordered dicts, and tabular cores ignore the percept), so the cell is
+    shown each distinct state once, in the order first met: the same statistics, the same
+    deletions as observing every step.
+    """
+
+    def end_round(self, k: int, met: np.ndarray, policy: Policy) -> TendencyReport:
+        cell = self.members[k]
+        distinct, first = np.unique(met, return_index=True)
+        cell.begin_round()
+        for s in distinct[np.argsort(first)].tolist():
+            cell.observe(s, None)
+        return cell.end_round(policy)
 
 
 def build_entropy(config: EntropyConfig, context: TendencyContext) -> EntropyCell:

@@ -30,10 +30,13 @@ progress: k and goal_reward). A weight of 0 is therefore allowed, though the pap
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Literal
 
+import numpy as np
 from pydantic import Field, model_validator
 
+from opnav.core.batched import BatchedEvaluator, Moves, Percepts, exact
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import Evaluator, EvaluatorContext
 from opnav.core.specs import ComponentConfig, EvaluatorSpec
@@ -68,6 +71,25 @@ def signed_square(x: float) -> float:
     return math.copysign(x * x, x)
 
 
+def signed_square_many(x: np.ndarray) -> np.ndarray:
+    """`signed_square` elementwise."""
+    return np.copysign(x * x, x)
+
+
+class _SameOptions(BatchedEvaluator):
+    """An evaluator's batched form, for members of one class sharing their options `c`."""
+
+    def __init__(self, members: Sequence[PaperEvaluator | ProgressEvaluator]) -> None:
+        super().__init__(members)
+        self.c = members[0].c
+
+    @classmethod
+    def of(cls, owner: type, members: Sequence[PaperEvaluator | ProgressEvaluator]) -> _SameOptions | None:
+        if len({m.c for m in members}) != 1 or any(type(m) is not owner for m in members):
+            return None
+        return cls(members)
+
+
 class PaperEvaluator(Evaluator):
     def __init__(self, config: PaperEvaluatorConfig) -> None:
         self.c = config
@@ -89,6 +111,29 @@ class PaperEvaluator(Evaluator):
         dd_obs = d_after - d_before
         return c.beta3 * signed_square(dd_obs) - c.beta4 * signed_square(dd_tar)
 
+    @classmethod
+    def batched(cls, members: Sequence[PaperEvaluator]) -> BatchedPaperEvaluator | None:
+        return BatchedPaperEvaluator.of(PaperEvaluator, members)
+
+
+class BatchedPaperEvaluator(_SameOptions):
+    """`PaperEvaluator.evaluate` for many robots: eq. 4, eq. 6 or the punishment of case 3."""
+
+    def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
+        c = self.c
+        front = c.d_obs == "front"
+        d_after = after.front if front else after.obstacle_distance
+        d_before = before.front if front else before.obstacle_distance
+        d_case = d_after if c.case_by == "after" else d_before
+        punished = moves.collided | (d_after <= c.d_min) | (d_case <= c.d_min)
+        dd_tar = after.target_distance - before.target_distance
+        dtheta = np.abs(after.target_bearing) - np.abs(before.target_bearing)
+        if c.theta_unit == "deg":
+            dtheta = exact(math.degrees, dtheta)
+        far = -c.beta1 * signed_square_many(dd_tar) - c.beta2 * signed_square_many(dtheta)
+        near = c.beta3 * signed_square_many(d_after - d_before) - c.beta4 * signed_square_many(dd_tar)
+        return np.where(punished, c.punishment, np.where(d_case >= c.d_max, far, near))
+
 
 class ProgressConfig(ComponentConfig):
     k: float = Field(1.0, ge=0, description="reward per metre of progress towards the target")
@@ -107,6 +152,20 @@ class ProgressEvaluator(Evaluator):
             return c.punishment
         progress = c.k * (before.target_distance - after.target_distance)
         return progress + (c.goal_reward if result.reached else 0.0)
+
+    @classmethod
+    def batched(cls, members: Sequence[ProgressEvaluator]) -> BatchedProgressEvaluator | None:
+        return BatchedProgressEvaluator.of(ProgressEvaluator, members)
+
+
+class BatchedProgressEvaluator(_SameOptions):
+    """`ProgressEvaluator.evaluate` for many robots: k times the progress, plus the goal reward."""
+
+    def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
+        c = self.c
+        punished = moves.collided | (after.obstacle_distance <= c.d_min)
+        progress = c.k * (before.target_distance - after.target_distance)
+        return np.where(punished, c.punishment, progress + np.where(moves.reached, c.goal_reward, 0.0))
 
 
 def build_paper_evaluator(config: PaperEvaluatorConfig, context: EvaluatorContext) -> PaperEvaluator:

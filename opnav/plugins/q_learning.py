@@ -7,9 +7,13 @@ replaced by a constant, the reference point for the paper's eq. 8.
 
 from __future__ import annotations
 
+from abc import abstractmethod
+from collections.abc import Sequence
+
 import numpy as np
 from pydantic import Field
 
+from opnav.core.batched import BatchedLearner, BatchedSelector, Percepts, Transitions
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
@@ -50,6 +54,71 @@ class TabularCore(LearningCore):
         self.q = q.copy()
 
 
+class BatchedTabular(BatchedLearner):
+    """Many robots' Q tables as one (robots, states, actions) array.
+
+    Each member keeps working on its own slice (a view), so its `forget`, `values` and
+    `state_dict` see the batched updates. Subclasses give eq. 7's new values.
+    """
+
+    def __init__(self, members: Sequence[TabularCore]) -> None:
+        super().__init__(members)
+        self.q = np.stack([m.q for m in members])
+        for m, table in zip(members, self.q):
+            m.q = table
+        self.eta = members[0].eta
+
+    @staticmethod
+    def same(members: Sequence[TabularCore], *names: str) -> bool:
+        """Whether the members share the options `names` (one configuration's do)."""
+        return len({tuple(getattr(m, n) for n in names) for m in members}) == 1
+
+    def values(self, ids: np.ndarray, states: np.ndarray, percepts: Percepts) -> np.ndarray:
+        return self.q[ids, states]
+
+    def target(self, ids: np.ndarray, t: Transitions) -> np.ndarray:
+        """`TabularCore.target` for each robot: V + eta max_a Q(s(t+1), a), or V when done."""
+        return np.where(t.done, t.value, t.value + self.eta * self.q[ids, t.next_state].max(axis=1))
+
+    def update(self, ids: np.ndarray, t: Transitions, selector: BatchedSelector) -> np.ndarray:
+        rows = self.q[ids, t.state]
+        old = rows[np.arange(len(ids)), t.action]
+        new = self.new_values(ids, rows, old, t, self.target(ids, t), selector)
+        self.q[ids, t.state, t.action] = new
+        return np.abs(new - old)
+
+    @abstractmethod
+    def new_values(
+        self,
+        ids: np.ndarray,
+        rows: np.ndarray,
+        old: np.ndarray,
+        t: Transitions,
+        target: np.ndarray,
+        selector: BatchedSelector,
+    ) -> np.ndarray:
+        """Q_{t+1}(s, a) of each robot, from `rows` = Q_t(s, .) and `old` = Q_t(s, a) (eq. 7)."""
+
+
+class BatchedQLearning(BatchedTabular):
+    """`QLearning.update` for many robots: a constant rate."""
+
+    def __init__(self, members: Sequence[QLearning]) -> None:
+        super().__init__(members)
+        self.alpha = members[0].alpha
+
+    def new_values(
+        self,
+        ids: np.ndarray,
+        rows: np.ndarray,
+        old: np.ndarray,
+        t: Transitions,
+        target: np.ndarray,
+        selector: BatchedSelector,
+    ) -> np.ndarray:
+        return old + self.alpha * (target - old)
+
+
 class QLearningConfig(ComponentConfig):
     alpha: float = Field(0.5, gt=0, le=1, description="constant learning rate (0.5: eq. 8's neutral rate)")
     eta: float = Field(0.14, ge=0, lt=1, description="discount factor, as the paper's eta")
@@ -66,6 +135,12 @@ class QLearning(TabularCore):
         new = old + self.alpha * (self.target(t.value, t.next_state, t.done, self.eta) - old)
         self.q[t.state, t.action] = new
         return abs(new - old)
+
+    @classmethod
+    def batched(cls, members: Sequence[QLearning]) -> BatchedQLearning | None:
+        if cls is not QLearning or not BatchedTabular.same(members, "alpha", "eta"):
+            return None
+        return BatchedQLearning(members)
 
 
 def build_q_learning(config: QLearningConfig, context: LearnerContext) -> QLearning:

@@ -11,15 +11,17 @@ to a floor; `random` ignores the values (the "better than random" baseline).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from pydantic import Field
 
+from opnav.core.batched import BatchedSelector, Uniforms
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, SelectorContext
 from opnav.core.specs import ComponentConfig, NoOptions, SelectorSpec
 from opnav.core.types import Pose, StepResult
-from opnav.plugins.boltzmann import draw
+from opnav.plugins.boltzmann import draw, draw_rows, row_sums
 
 
 def argmax_set(values: np.ndarray) -> np.ndarray:
@@ -40,6 +42,29 @@ class Greedy(ActionSelector):
 
     def select(self, values: np.ndarray) -> int:
         return draw(self.rng, self.probabilities(values).tolist())
+
+    @classmethod
+    def batched(cls, members: Sequence[Greedy]) -> BatchedGreedy | None:
+        """None for a subclass that changes how it selects (greedy-unblocked's memory)."""
+        return BatchedGreedy(members) if cls is Greedy else None
+
+
+class BatchedGreedy(BatchedSelector):
+    """`Greedy` for many robots: a draw over the maxima (ties at random), one uniform each."""
+
+    def __init__(self, members: Sequence[Greedy]) -> None:
+        super().__init__(members)
+        self.uniforms = Uniforms([m.rng for m in members])
+
+    def probabilities(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
+        return argmax_set(values)
+
+    def select(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
+        weights = self.probabilities(ids, values)
+        return draw_rows(self.uniforms.take(ids), weights, row_sums(weights))
+
+    def probability(self, ids: np.ndarray, values: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        return self.probabilities(ids, values)[np.arange(len(ids)), actions]
 
 
 class GreedyUnblocked(Greedy):
@@ -121,6 +146,35 @@ class EpsilonGreedy(Greedy):
     def report(self) -> dict[str, float]:
         return {"epsilon": round(self.epsilon, 9)}
 
+    @classmethod
+    def batched(cls, members: Sequence[EpsilonGreedy]) -> BatchedEpsilonGreedy | None:
+        if cls is not EpsilonGreedy or len({(m.decay, m.floor) for m in members}) != 1:
+            return None
+        return BatchedEpsilonGreedy(members)
+
+
+class BatchedEpsilonGreedy(BatchedGreedy):
+    """`EpsilonGreedy` for many robots, each with its own epsilon, decayed per selection."""
+
+    def __init__(self, members: Sequence[EpsilonGreedy]) -> None:
+        super().__init__(members)
+        self.decay, self.floor = members[0].decay, members[0].floor
+        self.epsilon = np.array([m.epsilon for m in members], dtype=float)
+
+    def probabilities(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
+        # EpsilonGreedy.probabilities in its order of operations, a column of epsilons.
+        epsilon = self.epsilon[ids, None]
+        return (1.0 - epsilon) * argmax_set(values) + epsilon / values.shape[-1]
+
+    def select(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
+        actions = super().select(ids, values)
+        self.epsilon[ids] = np.maximum(self.floor, self.epsilon[ids] * self.decay)
+        return actions
+
+    def sync(self, ids: np.ndarray) -> None:
+        for k in ids.tolist():
+            self.members[k].epsilon = float(self.epsilon[k])
+
 
 class Uniform(ActionSelector):
     def __init__(self, rng: np.random.Generator) -> None:
@@ -132,6 +186,21 @@ class Uniform(ActionSelector):
 
     def select(self, values: np.ndarray) -> int:
         return int(self.rng.integers(np.shape(values)[-1]))
+
+    @classmethod
+    def batched(cls, members: Sequence[Uniform]) -> BatchedUniform | None:
+        return BatchedUniform(members) if cls is Uniform else None
+
+
+class BatchedUniform(BatchedSelector):
+    """`Uniform` for many robots: `rng.integers` per robot, which cannot be drawn ahead."""
+
+    def select(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
+        members = self.members
+        return np.array([members[k].select(row) for k, row in zip(ids.tolist(), values)], dtype=np.int64)
+
+    def probability(self, ids: np.ndarray, values: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        return np.full(len(ids), 1.0 / values.shape[-1])
 
 
 def build_greedy(config: NoOptions, context: SelectorContext) -> Greedy:

@@ -20,15 +20,18 @@ probability falls; g always lies in (1/(1+e), 1).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Literal
 
+import numpy as np
 from pydantic import Field
 
+from opnav.core.batched import BatchedSelector, Transitions, exact
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Transition
-from opnav.plugins.q_learning import TabularCore
+from opnav.plugins.q_learning import BatchedTabular, TabularCore
 
 
 class SigmoidQConfig(ComponentConfig):
@@ -50,6 +53,13 @@ def gamma(p_now: float, p_next: float) -> float:
     """Eq. 8's learning-rate function."""
     x = (p_now - p_next) / p_now
     return 1.0 / (1.0 + math.exp(x)) if x < EXP_LIMIT else 0.0
+
+
+def gamma_many(p_now: np.ndarray, p_next: np.ndarray) -> np.ndarray:
+    """`gamma` elementwise; needs p_now > 0."""
+    with np.errstate(over="ignore"):  # a subnormal p_now: x is -inf, as in Python
+        x = (p_now - p_next) / p_now
+    return np.where(x < EXP_LIMIT, 1.0 / (1.0 + exact(math.exp, np.minimum(x, EXP_LIMIT))), 0.0)
 
 
 class SigmoidQ(TabularCore):
@@ -94,6 +104,64 @@ class SigmoidQ(TabularCore):
         new = (1.0 - g) * old + g * target  # eq. 7 as written
         self.q[state, action] = new
         return abs(new - old)
+
+    @classmethod
+    def batched(cls, members: Sequence[SigmoidQ]) -> BatchedSigmoidQ | None:
+        if cls is not SigmoidQ or not BatchedTabular.same(members, "eta", "solve"):
+            return None
+        return BatchedSigmoidQ(members)
+
+
+class BatchedSigmoidQ(BatchedTabular):
+    """`SigmoidQ.update` for many robots: eq. 7 with eq. 8's rate, p from the batched selector."""
+
+    def __init__(self, members: Sequence[SigmoidQ]) -> None:
+        super().__init__(members)
+        self.solve = members[0].solve
+
+    def new_values(
+        self,
+        ids: np.ndarray,
+        rows: np.ndarray,
+        old: np.ndarray,
+        t: Transitions,
+        target: np.ndarray,
+        selector: BatchedSelector,
+    ) -> np.ndarray:
+        g = self.rate(ids, rows, old, t.action, target, selector)
+        return (1.0 - g) * old + g * target
+
+    def rate(
+        self,
+        ids: np.ndarray,
+        rows: np.ndarray,
+        q_now: np.ndarray,
+        actions: np.ndarray,
+        target: np.ndarray,
+        selector: BatchedSelector,
+    ) -> np.ndarray:
+        """`SigmoidQ.rate` for each robot: eq. 8's gamma(p)."""
+        lanes = np.arange(len(ids))
+        p_now = selector.probability(ids, rows, actions)
+        usable = p_now > 0.0
+        p_now = np.where(usable, p_now, 1.0)
+
+        def p_after(g: np.ndarray | float) -> np.ndarray:
+            moved = rows.copy()
+            moved[lanes, actions] = (1.0 - g) * q_now + g * target
+            return selector.probability(ids, moved, actions)
+
+        if not self.solve:
+            g = gamma_many(p_now, p_after(0.5))
+        else:
+            lo, hi = np.zeros(len(ids)), np.ones(len(ids))
+            for _ in range(SOLVE_STEPS):
+                mid = 0.5 * (lo + hi)
+                up = mid - gamma_many(p_now, p_after(mid)) > 0
+                hi = np.where(up, mid, hi)
+                lo = np.where(up, lo, mid)
+            g = 0.5 * (lo + hi)
+        return np.where(usable, g, 0.5)
 
 
 def build_sigmoid_q(config: SigmoidQConfig, context: LearnerContext) -> SigmoidQ:

@@ -15,11 +15,13 @@ apart, as the paper says.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from operator import itemgetter
 
 import numpy as np
 from pydantic import Field, model_validator
 
+from opnav.core.batched import BatchedRayCasting, BatchedSensor, BatchedWorld, Percepts, Poses, exact
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
@@ -88,6 +90,39 @@ class Sonar16(SensingModel):
         gx, gy = world.goal
         bearing = math.remainder(math.atan2(gy - pose.y, gx - pose.x) - pose.heading, math.tau)
         return Percept(left, front, right, math.hypot(gx - pose.x, gy - pose.y), bearing, tuple(ranges))
+
+    @classmethod
+    def batched(cls, members: Sequence[Sonar16]) -> BatchedSonar | None:
+        """The sonars of many robots; None unless they share this class and their layout."""
+        if cls is not Sonar16 or len({m.config for m in members}) != 1:
+            return None
+        return BatchedSonar(members)
+
+
+class BatchedSonar(BatchedSensor):
+    """`Sonar16.sense` for many robots, in a world with batched ray casting."""
+
+    def __init__(self, members: Sequence[Sonar16]) -> None:
+        super().__init__(members)
+        first = members[0]
+        self.angles, self.lo, self.hi = first.angles, first.min_range, first.max_range
+        self.groups = [list(g) for g in first.groups]
+
+    def sense(self, ids: np.ndarray, world: BatchedWorld, poses: Poses) -> Percepts:
+        if not isinstance(world, BatchedRayCasting):
+            raise TypeError(f"sensor sonar-16 casts rays, and the batched world ({type(world).__name__}) cannot")
+        r = world.robot_radius[ids]
+        x, y, heading = poses.x, poses.y, poses.heading
+        lo, hi = self.lo, self.hi
+        # Sonar16.read, in its order of operations. Casting to hi + the largest radius gives
+        # the same readings: a ray longer than hi + r is clipped to hi either way.
+        cast = world.cast_rays_many(ids, x, y, heading[:, None] + self.angles, hi + float(world.robot_radius.max()))
+        d = cast - r[:, None]
+        ranges = np.where(d < lo, lo, np.where(d > hi, hi, d))
+        left, front, right = (ranges[:, g].min(axis=1) for g in self.groups)
+        dx, dy = world.goal_x[ids] - x, world.goal_y[ids] - y
+        bearing = exact(math.remainder, exact(math.atan2, dy, dx) - heading, math.tau)
+        return Percepts(left, front, right, exact(math.hypot, dx, dy), bearing, ranges)
 
 
 def build_sonar(config: SonarConfig, context: SensorContext) -> Sonar16:

@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from collections.abc import Sequence
 
+import numpy as np
 from pydantic import Field, field_validator
 
+from opnav.core.batched import BatchedStateEditor, Percepts
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import StateEditor, StateEditorContext
 from opnav.core.specs import ComponentConfig, StateEditorSpec
@@ -85,6 +88,16 @@ class Table1(StateEditor):
             index = index * base + level
         return index
 
+    @classmethod
+    def batched(cls, members: Sequence[Table1]) -> BatchedTable1 | None:
+        """Table I for many robots; None for a subclass with memory, or members with other edges."""
+        if cls not in (Table1, Table1Signed) or len({m._edges() for m in members}) != 1:
+            return None
+        return BatchedTable1(members)
+
+    def _edges(self) -> tuple:
+        return (self.obstacle_edges, self.target_edges, self.theta_edges, self.signed)
+
     def describe(self, state: int) -> dict[str, int]:
         names = ("d_left", "d_front", "d_right", "d_target", "theta")
         out = {}
@@ -95,6 +108,38 @@ class Table1(StateEditor):
 
 class Table1Signed(Table1):
     signed = True
+
+
+class BatchedTable1(BatchedStateEditor):
+    """`Table1.encode` for many robots, from the editor's own edges and radix (Table I).
+
+    `bisect_right` on the edges is `searchsorted(side="right")`: a value on an edge goes up.
+    """
+
+    def __init__(self, members: Sequence[Table1]) -> None:
+        super().__init__(members)
+        editor = self.editor = members[0]
+        self.obstacle_edges = np.asarray(editor.obstacle_edges)
+        self.target_edges = np.asarray(editor.target_edges)
+        self.theta_edges = np.asarray(editor.theta_edges)
+
+    def encode(self, ids: np.ndarray, percepts: Percepts) -> np.ndarray:
+        ob, bearing = self.obstacle_edges, percepts.target_bearing
+        theta = np.searchsorted(self.theta_edges, np.abs(bearing), side="right")
+        if self.editor.signed:
+            half = len(self.theta_edges)
+            theta = np.where(bearing >= 0, half + theta, half - theta)
+        levels = (
+            np.searchsorted(ob, percepts.left, side="right"),
+            np.searchsorted(ob, percepts.front, side="right"),
+            np.searchsorted(ob, percepts.right, side="right"),
+            np.searchsorted(self.target_edges, percepts.target_distance, side="right"),
+            theta,
+        )
+        index = np.zeros(len(bearing), dtype=np.int64)
+        for level, base in zip(levels, self.editor.radix):
+            index = index * base + level
+        return index
 
 
 def build_table1(config: Table1Config, context: StateEditorContext) -> Table1:

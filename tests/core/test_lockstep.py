@@ -1,5 +1,6 @@
-"""Batched lockstep mode: the same episodes as one-by-one runs, and each vectorized twin the
-same numbers as the scalar formula it stands for."""
+"""Lockstep seeds: the same episodes as one-by-one runs, and each component's batched form the
+same numbers as the scalar method it stands for (the conformance kit checks them on its
+fakes; these check them on the paper's arenas and on edge values)."""
 
 from __future__ import annotations
 
@@ -9,23 +10,26 @@ import numpy as np
 import pytest
 
 from opnav.core import config as cfg
+from opnav.core.batched import Moves, Percepts, Poses, Uniforms, exact
 from opnav.core.errors import ConfigError
+from opnav.core.lockstep import lockstep_problem, smoothness_of, train_lockstep
 from opnav.core.metrics import smoothness
 from opnav.core.runner import build, episodes_jsonl, train
 from opnav.core.types import Percept, Pose, StepResult
-from opnav.experiments import batch_kernels as bk
-from opnav.experiments.batch import CLEARANCE, _Arena, _Uniforms, run_batched
+from opnav.geometry import clearance
+from opnav.geometry.clearance import clearance_many
 from opnav.geometry.polygons import distance_to_polygon
-from opnav.plugins.arena import _OBSTACLE
-from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, _weights, draw
+from opnav.plugins.arena import _OBSTACLE, CLEARANCE, Arena
+from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, _weights, draw, draw_rows, row_sums, weights_many
 from opnav.plugins.evaluation import (
     PaperEvaluator,
     PaperEvaluatorConfig,
     ProgressConfig,
     ProgressEvaluator,
     signed_square,
+    signed_square_many,
 )
-from opnav.plugins.sigmoid_q import gamma
+from opnav.plugins.sigmoid_q import gamma, gamma_many
 from opnav.plugins.table1 import Table1, Table1Config, Table1Signed
 from opnav.testing.rig import boundary_percepts, walk
 
@@ -45,7 +49,7 @@ def resolved(registry, components=None, overrides=(), episodes=3, seed=0):
 
 
 def assert_same_as_one_by_one(registry, components=None, overrides=(), seeds=SEEDS, episodes=3):
-    batched = run_batched(resolved(registry, components, overrides, episodes), registry, seeds)
+    batched = train_lockstep(resolved(registry, components, overrides, episodes), registry, seeds)
     assert [o.resolved.run.seed for o in batched] == seeds
     for seed, got in zip(seeds, batched):
         want = train(resolved(registry, components, overrides, episodes, seed), registry)
@@ -58,7 +62,7 @@ def assert_same_as_one_by_one(registry, components=None, overrides=(), seeds=SEE
 
 @pytest.fixture(scope="module")
 def compiled():
-    if bk._kernels() is None:
+    if clearance._kernels() is None:
         pytest.skip("the clearance kernel needs numba (and OPNAV_NO_NUMBA unset)")
 
 
@@ -91,7 +95,7 @@ def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(regist
     # greedy evaluation of some seeds ends as stuck (confined within 1.2 m for 20 steps).
     over = ["world.scenario='open'", "world.goal=[3.2, 2.6]", "procedure.stuck_window=20", "procedure.stuck_radius=1.2"]
     seeds = [0, 1, 2, 3]
-    batched = run_batched(resolved(registry, overrides=over), registry, seeds)
+    batched = train_lockstep(resolved(registry, overrides=over), registry, seeds)
     episodes = [e for o in batched for e in o.episodes]
     assert {e.steps for e in episodes} >= {80, 20} and len({e.steps for e in episodes}) > 3
     assert any(e.reached for e in episodes) and any(e.extras["stuck"] for e in episodes)
@@ -103,17 +107,25 @@ def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, monk
 
     monkeypatch.setenv("OPNAV_NO_NUMBA", "1")
     monkeypatch.setattr(raycast, "_KERNEL", None)
-    monkeypatch.setattr(bk, "_KERNELS", None)
-    assert bk._kernels() is None
+    monkeypatch.setattr(clearance, "_KERNELS", None)
+    assert clearance._kernels() is None
     assert_same_as_one_by_one(registry, seeds=[0, 1], episodes=2)
 
 
 def test_unsupported_components_are_a_config_error_naming_them(registry):
-    with pytest.raises(ConfigError, match="learner 'apf'"):
-        run_batched(resolved(registry, {"learner": "apf", "selector": "greedy"}), registry, [0])
+    with pytest.raises(ConfigError, match="learner 'apf' has no batched form"):
+        train_lockstep(resolved(registry, {"learner": "apf", "selector": "greedy"}), registry, [0])
+    unblocked = resolved(registry, overrides=["procedure.deploy='greedy-unblocked'"])
+    assert lockstep_problem(unblocked, registry) == (
+        "the deployed selector (procedure.deploy = 'greedy-unblocked') has no batched form"
+    )
+    assert lockstep_problem(resolved(registry, {"state_editor": "table1-blocked"}), registry) == (
+        "state editor 'table1-blocked' has no batched form"
+    )
+    assert lockstep_problem(resolved(registry), registry) is None
     with pytest.raises(ConfigError, match="seed -1"):
-        run_batched(resolved(registry), registry, [-1])
-    assert run_batched(resolved(registry), registry, []) == []
+        train_lockstep(resolved(registry), registry, [-1])
+    assert train_lockstep(resolved(registry), registry, []) == []
 
 
 # ---------------------------------------------------------------- twins
@@ -121,11 +133,11 @@ def test_unsupported_components_are_a_config_error_naming_them(registry):
 
 def test_exact_maps_the_math_function_with_scalars_broadcast():
     x = np.random.default_rng(1).uniform(-30, 30, (7, 3))
-    assert bk.exact(math.exp, x / 10).tolist() == [[math.exp(v / 10) for v in row] for row in x.tolist()]
+    assert exact(math.exp, x / 10).tolist() == [[math.exp(v / 10) for v in row] for row in x.tolist()]
     flat = x.ravel().tolist()
-    assert bk.exact(math.hypot, x, x[::-1]).ravel().tolist() == list(map(math.hypot, flat, x[::-1].ravel().tolist()))
+    assert exact(math.hypot, x, x[::-1]).ravel().tolist() == list(map(math.hypot, flat, x[::-1].ravel().tolist()))
     edges = np.array([0.0, -0.0, math.pi, -math.pi, 3 * math.pi, 5e-324])
-    got = bk.exact(math.remainder, np.concatenate([x.ravel(), edges]), math.tau)
+    got = exact(math.remainder, np.concatenate([x.ravel(), edges]), math.tau)
     assert got.tobytes() == np.array([math.remainder(v, math.tau) for v in [*flat, *edges.tolist()]]).tobytes()
 
 
@@ -148,12 +160,12 @@ def test_draw_rows_and_boltzmann_weights_are_the_scalar_draw():
     u = rng.random(3000)
     u[::11] = 0.0
     u[1::13] = np.nextafter(1.0, 0.0)
-    weights = bk.boltzmann_weights(values, temperature)
+    weights = weights_many(values, temperature)
     assert weights.tolist() == [_weights(v, t) for v, t in zip(values.tolist(), temperature.tolist())]
-    totals = bk.row_sums(weights)
+    totals = row_sums(weights)
     assert totals.tolist() == [sum(w) for w in weights.tolist()]
     want = [draw(Fixed([x]), w) for x, w in zip(u.tolist(), weights.tolist())]
-    assert bk.draw_rows(u, weights, totals).tolist() == want
+    assert draw_rows(u, weights, totals).tolist() == want
 
 
 def test_boltzmann_temperature_is_the_selectors():
@@ -163,7 +175,7 @@ def test_boltzmann_temperature_is_the_selectors():
     for _ in range(5000):
         sel.select(np.zeros(5))
         want.append(sel.temperature)
-    got = bk.boltzmann_temperature(np.arange(1, 5001), c.t0, c.phi, c.t_min)
+    got = Boltzmann.batched([Boltzmann(c, np.random.default_rng(0))]).temperatures(np.arange(1, 5001))
     assert got.tolist() == want
 
 
@@ -171,14 +183,14 @@ def test_gamma_and_signed_square_are_the_scalar_ones():
     rng = np.random.default_rng(3)
     p_now = np.concatenate([rng.uniform(1e-300, 1, 5000), [1.0, 5e-324, 1e-310]])
     p_next = np.concatenate([rng.uniform(0, 1, 5000), [0.0, 1.0, 1.0]])
-    assert bk.gamma(p_now, p_next).tolist() == [gamma(a, b) for a, b in zip(p_now.tolist(), p_next.tolist())]
+    assert gamma_many(p_now, p_next).tolist() == [gamma(a, b) for a, b in zip(p_now.tolist(), p_next.tolist())]
     x = np.concatenate([rng.normal(0, 1, 1000), [0.0, -0.0, 1e-200, -1e150]])
-    assert bk.signed_square(x).tobytes() == np.array([signed_square(v) for v in x]).tobytes()
+    assert signed_square_many(x).tobytes() == np.array([signed_square(v) for v in x]).tobytes()
 
 
-def percepts_of(ps: list[Percept]) -> bk.Percepts:
+def percepts_of(ps: list[Percept]) -> Percepts:
     cols = zip(*((p.left, p.front, p.right, p.target_distance, p.target_bearing) for p in ps))
-    return bk.Percepts(*(np.array(c) for c in cols))
+    return Percepts(*(np.array(c) for c in cols), np.array([p.ranges for p in ps]))
 
 
 @pytest.mark.parametrize(
@@ -186,7 +198,8 @@ def percepts_of(ps: list[Percept]) -> bk.Percepts:
 )
 def test_table1_states_is_encode_on_every_edge(editor):
     ps = boundary_percepts(editor)
-    assert bk.table1_states(editor, percepts_of(ps)).tolist() == [editor.encode(p) for p in ps]
+    ids = np.zeros(len(ps), dtype=np.int64)
+    assert type(editor).batched([editor]).encode(ids, percepts_of(ps)).tolist() == [editor.encode(p) for p in ps]
 
 
 def random_percepts(rng, n):
@@ -199,6 +212,7 @@ def random_percepts(rng, n):
     [
         PaperEvaluatorConfig(),
         PaperEvaluatorConfig(case_by="before", theta_unit="deg", d_max=2.0),
+        PaperEvaluatorConfig(d_obs="front"),
         ProgressConfig(),
         ProgressConfig(k=0.3, goal_reward=0.0),
     ],
@@ -209,25 +223,23 @@ def test_evaluator_twins_are_evaluate(config):
     collided = rng.random(2000) < 0.2
     reached = rng.random(2000) < 0.2
     results = [StepResult(Pose(0, 0, 0), bool(c), bool(r), 0.1) for c, r in zip(collided, reached)]
-    if isinstance(config, PaperEvaluatorConfig):
-        evaluator = PaperEvaluator(config)
-        got = bk.paper_values(config, percepts_of(before), percepts_of(after), collided)
-    else:
-        evaluator = ProgressEvaluator(config)
-        got = bk.progress_values(config, percepts_of(before), percepts_of(after), collided, reached)
+    evaluator = PaperEvaluator(config) if isinstance(config, PaperEvaluatorConfig) else ProgressEvaluator(config)
+    moves = Moves(*np.zeros((3, 2000)), collided, reached, np.full(2000, 0.1))
+    ids = np.zeros(2000, dtype=np.int64)
+    got = type(evaluator).batched([evaluator]).evaluate(ids, percepts_of(before), percepts_of(after), moves)
     assert got.tolist() == [evaluator.evaluate(b, a, r) for b, a, r in zip(before, after, results)]
 
 
 def test_smoothness_is_the_metric():
     rng = np.random.default_rng(5)
-    headings = bk.exact(math.remainder, np.cumsum(rng.choice(np.radians([30, 10, 0, -10, -30]), 1000)), math.tau)
+    headings = exact(math.remainder, np.cumsum(rng.choice(np.radians([30, 10, 0, -10, -30]), 1000)), math.tau)
     traj = [(0.0, 0.0, h) for h in headings.tolist()]
-    assert bk.smoothness(headings) == smoothness(traj)
-    assert bk.smoothness(headings[:1]) == smoothness(traj[:1]) == 0.0
+    assert smoothness_of(headings) == smoothness(traj)
+    assert smoothness_of(headings[:1]) == smoothness(traj[:1]) == 0.0
 
 
 def test_uniforms_drawn_ahead_are_the_numbers_drawn_one_at_a_time():
-    u = _Uniforms([np.random.default_rng(s) for s in (7, 8)])
+    u = Uniforms([np.random.default_rng(s) for s in (7, 8)])
     ref = [np.random.default_rng(s) for s in (7, 8)]
     for step in range(3000):
         ids = np.array([0, 1]) if step % 3 else np.array([1])
@@ -261,7 +273,7 @@ def free_moves(world, n, seed):
 def test_clear_moves_are_pymunks_decision(registry, compiled, scenario):
     world = build(resolved(registry, overrides=[f"world.scenario='{scenario}'"]), registry).world
     x0, y0, x1, y1 = free_moves(world, 4000, seed=6)
-    clear = bk.clearance_many(world.caster.s, x0, y0, x1, y1, world.robot_radius, CLEARANCE)
+    clear = clearance_many(world.caster.s, x0, y0, x1, y1, world.robot_radius, CLEARANCE)
     query = world.space.segment_query_first
     hit = np.array(
         [query((a, b), (c, d), world.robot_radius, _OBSTACLE) is not None for a, b, c, d in zip(x0, y0, x1, y1)]
@@ -282,19 +294,21 @@ def test_cast_many_is_the_casters_cast_bit_for_bit(registry):
         assert got[k] == pytest.approx(world.cast_rays_pymunk(x0[k], y0[k], rays[k], 5.25), abs=1e-9)
 
 
-def test_the_arena_twin_moves_and_senses_as_the_arena_and_sonar(registry):
+def test_the_batched_arena_and_sonar_move_and_sense_as_the_arena_and_sonar(registry):
     comp = build(resolved(registry, overrides=["world.goal=[2.6, 2.4]"]), registry)
-    twin = _Arena(comp.world, comp.sensor)
+    world, sensor = Arena.batched([comp.world]), type(comp.sensor).batched([comp.sensor])
     steps = walk(comp.world, comp.sensor, 3000, seed=9)
+    ids = np.zeros(len(steps), dtype=np.int64)
     x, y, h = (np.array([getattr(s.pose, f) for s in steps]) for f in ("x", "y", "heading"))
-    nx, ny, nh, collided, reached = twin.move(x, y, h, np.array([s.action for s in steps]))
+    moves = world.step(ids, Poses(x, y, h), np.array([s.action for s in steps]))
+    nx, ny, nh, collided, reached = moves.x, moves.y, moves.heading, moves.collided, moves.reached
     assert collided.any() and not collided.all() and reached.any()
     assert nx.tolist() == [s.result.pose.x for s in steps] and ny.tolist() == [s.result.pose.y for s in steps]
     assert nh.tolist() == [s.result.pose.heading for s in steps]
     assert collided.tolist() == [s.result.collided for s in steps] and reached.tolist() == [
         s.result.reached for s in steps
     ]
-    got = twin.sense(x, y, h)
+    got = sensor.sense(ids, world, Poses(x, y, h))
     want = percepts_of([s.before for s in steps])
-    for field in ("left", "front", "right", "target_distance", "target_bearing"):
+    for field in ("left", "front", "right", "target_distance", "target_bearing", "ranges"):
         assert getattr(got, field).tolist() == getattr(want, field).tolist(), field

@@ -1,0 +1,357 @@
+"""Lockstep seeds: many seeds of one configuration at once, each component in its batched form.
+
+`train_lockstep(resolved, registry, seeds)` gives, for each seed, the `Outcome` that
+`opnav.core.runner.train` gives for that seed alone: the same episodes (identical
+`episodes.jsonl` records), trajectories and learned values, wherever every batched form is
+exact. Rounds are lockstep: every robot runs round i (Sec. III-F, Steps 2-7) in the same
+loop, one batched step for all robots at a time; a robot whose round has ended (goal,
+budget) leaves the loop, and round i + 1 starts when every robot has finished round i, so
+each robot's round boundaries are its own.
+
+Each seed's components are built by `runner.build`, with the streams of
+`runner.slot_streams`; the batched forms (`opnav.core.batched`) are made from them, slot by
+slot, and every per-step call goes through them. What happens once per round (the tendency
+cell's round, the selector's report) is done by each seed's own components. This module
+imports no component: a configuration runs in lockstep exactly when every component it
+uses has a batched form (`lockstep_problem`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import ValidationError
+
+from opnav.core.batched import (
+    BatchedEvaluator,
+    BatchedLearner,
+    BatchedSelector,
+    BatchedSensor,
+    BatchedStateEditor,
+    BatchedTendency,
+    BatchedWorld,
+    Percepts,
+    Poses,
+    Transitions,
+    batched_form,
+    exact,
+)
+from opnav.core.config import Resolved, RunConfig
+from opnav.core.errors import ConfigError, OpnavError
+from opnav.core.metrics import summarize
+from opnav.core.registry import Registry
+from opnav.core.runner import (
+    Components,
+    Episode,
+    Outcome,
+    RunContext,
+    _confined,
+    build,
+    optimal_length,
+    policy_of,
+)
+from opnav.core.types import EpisodeStats
+
+#: Below this many seeds `opnav run --seeds` and `opnav sweep` run the seeds one by one:
+#: lockstep's fixed cost per step (one numpy call per formula) does not pay for fewer
+#: robots (docs/performance.md has the measurements).
+MIN_ROBOTS = 4
+
+#: slot -> the batched ABC its component's form must be.
+FORMS: dict[str, type] = {
+    "world": BatchedWorld,
+    "sensor": BatchedSensor,
+    "state_editor": BatchedStateEditor,
+    "tendency": BatchedTendency,
+    "evaluator": BatchedEvaluator,
+    "learner": BatchedLearner,
+    "selector": BatchedSelector,
+}
+
+
+@dataclass
+class Forms:
+    """The batched form of every slot, over the seeds' components."""
+
+    world: BatchedWorld
+    sensor: BatchedSensor
+    state_editor: BatchedStateEditor
+    tendency: BatchedTendency
+    evaluator: BatchedEvaluator
+    learner: BatchedLearner
+    selector: BatchedSelector
+    evaluation_selector: BatchedSelector | None
+
+
+def forms_of(comps: Sequence[Components], resolved: Resolved) -> Forms | str:
+    """The batched forms of the seeds' components, or why there are none (one line)."""
+    made: dict[str, object] = {}
+    for slot, form in FORMS.items():
+        made[slot] = batched_form([getattr(c, slot) for c in comps])
+        if not isinstance(made[slot], form):
+            name = resolved.components[slot][0].spec.name
+            return f"{slot.replace('_', ' ')} '{name}' has no batched form"
+    evaluation = None
+    proc = resolved.run.procedure
+    if proc.evaluate:
+        evaluation = batched_form([c.evaluation_selector for c in comps])
+        if not isinstance(evaluation, BatchedSelector):
+            return f"the deployed selector (procedure.deploy = '{proc.deploy}') has no batched form"
+    if not all(c.learner.trainable for c in comps):
+        return f"learner '{resolved.components['learner'][0].spec.name}' does not learn"
+    return Forms(**made, evaluation_selector=evaluation)
+
+
+def lockstep_problem(resolved: Resolved, registry: Registry) -> str | None:
+    """Why `resolved` cannot run in lockstep (one line), or None when it can."""
+    comps = build(resolved, registry)
+    try:
+        forms = forms_of([comps], resolved)
+    finally:
+        comps.world.close()
+    return forms if isinstance(forms, str) else None
+
+
+def train_lockstep(resolved: Resolved, registry: Registry, seeds: Sequence[int]) -> list[Outcome]:
+    """Train and evaluate `resolved` once per seed, all seeds in lockstep (see module doc).
+
+    Returns one Outcome per seed, in order, equal in its episodes, trajectories and
+    checkpoint to `runner.train` with that seed. The run lifecycle hooks are called for
+    every seed, as `train` calls them. A configuration without batched forms is a
+    ConfigError naming the component.
+    """
+    if not seeds:
+        return []
+    runs = [_with_seed(resolved, seed) for seed in seeds]
+    comps = [build(run, registry) for run in runs]
+    try:
+        forms = forms_of(comps, resolved)
+        if isinstance(forms, str):
+            raise ConfigError(f"lockstep seeds: {forms}; run these seeds one by one")
+        optimal = optimal_length(comps[0].world)  # the world does not depend on the seed
+    except BaseException:
+        for comp in comps:
+            comp.world.close()
+        raise
+    proc = resolved.run.procedure
+    hook = registry.pm.hook
+    contexts = [RunContext(run, comp, None) for run, comp in zip(runs, comps)]
+    for context in contexts:
+        hook.opnav_run_start(run=context)
+    episodes: list[list[EpisodeStats]] = [[] for _ in seeds]
+    trajectories: list[dict[str, list]] = [{} for _ in seeds]
+    rounds = _Rounds(comps, forms, list(seeds))
+    complete = False
+    t0 = time.perf_counter()
+
+    def finished(k: int, ep: Episode, key: str) -> None:
+        episodes[k].append(ep.stats)
+        trajectories[k][key] = ep.trajectory
+        hook.opnav_episode_end(run=contexts[k], stats=ep.stats)
+
+    try:
+        robots = np.arange(len(seeds))
+        for i in range(1, proc.episodes + 1):
+            still = []
+            for k, ep in zip(robots.tolist(), rounds.episode(robots, np.full(len(robots), i), True, forms.selector)):
+                finished(k, ep, "first" if i == 1 else "last")
+                if not (proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon):
+                    still.append(k)
+            robots = np.array(still, dtype=np.int64)
+            if not len(robots):
+                break
+        if proc.evaluate:
+            everyone = np.arange(len(seeds))
+            index = np.array([len(e) + 1 for e in episodes])
+            window = {"stuck_window": proc.stuck_window, "stuck_radius": proc.stuck_radius}
+            for k, ep in enumerate(rounds.episode(everyone, index, False, forms.evaluation_selector, **window)):
+                finished(k, ep, "eval")
+        complete = True
+    finally:
+        wall = time.perf_counter() - t0
+        outcomes = []
+        for k, (run, comp) in enumerate(zip(runs, comps)):
+            summary = summarize(
+                episodes[k], comp.world.max_steps, proc.epsilon, optimal, complete=complete, wall_s=wall
+            )
+            kept = {key: [tuple(p) for p in poses.tolist()] for key, poses in trajectories[k].items()}
+            outcome = Outcome(run, episodes[k], kept, summary, comp.learner.state_dict())
+            outcomes.append(outcome)
+            hook.opnav_run_end(run=contexts[k], outcome=outcome)
+            comp.world.close()
+    return outcomes
+
+
+def _with_seed(resolved: Resolved, seed: int) -> Resolved:
+    try:
+        run = RunConfig.model_validate({**resolved.run.model_dump(), "seed": seed})
+    except ValidationError as exc:
+        raise ConfigError(f"seed {seed!r}: {exc.errors()[0]['msg'].lower()}") from None
+    return Resolved(run, resolved.components)
+
+
+def smoothness_of(headings: np.ndarray) -> float:
+    """`opnav.core.metrics.smoothness` of a trajectory with these headings: sum |dheading|,
+    added left to right from 0.0 as the scalar loop adds it."""
+    if len(headings) < 2:
+        return 0.0
+    return float(np.cumsum(np.abs(exact(math.remainder, np.diff(headings), math.tau)))[-1])
+
+
+@dataclass
+class _Totals:
+    """A round's running totals per robot (`run_episode`'s collisions, path, ret, max_dq)."""
+
+    collisions: np.ndarray
+    path: np.ndarray
+    ret: np.ndarray
+    max_dq: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int) -> _Totals:
+        return cls(np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n))
+
+    def take(self, keep: np.ndarray) -> _Totals:
+        return _Totals(self.collisions[keep], self.path[keep], self.ret[keep], self.max_dq[keep])
+
+    def put(self, ids: np.ndarray, other: _Totals) -> None:
+        """Set the totals of robots `ids` to `other`'s."""
+        self.collisions[ids], self.path[ids], self.ret[ids], self.max_dq[ids] = (
+            other.collisions,
+            other.path,
+            other.ret,
+            other.max_dq,
+        )
+
+
+@dataclass
+class _Lane:
+    """The robots `ids` still in a round, one entry each: their pose, percept, state, totals."""
+
+    ids: np.ndarray
+    poses: Poses
+    percept: Percepts
+    state: np.ndarray
+    totals: _Totals
+
+    def take(self, keep: np.ndarray) -> _Lane:
+        return _Lane(
+            self.ids[keep], self.poses.take(keep), self.percept.take(keep), self.state[keep], self.totals.take(keep)
+        )
+
+
+class _Rounds:
+    """The robots of one run config, one per seed, and their batched forms."""
+
+    def __init__(self, comps: list[Components], forms: Forms, seeds: list[int]) -> None:
+        self.comps, self.forms, self.seeds = comps, forms, seeds
+
+    def episode(
+        self,
+        robots: np.ndarray,
+        index: np.ndarray,
+        learn: bool,
+        selector: BatchedSelector,
+        stuck_window: int = 0,
+        stuck_radius: float = 0.0,
+    ) -> list[Episode]:
+        """One round for each robot of `robots`, in lockstep: `runner.run_episode` per robot.
+
+        Returns the robots' episodes in the order of `robots`.
+        """
+        f = self.forms
+        world, sensor, editor, learner = f.world, f.sensor, f.state_editor, f.learner
+        max_steps = self.comps[0].world.max_steps
+        n_all = len(self.comps)
+        t0 = time.perf_counter()
+        for k in robots.tolist():
+            self.comps[k].learner.begin_episode()
+        poses = world.reset(robots)
+        percept = sensor.sense(robots, world, poses)
+        # The robots still in the round, one entry each; finished robots are dropped.
+        lane = _Lane(robots.copy(), poses, percept, editor.encode(robots, percept), _Totals.zeros(len(robots)))
+        traj = np.empty((max_steps + 1, n_all, 3))
+        traj[0, robots] = np.stack([poses.x, poses.y, poses.heading], axis=1)
+        met = np.empty((max_steps + 1, n_all), dtype=np.int64)  # the states each robot met
+        met[0, robots] = lane.state
+        final = _Totals.zeros(n_all)
+        steps = np.zeros(n_all, dtype=np.int64)
+        reached_at = np.zeros(n_all, dtype=bool)
+        stuck_at = np.zeros(n_all, dtype=bool)
+        watch_stuck = stuck_window > 0 and not learn
+        for step in range(1, max_steps + 1):
+            ids = lane.ids
+            action = selector.select(ids, learner.values(ids, lane.state, lane.percept))
+            moves = world.step(ids, lane.poses, action)
+            after_poses = moves.poses
+            after = sensor.sense(ids, world, after_poses)
+            next_state = editor.encode(ids, after)
+            value = f.evaluator.evaluate(ids, lane.percept, after, moves)
+            totals = lane.totals
+            if learn:
+                t = Transitions(lane.state, lane.percept, action, value, next_state, after, moves.reached)
+                dq = learner.update(ids, t, selector)
+                if not np.isfinite(dq).all():
+                    seed = self.seeds[int(ids[~np.isfinite(dq)][0])]
+                    raise OpnavError(
+                        f"learned values became non-finite in round {int(index[0])}, step {step} (seed {seed}): stopped"
+                    )
+                totals.max_dq = np.maximum(totals.max_dq, dq)
+                met[step, ids] = next_state
+            totals.collisions += moves.collided
+            totals.path += moves.moved
+            totals.ret += value
+            traj[step, ids] = np.stack([moves.x, moves.y, moves.heading], axis=1)
+            lane.poses, lane.percept, lane.state = after_poses, after, next_state
+            done = moves.reached.copy()
+            if watch_stuck and step >= stuck_window and step % 10 == 0:
+                # run_episode's own test, on the same last stuck_window poses of each robot.
+                recent = traj[step - stuck_window + 1 : step + 1]
+                for i in np.flatnonzero(~moves.reached).tolist():
+                    if _confined(recent[:, ids[i]].tolist(), stuck_window, stuck_radius):
+                        stuck_at[ids[i]] = done[i] = True
+            if step == max_steps:
+                done[:] = True
+            if done.any():
+                gone = ids[done]
+                steps[gone] = step
+                reached_at[gone] = moves.reached[done]
+                final.put(gone, lane.totals.take(done))
+                lane = lane.take(~done)
+                if not len(lane.ids):
+                    break
+        wall = time.perf_counter() - t0
+        total = max(1, int(steps[robots].sum()))
+        selector.sync(robots)
+        out = []
+        for i, k in enumerate(robots.tolist()):
+            trajectory = traj[: steps[k] + 1, k].copy()  # made a list of tuples only if kept
+            extras: dict = {"stuck": bool(stuck_at[k])}
+            member = selector.members[k]
+            if learn:
+                comp = self.comps[k]
+                report = f.tendency.end_round(k, met[: steps[k] + 1, k], policy_of(comp.learner, member))
+                for s in report.deleted:
+                    comp.learner.forget(s)
+                extras.update(report.stats)
+                # run_episode's max |dQ| is a numpy float, and numpy rounds it: so do we.
+                extras["max_dq"] = float(round(np.float64(final.max_dq[k]), 9))
+            extras["smoothness"] = round(smoothness_of(traj[: steps[k] + 1, k, 2]), 6)
+            extras.update(member.report())
+            stats = EpisodeStats(
+                episode=int(index[i]),
+                phase="train" if learn else "eval",
+                steps=int(steps[k]),
+                collisions=int(final.collisions[k]),
+                reached=bool(reached_at[k]),
+                path_length=float(final.path[k]),
+                ret=float(final.ret[k]),
+                wall_s=wall * int(steps[k]) / total,
+                extras=extras,
+            )
+            out.append(Episode(stats, trajectory))
+        return out
