@@ -16,6 +16,19 @@ from opnav.core.hookspecs import hookimpl
 @override_option("Set an option, e.g. selector.t0=2.")
 @click.option("--episodes", type=int, default=None, help="Training rounds.")
 @click.option("--seed", type=int, default=None, help="Root seed.")
+@click.option(
+    "--seeds",
+    "seed_list",
+    default=None,
+    help="Run these seeds, e.g. 0-19 or 0,3,5-7: one run directory each, <name>-s<seed>.",
+)
+@click.option(
+    "--batch",
+    type=click.Choice(["auto", "lockstep", "one-by-one"]),
+    default="auto",
+    show_default=True,
+    help="--seeds: auto runs them in lockstep from 4 seeds when every component has a batched form.",
+)
 @click.option("--out", default=None, help="Directory receiving the run directory (default runs/).")
 @click.option("--name", default=None, help="Run directory name.")
 @click.option("-q", "--quiet", is_flag=True, help="No per-episode lines.")
@@ -25,14 +38,18 @@ from opnav.core.hookspecs import hookimpl
     default=None,
     help="Run a control of the configuration: goal-blind zeroes the evaluator's goal terms.",
 )
-def run(config_file, overrides, episodes, seed, out, name, quiet, control, **components) -> None:
-    """Train and evaluate one configuration; writes a run directory."""
+def run(config_file, overrides, episodes, seed, seed_list, batch, out, name, quiet, control, **components) -> None:
+    """Train and evaluate one configuration; writes a run directory (one per seed with --seeds)."""
     from opnav.commands.console import RichReporter
     from opnav.core import config as cfg
     from opnav.core.errors import ConfigError
+    from opnav.core.lockstep import execute_seeds, parse_seeds
     from opnav.core.registry import get_registry
     from opnav.core.runner import execute
 
+    if seed_list is not None and seed is not None:
+        raise ConfigError("--seeds: give --seed or --seeds, not both")
+    seeds = parse_seeds(seed_list) if seed_list is not None else None
     registry = get_registry()
     file_data = cfg.load_config(config_file) if config_file else None
     data = cfg.compose(
@@ -48,10 +65,16 @@ def run(config_file, overrides, episodes, seed, out, name, quiet, control, **com
     source = cfg.config_path(config_file) if config_file else None
     resolved = cfg.resolve_file(data, registry, source, file_data)
     try:
-        result = execute(resolved, registry, RichReporter(quiet=quiet))
+        if seeds is None:
+            results = [execute(resolved, registry, RichReporter(quiet=quiet))]
+        else:
+            say = RichReporter(quiet=quiet).console.print
+            results = execute_seeds(
+                resolved, registry, seeds, mode=batch, reporter=lambda: RichReporter(quiet=quiet), say=say
+            )
     except ConfigError as exc:  # the world file a config file names: name the config file too
         raise ConfigError(cfg.blame_file(str(exc), source, file_data, data)) from None
-    if not result.summary["complete"]:
+    if not all(result.summary["complete"] for result in results):
         sys.exit(1)
 
 

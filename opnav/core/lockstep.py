@@ -19,13 +19,16 @@ uses has a batched form (`lockstep_problem`).
 from __future__ import annotations
 
 import math
+import re
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from pydantic import ValidationError
 
+from opnav.core import records
 from opnav.core.batched import (
     BatchedEvaluator,
     BatchedLearner,
@@ -48,9 +51,14 @@ from opnav.core.runner import (
     Components,
     Episode,
     Outcome,
+    Reporter,
     RunContext,
+    RunResult,
+    RunWriter,
     _confined,
     build,
+    default_run_name,
+    execute,
     optimal_length,
     policy_of,
 )
@@ -116,13 +124,109 @@ def lockstep_problem(resolved: Resolved, registry: Registry) -> str | None:
     return forms if isinstance(forms, str) else None
 
 
-def train_lockstep(resolved: Resolved, registry: Registry, seeds: Sequence[int]) -> list[Outcome]:
+Mode = Literal["auto", "lockstep", "one-by-one"]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Seeds written as ranges and lists, e.g. ``0-19`` or ``0,3,5-7`` (ConfigError naming --seeds)."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        match = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        low, high = (int(match[1]), int(match[2] or match[1])) if match else (1, 0)
+        if low > high:
+            raise ConfigError(
+                f"--seeds: '{part.strip()}' is not a seed or a range low-high of seeds >= 0; write e.g. 0-19 or 0,3,5-7"
+            )
+        seeds.extend(range(low, high + 1))
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"--seeds: '{text}' names a seed twice; name each seed once")
+    return seeds
+
+
+def choose_mode(resolved: Resolved, registry: Registry, n_seeds: int, mode: Mode = "auto") -> str | None:
+    """Why `n_seeds` seeds of `resolved` run one by one (one line), or None: in lockstep.
+
+    `auto` runs in lockstep from `MIN_ROBOTS` seeds on, when every component has a batched
+    form; `lockstep` insists (a ConfigError when a component has none); `one-by-one` never.
+    """
+    if mode == "one-by-one":
+        return "asked for"
+    problem = lockstep_problem(resolved, registry)
+    if mode == "lockstep":
+        if problem:
+            raise ConfigError(f"--batch lockstep: {problem}; run these seeds one by one")
+        return None
+    if problem:
+        return problem
+    if n_seeds < MIN_ROBOTS:
+        return f"{n_seeds} seed(s), fewer than the {MIN_ROBOTS} from which lockstep pays"
+    return None
+
+
+def execute_seeds(
+    resolved: Resolved,
+    registry: Registry,
+    seeds: Sequence[int],
+    *,
+    mode: Mode = "auto",
+    reporter: Callable[[], Reporter | None] = lambda: None,
+    say: Callable[[str], None] = print,
+) -> list[RunResult]:
+    """`runner.execute` for each seed, in lockstep or one by one (`choose_mode`, said once).
+
+    Each seed gets its run directory under `run.out`, named ``<name>-s<seed>`` (with
+    `run.name`) or by `runner.default_run_name`; the files are the same either way. In
+    lockstep the run directories are written as the seeds end, all at once; Ctrl-C writes
+    each seed's finished rounds, its summary marked incomplete, as `execute` does.
+    """
+    runs = [_with_seed(resolved, seed) for seed in seeds]
+    runs = [_named(run, resolved.run.name) for run in runs]
+    why = choose_mode(resolved, registry, len(seeds), mode)
+    if why is not None:
+        say(f"{len(seeds)} seeds one by one: {why}")
+        return [execute(run, registry, reporter()) for run in runs]
+    say(f"{len(seeds)} seeds in lockstep: every component has a batched form")
+    records.remove_dead_temporaries(resolved.run.out)
+    results: list[RunResult] = []
+    by_seed = {run.run.seed: run for run in runs}
+
+    def write(outcome: Outcome) -> None:
+        run = by_seed[outcome.resolved.run.seed]
+        run_dir = records.make_run_dir(run.run.out, run.run.name)
+        writer = RunWriter(registry)
+        seen = [writer, *filter(None, [reporter()])]
+        for r in seen:
+            r.start(run, run_dir)
+        for stats in outcome.episodes:
+            for r in seen:
+                r.episode(stats)
+        for r in seen:
+            r.end(outcome)
+        results.append(RunResult(run_dir, outcome.summary, outcome.episodes))
+
+    train_lockstep(resolved, registry, seeds, ended=write)
+    return results
+
+
+def _named(run: Resolved, name: str | None) -> Resolved:
+    """`run` with its run directory's name: ``<name>-s<seed>``, or the default name."""
+    named = f"{name}-s{run.run.seed}" if name else default_run_name(run)
+    return Resolved(run.run.model_copy(update={"name": named}), run.components)
+
+
+def train_lockstep(
+    resolved: Resolved,
+    registry: Registry,
+    seeds: Sequence[int],
+    ended: Callable[[Outcome], None] | None = None,
+) -> list[Outcome]:
     """Train and evaluate `resolved` once per seed, all seeds in lockstep (see module doc).
 
     Returns one Outcome per seed, in order, equal in its episodes, trajectories and
     checkpoint to `runner.train` with that seed. The run lifecycle hooks are called for
-    every seed, as `train` calls them. A configuration without batched forms is a
-    ConfigError naming the component.
+    every seed, as `train` calls them, and `ended` is given each seed's outcome, in order,
+    also after Ctrl-C or a failure (the summary then says `complete: false`). A
+    configuration without batched forms is a ConfigError naming the component.
     """
     if not seeds:
         return []
@@ -146,6 +250,7 @@ def train_lockstep(resolved: Resolved, registry: Registry, seeds: Sequence[int])
     trajectories: list[dict[str, list]] = [{} for _ in seeds]
     rounds = _Rounds(comps, forms, list(seeds))
     complete = False
+    raised = True
     t0 = time.perf_counter()
 
     def finished(k: int, ep: Episode, key: str) -> None:
@@ -171,6 +276,7 @@ def train_lockstep(resolved: Resolved, registry: Registry, seeds: Sequence[int])
             for k, ep in enumerate(rounds.episode(everyone, index, False, forms.evaluation_selector, **window)):
                 finished(k, ep, "eval")
         complete = True
+        raised = False
     finally:
         wall = time.perf_counter() - t0
         outcomes = []
@@ -183,6 +289,16 @@ def train_lockstep(resolved: Resolved, registry: Registry, seeds: Sequence[int])
             outcomes.append(outcome)
             hook.opnav_run_end(run=contexts[k], outcome=outcome)
             comp.world.close()
+        # Every seed's outcome is handed on, even after one failed (a full disk); the first
+        # failure is raised unless another exception is already on its way.
+        failures: list[Exception] = []
+        for outcome in outcomes if ended is not None else ():
+            try:
+                ended(outcome)
+            except Exception as exc:  # noqa: BLE001 -- raised below, after the others
+                failures.append(exc)
+        if failures and not raised:
+            raise failures[0]
     return outcomes
 
 

@@ -214,3 +214,22 @@ def test_sigint_mid_sweep_exits_130_keeps_finished_runs_and_resumes(tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"{len(kept)} already finished" in done.stdout
     assert len(list(out.glob("runs/*/summary.json"))) == 6
+
+
+def test_a_cells_seeds_run_in_lockstep_write_the_runs_of_seeds_one_by_one(invoke, tmp_path, monkeypatch):
+    from opnav.experiments.sweep import engine
+
+    sweep = write_sweep(tmp_path, 'selector = ["boltzmann", "greedy-unblocked"]\n', seeds="4")
+    r = invoke("sweep", str(sweep), "--backend", "serial", "--out", str(tmp_path / "lockstep"), "-q")
+    assert r.exit_code == 0, r.output
+    assert "lockstep: the seeds of 1 of 2 cells run together" in r.text
+    assert "one by one: selector 'greedy-unblocked' has no batched form" in r.text
+    monkeypatch.setattr(engine, "MIN_ROBOTS", 100)
+    r = invoke("sweep", str(sweep), "--workers", "2", "--out", str(tmp_path / "alone"), "-q")
+    assert r.exit_code == 0, r.output
+    assert "lockstep" not in r.text and "fewer than 100 seeds left in a cell" in r.text
+    for name in ("episodes.jsonl", "trajectory.json", "checkpoint.npz"):
+        assert run_files(tmp_path / "lockstep", name) == run_files(tmp_path / "alone", name)
+    # A resume finds every lockstep run finished, each written on its own.
+    r = invoke("sweep", str(sweep), "--backend", "serial", "--out", str(tmp_path / "lockstep"))
+    assert "(0 runs run now, 8 found finished)" in r.text

@@ -1,7 +1,9 @@
 """Where a sweep's runs execute: `serial` (this process), `local` (a process pool), `ray`.
 
 Workers only compute: each resolves its run's config with its own registry, calls
-`runner.train()` with no run directory and sends back a `Finished`. The parent writes every
+`runner.train()` with no run directory and sends back a `Finished`; a task that groups the
+seeds of one sweep cell runs them in lockstep (`opnav.core.lockstep`) and sends back one
+`Finished` per seed. The parent writes every
 result (see `opnav.experiments.sweep.engine`), so a worker that dies cannot leave half a result behind.
 A config and its seed fix every random draw, so every backend gives the same episodes.
 """
@@ -32,11 +34,14 @@ MISSING_RAY = "--backend ray needs ray: pip install 'opnav[ray]'"
 
 @dataclass(frozen=True)
 class Task:
-    """One run to execute: its id and resolved config as plain data."""
+    """One run to execute: its id and resolved config as plain data; or, with `members`,
+    the runs of one configuration over several seeds, run in lockstep (`config` is the
+    first member's)."""
 
     id: str
     config: dict[str, Any]
     load_entry_points: bool = True
+    members: tuple[Task, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -50,23 +55,30 @@ class Finished:
     checkpoint: dict[str, np.ndarray] | None
 
 
-TaskFn = Callable[[Task], Finished]
+TaskFn = Callable[[Task], "Finished | list[Finished]"]
 
 #: per worker process: the registry each `load_entry_points` setting builds, built once.
 _REGISTRIES: dict[bool, Registry] = {}
 
 
-def execute_task(task: Task) -> Finished:
-    """Resolve and train one run in this process (the worker side of every backend)."""
+def execute_task(task: Task) -> Finished | list[Finished]:
+    """Resolve and train one run in this process (the worker side of every backend); a task
+    with members trains them in lockstep and returns one Finished per member, in order."""
     from opnav.core import config as cfg
+    from opnav.core.lockstep import train_lockstep
     from opnav.core.registry import build_registry
     from opnav.core.runner import train
 
     registry = _REGISTRIES.get(task.load_entry_points)
     if registry is None:
         registry = _REGISTRIES[task.load_entry_points] = build_registry(load_entry_points=task.load_entry_points)
-    outcome = train(cfg.resolve(task.config, registry), registry)
-    return Finished(outcome.episodes, outcome.trajectories, outcome.summary, outcome.checkpoint)
+    resolved = cfg.resolve(task.config, registry)
+    if task.members:
+        outcomes = train_lockstep(resolved, registry, [m.config["seed"] for m in task.members])
+    else:
+        outcomes = [train(resolved, registry)]
+    done = [Finished(o.episodes, o.trajectories, o.summary, o.checkpoint) for o in outcomes]
+    return done if task.members else done[0]
 
 
 class Listener(Protocol):

@@ -19,6 +19,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from opnav.core import records
 from opnav.core.errors import OpnavError
+from opnav.core.lockstep import MIN_ROBOTS, lockstep_problem
 from opnav.core.registry import Registry
 from opnav.core.runner import Outcome, episodes_jsonl, write_outcome
 from opnav.experiments.sweep.backends import Backend, Finished, Task
@@ -90,12 +91,17 @@ class _Writer:
         self.versions = records.versions(registry.distributions)
 
     def _line(self, task: Task, head: str, tail: str) -> None:
-        run = self.runs[task.id]
-        self.progress.console.print(
-            f"{head}  {task.id}  {escape(self.labels[task.id])}  seed {run.seed}: {escape(tail)}"
-        )
+        for member in task.members or (task,):
+            run = self.runs[member.id]
+            self.progress.console.print(
+                f"{head}  {member.id}  {escape(self.labels[member.id])}  seed {run.seed}: {escape(tail)}"
+            )
 
-    def done(self, task: Task, result: Finished) -> None:
+    def done(self, task: Task, result: Finished | list[Finished]) -> None:
+        if task.members:  # one cell's seeds in lockstep: each written as it were alone
+            for member, one in zip(task.members, result):
+                self.done(member, one)
+            return
         write_run(self.plan.run_dir(task.id), self.runs[task.id], result, self.versions)
         self.outcome.written += 1
         self.progress.advance(self.bar)
@@ -107,11 +113,44 @@ class _Writer:
             self._line(task, "done", f"{s['wall_s']:.1f} s, training success {train}, greedy {greedy}")
 
     def failed(self, task: Task, message: str) -> None:
-        self.outcome.failures[task.id] = message
+        for member in task.members or (task,):
+            self.outcome.failures[member.id] = message
         self._line(task, "[red]failed[/]", message)
 
     def retry(self, task: Task, message: str) -> None:
         self._line(task, "[yellow]retry[/]", message)
+
+
+def cell_tasks(
+    plan: Plan, todo: list[RunPlan], registry: Registry, workers: int, load_entry_points: bool, console: Console
+) -> list[Task]:
+    """The tasks of the unfinished runs: the seeds of a cell together, in lockstep, where every
+    component has a batched form and `MIN_ROBOTS` seeds at least are left (split into up to
+    `workers` groups of that many when there are fewer cells than workers); one run each
+    otherwise. Says once what it chose, and why."""
+    left = {r.id for r in todo}
+    cells = [[r for r in p.runs if r.id in left] for p in plan.points]
+    cells = [c for c in cells if c]
+    tasks: list[Task] = []
+    why: set[str] = set()
+    lockstep = 0
+    for runs in cells:
+        single = [Task(r.id, r.config(), load_entry_points) for r in runs]
+        problem = lockstep_problem(runs[0].resolved, registry) if len(runs) >= MIN_ROBOTS else None
+        if len(runs) < MIN_ROBOTS or problem:
+            why.add(problem or f"fewer than {MIN_ROBOTS} seeds left in a cell")
+            tasks.extend(single)
+            continue
+        groups = max(1, min(len(runs) // MIN_ROBOTS, workers // len(cells)))
+        for g in range(groups):
+            members = tuple(single[g::groups])
+            tasks.append(Task(f"{members[0].id}+{len(members) - 1}", members[0].config, load_entry_points, members))
+        lockstep += 1
+    if lockstep:
+        console.print(f"lockstep: the seeds of {lockstep} of {len(cells)} cells run together")
+    if why:
+        console.print(f"one by one: {'; '.join(sorted(why))}")
+    return tasks
 
 
 def run_sweep(
@@ -151,7 +190,7 @@ def run_sweep(
     with Progress(*columns, console=console) as progress:
         bar = progress.add_task("runs", total=outcome.total, completed=outcome.skipped)
         writer = _Writer(plan, registry, progress, bar, outcome, quiet)
-        tasks = [Task(r.id, r.config(), load_entry_points) for r in todo]
+        tasks = cell_tasks(plan, todo, registry, backend.workers, load_entry_points, progress.console)
         try:
             backend.run(tasks, writer)
         except KeyboardInterrupt:
