@@ -27,7 +27,7 @@ from opnav.core.hookspecs import hookimpl
     type=click.Choice(["auto", "lockstep", "one-by-one"]),
     default="auto",
     show_default=True,
-    help="--seeds: auto runs them in lockstep from 4 seeds when every component has a batched form.",
+    help="--seeds: auto runs them in lockstep from 12 seeds when every component has a batched form.",
 )
 @click.option("--out", default=None, help="Directory receiving the run directory (default runs/).")
 @click.option("--name", default=None, help="Run directory name.")

@@ -43,6 +43,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from opnav.core.interfaces import Policy, TendencyReport, World
+    from opnav.core.types import Percept
 
 
 def exact(fn: Callable[..., float], first: np.ndarray, *rest: np.ndarray | float) -> np.ndarray:
@@ -100,6 +101,12 @@ class Percepts(_Columns):
     def obstacle_distance(self) -> np.ndarray:
         """`Percept.obstacle_distance`: the nearest of the three groups, d_rob_obs of eq. 5-6."""
         return np.minimum(np.minimum(self.left, self.front), self.right)
+
+    @classmethod
+    def of(cls, percepts: Sequence[Percept]) -> Percepts:
+        """The percepts of many robots, one `Percept` each (their `ranges` of one length)."""
+        columns = zip(*((p.left, p.front, p.right, p.target_distance, p.target_bearing) for p in percepts))
+        return cls(*(np.array(c, dtype=float) for c in columns), np.array([p.ranges for p in percepts], dtype=float))
 
 
 @dataclass(frozen=True)

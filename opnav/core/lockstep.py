@@ -65,9 +65,10 @@ from opnav.core.runner import (
 from opnav.core.types import EpisodeStats
 
 #: Below this many seeds `opnav run --seeds` and `opnav sweep` run the seeds one by one:
-#: lockstep's fixed cost per step (one numpy call per formula) does not pay for fewer
-#: robots (docs/performance.md has the measurements).
-MIN_ROBOTS = 4
+#: lockstep's fixed cost per step (one numpy call per formula, ~1.35 ms CPU on the paper's
+#: pipeline against ~30 us more per robot) pays off from about 9 robots, measured
+#: (docs/performance.md); 12 leaves a margin (~1.3x one-by-one there).
+MIN_ROBOTS = 12
 
 #: slot -> the batched ABC its component's form must be.
 FORMS: dict[str, type] = {

@@ -106,6 +106,10 @@ class Conformance:
     def test_rng_isolation(self) -> None:
         self.run_conformance_check("rng_isolation")
 
+    # Every kind (opnav/testing/checks/batched.py); skipped without a batched form.
+    def test_batched(self) -> None:
+        self.run_conformance_check("batched")
+
 
 class WorldConformance(Conformance):
     """opnav/testing/checks/world.py"""

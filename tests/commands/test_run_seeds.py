@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from opnav.cli import cli
 from opnav.core.errors import ConfigError
-from opnav.core.lockstep import parse_seeds
+from opnav.core.lockstep import MIN_ROBOTS, parse_seeds
 
 TINY = ("--episodes", "2", "-o", "world.max_steps=40", "-q")
 
@@ -52,11 +52,12 @@ def test_seeds_in_lockstep_write_the_files_of_seeds_one_by_one(invoke, tmp_path)
 
 
 def test_auto_says_once_which_it_chose_and_why(invoke, tmp_path):
-    r = invoke("run", "--seeds", "0-3", "--out", str(tmp_path / "a"), *TINY)
+    r = invoke("run", "--seeds", f"0-{MIN_ROBOTS - 1}", "--out", str(tmp_path / "a"), *TINY)
     assert r.exit_code == 0, r.output
-    assert r.text.count("4 seeds in lockstep: every component has a batched form") == 1
+    assert r.text.count(f"{MIN_ROBOTS} seeds in lockstep: every component has a batched form") == 1
+    assert len(list((tmp_path / "a").iterdir())) == MIN_ROBOTS
     r = invoke("run", "--seeds", "0,1", "--out", str(tmp_path / "b"), *TINY)
-    assert r.text.count("2 seeds one by one: 2 seed(s), fewer than the 4 from which lockstep pays") == 1
+    assert r.text.count(f"2 seeds one by one: 2 seed(s), fewer than the {MIN_ROBOTS} from which lockstep pays") == 1
     r = invoke("run", "--seeds", "0-3", "--selector", "greedy-unblocked", "--out", str(tmp_path / "c"), *TINY)
     assert r.exit_code == 0, r.output
     assert "4 seeds one by one: selector 'greedy-unblocked' has no batched form" in r.text

@@ -220,6 +220,7 @@ def test_a_cells_seeds_run_in_lockstep_write_the_runs_of_seeds_one_by_one(invoke
     from opnav.experiments.sweep import engine
 
     sweep = write_sweep(tmp_path, 'selector = ["boltzmann", "greedy-unblocked"]\n', seeds="4")
+    monkeypatch.setattr(engine, "MIN_ROBOTS", 4)
     r = invoke("sweep", str(sweep), "--backend", "serial", "--out", str(tmp_path / "lockstep"), "-q")
     assert r.exit_code == 0, r.output
     assert "lockstep: the seeds of 1 of 2 cells run together" in r.text

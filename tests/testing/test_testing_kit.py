@@ -155,6 +155,21 @@ class UnclippedSensor(Rays):
         return Percept(p.left, p.front, p.right, p.target_distance, p.target_bearing, (*p.ranges, self.max_range + 1.0))
 
 
+class OffBatchedSectors(Sectors):
+    """A batched form that forgets the blocked bit of `encode`."""
+
+    @classmethod
+    def batched(cls, members: Any) -> Any:
+        from opnav.core.batched import BatchedStateEditor
+
+        class Off(BatchedStateEditor):
+            def encode(self, ids: Any, percepts: Any) -> Any:
+                sector = ((percepts.target_bearing + math.pi) / math.tau * members[0].sectors).astype(int)
+                return 2 * sector.clip(0, members[0].sectors - 1)
+
+        return Off(members)
+
+
 class AnglelessSensor(Rays):
     """Reads three beams but declares one beam direction."""
 
@@ -396,6 +411,7 @@ CASES = [
     ),
     Case("range", sensor("angleless-sensor", AnglelessSensor), "angles must give one beam direction per reading"),
     Case("boundaries", editor("unclamped-sectors", UnclampedSectors), "outside [0, 16)"),
+    Case("batched", editor("off-batched-sectors", OffBatchedSectors), "not equal bit for bit"),
     Case("boundaries", editor("float-sectors", FloatSectors), "returned float"),
     Case(
         "rounds",
@@ -581,9 +597,10 @@ def test_a_component_raising_keeps_its_traceback() -> None:
 
 def test_skipped_checks_show_their_reason() -> None:
     report = run_checks(Subject(fakes.ROOM, REGISTRY), skip_checks={"cast_rays": "rays are tested elsewhere"})
-    (skipped,) = report.skipped
+    skipped, no_batched_form = sorted(report.skipped, key=lambda r: r.name != "cast_rays")  # no batched form either
     assert (skipped.name, skipped.message) == ("cast_rays", "rays are tested elsewhere")
-    assert report.summary() == f"{len(checks_for('world')) - 1} passed, 0 failed, 1 skipped"
+    assert no_batched_form.name == "batched" and "has no batched form" in no_batched_form.message
+    assert report.summary() == f"{len(checks_for('world')) - 2} passed, 0 failed, 2 skipped"
 
     class Skipping(WorldConformance):
         component = "fake-room"
@@ -618,7 +635,8 @@ def test_a_missing_module_skips_every_check_with_a_reason() -> None:
 def test_slow_checks_are_marked_and_skippable() -> None:
     assert [m.name for m in LearnerConformance.test_better_than_random.pytestmark] == ["slow"]
     report = run_checks(Subject(REGISTRY.get("learner", "apf").spec, REGISTRY), slow=False)
-    assert [(r.name, r.message) for r in report.skipped] == [("better_than_random", "slow check (run with --slow)")]
+    skipped = [(r.name, r.message) for r in report.skipped if r.name != "batched"]  # apf has no batched form
+    assert skipped == [("better_than_random", "slow check (run with --slow)")]
 
 
 def test_greedy_limit_without_limit_options() -> None:

@@ -1,0 +1,229 @@
+"""The batched-form check of every kind (`opnav.core.batched`): the batched form, run for
+three robots (three builds, seeds 0-2), gives what the three members' scalar methods give,
+bit for bit where the form claims `exact`, to 1e-9 otherwise. A component without a
+batched form skips it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from opnav.core.batched import (
+    BatchedEvaluator,
+    BatchedLearner,
+    BatchedRayCasting,
+    BatchedSelector,
+    BatchedSensor,
+    BatchedStateEditor,
+    BatchedTendency,
+    BatchedWorld,
+    Moves,
+    Percepts,
+    Poses,
+    Transitions,
+    batched_form,
+)
+from opnav.testing.checks.framework import NotApplicable, check, fail
+from opnav.testing.rig import KIT_SEED, Rig, Subject, boundary_percepts, transitions, walk
+
+ROBOTS = 3
+STEPS = 200
+
+#: kind -> the batched ABC its form must be.
+FORMS = {
+    "world": BatchedWorld,
+    "sensor": BatchedSensor,
+    "state-editor": BatchedStateEditor,
+    "evaluator": BatchedEvaluator,
+    "learner": BatchedLearner,
+    "selector": BatchedSelector,
+    "tendency": BatchedTendency,
+}
+
+
+class CastingWorlds(BatchedWorld, BatchedRayCasting):
+    """The members' own scalar `cast_rays`, robot by robot: the world a sensor's batched form
+    is checked in, so that the sensor is checked alone. It casts rays; it does not move."""
+
+    def reset(self, ids: np.ndarray) -> Poses:
+        starts = np.array([self.members[k].start for k in ids.tolist()], dtype=float).reshape(-1, 3)
+        return Poses(*starts.T.copy())
+
+    def step(self, ids: np.ndarray, poses: Poses, actions: np.ndarray) -> Moves:
+        raise TypeError("the kit's casting world casts rays for a sensor's check; it does not move")
+
+    def cast_rays_many(
+        self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, angles: np.ndarray, max_range: float
+    ) -> np.ndarray:
+        rows = zip(ids.tolist(), x.tolist(), y.tolist(), angles)
+        return np.array([self.members[k].cast_rays(a, b, rays, max_range) for k, a, b, rays in rows])
+
+
+def _same(what: str, got: np.ndarray, want: np.ndarray, exact: bool) -> None:
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    if got.shape != want.shape:
+        fail(f"{what}: the batched form gives shape {got.shape}, the scalar form {want.shape}")
+    equal = np.array_equal(got, want, equal_nan=True) if exact else np.allclose(got, want, rtol=0, atol=1e-9)
+    if not equal:
+        i = int(np.flatnonzero(~np.isclose(got, want, rtol=0, atol=0 if exact else 1e-9)).ravel()[0])
+        how = "bit for bit (it claims exact)" if exact else "to 1e-9"
+        fail(f"{what}: the batched form gives {got.ravel()[i]!r}, the scalar form {want.ravel()[i]!r}; not equal {how}")
+
+
+@check("batched")
+def check_batched(subject: Subject) -> None:
+    """A batched form, where the component has one, gives its members' scalar numbers: for
+    three robots (seeds 0-2), each with its own stream and state, over a random walk."""
+    rigs = [subject.build(seed) for seed in range(ROBOTS)]
+    members = [r.subject for r in rigs]
+    form = batched_form(members)
+    if form is None:
+        raise NotApplicable(f"{type(members[0]).__name__} has no batched form (batched() returns None)")
+    if not isinstance(form, FORMS[subject.kind]):
+        fail(f"batched() returned a {type(form).__name__}, not a {FORMS[subject.kind].__name__}")
+    _CHECKS[subject.kind](subject, rigs, form, form.exact)
+
+
+def _world(subject: Subject, rigs: list[Rig], form: BatchedWorld, exact: bool) -> None:
+    rng = np.random.default_rng(KIT_SEED)
+    ids = np.arange(len(rigs))
+    poses = form.reset(ids)
+    want = [r.subject.reset() for r in rigs]
+    _same("reset", np.stack([poses.x, poses.y, poses.heading], 1), np.array(want), exact)
+    for step in range(STEPS):
+        actions = rng.integers(rigs[0].world.n_actions, size=len(rigs))
+        moves = form.step(ids, poses, actions)
+        results = [r.subject.step(int(a)) for r, a in zip(rigs, actions)]
+        got = np.stack([moves.x, moves.y, moves.heading, moves.collided, moves.reached, moves.moved], 1)
+        _same(f"step {step + 1}", got, [[*r.pose, r.collided, r.reached, r.moved] for r in results], exact)
+        poses = moves.poses
+        for k in np.flatnonzero(moves.reached).tolist():  # a robot at the goal starts again
+            rigs[k].subject.reset()
+            start = rigs[k].subject.start
+            poses.x[k], poses.y[k], poses.heading[k] = start
+
+
+def _sensor(subject: Subject, rigs: list[Rig], form: BatchedSensor, exact: bool) -> None:
+    worlds = CastingWorlds([r.world for r in rigs])
+    walks = [walk(r.world, r.sensor, STEPS, seed=KIT_SEED + k) for k, r in enumerate(rigs)]
+    for i in range(STEPS):
+        poses = [w[i].pose for w in walks]  # where each robot sensed `before`
+        got = form.sense(np.arange(len(rigs)), worlds, Poses(*(np.array(c, dtype=float) for c in zip(*poses))))
+        _percepts(f"step {i + 1}", got, Percepts.of([w[i].before for w in walks]), exact)
+
+
+def _percepts(what: str, got: Percepts, want: Percepts, exact: bool) -> None:
+    for name in ("left", "front", "right", "target_distance", "target_bearing", "ranges"):
+        _same(f"{what}, {name}", getattr(got, name), getattr(want, name), exact)
+
+
+def _state_editor(subject: Subject, rigs: list[Rig], form: BatchedStateEditor, exact: bool) -> None:
+    for k, r in enumerate(rigs):
+        walked = [s.after._replace(ranges=()) for s in walk(r.world, r.sensor, STEPS)]
+        percepts = boundary_percepts(r.subject, r.sensor.max_range) + walked
+        ids = np.full(len(percepts), k)
+        want = [r.subject.encode(p) for p in percepts]
+        _same(f"robot {k}, encode", form.encode(ids, Percepts.of(percepts)), want, True)
+
+
+def _evaluator(subject: Subject, rigs: list[Rig], form: BatchedEvaluator, exact: bool) -> None:
+    for k, r in enumerate(rigs):
+        steps = walk(r.world, r.sensor, STEPS, seed=KIT_SEED + k)
+        ids = np.full(len(steps), k)
+        moves = Moves(*(np.array(c) for c in zip(*((*s.result.pose, *s.result[1:]) for s in steps))))
+        got = form.evaluate(ids, Percepts.of([s.before for s in steps]), Percepts.of([s.after for s in steps]), moves)
+        _same(f"robot {k}, evaluate", got, [r.subject.evaluate(s.before, s.after, s.result) for s in steps], exact)
+
+
+def _selector(subject: Subject, rigs: list[Rig], form: BatchedSelector, exact: bool) -> None:
+    rng = np.random.default_rng(KIT_SEED)
+    n = rigs[0].world.n_actions
+    members = [r.subject for r in rigs]
+    alone = _alone(subject)
+    for step in range(STEPS):
+        ids = np.flatnonzero(rng.random(len(rigs)) < 0.8) if step % 3 else np.arange(len(rigs))
+        values = rng.normal(0.0, 1.0, (len(ids), n))
+        values[::2, :2] = values[::2, :1]  # ties
+        got = form.select(ids, values)
+        want = [alone[k].select(v) for k, v in zip(ids.tolist(), values)]
+        _same(f"step {step + 1}, select", got, want, True)
+        p = form.probability(ids, values, got)
+        want_p = [alone[k].probability(v.tolist(), a) for k, v, a in zip(ids.tolist(), values, want)]
+        _same(f"step {step + 1}, probability", p, want_p, exact)
+    form.sync(np.arange(len(rigs)))
+    for k, (m, a) in enumerate(zip(members, alone)):
+        if m.report() != a.report():
+            fail(f"robot {k}: after sync, report() gives {m.report()}, the scalar selector's {a.report()}")
+
+
+def _alone(subject: Subject) -> list:
+    """The scalar references: the same components built again, seed for seed."""
+    return [subject.build(seed).subject for seed in range(ROBOTS)]
+
+
+def _learner(subject: Subject, rigs: list[Rig], form: BatchedLearner, exact: bool) -> None:
+    selectors = batched_form([r.parts["selector"] for r in rigs])
+    if selectors is None:
+        raise NotApplicable("its training selector has no batched form")
+    alone = [subject.build(seed) for seed in range(ROBOTS)]
+    data = [transitions(a, STEPS) for a in alone]
+    ids = np.arange(len(rigs))
+    for i in range(STEPS):
+        ts = [d[i] for d in data]
+        percepts = Percepts.of([t.percept for t in ts])
+        states = np.array([t.state for t in ts])
+        values = form.values(ids, states, percepts)
+        want = [a.subject.values(t.state, t.percept) for a, t in zip(alone, ts)]
+        _same(f"step {i + 1}, values", values, want, exact)
+        selectors.select(ids, values)
+        for a, t in zip(alone, ts):
+            a.parts["selector"].select(a.subject.values(t.state, t.percept))
+        batch = Transitions(
+            states,
+            percepts,
+            np.array([t.action for t in ts]),
+            np.array([t.value for t in ts]),
+            np.array([t.next_state for t in ts]),
+            Percepts.of([t.next_percept for t in ts]),
+            np.array([t.done for t in ts]),
+        )
+        dq = form.update(ids, batch, selectors)
+        want = [a.subject.update(t, a.parts["selector"]) for a, t in zip(alone, ts)]
+        _same(f"step {i + 1}, update", dq, want, exact)
+    for k, (r, a) in enumerate(zip(rigs, alone)):
+        for key, array in a.subject.state_dict().items():
+            _same(f"robot {k}, state_dict()['{key}']", r.subject.state_dict()[key], array, exact)
+
+
+def _tendency(subject: Subject, rigs: list[Rig], form: BatchedTendency, exact: bool) -> None:
+    rng = np.random.default_rng(KIT_SEED)
+    n_states, n_actions = rigs[0].parts["state_editor"].n_states, rigs[0].world.n_actions
+    alone = _alone(subject)
+    for round_ in range(8):
+        for k, cell in enumerate(alone):
+            met = rng.integers(min(n_states, 40), size=60)
+            uniform = np.full((n_states, n_actions), 1 / n_actions)
+            table = rng.dirichlet(np.ones(n_actions), n_states) if round_ % 2 else uniform
+
+            def policy(states: Sequence[int], percepts: Sequence[object], table: np.ndarray = table) -> np.ndarray:
+                return table[list(states)]
+
+            got = form.end_round(k, met, policy)
+            cell.begin_round()
+            for s in met.tolist():
+                cell.observe(s, None)
+            want = cell.end_round(policy)
+            if got != want:
+                fail(f"robot {k}, round {round_ + 1}: the batched form reports {got}, the scalar cell {want}")
+
+
+_CHECKS: dict[str, Callable[..., None]] = {
+    "world": _world,
+    "sensor": _sensor,
+    "state-editor": _state_editor,
+    "evaluator": _evaluator,
+    "learner": _learner,
+    "selector": _selector,
+    "tendency": _tendency,
+}
