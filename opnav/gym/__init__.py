@@ -64,10 +64,21 @@ def register() -> str:
     """Register `ENV_ID` and every shipped scenario's id with gymnasium, once (done on import);
     returns `ENV_ID`."""
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="opnav.gym:OpnavEnv")
+        entry = {"entry_point": "opnav.gym:OpnavEnv", "vector_entry_point": "opnav.gym.vector:OpnavVectorEnv"}
+        gymnasium.register(id=ENV_ID, **entry)
         for name in shipped_scenarios():
-            gymnasium.register(id=scenario_id(name), entry_point="opnav.gym:OpnavEnv", kwargs={"scenario": name})
+            gymnasium.register(id=scenario_id(name), **entry, kwargs={"scenario": name})
     return ENV_ID
+
+
+def check_observation(observation: str) -> None:
+    if observation not in ("percept", "state"):
+        raise ValueError(f"observation must be 'percept' or 'state' (got {observation!r})")
+
+
+def scenario_overrides(scenario: str | None, overrides: Sequence[str]) -> list[str]:
+    """`overrides` after `world.scenario=scenario` (the per-scenario ids set it)."""
+    return ([f"world.scenario={scenario}"] if scenario else []) + list(overrides)
 
 
 def resolve_config(
@@ -78,6 +89,25 @@ def resolve_config(
     """A run config as `opnav run` composes it: a dict or TOML path, then `KEY=VALUE` overrides."""
     data = cfg.load_config(config) if isinstance(config, (str, Path)) else dict(config or {})
     return cfg.resolve(cfg.compose(data, None, tuple(overrides)), registry or get_registry())
+
+
+def env_spaces(components: Components, observation: Observation) -> tuple[spaces.Discrete, spaces.Space]:
+    """The action space and the observation space of one robot of `components`."""
+    world, sensor = components.world, components.sensor
+    if observation == "state":
+        return spaces.Discrete(world.n_actions), spaces.Discrete(components.state_editor.n_states)
+    world.reset()
+    beams = len(sensor.sense(world).ranges)
+    x0, y0, x1, y1 = world.bounds
+    low = [sensor.min_range] * beams + [0.0, -1.0, -1.0]
+    high = [sensor.max_range] * beams + [math.hypot(x1 - x0, y1 - y0), 1.0, 1.0]
+    box = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
+    return spaces.Discrete(world.n_actions), box
+
+
+def build_seed(resolved: Resolved, registry: Registry, seed: int) -> Components:
+    """The components of `resolved` built from root seed `seed`."""
+    return build(Resolved(resolved.run.model_copy(update={"seed": seed}), resolved.components), registry)
 
 
 class OpnavEnv(gymnasium.Env):
@@ -94,30 +124,17 @@ class OpnavEnv(gymnasium.Env):
         scenario: str | None = None,
     ) -> None:
         """`scenario` (the per-scenario ids set it) sets `world.scenario` before `overrides`."""
-        if observation not in ("percept", "state"):
-            raise ValueError(f"observation must be 'percept' or 'state' (got {observation!r})")
+        check_observation(observation)
         self.registry = registry or get_registry()
-        overrides = ([f"world.scenario={scenario}"] if scenario else []) + list(overrides)
-        self.resolved = resolve_config(config, overrides, self.registry)
+        self.resolved = resolve_config(config, scenario_overrides(scenario, overrides), self.registry)
         self.observation = observation
         self.components = self._build(self.resolved.run.seed)
-        world, sensor = self.components.world, self.components.sensor
-        self.action_space = spaces.Discrete(world.n_actions)
-        if observation == "state":
-            self.observation_space = spaces.Discrete(self.components.state_editor.n_states)
-        else:
-            world.reset()
-            beams = len(sensor.sense(world).ranges)
-            x0, y0, x1, y1 = world.bounds
-            low = [sensor.min_range] * beams + [0.0, -1.0, -1.0]
-            high = [sensor.max_range] * beams + [math.hypot(x1 - x0, y1 - y0), 1.0, 1.0]
-            self.observation_space = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
+        self.action_space, self.observation_space = env_spaces(self.components, observation)
         self._percept: Percept | None = None
         self._steps = 0
 
     def _build(self, seed: int) -> Components:
-        run = self.resolved.run.model_copy(update={"seed": seed})
-        return build(Resolved(run, self.resolved.components), self.registry)
+        return build_seed(self.resolved, self.registry, seed)
 
     def _observe(self, percept: Percept) -> np.ndarray | int:
         if self.observation == "state":

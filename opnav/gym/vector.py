@@ -1,0 +1,238 @@
+"""A Gymnasium vector env over many robots of one configuration: `opnav.gym.vector.OpnavVectorEnv`.
+
+Robot i is the world of `opnav.gym.OpnavEnv` built from root seed `seed + i`, exactly as
+`gymnasium.vector.SyncVectorEnv` over `OpnavEnv`s seeded that way would run it (the tests
+hold it to that, observation for observation). What differs is the cost: when the world,
+the sensor and the evaluator have batched forms (`opnav.core.batched`; the arena, sonar-16
+and the paper's and progress evaluators do), one call steps every robot, as the lockstep
+runner does; otherwise the robots step one by one through their scalar methods.
+
+    envs = gymnasium.make_vec("opnav.gym:opnav/Paper-v0", num_envs=16, config="oc-nav")
+
+`gymnasium.make_vec` builds this class (`vectorization_mode="vector_entry_point"`, the
+default for opnav's ids). Autoreset follows Gymnasium's modes: `next-step` (the default: the
+step after an episode ends resets that robot, with reward 0) or `same-step` (the robot is
+reset in the step that ends it; its last observation is `infos["final_obs"]`), which the
+Stable-Baselines3 adapter `opnav.gym.sb3` uses. `infos` carries `is_success` (the goal
+reached) and `collided` for every robot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from opnav.core.batched import (
+    BatchedEvaluator,
+    BatchedSensor,
+    BatchedStateEditor,
+    BatchedWorld,
+    Moves,
+    Percepts,
+    Poses,
+    batched_form,
+    exact,
+)
+from opnav.core.registry import Registry, get_registry
+from opnav.core.runner import Components
+from opnav.core.types import Percept, Pose
+from opnav.gym import Observation, build_seed, check_observation, env_spaces, resolve_config, scenario_overrides
+
+MODES = {"next-step": AutoresetMode.NEXT_STEP, "same-step": AutoresetMode.SAME_STEP}
+
+
+class _Lockstep:
+    """Every robot through the batched forms of its world, sensor, evaluator (and editor)."""
+
+    def __init__(self, world: BatchedWorld, sensor: BatchedSensor, evaluator: BatchedEvaluator, editor) -> None:
+        self.world, self.sensor, self.evaluator, self.editor = world, sensor, evaluator, editor
+        n = len(world.members)
+        self.poses = Poses(np.zeros(n), np.zeros(n), np.zeros(n))
+
+    def reset(self, ids: np.ndarray) -> Percepts:
+        start = self.world.reset(ids)
+        for name in ("x", "y", "heading"):
+            getattr(self.poses, name)[ids] = getattr(start, name)
+        return self.sensor.sense(ids, self.world, start)
+
+    def step(self, ids: np.ndarray, before: Percepts, actions: np.ndarray) -> tuple[Percepts, Moves, np.ndarray]:
+        moves = self.world.step(ids, self.poses.take(ids), actions)
+        for name in ("x", "y", "heading"):
+            getattr(self.poses, name)[ids] = getattr(moves, name)
+        after = self.sensor.sense(ids, self.world, moves.poses)
+        return after, moves, self.evaluator.evaluate(ids, before, after, moves)
+
+    def encode(self, ids: np.ndarray, percepts: Percepts) -> np.ndarray:
+        return self.editor.encode(ids, percepts)
+
+    @classmethod
+    def of(cls, comps: Sequence[Components], observation: Observation) -> _Lockstep | None:
+        """The batched forms of the robots' components, or None when one has none."""
+        forms = [batched_form([getattr(c, slot) for c in comps]) for slot in ("world", "sensor", "evaluator")]
+        editor = batched_form([c.state_editor for c in comps]) if observation == "state" else None
+        kinds = (BatchedWorld, BatchedSensor, BatchedEvaluator)
+        if not all(isinstance(f, k) for f, k in zip(forms, kinds)):
+            return None
+        if observation == "state" and not isinstance(editor, BatchedStateEditor):
+            return None
+        return cls(*forms, editor)
+
+
+class _OneByOne:
+    """Every robot through its own components' scalar methods (`OpnavEnv.step`'s calls)."""
+
+    def __init__(self, comps: Sequence[Components]) -> None:
+        self.comps = comps
+        self.last: list[Percept | None] = [None] * len(comps)
+
+    def reset(self, ids: np.ndarray) -> Percepts:
+        for i in ids.tolist():
+            c = self.comps[i]
+            c.world.reset()
+            self.last[i] = c.sensor.sense(c.world)
+        return Percepts.of([self.last[i] for i in ids.tolist()])
+
+    def step(self, ids: np.ndarray, before: Percepts, actions: np.ndarray) -> tuple[Percepts, Moves, np.ndarray]:
+        results, values = [], []
+        for i, a in zip(ids.tolist(), actions.tolist()):
+            c = self.comps[i]
+            result = c.world.step(int(a))
+            percept = c.sensor.sense(c.world)
+            values.append(float(c.evaluator.evaluate(self.last[i], percept, result)))
+            self.last[i] = percept
+            results.append(result)
+        poses = np.array([r.pose for r in results], dtype=float).reshape(-1, 3)
+        flags = np.array([(r.collided, r.reached) for r in results], dtype=bool).reshape(-1, 2)
+        moved = np.array([r.moved for r in results], dtype=float)
+        moves = Moves(poses[:, 0], poses[:, 1], poses[:, 2], flags[:, 0], flags[:, 1], moved)
+        return Percepts.of([self.last[i] for i in ids.tolist()]), moves, np.array(values, dtype=float)
+
+    def encode(self, ids: np.ndarray, percepts: Percepts) -> np.ndarray:
+        return np.array([self.comps[i].state_editor.encode(self.last[i]) for i in ids.tolist()], dtype=np.int64)
+
+
+class OpnavVectorEnv(VectorEnv):
+    """`num_envs` robots of one composed configuration (see the module docstring)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: Mapping[str, Any] | str | Path | None = None,
+        overrides: Sequence[str] = (),
+        observation: Observation = "percept",
+        registry: Registry | None = None,
+        scenario: str | None = None,
+        autoreset: str = "next-step",
+    ) -> None:
+        """`num_envs` robots of `config` (as `OpnavEnv`'s); `autoreset` 'next-step' or 'same-step'."""
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1 (got {num_envs!r})")
+        if autoreset not in MODES:
+            raise ValueError(f"autoreset must be one of {', '.join(MODES)} (got {autoreset!r})")
+        check_observation(observation)
+        self.registry = registry or get_registry()
+        self.resolved = resolve_config(config, scenario_overrides(scenario, overrides), self.registry)
+        self.num_envs, self.observation = num_envs, observation
+        self.metadata = {**self.metadata, "autoreset_mode": MODES[autoreset]}
+        self._build(self.resolved.run.seed)
+        self.single_action_space, self.single_observation_space = env_spaces(self.comps[0], observation)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self._percepts: Percepts | None = None
+
+    def _build(self, seed: int) -> None:
+        self.comps = [build_seed(self.resolved, self.registry, seed + i) for i in range(self.num_envs)]
+        self.lanes = _Lockstep.of(self.comps, self.observation) or _OneByOne(self.comps)
+        self.steps = np.zeros(self.num_envs, dtype=np.int64)
+        self.ended = np.zeros(self.num_envs, dtype=bool)  # next-step autoreset: reset at the next step
+
+    @property
+    def lockstep(self) -> bool:
+        """Whether the robots step together through batched forms (else one by one)."""
+        return isinstance(self.lanes, _Lockstep)
+
+    def _observe(self, ids: np.ndarray, p: Percepts) -> np.ndarray:
+        if self.observation == "state":
+            return self.lanes.encode(ids, p)
+        b = p.target_bearing
+        columns = [p.ranges, p.target_distance[:, None], exact(math.sin, b)[:, None], exact(math.cos, b)[:, None]]
+        return np.concatenate(columns, axis=1).astype(np.float32)
+
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Every robot at its start; `seed` s rebuilds robot i from root seed s + i."""
+        if seed is not None:
+            if not isinstance(seed, int):
+                raise ValueError("reset(seed=...) takes one root seed; robot i gets seed + i")
+            self.close()
+            self._build(seed)
+        ids = np.arange(self.num_envs)
+        self._percepts = self.lanes.reset(ids)
+        self.steps[:] = 0
+        self.ended[:] = False
+        return self._observe(ids, self._percepts), {}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._percepts is None:
+            raise RuntimeError("opnav vector env: step() before reset()")
+        actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
+        n_actions = self.single_action_space.n
+        if ((actions < 0) | (actions >= n_actions)).any():
+            raise ValueError(f"actions must lie in [0, {n_actions}) (got {actions.tolist()})")
+        n = self.num_envs
+        rewards = np.zeros(n)
+        terminated, truncated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        collided, success = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        restart = np.flatnonzero(self.ended)
+        live = np.flatnonzero(~self.ended)
+        if len(restart):
+            self._put(restart, self.lanes.reset(restart))
+            self.steps[restart] = 0
+        if len(live):
+            after, moves, values = self.lanes.step(live, self._percepts.take(live), actions[live])
+            self._put(live, after)
+            self.steps[live] += 1
+            rewards[live] = values
+            terminated[live] = moves.reached
+            truncated[live] = ~moves.reached & (self.steps[live] >= self.comps[0].world.max_steps)
+            collided[live], success[live] = moves.collided, moves.reached
+        obs = self._observe(np.arange(n), self._percepts)
+        done = terminated | truncated
+        infos: dict[str, Any] = {"is_success": success, "collided": collided}
+        if self.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP and done.any():
+            ended = np.flatnonzero(done)
+            final = np.full(n, None, dtype=object)
+            for i in ended.tolist():
+                final[i] = obs[i]
+            infos["final_obs"] = final
+            infos["_final_obs"] = done.copy()
+            self._put(ended, self.lanes.reset(ended))
+            self.steps[ended] = 0
+            obs = self._observe(np.arange(n), self._percepts)
+        else:
+            self.ended = done
+        return obs, rewards, terminated, truncated, infos
+
+    def _put(self, ids: np.ndarray, percepts: Percepts) -> None:
+        for name in ("left", "front", "right", "target_distance", "target_bearing", "ranges"):
+            getattr(self._percepts, name)[ids] = getattr(percepts, name)
+
+    def poses(self) -> list[Pose]:
+        """Each robot's current pose."""
+        if isinstance(self.lanes, _Lockstep):
+            p = self.lanes.poses
+            return [Pose(*v) for v in zip(p.x.tolist(), p.y.tolist(), p.heading.tolist())]
+        return [c.world.pose for c in self.comps]
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for c in getattr(self, "comps", ()):
+            c.world.close()

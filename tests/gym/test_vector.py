@@ -1,0 +1,145 @@
+"""The vector env: the same numbers as Gymnasium's SyncVectorEnv over OpnavEnv (in lockstep
+and one by one), Gymnasium's space and observation checks, both autoreset modes,
+`gymnasium.make_vec`, and Stable-Baselines3 PPO trained through the SB3 adapter."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from opnav.core.registry import Registry
+
+gymnasium = pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install gymnasium)")
+
+from gymnasium.utils.env_checker import data_equivalence  # noqa: E402 - after the importorskip
+from gymnasium.utils.passive_env_checker import check_obs, check_space  # noqa: E402
+
+from opnav.gym import OpnavEnv  # noqa: E402
+from opnav.gym.vector import OpnavVectorEnv  # noqa: E402
+from opnav.testing import fakes  # noqa: E402
+from opnav.testing.rig import registry_with  # noqa: E402
+
+OPEN = ("world.scenario=open", "world.max_steps=40")  # short rounds: every robot ends several
+
+
+def pair(registry: Registry, n: int, *overrides: str, observation: str = "percept", config="oc-nav"):
+    """The vector env and Gymnasium's SyncVectorEnv over the same robots."""
+    ov = (*OPEN, *overrides)
+    vector = OpnavVectorEnv(n, config, ov, observation=observation, registry=registry)
+    sync = gymnasium.vector.SyncVectorEnv(
+        [lambda: OpnavEnv(config, ov, observation=observation, registry=registry) for _ in range(n)]
+    )
+    return vector, sync
+
+
+def assert_same_run(vector, sync, seed: int, steps: int) -> int:
+    """Step both with the same random actions; returns how many episodes ended."""
+    assert data_equivalence(vector.reset(seed=seed)[0], sync.reset(seed=seed)[0])
+    rng = np.random.default_rng(seed)
+    ended = 0
+    for _ in range(steps):
+        actions = rng.integers(0, 5, vector.num_envs)
+        got, want = vector.step(actions), sync.step(actions)
+        for a, b in zip(got[:4], want[:4]):
+            assert data_equivalence(a, b, exact=True)
+        assert got[4]["is_success"].tolist() == want[4].get("is_success", np.zeros(vector.num_envs, bool)).tolist()
+        check_obs(got[0], vector.observation_space, "step")
+        ended += int((got[2] | got[3]).sum())
+    return ended
+
+
+@pytest.mark.parametrize("observation", ["percept", "state"])
+def test_lockstep_equals_sync_vector_env(registry: Registry, observation: str) -> None:
+    vector, sync = pair(registry, 4, observation=observation)
+    assert vector.lockstep
+    assert assert_same_run(vector, sync, seed=3, steps=150) >= 8  # autoreset crossed many times
+
+
+def test_one_by_one_when_a_component_has_no_batched_form() -> None:
+    registry = registry_with(fakes)
+    vector, sync = pair(registry, 3, "evaluator=fake-progress")
+    assert not vector.lockstep
+    assert assert_same_run(vector, sync, seed=1, steps=100) >= 3
+
+
+def test_gymnasium_space_checks_and_seeding(registry: Registry) -> None:
+    vector, _ = pair(registry, 5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_space(vector.single_observation_space, "observation", lambda s: None)
+        check_space(vector.observation_space, "observation", lambda s: None)
+    assert vector.observation_space.shape == (5, 19) and vector.action_space.shape == (5,)
+    first, _ = vector.reset(seed=7)
+    check_obs(first, vector.observation_space, "reset")
+    steps = [vector.step(vector.action_space.sample())[0] for _ in range(3)]
+    again, _ = vector.reset(seed=7)
+    assert data_equivalence(first, again)
+    assert all(a is not b for a, b in zip(steps, steps[1:]))  # returned arrays are not reused
+    vector.action_space.seed(0)
+    with pytest.raises(ValueError, match=r"actions must lie in \[0, 5\)"):
+        vector.step(np.full(5, 5))
+
+
+def test_same_step_autoreset_gives_the_final_observation(registry: Registry) -> None:
+    vector = OpnavVectorEnv(
+        2, "oc-nav", ("world.scenario=open", "world.max_steps=3"), registry=registry, autoreset="same-step"
+    )
+    start, _ = vector.reset(seed=0)
+    for _ in range(2):
+        obs, _, term, trunc, infos = vector.step([2, 2])
+        assert not (term | trunc).any() and "final_obs" not in infos
+    obs, _, term, trunc, infos = vector.step([2, 2])
+    assert trunc.all() and infos["_final_obs"].all()
+    assert data_equivalence(obs, start)  # already reset, in the same step
+    assert not np.array_equal(infos["final_obs"][0], start[0])
+
+
+def test_make_vec_builds_it_from_the_registered_ids() -> None:
+    envs = gymnasium.make_vec("opnav.gym:opnav/Open-v0", num_envs=3, config="oc-nav")
+    assert isinstance(envs, OpnavVectorEnv) and envs.lockstep and envs.num_envs == 3
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (3, 19)
+    envs.close()
+
+
+def test_bad_arguments_are_named(registry: Registry) -> None:
+    with pytest.raises(ValueError, match="num_envs must be an integer >= 1"):
+        OpnavVectorEnv(0, registry=registry)
+    with pytest.raises(ValueError, match="autoreset must be one of next-step, same-step"):
+        OpnavVectorEnv(2, registry=registry, autoreset="never")
+
+
+@pytest.mark.slow
+def test_sb3_ppo_through_the_vector_env_beats_a_random_policy(registry: Registry) -> None:
+    """PPO trained briefly on the open arena (goal 3.5 m ahead) reaches the goal more often
+    than uniformly random actions, both judged over the same 16 robots' episodes."""
+    pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed")
+    import torch
+    from stable_baselines3 import PPO
+
+    from opnav.gym.sb3 import OpnavVecEnv
+
+    torch.set_num_threads(1)
+    overrides = ("world.scenario=open", "world.max_steps=150", "world.goal=[5.0,8.5]", "world.start=[5.0,5.0]")
+    train = OpnavVecEnv(16, config="oc-nav", overrides=overrides, registry=registry)
+    train.seed(0)
+    model = PPO("MlpPolicy", train, n_steps=128, batch_size=256, seed=0, device="cpu", verbose=0)
+    model.learn(12_288)
+
+    def successes(policy) -> int:
+        env = OpnavVecEnv(16, config="oc-nav", overrides=overrides, registry=registry)
+        env.seed(1000)
+        obs, done, reached = env.reset(), np.zeros(16, bool), np.zeros(16, bool)
+        while not done.all():
+            obs, _, dones, infos = env.step(policy(obs))
+            for i in np.flatnonzero(dones & ~done):
+                reached[i] = infos[i]["is_success"]
+            done |= dones
+        return int(reached.sum())
+
+    rng = np.random.default_rng(0)
+    learned = successes(lambda obs: model.predict(obs, deterministic=True)[0])
+    random = successes(lambda obs: rng.integers(0, 5, len(obs)))
+    assert learned >= 12 and learned > random + 6, (learned, random)
