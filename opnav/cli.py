@@ -1,15 +1,26 @@
 """The `opnav` command line (click, rendered with rich).
 
-Errors are one line on stderr: exit status 2 for bad input (`ConfigError`), 1 for other
-failures, 130 after Ctrl-C, 143 after SIGTERM (which stops a run as Ctrl-C does: what
-finished is kept and the summary says `complete: false`); `--debug` shows the traceback instead.
+Every way a command can fail ends as one line on stderr, `error: WHAT` (`--debug` shows the
+traceback instead), and an exit status:
+
+- 2: bad input or usage: a `ConfigError`, and click's usage errors (an unknown option, a
+  value of the wrong type, a missing argument, a path that does not exist), which name the
+  option first and end `; see 'opnav CMD --help'`;
+- 1: a failure at run time (any other `OpnavError`; an `OSError`, named by its file and
+  what is wrong: `FILE: disk full (no space left on device)`);
+- 130 after Ctrl-C, 143 after SIGTERM (which stops a run as Ctrl-C does: what finished is
+  kept and the summary says `complete: false`);
+- 141 when the reader of stdout went away (`opnav components | head -1`): no message, the
+  status of a process that SIGPIPE ended, as `yes | head -1` gives.
 """
 
 from __future__ import annotations
 
+import difflib
+import os
 import signal
 import sys
-from typing import Any
+from typing import Any, NoReturn
 
 import click
 
@@ -32,7 +43,7 @@ def handle_sigterm() -> None:
 
 
 class OpnavGroup(click.Group):
-    """Adds plugin commands on first use, and turns opnav errors into one-line messages."""
+    """Adds plugin commands on first use, and ends every error in one line (the module docstring)."""
 
     _plugins_loaded = False
 
@@ -52,32 +63,103 @@ class OpnavGroup(click.Group):
             self._guarded(self._load_plugin_commands)
         return super().get_command(ctx, name)
 
+    def resolve_command(self, ctx: click.Context, args: list[str]) -> tuple:
+        name = args[0]
+        if not name.startswith("-") and not ctx.resilient_parsing and self.get_command(ctx, name) is None:
+            close = difflib.get_close_matches(name, self.list_commands(ctx), n=1)
+            ctx.fail(f"no such command '{name}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+        return super().resolve_command(ctx, args)
+
     def invoke(self, ctx: click.Context) -> Any:
         return self._guarded(super().invoke, ctx)
 
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra) -> Any:
+        """Run the command line; in standalone mode (the `opnav` script, click's CliRunner)
+        every ending is one line and an exit status, as the module docstring lists."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            sys.stdout.flush()  # what is still buffered meets a closed pipe here, not at exit
+        except click.ClickException as exc:
+            _fail(usage_line(exc), exc.exit_code)
+        except click.Abort as exc:  # Ctrl-C while the arguments were parsed
+            _interrupted(exc.__cause__)
+        except BrokenPipeError:
+            _closed_pipe()
+        # `ctx.exit(N)` and `--help` return their status; a command itself returns None.
+        sys.exit(code if isinstance(code, int) else 0)
+
     @staticmethod
     def _guarded(fn, *args):
-        from opnav.core.errors import OpnavError
+        from opnav.core.errors import OpnavError, describe_os_error
 
         try:
             return fn(*args)
         except OpnavError as exc:
             if _DEBUG:
                 raise
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(exc.exit_code)
+            _fail(str(exc), exc.exit_code)
+        except BrokenPipeError:
+            _closed_pipe()
         except OSError as exc:  # a full disk, a read-only directory: what was written stays
             if _DEBUG:
                 raise
-            where = f" ({exc.filename})" if exc.filename else ""
-            click.echo(f"error: {exc.strerror or exc}{where}; files already written are kept", err=True)
-            sys.exit(1)
-        except Terminated:
-            click.echo("terminated", err=True)
-            sys.exit(143)
-        except KeyboardInterrupt:
-            click.echo("interrupted", err=True)
-            sys.exit(130)
+            _fail(f"{describe_os_error(exc)}; files already written are kept", 1)
+        except KeyboardInterrupt as exc:
+            _interrupted(exc)
+
+
+def usage_line(exc: click.ClickException) -> str:
+    """Click's error as one line: the option or argument first (`--episodes: 'abc' is not a
+    valid integer`), click's did-you-mean kept, then `; see 'opnav CMD --help'`."""
+    if isinstance(exc, click.NoSuchOption):
+        what = f"no such option {exc.option_name}"
+        if exc.possibilities:
+            *most, last = exc.possibilities
+            what += f" (did you mean {', '.join(most) + ' or ' if most else ''}{last}?)"
+    elif isinstance(exc, click.BadParameter) and not isinstance(exc, click.MissingParameter) and exc.param:
+        param = exc.param
+        name = max(param.opts, key=len) if isinstance(param, click.Option) else param.human_readable_name
+        what = f"{name}: {_clause(exc.message)}"
+    else:
+        what = _clause(exc.format_message())
+    ctx = getattr(exc, "ctx", None)
+    if ctx is not None:
+        what += f"; see '{ctx.command_path} --help'"
+    return what
+
+
+def _clause(message: str) -> str:
+    """Click's sentence as a clause of the line: no final stop, a capitalised word lowered."""
+    message = message.strip().rstrip(".")
+    if message[:1].isupper() and message[1:2].islower():
+        message = message[0].lower() + message[1:]
+    return message
+
+
+def _fail(message: str, code: int) -> NoReturn:
+    click.echo(f"error: {message}", err=True)
+    sys.exit(code)
+
+
+def _interrupted(exc: BaseException | None) -> NoReturn:
+    if isinstance(exc, Terminated):
+        click.echo("terminated", err=True)
+        sys.exit(143)
+    click.echo("interrupted", err=True)
+    sys.exit(130)
+
+
+def _closed_pipe() -> NoReturn:
+    """stdout's reader went away: end quietly (Python's advice for SIGPIPE: point stdout at
+    devnull, so that the flush at exit does not fail again), with the status 128 + SIGPIPE."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor (click's CliRunner)
+        pass
+    sys.exit(128 + signal.SIGPIPE)
 
 
 @click.group(cls=OpnavGroup, context_settings={"help_option_names": ["-h", "--help"]})

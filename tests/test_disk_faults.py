@@ -71,7 +71,7 @@ def test_a_really_full_disk_leaves_a_summary_and_names_the_file(tiny_tmpfs):
     )
     assert proc.returncode == 1, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: No space left on device"), proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "disk full" in lines[0], proc.stderr
     assert str(tiny_tmpfs / "r") in lines[0]
     summary = json.loads((tiny_tmpfs / "r" / "summary.json").read_text())
     assert summary["complete"] is False

@@ -67,7 +67,8 @@ def test_a_full_disk_mid_run_is_one_line_and_keeps_what_was_written(tmp_path, mo
     r = CliRunner().invoke(
         cli, ["run", "--out", str(tmp_path), "--name", "full", "--episodes", "5", "-q", "-o", "world.max_steps=30"]
     )
-    assert r.exit_code == 1 and "No space left on device" in r.output and "Traceback" not in r.output
+    assert r.exit_code == 1 and "episodes.jsonl: disk full (no space left on device)" in r.output
+    assert "Traceback" not in r.output
     d = tmp_path / "full"
     assert len((d / "episodes.jsonl").read_text().splitlines()) == 2  # the last good write stands
     assert (d / "config.toml").exists() and json.loads((d / "summary.json").read_text())["complete"] is False

@@ -8,17 +8,26 @@ rich is imported here, so a command imports this when it runs, never at `opnav -
 
 from __future__ import annotations
 
+import errno
 import time
 
 from rich.console import Console
 
 
+class _Console(Console):
+    def on_broken_pipe(self) -> None:
+        """A closed stdout ends the command as everywhere in opnav (`opnav.cli`): quietly,
+        exit status 141; rich's own way exits 1."""
+        self.quiet = True
+        raise BrokenPipeError(errno.EPIPE, "broken pipe")
+
+
 def make_console(stderr: bool = False) -> Console:
     """A rich console; off a terminal one that never wraps a line nor cuts a table."""
-    console = Console(stderr=stderr)
+    console = _Console(stderr=stderr)
     if console.is_terminal:
         return console
-    return Console(stderr=stderr, soft_wrap=True, width=100_000)
+    return _Console(stderr=stderr, soft_wrap=True, width=100_000)
 
 
 class Heartbeat:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import errno
+import os
+from pathlib import Path
+
 
 class OpnavError(Exception):
     """A failure the user can act on; the CLI prints it as one line (exit status 1)."""
@@ -30,3 +34,39 @@ class WorldError(ConfigError):
 class DamagedFileError(OpnavError):
     """A file opnav wrote (summary.json, sweep.json, episodes.jsonl...) that exists but cannot
     be read back as what it should be: truncated, overwritten, of the wrong shape."""
+
+
+_OS_REASONS = {
+    errno.ENOENT: "not found",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.EISDIR: "is a directory, not a file",
+    errno.ENOTDIR: "not a directory",
+    errno.EEXIST: "already exists",
+    errno.ENOSPC: "disk full (no space left on device)",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EFBIG: "file too large",
+    errno.EROFS: "read-only file system",
+    errno.ENAMETOOLONG: "file name too long",
+}
+
+
+def os_reason(exc: OSError) -> str:
+    """What is wrong, in a few words ("not found", "permission denied", "disk full ..."),
+    never the raw ``[Errno N] ...`` form; the system's own words for the rarer errors."""
+    return _OS_REASONS.get(exc.errno) or (exc.strerror or str(exc) or type(exc).__name__).lower()
+
+
+def describe_os_error(exc: OSError) -> str:
+    """`FILE: what is wrong` for an `OSError` (the file first, as in every opnav error)."""
+    reason = os_reason(exc)
+    return f"{exc.filename}: {reason}" if exc.filename else reason
+
+
+def not_a_file(path: str | os.PathLike[str]) -> str | None:
+    """Why `path` cannot be read as a file ("not found", "is a directory, not a file"), or
+    None when it is a file."""
+    path = Path(path)
+    if path.is_file():
+        return None
+    return _OS_REASONS[errno.EISDIR] if path.is_dir() else _OS_REASONS[errno.ENOENT]
