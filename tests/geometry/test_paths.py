@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from decimal import ROUND_HALF_EVEN, Decimal
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from opnav.cli import cli
 from opnav.commands.oracle import oracle
 from opnav.core.errors import WorldError
 from opnav.geometry.paths import PathResult, grid_shortest_path, path_length, polygon_shortest_path
@@ -404,11 +406,16 @@ def test_polygon_unreachable_goal_explores_everything_quickly() -> None:
 # ----------------------------------------------------------------------------- command
 
 
+def opnav_oracle(*args: str):
+    """`opnav oracle ARGS` as the `opnav` script runs it (errors are the CLI group's)."""
+    return CliRunner().invoke(cli, ["oracle", *args])
+
+
 @pytest.mark.parametrize("name", MAPS)
 def test_command_checks_a_scenario_file(movingai: Path, name: str) -> None:
     scen = movingai / f"{name}-random-1.scen"
     count = len(read_scen(scen))
-    result = CliRunner().invoke(oracle, [str(movingai / f"{name}.map"), "--scen", str(scen)])
+    result = opnav_oracle(str(movingai / f"{name}.map"), "--scen", str(scen))
     assert result.exit_code == 0, result.output
     assert result.output.splitlines()[-1] == f"{count}/{count} scenarios match"
     assert "bucket" in result.output
@@ -416,7 +423,7 @@ def test_command_checks_a_scenario_file(movingai: Path, name: str) -> None:
 
 def test_command_verbose_lists_every_scenario(movingai: Path) -> None:
     scen = movingai / "maze-32-32-2-random-1.scen"
-    result = CliRunner().invoke(oracle, [str(movingai / "maze-32-32-2.map"), "--scen", str(scen), "-v"])
+    result = opnav_oracle(str(movingai / "maze-32-32-2.map"), "--scen", str(scen), "-v")
     assert result.exit_code == 0
     lines = result.output.splitlines()
     assert sum(line.endswith(" ok") for line in lines) == len(read_scen(scen))
@@ -427,7 +434,7 @@ def test_command_reports_mismatches(tmp_path: Path) -> None:
     (tmp_path / "tiny.scen").write_text(
         "version 1\n0\ttiny.map\t3\t2\t0\t1\t2\t1\t4\n0\ttiny.map\t3\t2\t0\t0\t2\t0\t3\n"
     )
-    result = CliRunner().invoke(oracle, [str(tmp_path / "tiny.map"), "--scen", str(tmp_path / "tiny.scen")])
+    result = opnav_oracle(str(tmp_path / "tiny.map"), "--scen", str(tmp_path / "tiny.scen"))
     assert result.exit_code == 1
     assert "MISMATCH" in result.output
     assert result.output.splitlines()[-1] == "1/2 scenarios match"
@@ -435,9 +442,44 @@ def test_command_reports_mismatches(tmp_path: Path) -> None:
 
 def test_command_single_path(tmp_path: Path) -> None:
     (tmp_path / "tiny.map").write_text("type octile\nheight 2\nwidth 3\nmap\n...\n.@.\n")
-    result = CliRunner().invoke(oracle, [str(tmp_path / "tiny.map"), "--start", "0,1", "--goal", "2,1"])
+    result = opnav_oracle(str(tmp_path / "tiny.map"), "--start", "0,1", "--goal", "2,1")
     assert result.exit_code == 0
     assert result.output.strip() == "tiny.map (0, 1) -> (2, 1): 4.00000000"
+
+
+def test_json_gives_the_figures_of_the_table(movingai: Path) -> None:
+    args = (str(movingai / "room-32-32-4.map"), "--scen", str(movingai / "room-32-32-4-random-1.scen"))
+    table = opnav_oracle(*args)
+    data = json.loads(opnav_oracle(*args, "--json").stdout)
+    assert data["ok"] and data["matches"] == data["total"] == len(data["scenarios"]) > 0
+    rows = table.output.splitlines()
+    assert rows[-1] == f"{data['matches']}/{data['total']} scenarios match"
+    shown = [[float(x) for x in row.split()] for row in rows[1:-1]]
+    assert shown == [[b["bucket"], b["tasks"], b["matches"], float(f"{b['max_diff']:.1e}")] for b in data["buckets"]]
+    first = data["scenarios"][0]
+    assert abs(first["oracle"] - first["published"]) == pytest.approx(first["diff"]) and first["ok"]
+
+
+def test_json_reports_mismatches_and_no_path_as_null(tmp_path: Path) -> None:
+    (tmp_path / "tiny.map").write_text("type octile\nheight 2\nwidth 3\nmap\n.@.\n.@.\n")
+    tasks = ["0\ttiny.map\t3\t2\t0\t0\t2\t0\t3", "0\ttiny.map\t3\t2\t0\t0\t0\t1\t2"]  # no path; a wrong length
+    (tmp_path / "tiny.scen").write_text("version 1\n" + "\n".join(tasks) + "\n")
+    result = opnav_oracle(str(tmp_path / "tiny.map"), "--scen", str(tmp_path / "tiny.scen"), "--json")
+    assert result.exit_code == 1  # as the table: some scenarios do not match
+    data = json.loads(result.stdout)
+    blocked, wrong = data["scenarios"]
+    assert blocked["oracle"] is None and blocked["diff"] is None and not blocked["ok"]
+    assert wrong["oracle"] == 1.0 and wrong["diff"] == 1.0 and not wrong["ok"]
+    assert data["buckets"] == [{"bucket": 0, "tasks": 2, "matches": 0, "max_diff": None}]
+    assert not data["ok"] and data["matches"] == 0
+
+
+def test_json_single_path(tmp_path: Path) -> None:
+    (tmp_path / "tiny.map").write_text("type octile\nheight 2\nwidth 3\nmap\n...\n.@.\n")
+    result = opnav_oracle(str(tmp_path / "tiny.map"), "--start", "0,1", "--goal", "2,1", "--json")
+    assert result.exit_code == 0
+    data = json.loads(result.stdout)
+    assert data["reachable"] and data["length"] == 4.0 and data["start"] == [0, 1] and data["goal"] == [2, 1]
 
 
 @pytest.mark.parametrize(
@@ -452,7 +494,7 @@ def test_command_single_path(tmp_path: Path) -> None:
 def test_command_errors_are_one_line_exit_2(tmp_path: Path, args: list[str]) -> None:
     (tmp_path / "tiny.map").write_text("type octile\nheight 2\nwidth 3\nmap\n...\n.@.\n")
     (tmp_path / "bad.map").write_text("type octile\nheight 2\nwidht 3\nmap\n")
-    result = CliRunner().invoke(oracle, [a.format(tmp=tmp_path) for a in args])
+    result = opnav_oracle(*(a.format(tmp=tmp_path) for a in args))
     assert result.exit_code == 2
     assert result.stdout == ""
     assert len(result.stderr.splitlines()) == 1
@@ -461,7 +503,7 @@ def test_command_errors_are_one_line_exit_2(tmp_path: Path, args: list[str]) -> 
 
 
 def test_command_needs_a_task() -> None:
-    result = CliRunner().invoke(oracle, ["whatever.map"])
+    result = opnav_oracle("whatever.map")
     assert result.exit_code == 2
     assert "--scen" in result.output
 
