@@ -21,7 +21,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from opnav.core.controls import Control, goal_blind
-from opnav.core.errors import ConfigError
+from opnav.core.errors import ConfigError, os_reason
 from opnav.core.registry import Entry, Registry
 from opnav.core.slots import DEFAULTS, SLOTS  # noqa: F401 -- re-exported
 from opnav.core.specs import ComponentConfig
@@ -167,7 +167,7 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     except IsADirectoryError:
         raise ConfigError(f"config file {path}: a directory, not a file") from None
     except OSError as exc:
-        raise ConfigError(f"config file {path}: cannot read ({exc.strerror or exc})") from None
+        raise ConfigError(f"config file {path}: cannot read ({os_reason(exc)})") from None
 
 
 def machine_memory() -> int | None:

@@ -42,7 +42,7 @@ _OS_REASONS = {
     errno.EPERM: "permission denied",
     errno.EISDIR: "is a directory, not a file",
     errno.ENOTDIR: "not a directory",
-    errno.EEXIST: "already exists",
+    errno.EEXIST: "exists and is not a directory",  # opnav meets it from mkdir(exist_ok=True) only
     errno.ENOSPC: "disk full (no space left on device)",
     errno.EDQUOT: "disk quota exceeded",
     errno.EFBIG: "file too large",
@@ -54,7 +54,9 @@ _OS_REASONS = {
 def os_reason(exc: OSError) -> str:
     """What is wrong, in a few words ("not found", "permission denied", "disk full ..."),
     never the raw ``[Errno N] ...`` form; the system's own words for the rarer errors."""
-    return _OS_REASONS.get(exc.errno) or (exc.strerror or str(exc) or type(exc).__name__).lower()
+    if exc.errno in _OS_REASONS:
+        return _OS_REASONS[exc.errno]
+    return exc.strerror.lower() if exc.strerror else str(exc) or type(exc).__name__
 
 
 def describe_os_error(exc: OSError) -> str:

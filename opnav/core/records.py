@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from opnav.core.errors import DamagedFileError, OpnavError
+from opnav.core.errors import DamagedFileError, OpnavError, os_reason
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -143,7 +143,9 @@ def load_checkpoint(path: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as npz:
             return {k: npz[k] for k in npz.files}
-    except (OSError, ValueError, EOFError) as exc:
+    except OSError as exc:  # a directory, no permission (a corrupt file is the ValueError below)
+        raise OpnavError(f"checkpoint {path}: cannot read ({os_reason(exc)}); it was not loaded") from None
+    except (ValueError, EOFError) as exc:
         raise OpnavError(f"checkpoint {path}: unreadable ({type(exc).__name__}: {exc}); it was not loaded") from None
     except Exception as exc:  # zipfile.BadZipFile and friends
         raise OpnavError(f"checkpoint {path}: corrupt ({type(exc).__name__}); it was not loaded") from None
@@ -165,7 +167,7 @@ def read_text(path: Path) -> str:
     except FileNotFoundError:
         raise
     except OSError as exc:
-        raise OpnavError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise OpnavError(f"{path}: cannot read ({os_reason(exc)})") from None
 
 
 def _no_constant(name: str) -> Any:
@@ -389,7 +391,7 @@ def make_run_dir(out: str | Path, name: str) -> Path:
             except FileExistsError:
                 continue
     except OSError as exc:
-        raise OpnavError(f"output directory {root}: cannot write ({exc.strerror or exc})") from None
+        raise OpnavError(f"output directory {root}: cannot write ({os_reason(exc)})") from None
     raise OpnavError(f"output directory {root}: too many runs named {name}")
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from opnav.core.errors import WorldError
+from opnav.core.errors import WorldError, os_reason
 
 __all__ = ["GridMap", "Scenario", "read_map", "read_scen", "PASSABLE", "BLOCKED"]
 
@@ -84,7 +84,7 @@ def _read_lines(path: str | os.PathLike[str]) -> list[str]:
     except FileNotFoundError:
         raise WorldError(f"{path}: not found") from None
     except OSError as exc:
-        raise WorldError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise WorldError(f"{path}: cannot read ({os_reason(exc)})") from None
     try:
         text = data.decode("ascii")
     except UnicodeDecodeError as exc:

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from opnav.core.errors import WorldError
+from opnav.core.errors import WorldError, not_a_file
 from opnav.maps.grid import OccupancyGrid, Point
 from opnav.maps.movingai import read_map, read_scen
 from opnav.maps.ros import read_ros_map
@@ -124,8 +124,8 @@ def read_map_file(path: str | os.PathLike[str], resolution: float | None = None)
     gives its own, and setting one for it is an error.
     """
     path = Path(path)
-    if not path.is_file():
-        raise WorldError(f"world file {path}: not found")
+    if problem := not_a_file(path):
+        raise WorldError(f"world file {path}: {problem}")
     if path.suffix.lower() not in MAP_SUFFIXES:
         raise WorldError(f"{path}: not a map file (expected {', '.join(MAP_SUFFIXES)})")
     if path.suffix.lower() == ".map":

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from opnav.core.errors import WorldError
+from opnav.core.errors import WorldError, not_a_file, os_reason
 from opnav.maps.grid import OccupancyGrid
 
 __all__ = [
@@ -86,8 +86,8 @@ def read_ros_map(path: str | os.PathLike[str]) -> RosMap:
     if not isinstance(image, str) or not image:
         raise WorldError(f"{source}: 'image' must name the map image (got {image!r})")
     image_path = path.parent / image
-    if not image_path.is_file():
-        raise WorldError(f"{source}: image '{image}' not found (looked for {image_path})")
+    if problem := not_a_file(image_path):
+        raise WorldError(f"{source}: image '{image}' {problem} (looked for {image_path})")
     resolution = _number(data, "resolution", source)
     if resolution <= 0:
         raise WorldError(f"{source}: resolution must be > 0 metres per pixel (got {resolution:g})")
@@ -187,7 +187,9 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
             if img.mode.startswith("I;16"):
                 return np.asarray(img, dtype=np.uint16), 65535
             pixels = np.asarray(img.convert("RGB"), dtype=float)
-    except (OSError, ValueError) as exc:
+    except OSError as exc:  # Pillow's "cannot identify image file" too
+        raise WorldError(f"{path}: unreadable image ({os_reason(exc)})") from None
+    except ValueError as exc:
         raise WorldError(f"{path}: unreadable image ({exc})") from None
     # map_server averages the colour channels.
     return pixels.mean(axis=2), 255
@@ -201,7 +203,7 @@ def read_pgm(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
-        raise WorldError(f"{path}: cannot read the image ({exc.strerror or exc})") from None
+        raise WorldError(f"{path}: cannot read the image ({os_reason(exc)})") from None
     magic = data[:2]
     if magic not in (b"P5", b"P2"):
         raise WorldError(f"{path}: not a PGM image: expected the header P5 or P2, got {magic.decode('latin-1')!r}")
@@ -262,8 +264,10 @@ def _load_yaml(path: Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise WorldError(f"world file {path}: not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
         raise WorldError(f"{path}: cannot read the map YAML ({exc})") from None
+    except OSError as exc:
+        raise WorldError(f"{path}: cannot read the map YAML ({os_reason(exc)})") from None
     try:
         import yaml
     except ImportError:

@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from opnav.core.errors import WorldError
+from opnav.core.errors import WorldError, not_a_file, os_reason
 from opnav.core.types import Polygon
 from opnav.geometry.polygons import polygon_problem, signed_area
 
@@ -57,14 +57,14 @@ def read_polygon_file(name_or_path: str) -> Scenario:
     """A shipped scenario by name, or a polygon TOML / JSON file by path."""
     path = Path(name_or_path)
     if path.suffix in (".toml", ".json") or path.exists():
-        if not path.is_file():
-            raise WorldError(f"world file {path}: not found")
+        if problem := not_a_file(path):
+            raise WorldError(f"world file {path}: {problem}")
         try:
             text, source = path.read_bytes().decode("utf-8"), str(path)
         except UnicodeDecodeError as exc:
             raise WorldError(f"world file {path}: not UTF-8 text (byte {exc.start}): is it a world file?") from None
         except OSError as exc:
-            raise WorldError(f"world file {path}: cannot read ({exc.strerror or exc})") from None
+            raise WorldError(f"world file {path}: cannot read ({os_reason(exc)})") from None
     else:
         shipped = resources.files(WORLDS) / f"{name_or_path}.toml"
         if not shipped.is_file():

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from opnav.core.errors import ConfigError
+from opnav.core.errors import ConfigError, describe_os_error
 from opnav.core.types import EpisodeStats
 
 if TYPE_CHECKING:
@@ -80,6 +80,9 @@ class Listener(Protocol):
 
 
 def one_line(exc: BaseException) -> str:
+    """`Type: first line of the message`; an `OSError` as `FILE: what is wrong`, never `[Errno N]`."""
+    if isinstance(exc, OSError):
+        return f"{type(exc).__name__}: {describe_os_error(exc)}"
     text = str(exc).strip()
     return f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}".rstrip(": ")
 

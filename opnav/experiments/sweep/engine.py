@@ -18,7 +18,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from opnav.core import records
-from opnav.core.errors import OpnavError
+from opnav.core.errors import OpnavError, os_reason
 from opnav.core.registry import Registry
 from opnav.core.runner import Outcome, episodes_jsonl, write_outcome
 from opnav.experiments.sweep.backends import Backend, Finished, Task
@@ -131,7 +131,7 @@ def run_sweep(
     try:
         (plan.out / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OpnavError(f"sweep directory {plan.out}: cannot write ({exc.strerror or exc})") from None
+        raise OpnavError(f"sweep directory {plan.out}: cannot write ({os_reason(exc)})") from None
     check_same_sweep(plan)
     records.write_json(plan.out / "sweep.json", plan.manifest())
     todo = []
