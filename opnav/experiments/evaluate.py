@@ -27,7 +27,7 @@ from rich.table import Table
 
 from opnav.core import config as cfg
 from opnav.core import records
-from opnav.core.errors import OpnavError, WorldError
+from opnav.core.errors import ConfigError, OpnavError, WorldError
 from opnav.core.interfaces import LearningCore
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
@@ -66,7 +66,7 @@ def evaluation_config(
     if run_dir is not None:
         path = Path(run_dir) / "config.toml"
         if not path.is_file():
-            raise OpnavError(f"{run_dir}: not a run directory (no config.toml)")
+            raise ConfigError(f"{run_dir}: not a run directory (no config.toml)")
         data = cfg.load_toml(path)
     else:
         data = cfg.load_toml(config_file) if config_file else {}
@@ -106,7 +106,7 @@ def evaluate(
     )
     if scen is not None:
         if grid is None:
-            raise OpnavError(f"--scen needs a map world file ({', '.join(MAP_SUFFIXES)}), got {world_file}")
+            raise ConfigError(f"--scen needs a map world file ({', '.join(MAP_SUFFIXES)}), got {world_file}")
         tasks = [Task(i, s, g) for i, (s, g) in enumerate(scen_tasks(scen, grid)[:limit])]
         if not tasks:  # a truncated .scen (found by tests/test_fuzz.py: `no task could be evaluated ()`)
             raise WorldError(f"{scen}: no tasks (a .scen file lists one task per line after 'version 1')")
@@ -181,7 +181,7 @@ def _load_policy(learner: LearningCore, name: str, checkpoint: dict | None, run_
         return
     if checkpoint is None:
         if run_dir is None:
-            raise OpnavError(
+            raise ConfigError(
                 f"learner '{name}' learns: evaluate a trained run (opnav eval RUN_DIR ...) or a controller such as apf"
             )
         raise OpnavError(f"{run_dir}: no checkpoint.npz to load into learner '{name}' (did the run finish?)")

@@ -103,10 +103,10 @@ def test_a_checkpoint_that_does_not_fit(invoke, ros_map: Path, tmp_path: Path) -
     "args, code, needle",
     [
         ([], 2, "give RUN_DIR (a trained run) or --learner NAME"),
-        (["--learner", "sigmoid-q"], 1, "learner 'sigmoid-q' learns: evaluate a trained run"),
+        (["--learner", "sigmoid-q"], 2, "learner 'sigmoid-q' learns: evaluate a trained run"),
         (["--learner", "apf", "--start", "1,1"], 2, "--start and --goal go together"),
         (["--learner", "apf", "--start", "1,x", "--goal", "1,1"], 2, "expected X,Y in metres"),
-        (["--learner", "apf", "--scen", "__file__"], 1, "--scen needs a map world file"),
+        (["--learner", "apf", "--scen", "__file__"], 2, "--scen needs a map world file"),
         (
             ["--learner", "apf", "-o", "world.max_steps=0"],
             2,
@@ -127,7 +127,7 @@ def test_usage_errors(invoke, args: list[str], code: int, needle: str) -> None:
 
 def test_a_folder_that_is_not_a_run(invoke, tmp_path: Path) -> None:
     r = invoke("eval", str(tmp_path), "--world-file", "open")
-    assert r.exit_code == 1 and "not a run directory (no config.toml)" in r.output
+    assert r.exit_code == 2 and "not a run directory (no config.toml)" in r.output
 
 
 def test_apf_on_movingai_scenarios(movingai: Path, invoke, tmp_path: Path) -> None:

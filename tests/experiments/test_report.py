@@ -116,7 +116,7 @@ def test_report_cli_and_its_one_line_errors(run_dir, tmp_path, monkeypatch):
     assert f"wrote {tmp_path / 'rep' / 'report.html'}" in r.output
     r = CliRunner().invoke(cli, ["report", str(tmp_path)])
     assert (
-        r.exit_code == 1
+        r.exit_code == 2
         and r.output.strip()
         == f"error: {tmp_path}: neither a run directory (episodes.jsonl) nor a sweep directory (sweep.json)"
     )

@@ -16,7 +16,7 @@ import numpy as np
 
 from opnav.core import config as cfg
 from opnav.core import records
-from opnav.core.errors import DamagedFileError, OpnavError
+from opnav.core.errors import ConfigError, DamagedFileError, OpnavError, os_reason
 from opnav.core.interfaces import BuildContext, World
 from opnav.core.registry import Registry
 from opnav.experiments.report import figures
@@ -68,12 +68,14 @@ def build_report(
         files, html = _sweep(path)
     elif (path / "episodes.jsonl").is_file():
         files, html = _run(path, registry, animate)
-    else:
-        raise OpnavError(f"{path}: neither a run directory (episodes.jsonl) nor a sweep directory (sweep.json)")
+    elif not path.exists():
+        raise ConfigError(f"{path}: not found")
+    else:  # bad input, as a missing file is: exit 2
+        raise ConfigError(f"{path}: neither a run directory (episodes.jsonl) nor a sweep directory (sweep.json)")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OpnavError(f"report directory {out_dir}: cannot write ({exc.strerror or exc})") from None
+        raise OpnavError(f"report directory {out_dir}: cannot write ({os_reason(exc)})") from None
     written = []
     for name, data in [*files.items(), ("report.html", html.encode())]:
         records.write_atomic(out_dir / name, data)
