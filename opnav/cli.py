@@ -162,7 +162,7 @@ def _closed_pipe() -> NoReturn:
     sys.exit(128 + signal.SIGPIPE)
 
 
-@click.group(cls=OpnavGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group("opnav", cls=OpnavGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="opnav")
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
 def cli(debug: bool) -> None:
