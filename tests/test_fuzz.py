@@ -8,7 +8,9 @@ in-process with click's CliRunner. It asserts what docs/reliability.md promises:
 
 - the exit status is 0 (the damage left a valid input: a flipped byte in a comment), or
   1 or 2 (oracle's 1 is "some scenarios do not match", printed on stdout);
-- stderr is empty, or ONE line `error: ...` naming the damaged file;
+- stderr is empty, or ONE line `error: ...` naming the damaged file, never the raw
+  `[Errno N]` text nor click's usage block;
+- `opnav oracle --json`: a JSON document whose `ok` is the exit status;
 - no traceback, no other exception than click's SystemExit;
 - no file of the tree changed, appeared or vanished, except in the command's own fresh
   --out (and, for a resumed sweep, the damaged run's directory and the aggregates, which
@@ -255,8 +257,8 @@ def tree_hashes(root: Path, skip: tuple[str, ...]) -> dict[str, str]:
     return out
 
 
-def check(base: Path, target: str, args: list[str], data, allowed: tuple[str, ...] = ()) -> None:
-    """Damage `target` in a copy of `base`, run `args` there, check the promises."""
+def check(base: Path, target: str, args: list[str], data, allowed: tuple[str, ...] = ()):
+    """Damage `target` in a copy of `base`, run `args` there, check the promises; the result."""
     work = Path(tempfile.mkdtemp(prefix="opnav-fuzz-"))
     try:
         root = work / "t"
@@ -276,6 +278,7 @@ def check(base: Path, target: str, args: list[str], data, allowed: tuple[str, ..
         said = f"opnav {' '.join(args)} on {target} damaged by {how}:\nstdout {r.stdout[-2000:]}\nstderr {r.stderr}"
         assert r.exception is None or isinstance(r.exception, SystemExit), said + f"\nexception {r.exception!r}"
         assert "Traceback" not in r.output and "Traceback" not in r.stderr, said
+        assert "[Errno" not in r.stderr and "Usage:" not in r.stderr, said  # the raw OS text, click's block
         assert r.exit_code in (0, 1, 2), said
         lines = r.stderr.strip().splitlines()
         if r.exit_code != 0 or lines:
@@ -285,6 +288,7 @@ def check(base: Path, target: str, args: list[str], data, allowed: tuple[str, ..
                 names = (path.name, target, "m.yaml") if path.name == "m.pgm" else (path.name, target)
                 assert any(name in lines[0] for name in names), said
         assert before == after, said + f"\nchanged: {sorted(set(before.items()) ^ set(after.items()))}"
+        return r
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
@@ -363,9 +367,13 @@ def test_fuzz_eval(base, case, data):
 
 
 @FUZZ
-@given(target=st.sampled_from(["tiny.map", "tiny.scen"]), data=st.data())
-def test_fuzz_oracle(base, target, data):
-    check(base, target, ["oracle", "tiny.map", "--scen", "tiny.scen"], data)
+@given(target=st.sampled_from(["tiny.map", "tiny.scen"]), as_json=st.booleans(), data=st.data())
+def test_fuzz_oracle(base, target, as_json, data):
+    """The table or `--json`; a JSON answer (exit 0 or 1) parses and its `ok` is the exit status."""
+    args = ["oracle", "tiny.map", "--scen", "tiny.scen", *(["--json"] if as_json else [])]
+    r = check(base, target, args, data)
+    if as_json and r.exit_code in (0, 1) and not r.stderr:
+        assert json.loads(r.stdout)["ok"] == (r.exit_code == 0), r.stdout
 
 
 def test_the_undamaged_tree_passes_every_command(base):
