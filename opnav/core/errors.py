@@ -1,4 +1,5 @@
-"""The one exception family of opnav: every user-facing failure derives from `OpnavError`."""
+"""The one exception family of opnav: every user-facing failure derives from `OpnavError`;
+and the words for an `OSError` (`os_reason`), so that no message shows the raw `[Errno N]`."""
 
 from __future__ import annotations
 
