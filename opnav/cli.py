@@ -71,7 +71,13 @@ class OpnavGroup(click.Group):
         return super().resolve_command(ctx, args)
 
     def invoke(self, ctx: click.Context) -> Any:
-        return self._guarded(super().invoke, ctx)
+        try:
+            return self._guarded(super().invoke, ctx)
+        except click.UsageError as exc:  # click's parser raises some (`--seed` without a value) without their command
+            if exc.ctx is None and ctx.invoked_subcommand:
+                name = ctx.invoked_subcommand
+                exc.ctx = click.Context(self.get_command(ctx, name), parent=ctx, info_name=name)
+            raise
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra) -> Any:
         """Run the command line; in standalone mode (the `opnav` script, click's CliRunner)

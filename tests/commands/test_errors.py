@@ -27,7 +27,7 @@ CASES = [
     (["run", "--foo"], 2, "no such option --foo (did you mean --option or --out?); see 'opnav run --help'"),
     (["run", "--selcetor", "x"], 2, "no such option --selcetor (did you mean --selector"),
     (["run", "--episodes", "abc"], 2, "--episodes: 'abc' is not a valid integer; see 'opnav run --help'"),
-    (["run", "--seed"], 2, "option '--seed' requires an argument"),
+    (["run", "--seed"], 2, "option '--seed' requires an argument; see 'opnav run --help'"),
     (["run", "--control", "x"], 2, "--control: 'x' is not one of 'none', 'goal-blind'"),
     (["sweep", "{file}", "--workers", "0"], 2, "--workers: 0 is not in the range x>=1"),
     (["oracle"], 2, "missing argument 'MAP'; see 'opnav oracle --help'"),
