@@ -42,7 +42,7 @@ _OS_REASONS = {
     errno.EACCES: "permission denied",
     errno.EPERM: "permission denied",
     errno.EISDIR: "is a directory, not a file",
-    errno.ENOTDIR: "not a directory",
+    errno.ENOTDIR: "a part of the path is not a directory",
     errno.EEXIST: "exists and is not a directory",  # opnav meets it from mkdir(exist_ok=True) only
     errno.ENOSPC: "disk full (no space left on device)",
     errno.EDQUOT: "disk quota exceeded",

@@ -44,6 +44,7 @@ CASES = [
     # bad input files: named, with what is wrong
     (["run", "--config", "{missing}"], 2, "config file {missing}: not found"),
     (["run", "--config", "{dir}"], 2, "config file {dir}: a directory, not a file"),
+    (["run", "--config", "{file}/c.toml"], 2, "{file}/c.toml: cannot read (a part of the path is not a directory)"),
     (["run", "-o", "world.scenario={dir}/w.toml"], 2, "world file {dir}/w.toml: is a directory, not a file"),
     (["compare", "{missing}"], 2, "config file {missing}: not found"),
     (["sweep", "{missing}"], 2, "config file {missing}: not found"),
