@@ -39,6 +39,12 @@ CASES = [
     (["sweep", "{dir}"], 2, "SWEEP.toml: file '{dir}' is a directory"),
     (["report", "{file}"], 2, "DIR: directory '{file}' is a file"),
     (["components", "world", "extra"], 2, "got unexpected extra argument (extra)"),
+    (["compare"], 2, "missing argument 'CONFIG...'; see 'opnav compare --help'"),
+    (["compare", "paper", "--seed", "abc"], 2, "--seed: 'abc' is not a valid integer; see 'opnav compare --help'"),
+    (["reproduce", "--seeds", "1"], 2, "--seeds: 1 is not in the range x>=2"),
+    (["plugins", "--foo"], 2, "no such option --foo; see 'opnav plugins --help'"),
+    (["check", "planner", "x"], 2, "unknown component kind 'planner'"),
+    (["check", "selector", "nope"], 2, "unknown selector 'nope'"),
     (["runn"], 2, "no such command 'runn' (did you mean 'run'?); see 'opnav --help'"),
     (["--foo"], 2, "no such option --foo; see 'opnav --help'"),
     # bad input files: named, with what is wrong
