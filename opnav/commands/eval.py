@@ -94,7 +94,7 @@ def eval_cmd(
         raise click.UsageError("--scen cannot be combined with --start/--goal")
 
     from opnav.core import records
-    from opnav.core.errors import OpnavError
+    from opnav.core.errors import OpnavError, os_reason
     from opnav.core.registry import get_registry
     from opnav.experiments import evaluate as ev
 
@@ -108,13 +108,13 @@ def eval_cmd(
             target.parent.mkdir(parents=True, exist_ok=True)
         records.check_writable(target)
     except OSError as exc:
-        raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
+        raise OpnavError(f"--out {target}: cannot write ({os_reason(exc)})") from None
 
     def write(report: dict) -> None:
         try:
             records.write_json(target, report if suite else report["maps"][0])
         except OSError as exc:
-            raise OpnavError(f"--out {target}: cannot write ({exc.strerror or exc})") from None
+            raise OpnavError(f"--out {target}: cannot write ({os_reason(exc)})") from None
 
     registry = get_registry()
     from rich.progress import Progress

@@ -105,7 +105,7 @@ def evaluation_config(
     if run_dir is not None:
         path = Path(run_dir) / "config.toml"
         if not path.is_file():
-            raise OpnavError(f"{run_dir}: not a run directory (no config.toml)")
+            raise ConfigError(f"{run_dir}: not a run directory (no config.toml)")
         data = cfg.load_toml(path)
     else:
         data = cfg.load_toml(config_file) if config_file else {}
@@ -238,7 +238,7 @@ def plan_map(
         load_scenario(world_file)  # a polygon world: missing or damaged, it is named now
     if scen is not None:
         if grid is None:
-            raise OpnavError(f"--scen needs a map world file ({', '.join(MAP_SUFFIXES)}), got {world_file}")
+            raise ConfigError(f"--scen needs a map world file ({', '.join(MAP_SUFFIXES)}), got {world_file}")
         rows = _scen_rows(scen)
         points = scen_tasks(scen, grid, world_file)
         tasks = tuple(
@@ -431,7 +431,7 @@ def _load_policy(learner: LearningCore, name: str, checkpoint: dict | None, run_
         return
     if checkpoint is None:
         if run_dir is None:
-            raise OpnavError(
+            raise ConfigError(
                 f"learner '{name}' learns: evaluate a trained run (opnav eval RUN_DIR ...) or a controller such as apf"
             )
         raise OpnavError(f"{run_dir}: no checkpoint.npz to load into learner '{name}' (did the run finish?)")
