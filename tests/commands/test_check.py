@@ -57,7 +57,7 @@ def summary(result: Result) -> tuple[int, int, int]:
 def test_a_conforming_component_passes() -> None:
     result = opnav("check", "world", "fake-room")
     assert result.exit_code == 0, result.output
-    assert summary(result) == (12, 0, 0)
+    assert summary(result) == (12, 0, 1)
     assert "  pass  step_before_reset" in result.stdout
 
 
@@ -65,14 +65,14 @@ def test_a_broken_component_fails_with_the_message() -> None:
     result = opnav("check", "world", "no-reset-guard")
     assert result.exit_code == 1
     assert "  FAIL  step_before_reset: step(0) before reset() did not raise RuntimeError" in result.stdout
-    assert summary(result) == (11, 1, 0)
+    assert summary(result) == (11, 1, 1)
 
 
 def test_skipped_checks_show_their_reason() -> None:
     result = opnav("check", "selector", "random")
     assert result.exit_code == 0
     assert "  skip  greedy_limit: the selector does not claim a greedy limit" in result.stdout
-    assert summary(result) == (6, 0, 1)
+    assert summary(result) == (7, 0, 1)
     result = opnav("check", "world", "no-reset-guard", "--skip", "step_before_reset=known, fixed in 0.2")
     assert result.exit_code == 0
     assert "  skip  step_before_reset: known, fixed in 0.2" in result.stdout
@@ -90,7 +90,7 @@ def test_options_and_limit_options() -> None:
     result = opnav("check", "selector", "boltzmann", "-o", "t0=2", "--limit", "t0=1e-6")
     assert result.exit_code == 0
     assert "  pass  greedy_limit" in result.stdout
-    assert summary(result) == (7, 0, 0)
+    assert summary(result) == (8, 0, 0)
     claimed = opnav("check", "selector", "boltzmann", "--limit", "t0=5")
     assert claimed.exit_code == 1
     assert "  FAIL  greedy_limit: with options {'t0': 5} merged in" in claimed.stdout
@@ -133,4 +133,4 @@ def test_installed_command_line() -> None:
     )
     assert run.returncode == 0, run.stderr
     assert "  pass  greedy_limit" in run.stdout
-    assert run.stdout.strip().splitlines()[-1] == "7 passed, 0 failed"
+    assert run.stdout.strip().splitlines()[-1] == "8 passed, 0 failed"
