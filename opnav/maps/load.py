@@ -1,5 +1,6 @@
 """One entry point for every world file: a shipped scenario name, a polygon TOML / JSON file,
-or an occupancy map by its suffix (`.yaml`/`.yml` for ROS map_server, `.map` for MovingAI)."""
+or an occupancy map by its suffix (`.yaml`/`.yml` for ROS map_server, `.map` for MovingAI);
+and the oracle of any scenario (`oracle_path`)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from opnav.core.errors import WorldError
+from opnav.geometry.paths import PathResult, polygon_shortest_path
+from opnav.maps.grid import shortest_path
 from opnav.maps.occupancy import MAP_SUFFIXES, load_grid_scenario
 from opnav.maps.scenario import Scenario, read_polygon_file
 
@@ -36,3 +39,17 @@ def load_scenario(
             f"world.map_resolution and world.scen are for map files (.yaml, .yml, .map), not for '{name_or_path}'"
         )
     return read_polygon_file(name_or_path)
+
+
+def oracle_path(scenario: Scenario, robot_radius: float) -> PathResult:
+    """Shortest collision-free path of the robot disc from the scenario's start to its goal point.
+
+    A scenario built from an occupancy grid is searched on its grid inflated by the robot
+    radius (`opnav.maps.grid.shortest_path`, 0-3 % above the exact length): the visibility
+    graph grows too fast with the map's rectangles (67 s for the 729 of a 96 x 96 map).
+    Polygon scenarios use the exact `polygon_shortest_path`.
+    """
+    if scenario.grid is not None:
+        return shortest_path(scenario.grid, robot_radius, scenario.start, scenario.goal)
+    bounds = (0.0, 0.0, *scenario.size)
+    return polygon_shortest_path(scenario.obstacles, bounds, robot_radius, scenario.start, scenario.goal)

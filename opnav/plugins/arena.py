@@ -12,6 +12,7 @@ Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`pape
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +25,9 @@ from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import BuildContext, RayCasting, World
 from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
-from opnav.geometry.paths import polygon_shortest_path
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.geometry.raycast import RayCaster, Segments
-from opnav.maps.grid import shortest_path
-from opnav.maps.load import load_scenario
+from opnav.maps.load import load_scenario, oracle_path
 from opnav.maps.scenario import Scenario
 
 _OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
@@ -45,15 +44,9 @@ def _not_a_file(value: str) -> bool:
     return _is_path(value) and not Path(value).is_file()
 
 
-class ArenaConfig(ComponentConfig):
-    scenario: str = Field(
-        "paper",
-        min_length=1,  # "" would read as the current folder
-        description=(
-            "shipped scenario name, path to a polygon TOML file, or a map: ROS .yaml/.yml or MovingAI .map "
-            "(docs/interop.md)"
-        ),
-    )
+class RobotConfig(ComponentConfig):
+    """The robot and its moves: the options of every arena, whatever its layout."""
+
     robot_radius: float = Field(0.25, gt=0, description="robot disc radius in m (paper figures: ~0.5 m across)")
     step_length: float = Field(0.1, gt=0, description="distance moved per action in m (Sec. III-B)")
     turns_deg: tuple[float, ...] = Field(
@@ -63,6 +56,17 @@ class ArenaConfig(ComponentConfig):
     )
     goal_radius: float = Field(0.3, gt=0, description="the goal is reached when the robot centre is this close (m)")
     max_steps: int = Field(1000, ge=1, le=100_000_000, description="round budget in steps (see docs/paper-mapping.md)")
+
+
+class ArenaConfig(RobotConfig):
+    scenario: str = Field(
+        "paper",
+        min_length=1,  # "" would read as the current folder
+        description=(
+            "shipped scenario name, path to a polygon TOML file, or a map: ROS .yaml/.yml or MovingAI .map "
+            "(docs/interop.md)"
+        ),
+    )
     start: tuple[float, float] | None = Field(
         None, description="override the scenario's start (m; for maps, arena frame: lower-left corner at 0, 0)"
     )
@@ -87,24 +91,26 @@ class ArenaConfig(ComponentConfig):
 class Arena(World, RayCasting):
     """A pymunk arena built from a `Scenario`."""
 
-    def __init__(self, scenario: Scenario, config: ArenaConfig) -> None:
-        self.scenario = scenario
-        self.source = config.scenario if _is_path(config.scenario) else None
-        """The world file this arena was read from (None for a shipped scenario), for messages."""
+    def __init__(self, scenario: Scenario, config: RobotConfig, source: str | None = None) -> None:
+        self.source = source
+        """The world file this arena was read from (None for a shipped or generated scenario), for messages."""
         self.actions = tuple(math.radians(t) for t in config.turns_deg)
         self.step_length = config.step_length
         self.robot_radius = config.robot_radius
         self.goal_radius = config.goal_radius
         self.max_steps = config.max_steps
+        self.lay_out(scenario)
+
+    def lay_out(self, scenario: Scenario) -> None:
+        """Make `scenario` the arena's layout: its bounds, obstacles, start, goal, pymunk space
+        and ray caster. The robot needs a `reset()` after it; sensors read the new layout
+        through `cast_rays`."""
+        self.scenario = scenario
         w, h = scenario.size
         self.bounds = (0.0, 0.0, w, h)
         self.obstacles = scenario.obstacles
-        sx, sy = config.start or scenario.start
-        heading = (
-            math.radians(config.start_heading_deg) if config.start_heading_deg is not None else scenario.start_heading
-        )
-        self.start = Pose(float(sx), float(sy), heading)
-        self.goal = tuple(float(v) for v in (config.goal or scenario.goal))
+        self.start = Pose(float(scenario.start[0]), float(scenario.start[1]), scenario.start_heading)
+        self.goal = (float(scenario.goal[0]), float(scenario.goal[1]))
         self._check_free("start", (self.start.x, self.start.y))
         self._check_free("goal", self.goal)
         self.space = pymunk.Space()
@@ -135,8 +141,15 @@ class Arena(World, RayCasting):
                     if f"{value}" in message:
                         raise WorldError(f"world.{key}: {message}") from None
             raise
+        heading = config.start_heading_deg
+        scenario = replace(
+            scenario,
+            start=config.start or scenario.start,
+            goal=config.goal or scenario.goal,
+            start_heading=scenario.start_heading if heading is None else math.radians(heading),
+        )
         try:
-            return cls(scenario, config)
+            return cls(scenario, config, config.scenario if _is_path(config.scenario) else None)
         except WorldError as exc:  # start or goal outside or inside an obstacle: which file
             if _is_path(config.scenario) and config.scenario not in str(exc):
                 raise WorldError(f"{exc} (world file {config.scenario})") from None
@@ -200,17 +213,9 @@ class Arena(World, RayCasting):
         return StepResult(self._pose, collided=False, reached=reached, moved=self.step_length)
 
     def optimal_length(self) -> float:
-        """Shortest collision-free path of the robot disc from the start to the goal point.
-
-        A world built from an occupancy map is searched on its grid inflated by the robot
-        radius (`opnav.maps.grid.shortest_path`, 0-3 % above the exact length): the
-        visibility graph grows too fast with the map's rectangles (67 s for the 729 of a
-        96 x 96 map). Polygon worlds use the exact `polygon_shortest_path`.
-        """
-        start = (self.start.x, self.start.y)
-        if self.scenario.grid is not None:
-            return shortest_path(self.scenario.grid, self.robot_radius, start, self.goal).length
-        return polygon_shortest_path(self.obstacles, self.bounds, self.robot_radius, start, self.goal).length
+        """Shortest collision-free path of the robot disc from the start to the goal point
+        (`opnav.maps.load.oracle_path`: exact among polygons, on the inflated grid of a map)."""
+        return oracle_path(self.scenario, self.robot_radius).length
 
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         """Exact casts against the space's static segments (`opnav.geometry.raycast`)."""
