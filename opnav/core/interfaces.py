@@ -68,6 +68,16 @@ class World(ABC):
         """The oracle's shortest collision-free path of the robot from the start to the goal
         point (metres), math.inf when there is none: the reference of path / optimal and SPL."""
 
+    def begin_round(self, index: int, rounds: int) -> None:
+        """Called before training round `index` of `rounds` (1-based), before its `reset()`.
+        A world whose layout changes per round (a generated world) draws the round's layout
+        here; a fixed world does nothing."""
+
+    def begin_deployment(self) -> None:
+        """Called before the deployed episode that follows training, before its `reset()`.
+        A world that changed its layout per round puts back the layout it was built with,
+        the one `optimal_length()` was first asked for; a fixed world does nothing."""
+
     def close(self) -> None:
         """Release resources; safe to call twice."""
 

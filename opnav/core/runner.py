@@ -316,11 +316,13 @@ def train(
     raised = True
     try:
         for i in range(1, rounds + 1):
+            comp.world.begin_round(i, rounds)
             ep = run_episode(comp, i, learn=True, **watch)
             finished(ep, "first" if i == 1 else "last")
             if proc.stop_at_convergence and ep.stats.extras.get("max_dq", math.inf) < proc.epsilon:
                 break
         if proc.evaluate or not rounds:
+            comp.world.begin_deployment()  # the layout of `optimal`
             finished(deployed_episode(comp, proc, len(episodes) + 1), "eval")
         complete = True
         raised = False
