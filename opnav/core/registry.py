@@ -31,6 +31,7 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
     f"opnav.plugins.{m}"
     for m in (
         "arena",
+        "generated",
         "sonar",
         "table1",
         "table1_memory",

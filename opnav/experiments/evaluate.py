@@ -33,6 +33,7 @@ from opnav.core.metrics import episode_metrics
 from opnav.core.registry import Registry
 from opnav.core.runner import build, deployed_episode, optimal_length
 from opnav.maps.occupancy import MAP_SUFFIXES, OccupancyGrid, read_map_file, scen_tasks
+from opnav.plugins.arena import RobotConfig
 
 #: world options that describe the old world, not the robot: dropped by the swap.
 WORLD_KEYS_DROPPED = ("scenario", "start", "goal", "start_heading_deg", "map_resolution", "scen", "scen_index")
@@ -72,7 +73,9 @@ def evaluation_config(
         data = cfg.load_toml(config_file) if config_file else {}
     world = data.get("world", "arena")
     world = {"name": world} if isinstance(world, str) else dict(world)
-    if world.get("name") != "arena":
+    if world.get("name") == "generated":  # an arena on a drawn layout: keep its robot
+        world = {"name": "arena", **{k: v for k, v in world.items() if k in RobotConfig.model_fields}}
+    elif world.get("name") != "arena":
         world = {"name": "arena"}  # another world's options mean nothing to the arena
     for key in WORLD_KEYS_DROPPED:
         world.pop(key, None)

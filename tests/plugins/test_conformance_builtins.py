@@ -32,6 +32,21 @@ class TestArenaOpen(WorldConformance):
     options: ClassVar = {"scenario": "open"}
 
 
+class TestGeneratedRandom(WorldConformance):
+    component = "generated"
+    options: ClassVar = {"size": [9.0, 7.0], "min_start_goal": 4.0}
+
+
+class TestGeneratedMaze(WorldConformance):
+    component = "generated"
+    options: ClassVar = {"scenario": "maze", "redraw": "round"}
+
+
+class TestGeneratedRooms(WorldConformance):
+    component = "generated"
+    options: ClassVar = {"scenario": "rooms"}
+
+
 class TestSonar16(SensorConformance):
     component = "sonar-16"
 

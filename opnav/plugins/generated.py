@@ -1,0 +1,117 @@
+"""World `generated`: the `arena` on a layout drawn by a generator (`opnav.maps.generate`).
+
+`scenario` picks the generator (`random`, `maze`, `rooms`); its options are the world's.
+The world's own random stream is split in two: the layout the world is built with (its
+`optimal_length()`, and the one deployed after training) is drawn from one, every training
+layout from the other, so the deployed layout is held out from training. With
+`redraw = "run"` training and deployment share the built layout, like a fixed world; with
+`redraw = "round"` each training round (`begin_round`) draws a fresh layout, start and goal,
+never equal to the held-out one, and `begin_deployment` puts the held-out layout back.
+`curriculum_from` makes the random world's density (or count) rise linearly over the
+training rounds, from its value in round 1 to `density` (`count`) in the last.
+
+The learner sees percepts only: nothing of a layout enters its state or its checkpoint.
+Generated worlds are not the paper's (docs/worlds.md).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from opnav.core.errors import WorldError
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import BuildContext
+from opnav.core.specs import WorldSpec
+from opnav.maps.generate import GENERATORS, LayoutOptions
+from opnav.maps.scenario import Scenario
+from opnav.plugins.arena import Arena, RobotConfig
+
+
+class GeneratedConfig(RobotConfig, LayoutOptions):
+    scenario: Literal["random", "maze", "rooms"] = Field(
+        "random", description="generator: random polygons, a maze, or rooms with doorways (docs/worlds.md)"
+    )
+    redraw: Literal["run", "round"] = Field(
+        "run", description="draw one training layout per run, or a fresh layout, start and goal every round"
+    )
+    curriculum_from: float | None = Field(
+        None,
+        ge=0,
+        description=(
+            "random, redraw = 'round': density (count, when count is set) of round 1, rising linearly to "
+            "density (count) by the last round"
+        ),
+    )
+
+    @model_validator(mode="after")
+    def _check_curriculum(self) -> GeneratedConfig:
+        if self.curriculum_from is not None:
+            if self.scenario != "random" or self.redraw != "round":
+                raise ValueError("curriculum_from needs scenario = 'random' and redraw = 'round'")
+            if self.count is None and self.curriculum_from >= 1:
+                raise ValueError(
+                    f"curriculum_from is a density below 1 when count is not set (got {self.curriculum_from})"
+                )
+        return self
+
+
+class GeneratedWorld(Arena):
+    """An arena whose layout is drawn by `config.scenario`'s generator (see the module doc)."""
+
+    def __init__(self, config: GeneratedConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.generate = GENERATORS[config.scenario]
+        held_out, self.training = rng.spawn(2)
+        self.held_out = self.generate(config, held_out, config.robot_radius)
+        """The layout built with, and deployed after training."""
+        super().__init__(self.held_out, config)
+
+    def round_options(self, index: int, rounds: int) -> LayoutOptions:
+        """The options of training round `index` of `rounds`: the curriculum's density (or
+        count) `curriculum_from + (final - curriculum_from) * (index - 1) / (rounds - 1)`."""
+        c = self.config
+        if c.curriculum_from is None:
+            return c
+        share = (index - 1) / (rounds - 1) if rounds > 1 else 1.0
+        if c.count is not None:
+            return c.model_copy(update={"count": round(c.curriculum_from + (c.count - c.curriculum_from) * share)})
+        return c.model_copy(update={"density": c.curriculum_from + (c.density - c.curriculum_from) * share})
+
+    def begin_round(self, index: int, rounds: int) -> None:
+        """With `redraw = "round"`, lay out a fresh training layout (never the held-out one)."""
+        if self.config.redraw != "round":
+            return
+        options = self.round_options(index, rounds)
+        for _ in range(options.tries):
+            scenario = self.generate(options, self.training, self.robot_radius)
+            if not _same_layout(scenario, self.held_out):
+                self.lay_out(scenario)
+                return
+        raise WorldError(f"world: every layout drawn for round {index} was the held-out one; enlarge world.size")
+
+    def begin_deployment(self) -> None:
+        if self.scenario is not self.held_out:
+            self.lay_out(self.held_out)
+
+
+def _same_layout(a: Scenario, b: Scenario) -> bool:
+    return (a.obstacles, a.start, a.goal, a.size) == (b.obstacles, b.start, b.goal, b.size)
+
+
+def build_generated(config: GeneratedConfig, context: BuildContext) -> GeneratedWorld:
+    return GeneratedWorld(config, context.rng)
+
+
+@hookimpl
+def opnav_register_worlds():
+    return [
+        WorldSpec(
+            name="generated",
+            factory=build_generated,
+            config=GeneratedConfig,
+            summary="the arena on a drawn layout (random polygons, maze, rooms), optionally redrawn every round",
+        )
+    ]

@@ -1,0 +1,141 @@
+"""World `generated`: built from the world's own stream, redrawn per round, deployed on a
+held-out layout, refused by the batched runner, and its options checked in one line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from opnav.cli import cli
+from opnav.core import config as cfg
+from opnav.core import records
+from opnav.core.errors import ConfigError
+from opnav.core.hookspecs import hookimpl
+from opnav.core.runner import build, execute
+from opnav.experiments.batch import check_supported
+from opnav.maps.load import oracle_path
+from opnav.plugins.generated import GeneratedConfig, GeneratedWorld
+
+SMALL = {"size": [9.0, 7.0], "min_start_goal": 4.0}
+
+
+def world(seed: int = 0, **options) -> GeneratedWorld:
+    return GeneratedWorld(GeneratedConfig(**{**SMALL, **options}), np.random.default_rng(seed))
+
+
+def layout(w: GeneratedWorld) -> tuple:
+    return (w.obstacles, (w.start.x, w.start.y), w.goal)
+
+
+@pytest.mark.parametrize("scenario", ["random", "maze", "rooms"])
+def test_each_round_draws_a_fresh_layout_and_deployment_puts_the_held_out_one_back(scenario):
+    w = world(scenario=scenario, redraw="round")
+    held_out = layout(w)
+    optimum = w.optimal_length()
+    seen = []
+    for i in range(1, 4):
+        w.begin_round(i, 3)
+        w.reset()
+        seen.append(layout(w))
+        assert oracle_path(w.scenario, w.robot_radius).reachable
+        assert w.caster is not None and w.cast_rays(w.start.x, w.start.y, np.zeros(1), 5.0).shape == (1,)
+    assert len(set(seen)) == 3 and held_out not in seen
+    w.begin_deployment()
+    assert layout(w) == held_out and w.optimal_length() == optimum
+
+
+def test_redraw_run_keeps_the_layout_it_was_built_with():
+    w = world()
+    first = layout(w)
+    for i in range(1, 4):
+        w.begin_round(i, 3)
+    w.begin_deployment()
+    assert layout(w) == first
+
+
+def test_the_layout_comes_from_the_world_stream():
+    assert layout(world(3)) == layout(world(3)) and layout(world(3)) != layout(world(4))
+
+
+def test_the_curriculum_raises_density_or_count_linearly_over_the_rounds():
+    w = world(redraw="round", density=0.2, curriculum_from=0.0)
+    assert [round(w.round_options(i, 5).density, 6) for i in range(1, 6)] == [0.0, 0.05, 0.1, 0.15, 0.2]
+    w = world(redraw="round", count=8, curriculum_from=2)
+    assert [w.round_options(i, 4).count for i in range(1, 5)] == [2, 4, 6, 8]
+    w.begin_round(1, 4)
+    assert len(w.obstacles) == 2
+
+
+def _resolve(registry, tmp_path, overrides=(), episodes=3):
+    options = [f"world.{k}={json.dumps(v)}" for k, v in SMALL.items()]
+    data = cfg.compose(
+        None, {"world": "generated"}, [*options, "world.max_steps=60", *overrides], out=str(tmp_path), episodes=episodes
+    )
+    return cfg.resolve(data, registry)
+
+
+class LayoutRecorder:
+    """Records each episode's layout through the lifecycle hook."""
+
+    def __init__(self) -> None:
+        self.layouts: list[tuple] = []
+
+    @hookimpl
+    def opnav_episode_end(self, run, stats):
+        self.layouts.append((stats.phase, layout(run.components.world)))
+
+
+def test_a_run_trains_on_fresh_layouts_and_is_deployed_on_the_held_out_one(registry, tmp_path):
+    recorder = LayoutRecorder()
+    registry.pm.register(recorder)
+    try:
+        result = execute(_resolve(registry, tmp_path, ["world.redraw='round'"], episodes=4), registry)
+    finally:
+        registry.pm.unregister(recorder)
+    train = [lay for phase, lay in recorder.layouts if phase == "train"]
+    (deployed,) = [lay for phase, lay in recorder.layouts if phase == "eval"]
+    assert len(set(train)) == 4 and deployed not in train
+    again = build(_resolve(registry, tmp_path, ["world.redraw='round'"]), registry).world
+    assert layout(again) == deployed
+    optimum = max(0.0, again.optimal_length() - again.goal_radius)
+    assert result.summary["evaluation"]["optimal_length"] == pytest.approx(optimum, abs=1e-6)
+    checkpoint = records.load_checkpoint(result.run_dir / "checkpoint.npz")
+    assert set(checkpoint) == {"q"} and checkpoint["q"].shape == (3125, 5) and checkpoint["q"].dtype == np.float64
+
+
+def test_the_batched_runner_refuses_a_generated_world(registry, tmp_path):
+    with pytest.raises(ConfigError, match="batched mode does not support world 'generated'.*one by one"):
+        check_supported(_resolve(registry, tmp_path))
+
+
+def test_a_generated_run_evaluates_on_a_shipped_world_with_its_robot(registry, tmp_path, monkeypatch):
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    run_dir = execute(_resolve(registry, tmp_path, ["world.robot_radius=0.2"], episodes=1), registry).run_dir
+    out = tmp_path / "eval.json"
+    r = CliRunner().invoke(cli, ["eval", str(run_dir), "--world-file", "open", "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    report = json.loads(out.read_text())
+    assert report["episodes"][0]["optimal_length"] > 0
+    data = cfg.load_toml(run_dir / "config.toml")
+    assert data["world"]["name"] == "generated" and data["world"]["robot_radius"] == 0.2
+
+
+@pytest.mark.parametrize(
+    ("options", "needle"),
+    [
+        (["-o", "world.density=0.7", "-o", "world.size=[6.0, 5.0]"], "error: world.density: 0.7 cannot be placed"),
+        (["-o", "world.curriculum_from=0.1"], "curriculum_from needs scenario = 'random' and redraw = 'round'"),
+        (["-o", "world.scenario=cave"], "world.scenario"),
+        (["-o", "world.scenario=maze", "-o", "world.corridor=0.4"], "error: world.corridor: 0.4 m is too narrow"),
+        (["-o", "world.redraw=often"], "world.redraw"),
+    ],
+)
+def test_bad_options_are_one_line_through_the_cli(tmp_path, monkeypatch, options, needle):
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    r = CliRunner().invoke(cli, ["run", "--world", "generated", "--out", str(tmp_path), *options])
+    assert r.exit_code == 2 and needle in r.output and "Traceback" not in r.output
+    assert len(r.output.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
