@@ -133,6 +133,9 @@ class WorldConformance(Conformance):
     def test_optimal_length(self) -> None:
         self.run_conformance_check("optimal_length")
 
+    def test_rounds(self) -> None:
+        self.run_conformance_check("rounds")
+
     def test_cast_rays(self) -> None:
         self.run_conformance_check("cast_rays")
 

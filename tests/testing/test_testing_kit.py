@@ -119,6 +119,13 @@ class ShortCut(Room):
         return 0.5  # shorter than the straight line: not a path length
 
 
+class DriftingGoal(Room):
+    """Moves its goal every round and never puts it back for the deployment."""
+
+    def begin_round(self, index: int, rounds: int) -> None:
+        self.goal = (self.goal[0] - 0.1, self.goal[1])
+
+
 class GoalOutside(Room):
     def __init__(self, c: RoomConfig) -> None:
         super().__init__(c)
@@ -385,6 +392,7 @@ CASES = [
     Case("close_twice", world("close-once", CloseOnce), "raised RuntimeError: already closed"),
     Case("cast_rays", world("endless-rays", EndlessRays), "with max_range=3.0 returned"),
     Case("optimal_length", world("short-cut", ShortCut), "it must be >= the straight line 2 m"),
+    Case("rounds", world("drifting-goal", DriftingGoal), "begin_deployment() did not give back the world as built"),
     Case("deterministic", world("windy", WindyRoom), "two builds with seed 7 disagree"),
     Case("rng_isolation", world("windy", WindyRoom), "numpy's global random state"),
     Case("range", sensor("nan-sensor", NaNSensor), "front = nan is outside the declared range"),

@@ -134,6 +134,26 @@ def check_world_optimal_length(subject: Subject) -> None:
         fail(f"optimal_length() returned {length!r}; it must be >= the straight line {straight:.6g} m, or inf")
 
 
+@check("rounds", "world")
+def check_world_rounds(subject: Subject) -> None:
+    """After begin_round() the world resets to its start and steps; begin_deployment() gives back
+    the start, goal and optimal length the world was built with."""
+    w = _world(subject)
+    built = (w.start, w.goal, w.optimal_length())
+    for index in (1, 2, 3):
+        w.begin_round(index, 3)
+        pose = w.reset()
+        if (pose.x, pose.y) != (w.start.x, w.start.y):
+            fail(f"after begin_round({index}, 3), reset() returned {pose}, not the start {w.start}")
+        steps = walk(w, None, 20)
+        if not all(isinstance(s.result, StepResult) for s in steps):
+            fail(f"after begin_round({index}, 3), step() returned something other than a StepResult")
+    w.begin_deployment()
+    deployed = (w.start, w.goal, w.optimal_length())
+    if deployed != built:
+        fail(f"begin_deployment() did not give back the world as built: (start, goal, optimum) {deployed} != {built}")
+
+
 @check("cast_rays", "world")
 def check_world_cast_rays(subject: Subject) -> None:
     """cast_rays gives one finite distance in [0, max_range] per angle (worlds that are RayCasting)."""
