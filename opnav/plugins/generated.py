@@ -35,7 +35,11 @@ class GeneratedConfig(RobotConfig, LayoutOptions):
         "random", description="generator: random polygons, a maze, or rooms with doorways (docs/worlds.md)"
     )
     redraw: Literal["run", "round"] = Field(
-        "run", description="draw one training layout per run, or a fresh layout, start and goal every round"
+        "run",
+        description=(
+            "run: one layout for training and deployment; round: a fresh layout, start and goal every training "
+            "round, then deployment on the held-out layout"
+        ),
     )
     curriculum_from: float | None = Field(
         None,

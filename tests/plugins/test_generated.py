@@ -16,6 +16,7 @@ from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.runner import build, execute
 from opnav.experiments.batch import check_supported
+from opnav.experiments.evaluate import evaluation_config
 from opnav.maps.load import oracle_path
 from opnav.plugins.generated import GeneratedConfig, GeneratedWorld
 
@@ -119,8 +120,8 @@ def test_a_generated_run_evaluates_on_a_shipped_world_with_its_robot(registry, t
     assert r.exit_code == 0, r.output
     report = json.loads(out.read_text())
     assert report["episodes"][0]["optimal_length"] > 0
-    data = cfg.load_toml(run_dir / "config.toml")
-    assert data["world"]["name"] == "generated" and data["world"]["robot_radius"] == 0.2
+    swapped = evaluation_config("open", run_dir=str(run_dir))["world"]
+    assert swapped["name"] == "arena" and swapped["scenario"] == "open" and swapped["robot_radius"] == 0.2
 
 
 @pytest.mark.parametrize(
