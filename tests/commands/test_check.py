@@ -57,7 +57,7 @@ def summary(result: Result) -> tuple[int, int, int]:
 def test_a_conforming_component_passes() -> None:
     result = opnav("check", "world", "fake-room")
     assert result.exit_code == 0, result.output
-    assert summary(result) == (12, 0, 0)
+    assert summary(result) == (13, 0, 0)
     assert "  pass  step_before_reset" in result.stdout
 
 
@@ -65,7 +65,7 @@ def test_a_broken_component_fails_with_the_message() -> None:
     result = opnav("check", "world", "no-reset-guard")
     assert result.exit_code == 1
     assert "  FAIL  step_before_reset: step(0) before reset() did not raise RuntimeError" in result.stdout
-    assert summary(result) == (11, 1, 0)
+    assert summary(result) == (12, 1, 0)
 
 
 def test_skipped_checks_show_their_reason() -> None:
