@@ -19,6 +19,7 @@ from opnav.experiments.batch import check_supported
 from opnav.experiments.evaluate import evaluation_config
 from opnav.maps.load import oracle_path
 from opnav.plugins.generated import GeneratedConfig, GeneratedWorld
+from opnav.plugins.sonar import Sonar16, SonarConfig
 
 SMALL = {"size": [9.0, 7.0], "min_start_goal": 4.0}
 
@@ -46,6 +47,22 @@ def test_each_round_draws_a_fresh_layout_and_deployment_puts_the_held_out_one_ba
     assert len(set(seen)) == 3 and held_out not in seen
     w.begin_deployment()
     assert layout(w) == held_out and w.optimal_length() == optimum
+
+
+def test_the_sonar_built_with_the_world_reads_each_new_layout():
+    w = world(redraw="round")
+    sonar = Sonar16(SonarConfig())
+    angles = np.linspace(-np.pi, np.pi, 33)
+    readings = []
+    for i in (1, 2):
+        w.begin_round(i, 2)
+        w.reset()
+        p = w.start
+        exact = w.cast_rays(p.x, p.y, angles, 5.0)
+        np.testing.assert_allclose(exact, w.cast_rays_pymunk(p.x, p.y, angles, 5.0), atol=1e-6)
+        readings.append(sonar.sense(w))
+        assert readings[-1].target_distance == pytest.approx(np.hypot(w.goal[0] - p.x, w.goal[1] - p.y))
+    assert readings[0] != readings[1]
 
 
 def test_redraw_run_keeps_the_layout_it_was_built_with():
