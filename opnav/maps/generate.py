@@ -179,6 +179,14 @@ GENERATORS: dict[str, Generator] = {"random": random_world, "maze": maze_world, 
 # ---------------------------------------------------------------- shared steps
 
 
+_EASIER = {
+    "random": "lower world.density (or world.count)",
+    "maze": "widen world.corridor",
+    "rooms": "widen world.door",
+}
+"""What makes each generator's layouts easier to solve, for its error message."""
+
+
 def _solvable(
     kind: str,
     layout: Callable[[], tuple[tuple[Polygon, ...], OccupancyGrid | None, str]],
@@ -222,8 +230,7 @@ def _solvable(
             continue
     raise WorldError(
         f"world: no solvable {kind} layout in {options.tries} draws for a robot of radius {robot_radius:g} m; "
-        f"lower world.density or world.count, lower world.min_start_goal, widen world.corridor or world.door, "
-        "or raise world.tries"
+        f"{_EASIER[kind]}, lower world.min_start_goal or raise world.tries"
     )
 
 

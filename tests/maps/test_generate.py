@@ -114,7 +114,9 @@ def test_an_unsolvable_draw_is_redrawn_then_refused(monkeypatch):
         return UNREACHABLE
 
     monkeypatch.setattr(generate, "oracle_path", never)
-    with pytest.raises(WorldError, match=r"^world: no solvable rooms layout in 4 draws .* raise world.tries$"):
+    with pytest.raises(
+        WorldError, match=r"^world: no solvable rooms layout in 4 draws .*; widen world.door, .* raise world.tries$"
+    ):
         rooms_world(LayoutOptions(tries=4), np.random.default_rng(0), RADIUS)
     assert len(calls) == 4 and len({c.start for c in calls}) == 4
 
