@@ -14,7 +14,11 @@ selectors are the agent's business.
 - reward: the evaluator's V for each transition (eq. 2-6 for `paper`);
 - `terminated` when the goal is reached, `truncated` after `world.max_steps` steps;
 - `reset(seed=s)` rebuilds the components from root seed s (the run's `seed` until then),
-  so every slot's random stream restarts as in a run with that seed.
+  so every slot's random stream restarts as in a run with that seed;
+- each `reset()` begins a training round of the world, as in a run (`World.begin_round`:
+  a `generated` world with `redraw = "round"` draws a fresh layout, start and goal);
+  `reset(options={"deployment": True})` puts back the world's held-out layout instead
+  (`World.begin_deployment`), the one a run deploys on.
 
 Importing this module registers `opnav/Arena-v0` (any configuration) and one id per shipped
 scenario, `opnav/Paper-v0`, `opnav/Dense-v0`, `opnav/Open-v0`, `opnav/TransferA-v0`,
@@ -43,6 +47,7 @@ except ImportError as exc:  # the optional extra: say which one
 
 from opnav.core import config as cfg
 from opnav.core.config import Resolved
+from opnav.core.interfaces import World
 from opnav.core.registry import Registry, get_registry
 from opnav.core.runner import Components, build
 from opnav.core.types import Percept
@@ -110,6 +115,16 @@ def build_seed(resolved: Resolved, registry: Registry, seed: int) -> Components:
     return build(Resolved(resolved.run.model_copy(update={"seed": seed}), resolved.components), registry)
 
 
+def begin_episode(world: World, index: int, resolved: Resolved, *, deployment: bool = False) -> None:
+    """Tell the world an episode begins, as the runner does: episode `index` is training round
+    `index` of `procedure.episodes` (a generated world draws its layout; a curriculum counts
+    the rounds), or the deployment (the world's held-out layout)."""
+    if deployment:
+        world.begin_deployment()
+    else:
+        world.begin_round(index, resolved.run.procedure.episodes)
+
+
 class OpnavEnv(gymnasium.Env):
     """One composed opnav world as a Gymnasium environment (see the module docstring)."""
 
@@ -132,6 +147,7 @@ class OpnavEnv(gymnasium.Env):
         self.action_space, self.observation_space = env_spaces(self.components, observation)
         self._percept: Percept | None = None
         self._steps = 0
+        self._round = 0  # episodes begun since the components were built
 
     def _build(self, seed: int) -> Components:
         return build_seed(self.resolved, self.registry, seed)
@@ -149,7 +165,10 @@ class OpnavEnv(gymnasium.Env):
         if seed is not None:
             self.components.world.close()
             self.components = self._build(seed)
+            self._round = 0
         world = self.components.world
+        self._round += 1
+        begin_episode(world, self._round, self.resolved, deployment=bool((options or {}).get("deployment")))
         pose = world.reset()
         self._percept = self.components.sensor.sense(world)
         self._steps = 0

@@ -5,7 +5,9 @@ Robot i is the world of `opnav.gym.OpnavEnv` built from root seed `seed + i`, ex
 hold it to that, observation for observation). What differs is the cost: when the world,
 the sensor and the evaluator have batched forms (`opnav.core.batched`; the arena, sonar-16
 and the paper's and progress evaluators do), one call steps every robot, as the lockstep
-runner does; otherwise the robots step one by one through their scalar methods.
+runner does; otherwise (a `generated` world, whose layouts differ per robot and per episode)
+the robots step one by one through their scalar methods, each reset beginning a round of
+its world as `OpnavEnv.reset` does.
 
     envs = gymnasium.make_vec("opnav.gym:opnav/Paper-v0", num_envs=16, config="oc-nav")
 
@@ -39,10 +41,19 @@ from opnav.core.batched import (
     batched_form,
     exact,
 )
+from opnav.core.config import Resolved
 from opnav.core.registry import Registry, get_registry
 from opnav.core.runner import Components
 from opnav.core.types import Percept, Pose
-from opnav.gym import Observation, build_seed, check_observation, env_spaces, resolve_config, scenario_overrides
+from opnav.gym import (
+    Observation,
+    begin_episode,
+    build_seed,
+    check_observation,
+    env_spaces,
+    resolve_config,
+    scenario_overrides,
+)
 
 MODES = {"next-step": AutoresetMode.NEXT_STEP, "same-step": AutoresetMode.SAME_STEP}
 
@@ -87,13 +98,16 @@ class _Lockstep:
 class _OneByOne:
     """Every robot through its own components' scalar methods (`OpnavEnv.step`'s calls)."""
 
-    def __init__(self, comps: Sequence[Components]) -> None:
-        self.comps = comps
+    def __init__(self, comps: Sequence[Components], resolved: Resolved) -> None:
+        self.comps, self.resolved = comps, resolved
         self.last: list[Percept | None] = [None] * len(comps)
+        self.episodes = [0] * len(comps)  # each robot's episodes begun: its world's rounds
 
     def reset(self, ids: np.ndarray) -> Percepts:
         for i in ids.tolist():
             c = self.comps[i]
+            self.episodes[i] += 1
+            begin_episode(c.world, self.episodes[i], self.resolved)
             c.world.reset()
             self.last[i] = c.sensor.sense(c.world)
         return Percepts.of([self.last[i] for i in ids.tolist()])
@@ -150,7 +164,7 @@ class OpnavVectorEnv(VectorEnv):
 
     def _build(self, seed: int) -> None:
         self.comps = [build_seed(self.resolved, self.registry, seed + i) for i in range(self.num_envs)]
-        self.lanes = _Lockstep.of(self.comps, self.observation) or _OneByOne(self.comps)
+        self.lanes = _Lockstep.of(self.comps, self.observation) or _OneByOne(self.comps, self.resolved)
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
         self.ended = np.zeros(self.num_envs, dtype=bool)  # next-step autoreset: reset at the next step
 

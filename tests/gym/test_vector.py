@@ -143,3 +143,19 @@ def test_sb3_ppo_through_the_vector_env_beats_a_random_policy(registry: Registry
     learned = successes(lambda obs: model.predict(obs, deterministic=True)[0])
     random = successes(lambda obs: rng.integers(0, 5, len(obs)))
     assert learned >= 12 and learned > random + 6, (learned, random)
+
+
+def test_a_generated_world_runs_one_by_one_with_a_fresh_layout_per_episode(registry: Registry) -> None:
+    """Its layouts differ per robot and per episode (`redraw = "round"`): no batched form,
+    each reset begins a round of the robot's world, as `OpnavEnv.reset` does."""
+    world = ("world=generated", "world.size=[9.0,7.0]", "world.min_start_goal=4.0", "world.redraw=round")
+    vector, sync = pair(registry, 2, *world, "world.max_steps=30")
+    assert not vector.lockstep
+    assert assert_same_run(vector, sync, seed=2, steps=70) >= 4
+    robot = vector.comps[0].world
+    layouts = [robot.obstacles]
+    for _ in range(95):  # three more episodes of robot 0 at most 30 steps each
+        vector.step([2, 2])
+        if vector.steps[0] == 0:  # this step reset robot 0 (next-step autoreset)
+            layouts.append(robot.obstacles)
+    assert len(layouts) >= 3 and len(set(layouts)) == len(layouts)
