@@ -1,14 +1,22 @@
-"""Exact ray casts and swept-disc contact tests against a world's static segments.
+"""Exact ray casts against a world's static segments, over a uniform grid of cells when it pays.
 
 A polygon world's static geometry (obstacle edges and walls) is read once from its pymunk
-space into flat arrays of segments; every cast then intersects rays with all segments at
-once. Two kernels give the same numbers: a compiled one (numba, cached on disk, used when
-numba is installed: `pip install 'opnav[fast]'`) and a numpy one. pymunk's own
-`segment_query_first` stays the reference the tests compare both against (within 1e-9 m).
-
-Ray i from (x, y) along angle a_i hits segment j = (p, p + d) where
+space into flat arrays of segments. Ray i from (x, y) along angle a_i hits segment j =
+(p, p + d) where
     (x, y) + t (cos a_i, sin a_i) = p + u d,  t in [0, max_range], u in [0, 1],
 solved by Cramer's rule; the distance is the smallest t over the segments.
+
+Two kernels give the same numbers: a compiled one (numba, cached on disk, used when numba is
+installed: `pip install 'opnav[fast]'`) and a numpy one. pymunk's own `segment_query_first`
+stays the reference the tests compare both against (within 1e-9 m).
+
+With many segments (an occupancy map's thousands of rectangle edges) the compiled caster
+walks each ray through a uniform grid of cells (`SegmentGrid`, the traversal of J. Amanatides
+and A. Woo, "A fast voxel traversal algorithm for ray tracing", Eurographics 1987), testing
+each segment of a cell once and stopping after the first cell whose nearest hit lies before
+the ray leaves it. Each test is the same expression as the brute-force loop's, and the hit
+it keeps is the brute force's minimum (see `SegmentGrid`), so both give the same distances
+bit for bit.
 """
 
 from __future__ import annotations
@@ -19,6 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+
+GRID_MIN_SEGMENTS = 100
+"""From this many segments the compiled caster walks the grid (fewer: every segment is
+tested, which is faster for a room of a few dozen edges; docs/performance.md)."""
+
+SEGMENTS_PER_CELL = 1.0
+"""The grid has about one cell per this many segments (docs/performance.md)."""
 
 
 @dataclass(frozen=True)
@@ -42,11 +57,62 @@ class Segments:
                 pts.extend((*v[i], *v[(i + 1) % len(v)]) for i in range(len(v)))
             elif isinstance(shape, pymunk.Segment):
                 pts.append((*shape.a, *shape.b))
-        arr = np.array(pts, dtype=float).reshape(-1, 4)
+        return cls.from_endpoints(np.array(pts, dtype=float).reshape(-1, 4))
+
+    @classmethod
+    def from_endpoints(cls, arr: np.ndarray) -> Segments:
+        """Segments from rows (x0, y0, x1, y1)."""
         return cls(arr[:, 0].copy(), arr[:, 1].copy(), arr[:, 2] - arr[:, 0], arr[:, 3] - arr[:, 1])
 
     def __len__(self) -> int:
         return len(self.ax)
+
+
+@dataclass(frozen=True)
+class SegmentGrid:
+    """Square cells over the segments' bounding box; `items[start[c]:start[c + 1]]` are the
+    segments whose bounding box, widened by `pad`, overlaps cell c = row * nx + col.
+
+    Why the walk finds the brute force's minimum: every point of a segment lies in a cell
+    that lists it (the widening covers the rounding of cell indices), and the cells a ray
+    has visited cover it up to the distance at which it leaves the last one. So once the
+    nearest hit so far lies more than `pad` before that distance, any segment not yet tested
+    would be hit farther along: the minimum is found. Rounding errors of the distances are
+    ~1e-16 of the map's size; `pad` is 1e-9 of it.
+    """
+
+    origin: tuple[float, float]
+    cell: float
+    nx: int
+    ny: int
+    pad: float
+    start: np.ndarray  # int64, nx * ny + 1
+    items: np.ndarray  # int64
+
+    @classmethod
+    def build(cls, s: Segments, per_cell: float = SEGMENTS_PER_CELL) -> SegmentGrid:
+        x0s, x1s = np.minimum(s.ax, s.ax + s.dx), np.maximum(s.ax, s.ax + s.dx)
+        y0s, y1s = np.minimum(s.ay, s.ay + s.dy), np.maximum(s.ay, s.ay + s.dy)
+        size = max(float(x1s.max() - x0s.min()), float(y1s.max() - y0s.min()), 1e-300)
+        pad = 1e-9 * size
+        ox, oy = float(x0s.min()) - pad, float(y0s.min()) - pad
+        w, h = float(x1s.max()) + pad - ox, float(y1s.max()) + pad - oy
+        cell = max(math.sqrt(w * h * per_cell / len(s)), 1e-9 * size)
+        nx, ny = int(w // cell) + 1, int(h // cell) + 1
+        c0 = np.clip(((x0s - pad - ox) / cell).astype(np.int64), 0, nx - 1)
+        c1 = np.clip(((x1s + pad - ox) / cell).astype(np.int64), 0, nx - 1)
+        r0 = np.clip(((y0s - pad - oy) / cell).astype(np.int64), 0, ny - 1)
+        r1 = np.clip(((y1s + pad - oy) / cell).astype(np.int64), 0, ny - 1)
+        cells, owners = [], []
+        for j in range(len(s)):
+            rows, cols = np.mgrid[r0[j] : r1[j] + 1, c0[j] : c1[j] + 1]
+            cells.append((rows * nx + cols).ravel())
+            owners.append(np.full(cells[-1].size, j))
+        cell_of, owner = np.concatenate(cells), np.concatenate(owners)
+        order = np.argsort(cell_of, kind="stable")
+        start = np.zeros(nx * ny + 1, dtype=np.int64)
+        np.cumsum(np.bincount(cell_of, minlength=nx * ny), out=start[1:])
+        return cls((ox, oy), cell, nx, ny, pad, start, owner[order].astype(np.int64))
 
 
 def _cast_numpy(x: float, y: float, cos: np.ndarray, sin: np.ndarray, max_range: float, s: Segments) -> np.ndarray:
@@ -61,40 +127,139 @@ def _cast_numpy(x: float, y: float, cos: np.ndarray, sin: np.ndarray, max_range:
     return np.minimum(np.where(hit, t, np.inf).min(axis=1), max_range)
 
 
-def _cast_loops(xs, ys, angles, max_range, ax, ay, dx, dy, out):  # pragma: no cover - compiled
-    # Row k: robot k's rays. Segments form the outer loop so each robot's rays are the
-    # inner, vectorizable one; the minimum over the hits does not depend on their order.
+# ---------------------------------------------------------------- compiled kernels
+#
+# `_rays_all` and `_rays_grid` fill best[i] (set to max_range by the caller) with ray i's
+# distance from (x, y) along (c[i], s[i]); the kernels below call them. `grid` holds
+# (origin x, origin y, cell, pad, nx, ny) as floats, `start`/`items` the cells' segments,
+# `seen[j]` the last ray that tested segment j (seen[-1] counts the rays).
+
+
+def _rays_all(x, y, c, s, best, ax, ay, dx, dy):  # pragma: no cover - compiled
+    # Segments form the outer loop so the rays are the inner, vectorizable one; the minimum
+    # over the hits does not depend on their order.
+    for j in range(ax.shape[0]):
+        ox = ax[j] - x
+        oy = ay[j] - y
+        num = ox * dy[j] - oy * dx[j]
+        for i in range(c.shape[0]):
+            denom = c[i] * dy[j] - s[i] * dx[j]
+            t = num / denom
+            u = (ox * s[i] - oy * c[i]) / denom
+            if (denom != 0.0) & (t >= 0.0) & (t < best[i]) & (u >= 0.0) & (u <= 1.0):
+                best[i] = t
+
+
+def _rays_grid(x, y, c, s, best, ax, ay, dx, dy, grid, start, items, seen):  # pragma: no cover - compiled
+    gx, gy, cell, pad = grid[0], grid[1], grid[2], grid[3]
+    nx, ny = int(grid[4]), int(grid[5])
+    fx, fy = (x - gx) / cell, (y - gy) / cell
+    if not ((0.0 <= fx < nx) & (0.0 <= fy < ny)):
+        _rays_all(x, y, c, s, best, ax, ay, dx, dy)  # outside the grid: every segment
+        return
+    for i in range(c.shape[0]):
+        ci, si = c[i], s[i]
+        seen[-1] += 1
+        ray = seen[-1]
+        col, row = int(fx), int(fy)
+        # Amanatides-Woo: the distance to the next vertical / horizontal cell boundary.
+        if ci > 0.0:
+            step_c, next_c, delta_c = 1, (gx + (col + 1) * cell - x) / ci, cell / ci
+        elif ci < 0.0:
+            step_c, next_c, delta_c = -1, (gx + col * cell - x) / ci, -cell / ci
+        else:
+            step_c, next_c, delta_c = 0, np.inf, np.inf
+        if si > 0.0:
+            step_r, next_r, delta_r = 1, (gy + (row + 1) * cell - y) / si, cell / si
+        elif si < 0.0:
+            step_r, next_r, delta_r = -1, (gy + row * cell - y) / si, -cell / si
+        else:
+            step_r, next_r, delta_r = 0, np.inf, np.inf
+        b = best[i]
+        while True:
+            k = row * nx + col
+            for m in range(start[k], start[k + 1]):
+                j = items[m]
+                if seen[j] == ray:
+                    continue
+                seen[j] = ray
+                ox = ax[j] - x
+                oy = ay[j] - y
+                num = ox * dy[j] - oy * dx[j]
+                denom = ci * dy[j] - si * dx[j]
+                t = num / denom
+                u = (ox * si - oy * ci) / denom
+                if (denom != 0.0) & (t >= 0.0) & (t < b) & (u >= 0.0) & (u <= 1.0):
+                    b = t
+            leave = min(next_c, next_r)
+            if b < leave - pad:
+                break
+            if next_c < next_r:
+                col += step_c
+                next_c += delta_c
+            else:
+                row += step_r
+                next_r += delta_r
+            if (col < 0) | (col >= nx) | (row < 0) | (row >= ny):
+                break
+        best[i] = b
+
+
+def _cast_loops(xs, ys, angles, max_range, ax, ay, dx, dy, grid, start, items, seen, out):  # pragma: no cover
+    # Row k: robot k's rays along angles[k]. An empty grid (nx = 0) tests every segment.
     n_rays = angles.shape[1]
     c = np.empty(n_rays)
     s = np.empty(n_rays)
     best = np.empty(n_rays)
     for k in range(xs.shape[0]):
-        x = xs[k]
-        y = ys[k]
         for i in range(n_rays):
             c[i] = math.cos(angles[k, i])
             s[i] = math.sin(angles[k, i])
             best[i] = max_range
-        for j in range(ax.shape[0]):
-            ox = ax[j] - x
-            oy = ay[j] - y
-            num = ox * dy[j] - oy * dx[j]
-            for i in range(n_rays):
-                denom = c[i] * dy[j] - s[i] * dx[j]
-                t = num / denom
-                u = (ox * s[i] - oy * c[i]) / denom
-                if (denom != 0.0) & (t >= 0.0) & (t < best[i]) & (u >= 0.0) & (u <= 1.0):
-                    best[i] = t
+        if grid[4] > 0.0:
+            _rays_grid(xs[k], ys[k], c, s, best, ax, ay, dx, dy, grid, start, items, seen)
+        else:
+            _rays_all(xs[k], ys[k], c, s, best, ax, ay, dx, dy)
         for i in range(n_rays):
             out[k, i] = best[i]
+
+
+def _ring_loop(pose, ring, group, ax, ay, dx, dy, grid, start, items, seen, buf, ranges, minima):  # pragma: no cover
+    # A sonar ring read at pose (x, y, heading): ring = (radius, min_range, max_range, the
+    # beams' angles...); each beam is cast from the centre to max_range + radius, its
+    # reading is the distance from the rim clipped to [min_range, max_range], and
+    # minima[g] is the least reading of the beams with group[i] == g (-1: in no group).
+    # buf holds (cos, sin, best) per beam.
+    r, lo, hi = ring[0], ring[1], ring[2]
+    n = ranges.shape[0]
+    c, s, best = buf[0], buf[1], buf[2]
+    reach = hi + r
+    for i in range(n):
+        a = pose[2] + ring[3 + i]
+        c[i] = math.cos(a)
+        s[i] = math.sin(a)
+        best[i] = reach
+    if grid[4] > 0.0:
+        _rays_grid(pose[0], pose[1], c, s, best, ax, ay, dx, dy, grid, start, items, seen)
+    else:
+        _rays_all(pose[0], pose[1], c, s, best, ax, ay, dx, dy)
+    for g in range(minima.shape[0]):
+        minima[g] = np.inf
+    for i in range(n):
+        v = best[i] - r
+        v = lo if v < lo else (hi if v > hi else v)
+        ranges[i] = v
+        g = group[i]
+        if g >= 0 and v < minima[g]:
+            minima[g] = v
 
 
 _KERNEL = None
 
 
 def _kernel():
-    """The compiled kernel, or None without numba (or with OPNAV_NO_NUMBA=1)."""
-    global _KERNEL
+    """The compiled kernels (cast, ring), or None without numba (or with OPNAV_NO_NUMBA=1)."""
+    global _KERNEL, _rays_all, _rays_grid
     if _KERNEL is None:
         _KERNEL = False
         if os.environ.get("OPNAV_NO_NUMBA", "") in ("", "0"):
@@ -104,16 +269,32 @@ def _kernel():
                 pass
             else:
                 # IEEE division (a ray parallel to a segment divides by zero), no checks.
-                _KERNEL = numba.njit(cache=True, nogil=True, error_model="numpy")(_cast_loops)
+                jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+                # numba resolves the kernels' globals when it compiles them: the helpers first.
+                _rays_all = jit(getattr(_rays_all, "py_func", _rays_all))
+                _rays_grid = jit(getattr(_rays_grid, "py_func", _rays_grid))
+                _KERNEL = (jit(_cast_loops), jit(_ring_loop))
     return _KERNEL or None
 
 
 class RayCaster:
-    """Casts rays against fixed segments, with the compiled kernel when available."""
+    """Casts rays against fixed segments, with the compiled kernels when available.
 
-    def __init__(self, segments: Segments) -> None:
+    `grid` walks the rays through a `SegmentGrid`: None decides by the number of segments
+    (`GRID_MIN_SEGMENTS`), True or False forces it (the grid needs the compiled kernels).
+    """
+
+    def __init__(self, segments: Segments, grid: bool | None = None) -> None:
         self.s = segments
-        self.kernel = _kernel()
+        kernels = _kernel()
+        self.kernel, self._ring = kernels if kernels is not None else (None, None)
+        use_grid = kernels is not None and (len(segments) >= GRID_MIN_SEGMENTS if grid is None else grid)
+        self.grid = SegmentGrid.build(segments) if use_grid else None
+        g = self.grid
+        self._grid = np.array([*g.origin, g.cell, g.pad, g.nx, g.ny]) if g else np.zeros(6)
+        self._start = g.start if g else np.zeros(1, dtype=np.int64)
+        self._items = g.items if g else np.zeros(0, dtype=np.int64)
+        self._seen = np.zeros(len(segments) + 1, dtype=np.int64)
         self._x, self._y = np.empty(1), np.empty(1)
         if self.kernel is not None:
             self.cast(0.0, 0.0, np.zeros(1), 1.0)  # load or compile now, not inside a timed episode
@@ -122,14 +303,17 @@ class RayCaster:
     def compiled(self) -> bool:
         return self.kernel is not None
 
+    def _args(self) -> tuple:
+        s = self.s
+        return s.ax, s.ay, s.dx, s.dy, self._grid, self._start, self._items, self._seen
+
     def cast(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         """Distance along each absolute angle to the first segment, capped at `max_range`."""
         if self.kernel is None:
             return _cast_numpy(x, y, np.cos(angles), np.sin(angles), max_range, self.s)
         self._x[0], self._y[0] = x, y
         out = np.empty((1, len(angles)))
-        s = self.s
-        self.kernel(self._x, self._y, angles.reshape(1, -1), float(max_range), s.ax, s.ay, s.dx, s.dy, out)
+        self.kernel(self._x, self._y, angles.reshape(1, -1), float(max_range), *self._args(), out)
         return out[0]
 
     def cast_many(self, xs: np.ndarray, ys: np.ndarray, angles: np.ndarray, max_range: float) -> np.ndarray:
@@ -139,16 +323,34 @@ class RayCaster:
                 angles.shape
             )
         out = np.empty(angles.shape)
-        s = self.s
-        self.kernel(
-            np.ascontiguousarray(xs, float),
-            np.ascontiguousarray(ys, float),
-            np.ascontiguousarray(angles, float),
-            float(max_range),
-            s.ax,
-            s.ay,
-            s.dx,
-            s.dy,
-            out,
-        )
+        xs, ys = np.ascontiguousarray(xs, float), np.ascontiguousarray(ys, float)
+        self.kernel(xs, ys, np.ascontiguousarray(angles, float), float(max_range), *self._args(), out)
         return out
+
+    def ring(self, angles: np.ndarray, groups: tuple[tuple[int, ...], ...], radius: float, lo: float, hi: float):
+        """A `Ring` of beams at `angles` (relative to the heading) read through this caster,
+        or None without the compiled kernels."""
+        return None if self._ring is None else Ring(self, angles, groups, radius, lo, hi)
+
+
+class Ring:
+    """A sonar ring's reading in one compiled call, into preallocated buffers: each beam's
+    distance from the rim, clipped to [lo, hi], and each group's minimum (Sec. III-A)."""
+
+    def __init__(self, caster: RayCaster, angles, groups, radius: float, lo: float, hi: float) -> None:
+        n = len(angles)
+        self._kernel, self._args = caster._ring, caster._args()
+        self._spec = np.array([radius, lo, hi, *np.asarray(angles, dtype=float)])
+        self._group = np.full(n, -1, dtype=np.int64)
+        for g, members in enumerate(groups):
+            self._group[list(members)] = g  # a beam in two groups: the later one (sonar groups are disjoint)
+        self._pose = np.empty(3)
+        self._buf = np.empty((3, n))
+        self.ranges = np.empty(n)
+        self.minima = np.empty(len(groups))
+
+    def read(self, x: float, y: float, heading: float) -> None:
+        """Fill `ranges` and `minima` for the pose (x, y, heading)."""
+        pose = self._pose
+        pose[0], pose[1], pose[2] = x, y, heading
+        self._kernel(pose, self._spec, self._group, *self._args, self._buf, self.ranges, self.minima)
