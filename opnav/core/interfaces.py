@@ -17,6 +17,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -78,6 +79,14 @@ class RayCasting(ABC):
     @abstractmethod
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         """Distance from (x, y) to the first obstacle along each absolute angle, capped at `max_range`."""
+
+    def ring(
+        self, angles: np.ndarray, groups: tuple[tuple[int, ...], ...], radius: float, lo: float, hi: float
+    ) -> Any | None:
+        """A compiled reader of a fixed ring of beams (`opnav.geometry.raycast.Ring`: each
+        beam's distance from the rim of a disc of `radius`, clipped to [lo, hi], and each
+        group's minimum), or None: the sensor then reads the beams through `cast_rays`."""
+        return None
 
 
 class SensingModel(ABC):

@@ -26,7 +26,7 @@ from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
 from opnav.geometry.paths import polygon_shortest_path
 from opnav.geometry.polygons import distance_to_polygon
-from opnav.geometry.raycast import RayCaster, Segments
+from opnav.geometry.raycast import RayCaster, Ring, Segments
 from opnav.maps.grid import shortest_path
 from opnav.maps.load import load_scenario
 from opnav.maps.scenario import Scenario
@@ -215,6 +215,12 @@ class Arena(World, RayCasting):
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         """Exact casts against the space's static segments (`opnav.geometry.raycast`)."""
         return self.caster.cast(x, y, angles, max_range)
+
+    def ring(
+        self, angles: np.ndarray, groups: tuple[tuple[int, ...], ...], radius: float, lo: float, hi: float
+    ) -> Ring | None:
+        """The caster's compiled sonar ring (`opnav.geometry.raycast.Ring`), None without numba."""
+        return self.caster.ring(angles, groups, radius, lo, hi)
 
     def cast_rays_pymunk(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         """The same casts through pymunk's public `segment_query_first`, one query per ray: the reference."""

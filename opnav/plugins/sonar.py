@@ -25,6 +25,7 @@ from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
 from opnav.core.specs import ComponentConfig, SensorSpec
 from opnav.core.types import Percept
+from opnav.geometry.raycast import Ring
 
 PIONEER_RING = (90, 50, 30, 10, -10, -30, -50, -90, -90, -130, -150, -170, 170, 150, 130, 90)
 
@@ -72,6 +73,8 @@ class Sonar16(SensingModel):
         )
         # itemgetter of a 1-tuple returns the item, not a tuple; a repeated index keeps it a tuple.
         self._pick = tuple(itemgetter(*g, g[0]) for g in self.groups)
+        self._world: World | None = None
+        self._ring: Ring | None = None
 
     def read(self, world: World) -> list[float]:
         """Each sonar's reading at the current pose, metres from the rim, clipped."""
@@ -81,10 +84,24 @@ class Sonar16(SensingModel):
         dist = world.cast_rays(pose.x, pose.y, pose.heading + self.angles, hi + r).tolist()
         return [lo if (v := d - r) < lo else (hi if v > hi else v) for d in dist]
 
+    def _ring_of(self, world: World) -> Ring | None:
+        """The world's compiled ring for these sonars (the same numbers as `read` and the
+        group minima), built once per world; None when the world has none."""
+        if world is not self._world:
+            self._world = world
+            self._ring = world.ring(self.angles, self.groups, world.robot_radius, self.min_range, self.max_range)
+        return self._ring
+
     def sense(self, world: World) -> Percept:
-        ranges = self.read(world)
-        left, front, right = (min(pick(ranges)) for pick in self._pick)
+        ring = self._ring_of(world)
         pose = world.pose
+        if ring is None:
+            ranges = self.read(world)
+            left, front, right = (min(pick(ranges)) for pick in self._pick)
+        else:
+            ring.read(pose.x, pose.y, pose.heading)
+            ranges = ring.ranges.tolist()
+            left, front, right = ring.minima.tolist()
         gx, gy = world.goal
         bearing = math.remainder(math.atan2(gy - pose.y, gx - pose.x) - pose.heading, math.tau)
         return Percept(left, front, right, math.hypot(gx - pose.x, gy - pose.y), bearing, tuple(ranges))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from opnav.core.types import Pose
 from opnav.plugins.arena import Arena, ArenaConfig
 from opnav.plugins.sonar import PIONEER_RING, Sonar16, SonarConfig
 
@@ -72,3 +73,22 @@ def test_bad_sector_config():
         SonarConfig(angles_deg=(90, -90, 180), front_deg=5)
     with pytest.raises(ValidationError, match="min_range"):
         SonarConfig(min_range=5, max_range=1)
+
+
+@pytest.mark.parametrize("scenario", ["paper", "dense"])
+def test_the_compiled_ring_reads_what_the_python_path_reads(scenario):
+    """`sense` through the world's compiled ring (clipping and group minima inside the cast)
+    gives the same Percept, float for float, as the sonar reading `cast_rays` itself."""
+    pytest.importorskip("numba", reason="the compiled ring needs the 'fast' extra")
+    w = world(scenario)
+    plain = Arena.from_config(ArenaConfig(scenario=scenario))
+    plain.ring = lambda *args: None  # no ring: `Sonar16.read` and the groups' min()
+    compiled, python = Sonar16(SonarConfig()), Sonar16(SonarConfig())
+    rng = np.random.default_rng(5)
+    x0, y0, x1, y1 = w.bounds
+    for _ in range(300):
+        pose = Pose(rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-math.pi, math.pi))
+        w._pose = plain._pose = pose
+        got, want = compiled.sense(w), python.sense(plain)
+        assert compiled._ring is not None and python._ring is None
+        assert got == want and [type(v) for v in got[:5]] == [float] * 5
