@@ -170,30 +170,97 @@ def test_the_next_run_removes_temporaries_of_dead_writers_only(tmp_path):
 
 
 @pytest.mark.slow
-def test_kill_9_mid_write_leaves_no_temporary_after_the_next_run(tmp_path, box_world):
-    """A real `kill -9` of `opnav run` while it writes episodes.jsonl (polled until a kill
-    lands mid-write): the killed run's directory keeps a `.episodes.jsonl.HOST-PID.*.tmp`
-    (and no summary.json); the next `opnav run` into the same --out removes it."""
+def test_kill_9_mid_run_leaves_whole_episode_lines_and_the_next_run_no_temporary(tmp_path, box_world):
+    """Real `kill -9`s of `opnav run` at moments spread over its rounds (3-step rounds, so a
+    line of episodes.jsonl is appended every few hundred microseconds): each killed run's
+    directory has no summary.json, every line of its episodes.jsonl but a cut-short last one
+    is a whole record, and the next `opnav run` into the same --out leaves no temporary."""
+    from opnav.core import records
+
     out = tmp_path / "out"
-    base = [sys.executable, "-m", "opnav", "run", "--out", str(out), "--name", "r", "-q"]
+    base = [sys.executable, "-m", "opnav", "run", "--out", str(out), "-q"]
     world = ["-o", f"world.scenario={box_world}", "-o", "world.max_steps=3"]
-    left: list[Path] = []
-    for _attempt in range(10):
-        proc = subprocess.Popen([*base, *world, "--episodes", "100000"], env=ENV, stderr=subprocess.DEVNULL)
+    for attempt in range(4):
+        run = out / f"k{attempt}"
+        proc = subprocess.Popen([*base, "--name", run.name, *world, "--episodes", "100000"], env=ENV)
         try:
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline and proc.poll() is None:
-                if list(out.glob("*/.episodes.jsonl.*.tmp")):
+                if (run / "episodes.jsonl").is_file() and (run / "episodes.jsonl").stat().st_size > 2000 * attempt:
                     proc.kill()  # SIGKILL: no handler, no clean-up
                     break
         finally:
             proc.kill()
             proc.wait(timeout=30)
-        left = list(out.glob("*/.*.tmp"))
-        if left:
-            break
-    assert left, "no kill landed while episodes.jsonl was being written in 10 tries"
-    assert all(not (p.parent / "summary.json").exists() for p in left)
-    r = subprocess.run([*base, *world, "--episodes", "1"], env=ENV, capture_output=True, text=True, timeout=120)
+        assert not (run / "summary.json").exists()
+        torn: list[str] = []
+        episodes = records.read_episodes(run / "episodes.jsonl", torn)
+        assert episodes and [e["episode"] for e in episodes] == list(range(1, len(episodes) + 1))
+        assert len(torn) <= 1
+    r = subprocess.run([*base, "--name", "next", *world, "--episodes", "1"], env=ENV, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert not list(out.glob("*/.*.tmp")) and not list(out.glob(".*.tmp"))
+
+
+_KILLED_MID_LINE = """
+import os, signal, sys
+from pathlib import Path
+from opnav.core import records
+path = Path(sys.argv[1])
+for n in (1, 2):
+    records.append_line(path, '{"episode": %d, "steps": 10}' % n)
+fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+os.write(fd, b'{"episode": 3, "st')  # the first bytes of the third line, then the kill
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_a_writer_killed_mid_line_leaves_a_torn_line_the_readers_recognize(tmp_path, box_world):
+    """A process killed with -9 between the bytes of a line: the finished lines read back, the
+    cut-short one is dropped and named for an unfinished run (`opnav report` says so on its
+    page), and is damage in a finished one (a sweep reruns it)."""
+    from click.testing import CliRunner
+
+    from opnav.cli import cli
+    from opnav.core import records
+    from opnav.core.errors import DamagedFileError
+
+    path = tmp_path / "episodes.jsonl"
+    proc = subprocess.run([sys.executable, "-c", _KILLED_MID_LINE, str(path)], env=ENV)
+    assert proc.returncode == -signal.SIGKILL and path.read_bytes().endswith(b'"st')
+    torn: list[str] = []
+    assert [e["episode"] for e in records.read_episodes(path, torn)] == [1, 2]
+    assert torn == [f"{path}:3: the last line was cut short (a write interrupted), 18 bytes dropped."]
+    with pytest.raises(DamagedFileError, match=r"episodes.jsonl:3: damaged: its last line is cut short"):
+        records.read_episodes(path)
+
+    # The same in a run directory: a finished run whose summary.json is then removed.
+    out = tmp_path / "runs"
+    ok = CliRunner().invoke(
+        cli,
+        [
+            "run",
+            "--out",
+            str(out),
+            "--name",
+            "r",
+            "--episodes",
+            "2",
+            "-q",
+            "-o",
+            f"world.scenario={box_world}",
+            "-o",
+            "world.max_steps=20",
+        ],
+    )
+    assert ok.exit_code == 0, ok.output
+    run = out / "r"
+    with open(run / "episodes.jsonl", "ab") as fh:
+        fh.write(b'{"episode": 3, "st')
+    problem = records.run_problem(run)  # finished: damage, and a sweep reruns it
+    assert problem == f"{run / 'episodes.jsonl'}:4: damaged: its last line is cut short (no newline)"
+    (run / "summary.json").unlink()
+    report = CliRunner().invoke(cli, ["report", str(run), "--out", str(tmp_path / "report")])
+    assert report.exit_code == 0, report.output
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert "the last line was cut short" in page and "not finished" in page

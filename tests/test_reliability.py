@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import json
 import math
+import os
 
 import numpy as np
 from click.testing import CliRunner
@@ -53,23 +54,34 @@ def test_a_robot_too_large_for_every_passage_is_refused_before_training(tmp_path
 
 
 def test_a_full_disk_mid_run_is_one_line_and_keeps_what_was_written(tmp_path, monkeypatch):
-    real = records.write_atomic
+    """The disk fills in the middle of the third line of episodes.jsonl: the half line is
+    cut away again, the two finished lines stand, the summary says incomplete."""
+    real_append, real_write = records.append_line, os.write
     calls = {"episodes": 0}
 
-    def failing(path, data):
-        if path.name == "episodes.jsonl":
-            calls["episodes"] += 1
-            if calls["episodes"] == 3:
-                raise OSError(errno.ENOSPC, "No space left on device", str(path))
-        return real(path, data)
+    def half_then_full(fd, data):
+        real_write(fd, bytes(data[: len(data) // 2]))
+        raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(records, "write_atomic", failing)
+    def failing(path, line):
+        calls["episodes"] += path.name == "episodes.jsonl"
+        if calls["episodes"] == 3:
+            monkeypatch.setattr(os, "write", half_then_full)
+        try:
+            return real_append(path, line)
+        finally:
+            monkeypatch.setattr(os, "write", real_write)
+
+    monkeypatch.setattr(records, "append_line", failing)
     r = CliRunner().invoke(
         cli, ["run", "--out", str(tmp_path), "--name", "full", "--episodes", "5", "-q", "-o", "world.max_steps=30"]
     )
     assert r.exit_code == 1 and "No space left on device" in r.output and "Traceback" not in r.output
+    assert str(tmp_path / "full" / "episodes.jsonl") in r.output
     d = tmp_path / "full"
-    assert len((d / "episodes.jsonl").read_text().splitlines()) == 2  # the last good write stands
+    text = (d / "episodes.jsonl").read_text()
+    assert len(text.splitlines()) == 2 and text.endswith("\n")  # the half line is gone
+    assert len(records.read_episodes(d / "episodes.jsonl")) == 2
     assert (d / "config.toml").exists() and json.loads((d / "summary.json").read_text())["complete"] is False
 
 

@@ -1,7 +1,10 @@
-"""Run records: the run directory, written one whole file at a time.
+"""Run records: the run directory, written one whole file at a time, and one line at a time.
 
 Every file is written to a temporary file beside its target and renamed over it, so a
-crash or Ctrl-C leaves either the old file or the new one, never half of one.
+crash or Ctrl-C leaves either the old file or the new one, never half of one. The one
+exception is a run's `episodes.jsonl`, which grows by a line per round (`append_line`): a
+crash leaves its finished lines whole and at most a last one cut short, without its
+newline, which readers recognize (`read_episodes`).
 """
 
 from __future__ import annotations
@@ -53,6 +56,53 @@ def write_atomic(path: Path, data: bytes | str) -> None:
             raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         raise
     _remove_stale_temporaries(path, keep=tmp)
+
+
+def append_line(path: Path, line: str) -> None:
+    """Append `line` and a newline to `path` (created if missing), flushed to disk.
+
+    One `write` per line in append mode, then `fsync`: a crash leaves the lines written
+    before it whole, and at most the last one cut short, without its newline, which
+    `read_episodes` recognizes. A failed write (a full disk) is undone: the file is cut back
+    to its length before the call and an `OSError` naming `path` is raised.
+    """
+    path = Path(path)
+    payload = (line + "\n").encode()
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+    try:
+        size = os.fstat(fd).st_size
+        try:
+            view = memoryview(payload)
+            while view:
+                view = view[os.write(fd, view) :]
+            os.fsync(fd)
+        except BaseException as exc:
+            os.ftruncate(fd, size)
+            if isinstance(exc, OSError):
+                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+            raise
+    finally:
+        os.close(fd)
+
+
+def reserve(path: Path, size: int) -> Path:
+    """Hold `size` bytes of disk for `path` in a temporary file beside it (tagged as
+    `write_atomic`'s are, so a killed writer's is removed by the next run); delete it just
+    before writing `path`, which then has room even on a disk the run has filled."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{_writer_tag()}.", suffix=".tmp")
+    try:
+        os.write(fd, bytes(size))
+        os.fsync(fd)
+    except OSError as exc:
+        os.close(fd)
+        os.unlink(tmp)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+    os.close(fd)
+    return Path(tmp)
 
 
 def _remove_stale_temporaries(path: Path, keep: str) -> None:
@@ -298,11 +348,26 @@ def _episode_problem(record: dict[str, Any]) -> str | None:
     return None
 
 
-def read_episodes(path: Path) -> list[dict[str, Any]]:
-    """`episodes.jsonl`: one JSON object per line; a damaged line names the file and the line."""
+def read_episodes(path: Path, torn: list[str] | None = None) -> list[dict[str, Any]]:
+    """`episodes.jsonl`: one JSON object per line; a damaged line names the file and the line.
+
+    Every line opnav writes ends with a newline (`append_line`), so a last line without one
+    is a write cut short (a writer killed with -9 mid-line). With `torn` (a list: the file of
+    an unfinished run) that line is dropped and a sentence saying so appended to `torn`;
+    without it, it is damage like any other."""
     path = Path(path)
     episodes = []
-    for number, line in enumerate(read_text(path).splitlines(), 1):
+    text = read_text(path)
+    lines = text.splitlines()
+    if text and not text.endswith("\n"):
+        where = f"{path}:{len(lines)}"
+        if torn is None:
+            raise DamagedFileError(f"{where}: damaged: its last line is cut short (no newline)")
+        torn.append(
+            f"{where}: the last line was cut short (a write interrupted), {len(lines[-1].encode())} bytes dropped."
+        )
+        lines.pop()
+    for number, line in enumerate(lines, 1):
         if line.strip():
             record = parse_json(line, Path(f"{path}:{number}"))
             if not isinstance(record, dict):

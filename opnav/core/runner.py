@@ -344,30 +344,41 @@ def train(
     return outcome
 
 
+SUMMARY_RESERVE = 16 * 1024
+"""Bytes of disk a run holds back for its summary.json (a summary is about 2 KB)."""
+
+
 class RunWriter(Reporter):
-    """Writes a run directory, each file atomically: episodes.jsonl after every episode."""
+    """Writes a run directory, each file atomically, and a line of episodes.jsonl after every
+    episode (appended and flushed: `records.append_line`)."""
 
     def __init__(self, registry: Registry) -> None:
         self.registry = registry
         self.run_dir: Path | None = None
-        self.episodes: list[EpisodeStats] = []
 
     def start(self, resolved: Resolved, run_dir: Path | None) -> None:
         assert run_dir is not None, "RunWriter needs a run directory"
         self.run_dir = run_dir
         records.write_atomic(self.run_dir / "config.toml", records.to_toml(resolved.to_dict()))
         records.write_json(self.run_dir / "versions.json", records.versions(self.registry.distributions))
+        # episodes.jsonl grows in place: should it fill the disk, the summary still has room.
+        self._reserve = records.reserve(self.run_dir / "summary.json", SUMMARY_RESERVE)
 
     def episode(self, stats: EpisodeStats) -> None:
-        self.episodes.append(stats)
-        records.write_atomic(self.run_dir / "episodes.jsonl", episodes_jsonl(self.episodes))
+        records.append_line(self.run_dir / "episodes.jsonl", episode_line(stats))
 
     def end(self, outcome: Outcome) -> None:
+        self._reserve.unlink(missing_ok=True)
         write_outcome(self.run_dir, outcome)
 
 
+def episode_line(stats: EpisodeStats) -> str:
+    """One round's line of episodes.jsonl, without its newline."""
+    return json.dumps(stats.as_record(), sort_keys=True, allow_nan=False)
+
+
 def episodes_jsonl(episodes: list[EpisodeStats]) -> str:
-    return "".join(json.dumps(e.as_record(), sort_keys=True, allow_nan=False) + "\n" for e in episodes)
+    return "".join(episode_line(e) + "\n" for e in episodes)
 
 
 def write_outcome(run_dir: Path, outcome: Outcome) -> None:

@@ -8,7 +8,7 @@ Every file is written atomically; `report.html` embeds all of it and loads nothi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ class RunFiles:
     episodes: list[dict[str, Any]]
     trajectories: dict[str, list[list[float]]]
     summary: dict[str, Any] | None
+    notes: list[str] = field(default_factory=list)  # what reading them dropped (a cut-short last line)
 
 
 def load_run(path: Path) -> RunFiles:
@@ -41,12 +42,15 @@ def load_run(path: Path) -> RunFiles:
     binary, of the wrong shape) is one `DamagedFileError` naming it."""
     try:
         config_text, config = records.read_toml(path / "config.toml")
-        episodes = records.read_episodes(path / "episodes.jsonl")
+        summary = read_summary(path)
+        # An unfinished run's last line may be cut short by the kill that stopped it.
+        torn: list[str] | None = [] if summary is None else None
+        episodes = records.read_episodes(path / "episodes.jsonl", torn)
     except FileNotFoundError as exc:
         raise OpnavError(f"{path}: not a run directory ({Path(exc.filename).name} missing)") from None
     traj_path = path / "trajectory.json"
     trajectories = records.read_trajectories(traj_path) if traj_path.is_file() else {}
-    return RunFiles(path, config_text, config, episodes, trajectories, read_summary(path))
+    return RunFiles(path, config_text, config, episodes, trajectories, summary, torn or [])
 
 
 def rebuild_world(config: dict[str, Any], registry: Registry) -> tuple[World | None, str | None]:
@@ -128,6 +132,7 @@ def _run(path: Path, registry: Registry, animate: bool) -> tuple[dict[str, bytes
     mimes = {"gif": "image/gif", "png": "image/png"}
     images = [Image(captions[n], data, mimes[n.rsplit(".", 1)[1]]) for n, data in files.items()]
     notes = [problem] if problem else []
+    notes += run.notes
     if run.summary is None:
         notes.append("The run is not finished (no summary.json): the figures show the rounds recorded so far.")
     summary_section = Section("Summary", notes, _summary_tables(run.summary) if run.summary else [])
