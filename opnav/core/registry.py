@@ -17,12 +17,15 @@ import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import pluggy
 
 from opnav.core import hookspecs
 from opnav.core.errors import PluginError, UnknownComponentError
-from opnav.core.specs import KINDS, ComponentSpec
+
+if TYPE_CHECKING:  # the specs import pydantic: only listing or building components needs them
+    from opnav.core.specs import ComponentSpec
 
 ENTRY_POINT_GROUP = "opnav"
 
@@ -115,6 +118,8 @@ class Registry:
 
 
 def _kind(kind: str) -> str:
+    from opnav.core.specs import KINDS
+
     if kind not in KINDS:
         raise UnknownComponentError(f"unknown component kind '{kind}': known: {', '.join(KINDS)}")
     return kind
@@ -183,6 +188,8 @@ def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, E
     Each implementation is called alone, so one plugin raising does not hide the others;
     a name registered twice names both providers.
     """
+    from opnav.core.specs import KINDS
+
     entries: dict[str, dict[str, Entry]] = {k: {} for k in KINDS}
     aliases: dict[str, dict[str, str]] = {k: {} for k in KINDS}
     for kind, (hook, spec_cls) in KINDS.items():

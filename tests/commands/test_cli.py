@@ -130,12 +130,12 @@ def test_help_and_listing_do_not_import_torch(args):
     assert out.strip().splitlines()[-1] == "False"
 
 
-def test_help_lists_plugin_commands_without_importing_the_components():
+def test_help_lists_plugin_commands_without_importing_the_components_or_pydantic():
     import os
 
     code = (
         "import sys; from opnav.cli import main; sys.argv=['opnav', '--help']\ntry: main()\nexcept SystemExit: pass\n"
-        "print(sorted(m for m in ('numpy', 'pymunk', 'torch') if m in sys.modules))"
+        "print(sorted(m for m in ('numpy', 'pydantic', 'pymunk', 'torch') if m in sys.modules))"
     )
     env = {**os.environ, "OPNAV_LOAD_PLUGINS": ""}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout

@@ -1,33 +1,4 @@
-"""opnav plugin: learner `wall-follow`, a Bug-family controller (head for the goal, follow
-the obstacle boundary when blocked).
-
-It learns nothing (``trainable = False``) and runs with the `greedy` selector: `values()`
-scores each action by how close its turn comes to the heading the controller wants,
--|turn - wanted| in radians, so greedy selection takes the nearest action. Two modes:
-
-- **go to goal**: want the target bearing, while the way towards the target is clear;
-- **follow the boundary**: when it is not, keep the obstacle on one `side` at
-  `wall_distance`, until the way towards the target is clear again *and* the robot is
-  `leave_margin` closer to the target than where it met the obstacle. The second condition
-  is the leave rule of Bug2 (V. Lumelsky and A. Stepanov, "Path-planning strategies for a
-  point mobile automaton moving amidst unknown obstacles of arbitrary shape",
-  Algorithmica 2, 1987): it stops the robot leaving the boundary where it started, which
-  is what traps a pure go-to-goal controller in a concave obstacle.
-
-Everything comes from the percept and the sensor's beam angles (`angles`, radians, in the
-order of `Percept.ranges`; sonar-16 exposes them): the way towards the target is clear when
-every beam within `cone_deg` of the target bearing reads more than the lesser of the target
-distance and `lookahead`. The boundary is followed along the tangent at the nearest beam,
-bent towards or away from it by the error to `wall_distance`; a boundary that falls
-farther than `wall_distance + lookahead` is let go. The robot has no odometry, so Bug2's
-M-line is replaced by the distance rule. A blocked move leaves the target distance exactly
-unchanged, which no free move does: that is the controller's bumper.
-
-The controller is stateful: each `values()` call is one control step (the runner calls it
-once per step), and `begin_episode()`, which the runner calls after every reset of the
-world, forgets the previous episode. Its mode is per-episode memory, not a learned
-parameter: the checkpoint is empty.
-"""
+"""The wall-follow controller: its options, the controller, and its factory (see the package doc)."""
 
 from __future__ import annotations
 
@@ -42,14 +13,10 @@ from opnav.plugin import (
     ComponentConfig,
     ConfigError,
     LearnerContext,
-    LearnerSpec,
     LearningCore,
     Percept,
     Transition,
-    hookimpl,
 )
-
-__version__ = "0.1.0"
 
 LEFT, RIGHT = 1.0, -1.0
 """Sides as the sign of a turn towards them (counter-clockwise positive)."""
@@ -148,16 +115,3 @@ def build_wall_follow(config: WallFollowConfig, context: LearnerContext) -> Wall
             "learner wall-follow needs a sensor that exposes its beam angles (`angles`, radians), e.g. sonar-16"
         )
     return WallFollow(config, world.actions, np.asarray(angles, dtype=float))
-
-
-@hookimpl
-def opnav_register_learners():
-    return [
-        LearnerSpec(
-            name="wall-follow",
-            factory=build_wall_follow,
-            config=WallFollowConfig,
-            selector="greedy",
-            summary="Bug2-style controller: head for the goal, follow the obstacle boundary when blocked (not trained)",
-        )
-    ]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.metadata as md
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +16,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-import opnav_wallfollow as wf
+import opnav_wallfollow
+import opnav_wallfollow.controller as wf
 from opnav.core.config import compose, resolve
 from opnav.core.registry import build_registry
 from opnav.core.runner import build, run_episode
@@ -37,8 +39,20 @@ def test_discovered_through_its_entry_point() -> None:
     assert ep is not None, "opnav-wallfollow is not installed: pip install -e plugins-contrib/opnav-wallfollow"
     assert ep.value == "opnav_wallfollow" and ep.dist.name == "opnav-wallfollow"
     entry = build_registry().get("learner", "wall-follow")
-    assert (entry.plugin, entry.distribution) == ("wallfollow", f"opnav-wallfollow=={wf.__version__}")
+    assert (entry.plugin, entry.distribution) == ("wallfollow", f"opnav-wallfollow=={opnav_wallfollow.__version__}")
     assert entry.spec.selector == "greedy"
+
+
+def test_loading_the_plugin_for_help_imports_neither_numpy_nor_pydantic() -> None:
+    """`opnav --help` loads every plugin to list its commands: this one's top imports only
+    `hookimpl`, its controller (numpy, pydantic) comes in when the components are listed."""
+    code = (
+        "import sys; from opnav.cli import main; sys.argv=['opnav', '--help']\ntry: main()\nexcept SystemExit: pass\n"
+        "print(sorted(m for m in ('opnav_wallfollow', 'numpy', 'pydantic') if m in sys.modules))"
+    )
+    env = {**os.environ, "OPNAV_LOAD_PLUGINS": "wallfollow"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+    assert out.strip().splitlines()[-1] == "['opnav_wallfollow']"
 
 
 def episode(scenario: str, *overrides: str):
