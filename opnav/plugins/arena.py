@@ -109,6 +109,7 @@ class Arena(World, RayCasting):
         self._check_free("goal", self.goal)
         self.space = pymunk.Space()
         self._build_space()
+        self._query = self.space.segment_query_first
         self.caster = RayCaster(Segments.from_space(self.space, _OBSTACLE))
         self._pose: Pose | None = None
 
@@ -167,10 +168,18 @@ class Arena(World, RayCasting):
             shapes.extend(pymunk.Poly(static, piece) for piece in pieces)
         for s in shapes:
             s.filter = _OBSTACLE
-        self.body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self.robot = pymunk.Circle(self.body, self.robot_radius)
+        self._body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.robot = pymunk.Circle(self._body, self.robot_radius)
         self.robot.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY, mask=0)
-        self.space.add(*shapes, self.body, self.robot)
+        self.space.add(*shapes, self._body, self.robot)
+
+    @property
+    def body(self) -> pymunk.Body:
+        """The robot's kinematic body, placed at the current pose when asked for (the moves
+        are decided by swept-disc queries, which do not read it, so a step does not move it)."""
+        if self._pose is not None:
+            self._body.position = (self._pose.x, self._pose.y)
+        return self._body
 
     @property
     def pose(self) -> Pose:
@@ -180,24 +189,23 @@ class Arena(World, RayCasting):
 
     def reset(self) -> Pose:
         self._pose = self.start
-        self.body.position = (self.start.x, self.start.y)
         return self._pose
 
     def step(self, action: int) -> StepResult:
         pose = self.pose
-        if not 0 <= action < len(self.actions):
-            raise ValueError(f"arena: action {action} out of range 0..{len(self.actions) - 1}")
-        heading = math.remainder(pose.heading + self.actions[action], math.tau)
-        nx = pose.x + self.step_length * math.cos(heading)
-        ny = pose.y + self.step_length * math.sin(heading)
-        hit = self.space.segment_query_first((pose.x, pose.y), (nx, ny), self.robot_radius, _OBSTACLE)
-        if hit is not None:
-            self._pose = Pose(pose.x, pose.y, heading)
-            return StepResult(self._pose, collided=True, reached=False, moved=0.0)
-        self._pose = Pose(nx, ny, heading)
-        self.body.position = (nx, ny)
-        reached = math.hypot(self.goal[0] - nx, self.goal[1] - ny) <= self.goal_radius
-        return StepResult(self._pose, collided=False, reached=reached, moved=self.step_length)
+        x, y, heading = pose
+        if not 0 <= action < self.n_actions:
+            raise ValueError(f"arena: action {action} out of range 0..{self.n_actions - 1}")
+        heading = math.remainder(heading + self.actions[action], math.tau)
+        step = self.step_length
+        nx = x + step * math.cos(heading)
+        ny = y + step * math.sin(heading)
+        if self._query((x, y), (nx, ny), self.robot_radius, _OBSTACLE) is not None:
+            self._pose = pose = Pose(x, y, heading)
+            return StepResult(pose, True, False, 0.0)
+        self._pose = pose = Pose(nx, ny, heading)
+        gx, gy = self.goal
+        return StepResult(pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, step)
 
     def optimal_length(self) -> float:
         """Shortest collision-free path of the robot disc from the start to the goal point.

@@ -63,19 +63,32 @@ class Boltzmann(ActionSelector):
         self.rng = rng
         self.t = 1
         self.temperature = self.t0
-        # The last selection's (temperature, values, weights): eq. 8 asks next for p(t) of
-        # that very row, which then costs no exp.
-        self._last: tuple[float, list[float], list[float]] | None = None
+        # The last selection's (temperature, values, their max, weights): eq. 8 asks next for
+        # p(t) of that very row, which then costs no exp, and for p(t+1) of the row with one
+        # value changed, which costs one when the maximum stays (`probability`).
+        self._last: tuple[float, list[float], float, list[float]] | None = None
 
     def probabilities(self, values: np.ndarray) -> np.ndarray:
         return softmax(np.asarray(values, dtype=float), self.temperature)
 
     def probability(self, values: Sequence[float], action: int) -> float:
+        """Eq. 9's p(action | values), from the last selection's weights where they are exact.
+
+        The weights are exp((Q - max Q) / T). For the selected row itself they are reused;
+        for that row with only `values[action]` changed and the same maximum, every other
+        weight is the same float, so only the action's own is recomputed: the same list, and
+        the same sum, as `_weights` would give."""
         last = self._last
-        if last is not None and last[0] == self.temperature and last[1] == values:
-            weights = last[2]
-        else:
-            weights = _weights(values, self.temperature)
+        t = self.temperature
+        if last is not None and last[0] == t:
+            _, row, top, weights = last
+            if row == values:
+                return weights[action] / sum(weights)
+            if max(values) == top and row[:action] == values[:action] and row[action + 1 :] == values[action + 1 :]:
+                weights = weights.copy()
+                weights[action] = w = math.exp((values[action] - top) / t)
+                return w / sum(weights)
+        weights = _weights(values, t)
         return weights[action] / sum(weights)
 
     def select(self, values: np.ndarray) -> int:
@@ -83,7 +96,7 @@ class Boltzmann(ActionSelector):
         self.t += 1
         vals = values.tolist()
         weights = _weights(vals, t)
-        self._last = (t, vals, weights)
+        self._last = (t, vals, max(vals), weights)
         return draw(self.rng, weights)
 
     def report(self) -> dict[str, float]:

@@ -298,3 +298,22 @@ def test_case_by_before_and_theta_in_degrees():
     assert ev(case_by="before", theta_unit="deg").evaluate(before, after, MOVED) == pytest.approx(
         -0.65 * -(0.1**2) - 0.36 * -(deg**2)
     )
+
+
+@given(
+    st.lists(st.floats(-50, 50), min_size=2, max_size=7),
+    st.integers(0, 6),
+    st.floats(-60, 60),
+    st.floats(0.01, 5.0),
+)
+def test_boltzmann_probability_after_one_change_is_the_uncached_one_bit_for_bit(row, action, new, t0):
+    """Eq. 8 asks for p(t) of the row just selected from and p(t+1) of it with one value
+    changed: the cached weights must give exactly the floats a fresh selector computes."""
+    action %= len(row)
+    cached, fresh = (Boltzmann(BoltzmannConfig(t0=t0, phi=1e9), RNG(0)) for _ in range(2))
+    cached.select(np.array(row))
+    fresh.temperature = cached.temperature
+    changed = [*row]
+    changed[action] = new
+    for values in (row, changed, [*row[:-1], row[-1] + 1.0]):
+        assert cached.probability(values, action) == fresh.probability(values, action)
