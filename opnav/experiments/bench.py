@@ -1,21 +1,27 @@
 """`python -m opnav.bench [--json FILE] [--quick]`: opnav's performance figures and their targets.
 
-Every figure of issue 9 is measured in one run and printed with its target and PASS / MISS;
-`--json FILE` writes them (atomically) for comparison across commits. Outside the test
-suite: timings are noisy on a shared machine, so per-step costs are CPU time of this
-process (`time.process_time`, one core), repeated and reported as medians, and every ratio
-is taken between measurements interleaved in the same run.
+Every figure of issues 9 and 16 is measured in one run and printed with its target and PASS /
+MISS; `--json FILE` writes them (atomically) for comparison across commits. Outside the test
+suite: timings are noisy on a shared machine, so per-step costs are CPU time of this process
+(`time.process_time`, one core), repeated and reported as medians, and every ratio is taken
+between measurements interleaved in the same run. Nothing is quoted: a comparison whose
+package is missing prints "not installed: skipped".
 
 - pipeline: the paper's full pipeline built through the registry (arena, sonar-16, table1,
   entropy, paper, sigmoid-q, boltzmann), `runner.run_episode` training rounds;
 - modules: each module's per-step call alone, replayed on inputs recorded from that pipeline;
 - reference: the least a step can do with public pymunk, its 16 ray casts
   (`Arena.cast_rays_pymunk`) and a plain numpy Q update;
-- CartPole: a Gymnasium CartPole-v1 step, when gymnasium is installed;
-- IR-SIM: 457-850 us per step, quoted, not measured;
-- batched: `opnav.experiments.batch.run_batched` on 64 seeds of the paper config, robot-steps per CPU s;
-- sweep: N short paper runs one after the other, then on a 2-process pool (wall time);
-- start-up: `opnav --help`, median of 5 subprocesses;
+- CartPole: a Gymnasium CartPole-v1 step, unwrapped (`gym.make("CartPole-v1").unwrapped`:
+  the bare dynamics, without the wrappers' checks), when gymnasium is installed;
+- IR-SIM: an IR-SIM step (`irsim.make`, no display) of a world with the paper world's
+  polygons and a 16-beam lidar, when ir-sim is installed (the `bench` extra);
+- maps: the pipeline per step on the paper world and on generated 64, 128 and 256-cell
+  square occupancy maps (1 m cells, 10 % occupied), interleaved;
+- batched: `opnav.experiments.batch.run_batched` on 1, 8, 64 and 256 seeds of the paper
+  config, robot-steps per CPU s;
+- sweep: the same small `opnav sweep` with --workers 1 and --workers 2, subprocesses, wall time;
+- start-up: `opnav --help`, median of 5 subprocesses (with whatever plugins are installed);
 - paper run: a 20-round paper run by the CLI in a subprocess with OPNAV_LOAD_PLUGINS='',
   its wall time and peak resident memory (ru_maxrss), and whether torch was imported.
 """
@@ -33,7 +39,6 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -43,10 +48,14 @@ import numpy as np
 from opnav.core import config as cfg
 from opnav.core import records
 from opnav.core.registry import Registry, build_registry
-from opnav.core.runner import Components, build, policy_of, run_episode, train
+from opnav.core.runner import Components, build, policy_of, run_episode
 from opnav.core.types import Percept, Pose, StepResult, Transition
 
-IRSIM_US = (457.0, 850.0)  # IR-SIM's step, quoted from its own benchmark, not measured here
+MAP_CELLS = (64, 128, 256)
+"""Sides, in cells, of the generated occupancy maps the per-step cost is measured on."""
+
+BATCH_SEEDS = (1, 8, 64, 256)
+"""Robots (seeds) per batched run."""
 
 
 @dataclass
@@ -126,7 +135,12 @@ class _Posed:
     """The arena seen by a sensor at a recorded pose, so `sense` can be timed alone."""
 
     def __init__(self, world: Any) -> None:
-        self.robot_radius, self.goal, self.cast_rays = world.robot_radius, world.goal, world.cast_rays
+        self.robot_radius, self.goal, self.cast_rays, self.ring = (
+            world.robot_radius,
+            world.goal,
+            world.cast_rays,
+            world.ring,
+        )
         self.pose = world.start
 
 
@@ -220,52 +234,146 @@ def reference_step(world: Any, sensor: Any, rec: Recorded) -> Callable[[], int]:
 
 
 def cartpole_step(steps: int) -> Callable[[], int] | None:
-    """Gymnasium CartPole-v1 steps (random actions, reset when an episode ends); None without gymnasium."""
+    """Gymnasium CartPole-v1 steps, unwrapped (random actions, reset when the pole falls);
+    None without gymnasium."""
     try:
         import gymnasium as gym
     except ImportError:
         return None
-    env = gym.make("CartPole-v1")
+    env = gym.make("CartPole-v1").unwrapped
     env.reset(seed=0)
     actions = np.random.default_rng(0).integers(0, 2, steps).tolist()
 
     def loop() -> int:
         for a in actions:
-            _, _, terminated, truncated, _ = env.step(a)
-            if terminated or truncated:
+            if env.step(a)[2]:
                 env.reset()
         return steps
 
     return loop
 
 
-def pipeline_and_references(registry: Registry, rounds: int, max_steps: int) -> dict[str, Any]:
-    """Median CPU us per step of the pipeline, the reference loop and CartPole, interleaved."""
+_IRSIM_WORLD = """world:
+  height: {h}
+  width: {w}
+  step_time: 0.1
+  sample_time: 0.1
+  collision_mode: 'stop'
+  control_mode: 'auto'
+robot:
+  - kinematics: {{name: 'diff'}}
+    shape: {{name: 'circle', radius: 0.25}}
+    state: [{sx}, {sy}, 0]
+    goal: [{gx}, {gy}, 0]
+    vel_min: [-1, -1]
+    vel_max: [1, 1]
+    behavior: {{name: 'dash'}}
+    sensors:
+      - type: 'lidar2d'
+        range_min: 0
+        range_max: 5.25
+        angle_range: 6.2832
+        number: 16
+        noise: False
+obstacle:
+{obstacles}
+"""
+
+
+def irsim_step(steps: int, folder: Path) -> Callable[[], int] | None:
+    """IR-SIM steps (no display) of the paper world's polygons with a 16-beam lidar and a
+    robot heading for the goal; None without ir-sim (`pip install 'opnav[bench]'`)."""
+    try:
+        import irsim
+    except ImportError:
+        return None
+    from opnav.maps.load import load_scenario
+
+    s = load_scenario("paper")
+    polygons = "\n".join(
+        f"  - shape: {{name: 'polygon', vertices: {[list(p) for p in poly]}}}\n    state: [0, 0, 0]"
+        for poly in s.obstacles
+    )
+    (w, h), (sx, sy), (gx, gy) = s.size, s.start, s.goal
+    path = folder / "irsim-paper.yaml"
+    path.write_text(_IRSIM_WORLD.format(w=w, h=h, sx=sx, sy=sy, gx=gx, gy=gy, obstacles=polygons))
+    env = irsim.make(str(path), display=False, log_level="ERROR")
+
+    def loop() -> int:
+        for _ in range(steps):
+            env.step()
+            if env.done():
+                env.reset()
+        return steps
+
+    return loop
+
+
+def pipeline_and_references(registry: Registry, rounds: int, max_steps: int, folder: Path) -> dict[str, Any]:
+    """Median CPU us per step of the pipeline, the reference loop, CartPole and IR-SIM, interleaved."""
     resolved = paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}",))
     comp = build(resolved, registry)
     run_episode(comp, 0, learn=True)  # warm-up: loads the compiled caster
     rec = record(build(resolved, registry), max_steps)
-    reference = reference_step(comp.world, comp.sensor, rec)
-    cartpole = cartpole_step(max_steps)
-    pipe, ref, cart = [], [], []
+    others = {
+        "reference_us": reference_step(comp.world, comp.sensor, rec),
+        "cartpole_us": cartpole_step(max_steps),
+        "irsim_us": irsim_step(max(20, max_steps // 20), folder),  # ~1 ms a step: fewer
+    }
+    times: dict[str, list[float]] = {"pipeline_us": [], **{k: [] for k, fn in others.items() if fn is not None}}
     steps = 0
     wall0 = time.perf_counter()
     cpu0 = time.process_time()
     for i in range(1, rounds + 1):
         t0 = time.process_time()
         n = run_episode(comp, i, learn=True).stats.steps
-        pipe.append((time.process_time() - t0) * 1e6 / n)
+        times["pipeline_us"].append((time.process_time() - t0) * 1e6 / n)
         steps += n
-        ref.append(cpu_us(reference))
-        if cartpole is not None:
-            cart.append(cpu_us(cartpole))
+        for key, fn in others.items():
+            if fn is not None:
+                times[key].append(cpu_us(fn))
+    result: dict[str, Any] = {k: statistics.median(times[k]) if k in times else None for k in ("pipeline_us", *others)}
     return {
-        "pipeline_us": statistics.median(pipe),
-        "reference_us": statistics.median(ref),
-        "cartpole_us": statistics.median(cart) if cart else None,
+        **result,
         "pipeline_steps": steps,
         "pipeline_wall_s": time.perf_counter() - wall0,
         "pipeline_cpu_s": time.process_time() - cpu0,
+    }
+
+
+def write_map(path: Path, cells: int, seed: int = 0, occupied: float = 0.1) -> tuple[tuple[float, float], ...]:
+    """A MovingAI `.map` of `cells` x `cells`, `occupied` of them at random, with 5 x 5 free
+    blocks around a start at the centre and a goal 20 cells up and right; returns the start
+    and goal cell centres in the arena frame (1 m cells)."""
+    grid = np.random.default_rng(seed).random((cells, cells)) < occupied
+    c = cells // 2
+    for col, row in ((c, c), (c + 20, c - 20)):
+        grid[row - 2 : row + 3, col - 2 : col + 3] = False
+    rows = ["".join("@" if o else "." for o in line) for line in grid]
+    path.write_text(f"type octile\nheight {cells}\nwidth {cells}\nmap\n" + "\n".join(rows) + "\n")
+    return (c + 0.5, cells - c - 0.5), (c + 20.5, cells - (c - 20) - 0.5)
+
+
+def map_costs(registry: Registry, rounds: int, max_steps: int, folder: Path) -> dict[str, Any]:
+    """Median CPU us per pipeline step on the paper world and on each generated map, rounds
+    interleaved; with each world's number of obstacle segments."""
+    worlds = {"paper": paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}",))}
+    for cells in MAP_CELLS:
+        path = folder / f"random-{cells}.map"
+        start, goal = write_map(path, cells)
+        over = (f"world.scenario={path}", f"world.start={list(start)}", f"world.goal={list(goal)}")
+        worlds[f"{cells}x{cells}"] = paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}", *over))
+    comps = {name: build(r, registry) for name, r in worlds.items()}
+    for comp in comps.values():
+        run_episode(comp, 0, learn=True)  # warm-up
+    per_step: dict[str, list[float]] = {name: [] for name in comps}
+    for i in range(1, rounds + 1):
+        for name, comp in comps.items():
+            t0 = time.process_time()
+            n = run_episode(comp, i, learn=True).stats.steps
+            per_step[name].append((time.process_time() - t0) * 1e6 / n)
+    return {
+        name: {"us": statistics.median(per_step[name]), "segments": len(comps[name].world.caster.s)} for name in comps
     }
 
 
@@ -285,41 +393,46 @@ def batched(registry: Registry, seeds: int, rounds: int, max_steps: int) -> dict
     return {"robot_steps": steps, "cpu_s": cpu, "wall_s": wall, "per_cpu_s": steps / cpu, "per_wall_s": steps / wall}
 
 
-_WORKER_REGISTRY: Registry | None = None
+_SWEEP = """[sweep]
+name = "bench"
+design = "one-at-a-time"
+seeds = {seeds}
+
+[base.procedure]
+episodes = {rounds}
+
+[base.world]
+name = "arena"
+max_steps = {max_steps}
+
+[factors]
+selector = ["boltzmann", "epsilon-greedy"]
+"""
 
 
-def _sweep_job(seed: int, rounds: int, max_steps: int) -> int:
-    """One short paper run (a sweep's unit of work); returns its steps."""
-    global _WORKER_REGISTRY
-    if _WORKER_REGISTRY is None:
-        _WORKER_REGISTRY = build_registry(load_entry_points=False)
-    resolved = paper_config(_WORKER_REGISTRY, rounds, seed, (f"world.max_steps={max_steps}",))
-    return sum(e.steps for e in train(resolved, _WORKER_REGISTRY).episodes)
-
-
-def _warm(seconds: float) -> int:
-    _sweep_job(0, 1, 5)
-    time.sleep(seconds)  # holds this worker, so the other one warms up too
-    return os.getpid()
-
-
-def sweep(jobs: int, rounds: int, max_steps: int, repeats: int) -> dict[str, Any]:
-    """Wall time of `jobs` independent paper runs serially and on a warmed 2-process pool,
-    alternated `repeats` times; the speed-up is the median of the repeats' ratios."""
-    _sweep_job(0, 1, 5)
-    serial, parallel = [], []
-    with ProcessPoolExecutor(2) as pool:
-        list(pool.map(_warm, [0.3, 0.3]))
-        for _ in range(repeats):
+def sweep(seeds: int, rounds: int, max_steps: int, repeats: int, folder: Path) -> dict[str, Any]:
+    """Wall time of the same small `opnav sweep` (2 points x `seeds` paper runs) with
+    --workers 1 and --workers 2, each a fresh subprocess into a fresh directory, alternated
+    `repeats` times; the speed-up is the median of the repeats' ratios."""
+    path = folder / "bench-sweep.toml"
+    path.write_text(_SWEEP.format(seeds=seeds, rounds=rounds, max_steps=max_steps))
+    env = {**os.environ, "OPNAV_LOAD_PLUGINS": ""}
+    times: dict[int, list[float]] = {1: [], 2: []}
+    for r in range(repeats):
+        for workers in (1, 2):
+            out = folder / f"sweep-{r}-{workers}"
+            command = [*_opnav_command(), "sweep", str(path), "--workers", str(workers), "--out", str(out), "-q"]
             t0 = time.perf_counter()
-            for seed in range(jobs):
-                _sweep_job(seed, rounds, max_steps)
-            serial.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            list(pool.map(_sweep_job, range(jobs), [rounds] * jobs, [max_steps] * jobs))
-            parallel.append(time.perf_counter() - t0)
-    ratios = [s / p for s, p in zip(serial, parallel)]
-    return {"serial_s": serial, "parallel_s": parallel, "speedup": statistics.median(ratios)}
+            subprocess.run(command, check=True, capture_output=True, env=env)
+            times[workers].append(time.perf_counter() - t0)
+            shutil.rmtree(out, ignore_errors=True)
+    ratios = [one / two for one, two in zip(times[1], times[2])]
+    return {
+        "runs": 2 * seeds,
+        "one_worker_s": times[1],
+        "two_workers_s": times[2],
+        "speedup": statistics.median(ratios),
+    }
 
 
 # ---------------------------------------------------------------- subprocesses
@@ -407,61 +520,83 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
         "versions": records.versions(registry.distributions),  # the commit, to compare across commits
         "quick": quick,
     }
-    raw["pipeline"] = pipe = pipeline_and_references(registry, rounds, max_steps)
-    raw["modules_us"] = modules = module_costs(registry, max_steps, 3 if quick else 5)
-    raw["batched"] = batch = batched(registry, 64, 1 if quick else 2, 300 if quick else 1000)
-    raw["sweep"] = sw = sweep(4, 2 if quick else 3, max_steps, 1 if quick else 3)
+    folder = Path(tempfile.mkdtemp(prefix="opnav-bench-"))
+    try:
+        raw["pipeline"] = pipe = pipeline_and_references(registry, rounds, max_steps, folder)
+        raw["modules_us"] = modules = module_costs(registry, max_steps, 3 if quick else 5)
+        raw["maps"] = maps = map_costs(registry, rounds, max_steps, folder)
+        raw["batched"] = batch = {
+            n: batched(registry, n, 1, 300 if quick else 1000) for n in BATCH_SEEDS[: 3 if quick else None]
+        }
+        raw["sweep"] = sw = sweep(2 if quick else 4, 2 if quick else 5, max_steps, 1 if quick else 3, folder)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
     raw["startup_s"] = start = startup()
     raw["paper_run"] = run = paper_run(20)
     raw["paper_run_no_numba"] = plain = paper_run(20, OPNAV_NO_NUMBA="1")
     raw["machine"]["load_avg_end"] = os.getloadavg()
 
-    us, ref, cart = pipe["pipeline_us"], pipe["reference_us"], pipe["cartpole_us"]
+    us, ref, cart, irsim = pipe["pipeline_us"], pipe["reference_us"], pipe["cartpole_us"], pipe["irsim_us"]
+
+    def ratio(key: str, label: str, num: float | None, den: float | None, target: str, test) -> Figure:
+        value = None if num is None or den is None else num / den
+        return Figure(key, label, value, "x", target, None if value is None else test(value))
+
     figures = [
-        Figure("pipeline_us", "full paper pipeline, per step", us, "us (CPU)", "<= 25 us", us <= 25),
-        Figure(
-            "pipeline_steps_per_s", "full paper pipeline", 1e6 / us, "steps/s", ">= 40,000 /core", 1e6 / us >= 40_000
-        ),
+        Figure("pipeline_us", "full paper pipeline, per step", us, "us (CPU)"),
+        Figure("pipeline_steps_per_s", "full paper pipeline", 1e6 / us, "steps/s"),
         Figure("reference_us", "reference: 16 pymunk casts + Q update", ref, "us (CPU)"),
-        Figure("pipeline_over_reference", "pipeline / reference", us / ref, "x"),
-        Figure("cartpole_us", "Gymnasium CartPole-v1 step", cart, "us (CPU)"),
+        ratio("reference_over_pipeline", "reference / pipeline", ref, us, ">= 2x", lambda v: v >= 2),
         Figure(
-            "pipeline_over_cartpole",
-            "pipeline / CartPole",
-            None if cart is None else us / cart,
-            "x",
-            "<= 3x",
-            None if cart is None else us / cart <= 3,
+            "cartpole_us",
+            "CartPole-v1 step, unwrapped" + ("" if cart else ": not installed, skipped"),
+            cart,
+            "us (CPU)",
         ),
+        ratio("pipeline_over_cartpole", "pipeline / CartPole unwrapped", us, cart, "<= 3x", lambda v: v <= 3),
         Figure(
-            "irsim_over_pipeline",
-            f"IR-SIM step ({IRSIM_US[0]:.0f}-{IRSIM_US[1]:.0f} us, quoted) / pipeline",
-            IRSIM_US[0] / us,
-            "x",
-            ">= 20x",
-            IRSIM_US[0] / us >= 20,
+            "irsim_us",
+            "IR-SIM 2.12 step, 16-beam lidar" + ("" if irsim else ": not installed, skipped"),
+            irsim,
+            "us (CPU)",
         ),
+        ratio("irsim_over_pipeline", "IR-SIM / pipeline", irsim, us, ">= 20x", lambda v: v >= 20),
     ]
     total = sum(modules.values())
     figures += [Figure(f"module:{k}", f"  {k}", v, "us (CPU)") for k, v in modules.items()]
     # What the modules cost more when interleaved (caches, branch predictors), and the runner's bookkeeping.
     figures.append(Figure("module:rest", "  rest: pipeline - the modules alone", us - total, "us (CPU)"))
-    per_s = batch["per_cpu_s"]
+    paper_map = maps["paper"]["us"]
+    for name, m in maps.items():
+        figures.append(
+            Figure(f"map_us:{name}", f"per step, {name} world ({m['segments']:,} segments)", m["us"], "us (CPU)")
+        )
+    big = f"{MAP_CELLS[-1]}x{MAP_CELLS[-1]}"
+    figures.append(
+        ratio(
+            "map_over_paper",
+            f"{big} map / paper world, per step",
+            maps[big]["us"],
+            paper_map,
+            "<= 2x",
+            lambda v: v <= 2,
+        )
+    )
+    for n, b in batch.items():
+        figures.append(
+            Figure(f"batched_per_s:{n}", f"batched, {n} seeds, robot-steps per CPU s", b["per_cpu_s"], "robot-steps/s")
+        )
     figures += [
         Figure(
-            "batched_per_s",
-            "batched, 64 seeds, robot-steps per CPU s",
-            per_s,
-            "robot-steps/s",
-            ">= 150,000 /core",
-            per_s >= 150_000,
+            "sweep_speedup",
+            f"`opnav sweep` --workers 2 / 1 ({sw['runs']} runs, wall)",
+            sw["speedup"],
+            "x",
+            ">= 1.8x",
+            sw["speedup"] >= 1.8,
         ),
-        Figure("batched_over_pipeline", "batched / one-by-one, per step", per_s * us / 1e6, "x"),
-        Figure("sweep_speedup", "2-worker sweep speed-up (wall)", sw["speedup"], "x", ">= 1.8x", sw["speedup"] >= 1.8),
-        Figure("startup_s", "`opnav --help` start-up (wall, median of 5)", start, "s", "<= 0.3 s", start <= 0.3),
-        Figure(
-            "paper_run_s", "20-round paper run, CLI subprocess (wall)", run["wall_s"], "s", "< 2 s", run["wall_s"] < 2
-        ),
+        Figure("startup_s", "`opnav --help` start-up (wall, median of 5)", start, "s", "<= 0.2 s", start <= 0.2),
+        Figure("paper_run_s", "20-round paper run, CLI subprocess (wall)", run["wall_s"], "s"),
         Figure(
             "paper_run_peak_mb",
             "  its peak memory (ru_maxrss), torch not loaded",
