@@ -38,12 +38,25 @@ SEGMENTS_PER_CELL = 1.0
 
 @dataclass(frozen=True)
 class Segments:
-    """Static segments as flat arrays: start points (ax, ay) and directions (dx, dy)."""
+    """Static segments as one (4, n) array `rows`: start points (ax, ay) and directions (dx, dy)."""
 
-    ax: np.ndarray
-    ay: np.ndarray
-    dx: np.ndarray
-    dy: np.ndarray
+    rows: np.ndarray
+
+    @property
+    def ax(self) -> np.ndarray:
+        return self.rows[0]
+
+    @property
+    def ay(self) -> np.ndarray:
+        return self.rows[1]
+
+    @property
+    def dx(self) -> np.ndarray:
+        return self.rows[2]
+
+    @property
+    def dy(self) -> np.ndarray:
+        return self.rows[3]
 
     @classmethod
     def from_space(cls, space: pymunk.Space, shape_filter: pymunk.ShapeFilter) -> Segments:
@@ -62,10 +75,10 @@ class Segments:
     @classmethod
     def from_endpoints(cls, arr: np.ndarray) -> Segments:
         """Segments from rows (x0, y0, x1, y1)."""
-        return cls(arr[:, 0].copy(), arr[:, 1].copy(), arr[:, 2] - arr[:, 0], arr[:, 3] - arr[:, 1])
+        return cls(np.ascontiguousarray([arr[:, 0], arr[:, 1], arr[:, 2] - arr[:, 0], arr[:, 3] - arr[:, 1]]))
 
     def __len__(self) -> int:
-        return len(self.ax)
+        return self.rows.shape[1]
 
 
 @dataclass(frozen=True)
@@ -130,14 +143,16 @@ def _cast_numpy(x: float, y: float, cos: np.ndarray, sin: np.ndarray, max_range:
 # ---------------------------------------------------------------- compiled kernels
 #
 # `_rays_all` and `_rays_grid` fill best[i] (set to max_range by the caller) with ray i's
-# distance from (x, y) along (c[i], s[i]); the kernels below call them. `grid` holds
-# (origin x, origin y, cell, pad, nx, ny) as floats, `start`/`items` the cells' segments,
-# `seen[j]` the last ray that tested segment j (seen[-1] counts the rays).
+# distance from (x, y) along (c[i], s[i]); the kernels below call them. `seg` holds the
+# segments' rows (ax, ay, dx, dy), `grid` (origin x, origin y, cell, pad, nx, ny) as floats,
+# `start`/`items` the cells' segments, `seen[j]` the last ray that tested segment j
+# (seen[-1] counts the rays). Few arguments: a compiled call costs ~0.1 us per argument.
 
 
-def _rays_all(x, y, c, s, best, ax, ay, dx, dy):  # pragma: no cover - compiled
+def _rays_all(x, y, c, s, best, seg):  # pragma: no cover - compiled
     # Segments form the outer loop so the rays are the inner, vectorizable one; the minimum
     # over the hits does not depend on their order.
+    ax, ay, dx, dy = seg[0], seg[1], seg[2], seg[3]
     for j in range(ax.shape[0]):
         ox = ax[j] - x
         oy = ay[j] - y
@@ -150,12 +165,13 @@ def _rays_all(x, y, c, s, best, ax, ay, dx, dy):  # pragma: no cover - compiled
                 best[i] = t
 
 
-def _rays_grid(x, y, c, s, best, ax, ay, dx, dy, grid, start, items, seen):  # pragma: no cover - compiled
+def _rays_grid(x, y, c, s, best, seg, grid, start, items, seen):  # pragma: no cover - compiled
+    ax, ay, dx, dy = seg[0], seg[1], seg[2], seg[3]
     gx, gy, cell, pad = grid[0], grid[1], grid[2], grid[3]
     nx, ny = int(grid[4]), int(grid[5])
     fx, fy = (x - gx) / cell, (y - gy) / cell
     if not ((0.0 <= fx < nx) & (0.0 <= fy < ny)):
-        _rays_all(x, y, c, s, best, ax, ay, dx, dy)  # outside the grid: every segment
+        _rays_all(x, y, c, s, best, seg)  # outside the grid: every segment
         return
     for i in range(c.shape[0]):
         ci, si = c[i], s[i]
@@ -205,7 +221,7 @@ def _rays_grid(x, y, c, s, best, ax, ay, dx, dy, grid, start, items, seen):  # p
         best[i] = b
 
 
-def _cast_loops(xs, ys, angles, max_range, ax, ay, dx, dy, grid, start, items, seen, out):  # pragma: no cover
+def _cast_loops(xs, ys, angles, max_range, seg, grid, start, items, seen, out):  # pragma: no cover - compiled
     # Row k: robot k's rays along angles[k]. An empty grid (nx = 0) tests every segment.
     n_rays = angles.shape[1]
     c = np.empty(n_rays)
@@ -217,32 +233,32 @@ def _cast_loops(xs, ys, angles, max_range, ax, ay, dx, dy, grid, start, items, s
             s[i] = math.sin(angles[k, i])
             best[i] = max_range
         if grid[4] > 0.0:
-            _rays_grid(xs[k], ys[k], c, s, best, ax, ay, dx, dy, grid, start, items, seen)
+            _rays_grid(xs[k], ys[k], c, s, best, seg, grid, start, items, seen)
         else:
-            _rays_all(xs[k], ys[k], c, s, best, ax, ay, dx, dy)
+            _rays_all(xs[k], ys[k], c, s, best, seg)
         for i in range(n_rays):
             out[k, i] = best[i]
 
 
-def _ring_loop(pose, ring, group, ax, ay, dx, dy, grid, start, items, seen, buf, ranges, minima):  # pragma: no cover
-    # A sonar ring read at pose (x, y, heading): ring = (radius, min_range, max_range, the
-    # beams' angles...); each beam is cast from the centre to max_range + radius, its
-    # reading is the distance from the rim clipped to [min_range, max_range], and
-    # minima[g] is the least reading of the beams with group[i] == g (-1: in no group).
-    # buf holds (cos, sin, best) per beam.
-    r, lo, hi = ring[0], ring[1], ring[2]
+def _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima):  # pragma: no cover - compiled
+    # A sonar ring read at the pose spec[0:3] = (x, y, heading); spec[3:6] = (radius,
+    # min_range, max_range), spec[6:] the beams' angles. Each beam is cast from the centre
+    # to max_range + radius; its reading, buf[3, i], is the distance from the rim clipped to
+    # [min_range, max_range], and minima[g] the least reading of the beams with group[i] == g
+    # (-1: in no group). buf[0:3] holds each beam's cos, sin and distance.
+    x, y, heading, r, lo, hi = spec[0], spec[1], spec[2], spec[3], spec[4], spec[5]
+    c, s, best, ranges = buf[0], buf[1], buf[2], buf[3]
     n = ranges.shape[0]
-    c, s, best = buf[0], buf[1], buf[2]
     reach = hi + r
     for i in range(n):
-        a = pose[2] + ring[3 + i]
+        a = heading + spec[6 + i]
         c[i] = math.cos(a)
         s[i] = math.sin(a)
         best[i] = reach
     if grid[4] > 0.0:
-        _rays_grid(pose[0], pose[1], c, s, best, ax, ay, dx, dy, grid, start, items, seen)
+        _rays_grid(x, y, c, s, best, seg, grid, start, items, seen)
     else:
-        _rays_all(pose[0], pose[1], c, s, best, ax, ay, dx, dy)
+        _rays_all(x, y, c, s, best, seg)
     for g in range(minima.shape[0]):
         minima[g] = np.inf
     for i in range(n):
@@ -304,8 +320,7 @@ class RayCaster:
         return self.kernel is not None
 
     def _args(self) -> tuple:
-        s = self.s
-        return s.ax, s.ay, s.dx, s.dy, self._grid, self._start, self._items, self._seen
+        return self.s.rows, self._grid, self._start, self._items, self._seen
 
     def cast(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         """Distance along each absolute angle to the first segment, capped at `max_range`."""
@@ -335,22 +350,22 @@ class RayCaster:
 
 class Ring:
     """A sonar ring's reading in one compiled call, into preallocated buffers: each beam's
-    distance from the rim, clipped to [lo, hi], and each group's minimum (Sec. III-A)."""
+    distance from the rim, clipped to [lo, hi] (`ranges`), and each group's minimum
+    (`minima`) (Sec. III-A)."""
 
     def __init__(self, caster: RayCaster, angles, groups, radius: float, lo: float, hi: float) -> None:
         n = len(angles)
         self._kernel, self._args = caster._ring, caster._args()
-        self._spec = np.array([radius, lo, hi, *np.asarray(angles, dtype=float)])
+        self._spec = np.array([0.0, 0.0, 0.0, radius, lo, hi, *np.asarray(angles, dtype=float)])
         self._group = np.full(n, -1, dtype=np.int64)
         for g, members in enumerate(groups):
             self._group[list(members)] = g  # a beam in two groups: the later one (sonar groups are disjoint)
-        self._pose = np.empty(3)
-        self._buf = np.empty((3, n))
-        self.ranges = np.empty(n)
+        self._buf = np.empty((4, n))
+        self.ranges = self._buf[3]
         self.minima = np.empty(len(groups))
 
     def read(self, x: float, y: float, heading: float) -> None:
         """Fill `ranges` and `minima` for the pose (x, y, heading)."""
-        pose = self._pose
-        pose[0], pose[1], pose[2] = x, y, heading
-        self._kernel(pose, self._spec, self._group, *self._args, self._buf, self.ranges, self.minima)
+        spec = self._spec
+        spec[0], spec[1], spec[2] = x, y, heading
+        self._kernel(spec, self._group, *self._args, self._buf, self.minima)

@@ -60,7 +60,10 @@ class SigmoidQ(TabularCore):
 
     def rate(self, state: int, action: int, target: float, selector: ActionSelector) -> float:
         """gamma(p) for moving Q(state, action) towards `target` (eq. 8)."""
-        row = self.q[state].tolist()
+        return self._rate(self.q[state].tolist(), action, target, selector)
+
+    def _rate(self, row: list[float], action: int, target: float, selector: ActionSelector) -> float:
+        """`rate` on the state's action values `row` (a list it changes)."""
         q_now = row[action]
         p_now = selector.probability(row, action)
 
@@ -89,8 +92,9 @@ class SigmoidQ(TabularCore):
     ) -> float:
         """Eq. 7 with eq. 8's rate for one (s, a, V, s', done); returns |dQ|."""
         target = self.target(value, next_state, done, self.eta)
-        g = self.rate(state, action, target, selector)
-        old = self.q[state, action]
+        row = self.q[state].tolist()
+        old = row[action]
+        g = self._rate(row, action, target, selector)
         new = (1.0 - g) * old + g * target  # eq. 7 as written
         self.q[state, action] = new
         return abs(new - old)
