@@ -32,6 +32,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -148,10 +149,9 @@ def module_costs(registry: Registry, steps: int, repeats: int) -> dict[str, floa
     """CPU us per call of each module's per-step method, alone, on recorded inputs (medians)."""
     comp = build(paper_config(registry, 1), registry)
     rec = record(comp, steps)
-    world, sensor, editor, learner, tendency = comp.world, comp.sensor, comp.state_editor, comp.learner, comp.tendency
+    world, editor, learner, tendency = comp.world, comp.state_editor, comp.learner, comp.tendency
     selector = build(paper_config(registry, 1, seed=1), registry).selector
     evaluate = comp.evaluator.evaluate
-    posed = _Posed(world)
     n = len(rec.actions)
     rows = [learner.values(s, p) for s, p in zip(rec.states, rec.percepts)]
 
@@ -161,12 +161,6 @@ def module_costs(registry: Registry, steps: int, repeats: int) -> dict[str, floa
             world.step(a)
             if r.reached:
                 world.reset()
-        return n
-
-    def sense() -> int:
-        for pose in rec.poses:
-            posed.pose = pose
-            sensor.sense(posed)
         return n
 
     def encode() -> int:
@@ -206,7 +200,7 @@ def module_costs(registry: Registry, steps: int, repeats: int) -> dict[str, floa
 
     parts = {
         "world.step": world_step,
-        "sensor.sense": sense,
+        "sensor.sense": _sensing(comp, rec.poses),
         "state_editor.encode": encode,
         "learner.values": values,
         "selector.select": select,
@@ -356,7 +350,8 @@ def write_map(path: Path, cells: int, seed: int = 0, occupied: float = 0.1) -> t
 
 def map_costs(registry: Registry, rounds: int, max_steps: int, folder: Path) -> dict[str, Any]:
     """Median CPU us per pipeline step on the paper world and on each generated map, rounds
-    interleaved; with each world's number of obstacle segments."""
+    interleaved, and of `sensor.sense` alone at the poses of each world's warm-up round (the
+    part that grows with the map); with each world's number of obstacle segments."""
     worlds = {"paper": paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}",))}
     for cells in MAP_CELLS:
         path = folder / f"random-{cells}.map"
@@ -364,17 +359,36 @@ def map_costs(registry: Registry, rounds: int, max_steps: int, folder: Path) -> 
         over = (f"world.scenario={path}", f"world.start={list(start)}", f"world.goal={list(goal)}")
         worlds[f"{cells}x{cells}"] = paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}", *over))
     comps = {name: build(r, registry) for name, r in worlds.items()}
-    for comp in comps.values():
-        run_episode(comp, 0, learn=True)  # warm-up
+    poses = {name: run_episode(comp, 0, learn=True).trajectory for name, comp in comps.items()}  # warm-up
     per_step: dict[str, list[float]] = {name: [] for name in comps}
+    sense: dict[str, list[float]] = {name: [] for name in comps}
     for i in range(1, rounds + 1):
         for name, comp in comps.items():
             t0 = time.process_time()
             n = run_episode(comp, i, learn=True).stats.steps
             per_step[name].append((time.process_time() - t0) * 1e6 / n)
+            sense[name].append(cpu_us(_sensing(comp, poses[name])))
     return {
-        name: {"us": statistics.median(per_step[name]), "segments": len(comps[name].world.caster.s)} for name in comps
+        name: {
+            "us": statistics.median(per_step[name]),
+            "sense_us": statistics.median(sense[name]),
+            "segments": len(comps[name].world.caster.s),
+        }
+        for name in comps
     }
+
+
+def _sensing(comp: Components, poses: list[Pose]) -> Callable[[], int]:
+    """`comp.sensor.sense` at each of `poses`, alone."""
+    posed, sensor = _Posed(comp.world), comp.sensor
+
+    def loop() -> int:
+        for pose in poses:
+            posed.pose = pose
+            sensor.sense(posed)
+        return len(poses)
+
+    return loop
 
 
 # ---------------------------------------------------------------- batched, sweep
@@ -443,14 +457,18 @@ def _opnav_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "opnav"]
 
 
-def startup(repeats: int = 5) -> float:
-    """Median wall seconds of `opnav --help` in a fresh process."""
-    times = []
+def startup(repeats: int = 5) -> dict[str, float]:
+    """Median wall seconds of `opnav --help` in a fresh process, and its median CPU seconds
+    (user + system, which another process on the same core does not inflate)."""
+    wall, cpu = [], []
     for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run([*_opnav_command(), "--help"], check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - t0)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return {"wall_s": statistics.median(wall), "cpu_s": statistics.median(cpu)}
 
 
 _PAPER_RUN = """
@@ -566,22 +584,17 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     figures += [Figure(f"module:{k}", f"  {k}", v, "us (CPU)") for k, v in modules.items()]
     # What the modules cost more when interleaved (caches, branch predictors), and the runner's bookkeeping.
     figures.append(Figure("module:rest", "  rest: pipeline - the modules alone", us - total, "us (CPU)"))
-    paper_map = maps["paper"]["us"]
     for name, m in maps.items():
-        figures.append(
-            Figure(f"map_us:{name}", f"per step, {name} world ({m['segments']:,} segments)", m["us"], "us (CPU)")
-        )
-    big = f"{MAP_CELLS[-1]}x{MAP_CELLS[-1]}"
-    figures.append(
+        label = f"per step, {name} world ({m['segments']:,} segments)"
+        figures.append(Figure(f"map_us:{name}", label, m["us"], "us (CPU)"))
+        figures.append(Figure(f"map_sense_us:{name}", "  of which sensor.sense alone", m["sense_us"], "us (CPU)"))
+    big, paper = maps[f"{MAP_CELLS[-1]}x{MAP_CELLS[-1]}"], maps["paper"]
+    figures += [
         ratio(
-            "map_over_paper",
-            f"{big} map / paper world, per step",
-            maps[big]["us"],
-            paper_map,
-            "<= 2x",
-            lambda v: v <= 2,
-        )
-    )
+            "map_over_paper", "largest map / paper world, per step", big["us"], paper["us"], "<= 2x", lambda v: v <= 2
+        ),
+        ratio("map_sense_over_paper", "  sensor.sense alone", big["sense_us"], paper["sense_us"], "", lambda v: None),
+    ]
     for n, b in batch.items():
         figures.append(
             Figure(f"batched_per_s:{n}", f"batched, {n} seeds, robot-steps per CPU s", b["per_cpu_s"], "robot-steps/s")
@@ -595,7 +608,15 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
             ">= 1.8x",
             sw["speedup"] >= 1.8,
         ),
-        Figure("startup_s", "`opnav --help` start-up (wall, median of 5)", start, "s", "<= 0.2 s", start <= 0.2),
+        Figure(
+            "startup_s",
+            "`opnav --help` start-up (wall, median of 5)",
+            start["wall_s"],
+            "s",
+            "<= 0.2 s",
+            start["wall_s"] <= 0.2,
+        ),
+        Figure("startup_cpu_s", "  its CPU time (user + system)", start["cpu_s"], "s"),
         Figure("paper_run_s", "20-round paper run, CLI subprocess (wall)", run["wall_s"], "s"),
         Figure(
             "paper_run_peak_mb",
