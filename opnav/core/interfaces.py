@@ -97,7 +97,9 @@ class RayCasting(ABC):
     ) -> Any | None:
         """A compiled reader of a fixed ring of beams (`opnav.geometry.raycast.Ring`: each
         beam's distance from the rim of a disc of `radius`, clipped to [lo, hi], and each
-        group's minimum), or None: the sensor then reads the beams through `cast_rays`."""
+        group's minimum), or None: the sensor then reads the beams through `cast_rays`. The
+        reader holds the layout of the moment: a world that changes its layout (`begin_round`)
+        gives it new `obstacles`, and a sensor asks again when they change."""
         return None
 
 

@@ -76,6 +76,7 @@ class Sonar16(SensingModel):
         # itemgetter of a 1-tuple returns the item, not a tuple; a repeated index keeps it a tuple.
         self._pick = tuple(itemgetter(*g, g[0]) for g in self.groups)
         self._world: World | None = None
+        self._obstacles: tuple | None = None
         self._ring: Ring | None = None
 
     def read(self, world: World) -> list[float]:
@@ -88,9 +89,10 @@ class Sonar16(SensingModel):
 
     def _ring_of(self, world: World) -> Ring | None:
         """The world's compiled ring for these sonars (the same numbers as `read` and the
-        group minima), built once per world; None when the world has none."""
-        if world is not self._world:
-            self._world = world
+        group minima), built once per world and layout (a generated world's layout changes
+        each round, with its `obstacles`); None when the world has none."""
+        if world is not self._world or world.obstacles is not self._obstacles:
+            self._world, self._obstacles = world, world.obstacles
             self._ring = world.ring(self.angles, self.groups, world.robot_radius, self.min_range, self.max_range)
         return self._ring
 

@@ -60,6 +60,7 @@ def test_the_sonar_built_with_the_world_reads_each_new_layout():
         exact = w.cast_rays(p.x, p.y, angles, 5.0)
         np.testing.assert_allclose(exact, w.cast_rays_pymunk(p.x, p.y, angles, 5.0), atol=1e-6)
         readings.append(sonar.sense(w))
+        assert list(readings[-1].ranges) == sonar.read(w)  # this layout's obstacles, not the last one's
         assert readings[-1].target_distance == pytest.approx(np.hypot(w.goal[0] - p.x, w.goal[1] - p.y))
     assert readings[0] != readings[1]
 
