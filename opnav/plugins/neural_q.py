@@ -71,8 +71,13 @@ class NeuralQConfig(ComponentConfig):
     buffer_size: int = Field(20_000, ge=1, description="replay buffer capacity in transitions (oldest overwritten)")
     warmup: int = Field(500, ge=1, description="transitions stored before the first gradient step")
     update_every: int = Field(1, ge=1, description="environment steps per gradient step")
-    target_sync: int = Field(
-        250, ge=1, description="gradient steps between copies of the online network into the target"
+    target_sync: int = Field(250, ge=1, description="gradient steps between updates of the target network")
+    target_tau: float = Field(
+        1.0, gt=0, le=1, description="each target update moves it this far to the online network (1: a hard copy)"
+    )
+    double: bool = Field(True, description="double Q: the online network picks a', the target network values it")
+    max_grad_norm: float | None = Field(
+        10.0, gt=0, description="the gradient is scaled down to this global L2 norm before each step (None: no clip)"
     )
     huber_delta: float = Field(1.0, gt=0, description="Huber loss: quadratic below this |TD error|, linear above")
     distance_scale: float | None = Field(
@@ -140,6 +145,29 @@ def check_sizes(config: NeuralQConfig, width: int, row_width: int, n_actions: in
     check_allocation("learner.hidden", list(config.hidden), need)
 
 
+def td_target(
+    torch: Any,
+    value: np.ndarray,
+    done: np.ndarray,
+    eta: float,
+    q_next_target: torch.Tensor,
+    q_next_online: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Eq. 7's target V + eta Q'(s', a'), with no future at the goal (`done`).
+
+    With the online network's values of s' (double Q: H. van Hasselt, A. Guez and D. Silver,
+    "Deep reinforcement learning with double Q-learning", AAAI 2016) a' = argmax_a
+    Q_online(s', a), valued by the target network; without them a' = argmax_a Q_target(s', a),
+    as DQN, whose max over its own noisy estimates biases the target upwards.
+    """
+    if q_next_online is None:
+        best = q_next_target.amax(dim=1)
+    else:
+        best = q_next_target.gather(1, q_next_online.argmax(dim=1, keepdim=True))[:, 0]
+    discount = torch.from_numpy(eta * (1.0 - done))
+    return torch.addcmul(torch.from_numpy(value), discount, best)
+
+
 class ReplayBuffer:
     """A ring buffer of transitions in preallocated numpy arrays."""
 
@@ -177,9 +205,8 @@ class NeuralQ(LearningCore):
         self.online = self._init_layers((encoder.width, *config.hidden, n_actions))
         self.target = [(w.detach().clone(), b.detach().clone()) for w, b in self.online]
         # fused: one kernel for every parameter, the cheapest Adam step on CPU for a network this small.
-        self.optimizer = torch.optim.Adam(
-            [p for layer in self.online for p in layer], lr=config.learning_rate, fused=True
-        )
+        self.parameters = [p for layer in self.online for p in layer]
+        self.optimizer = torch.optim.Adam(self.parameters, lr=config.learning_rate, fused=True)
         self.buffer = ReplayBuffer(config.buffer_size, encoder.row_width)
         self.steps = self.updates = 0
 
@@ -218,6 +245,17 @@ class NeuralQ(LearningCore):
             q = self._q(self.online, self.encoder.row(state, percept)[None])
         return q[0].numpy().astype(float)
 
+    def sync_target(self) -> None:
+        """theta' <- tau theta + (1 - tau) theta' (Polyak averaging; tau = 1 copies)."""
+        tau = self.c.target_tau
+        with self.torch.no_grad():
+            for (tw, tb), (w, b) in zip(self.target, self.online):
+                for target, online in ((tw, w), (tb, b)):
+                    if tau == 1.0:
+                        target.copy_(online)
+                    else:
+                        target.lerp_(online, tau)
+
     def update(self, transition: Transition, selector: ActionSelector) -> float:
         t, c, torch = transition, self.c, self.torch
         row = self.encoder.row(t.state, t.percept)[None]
@@ -226,24 +264,27 @@ class NeuralQ(LearningCore):
         if self.buffer.size < max(c.warmup, c.batch_size) or self.steps % c.update_every:
             return 0.0
         obs, action, value, next_obs, done = self.buffer.sample(self.rng, c.batch_size)
-        discount = torch.from_numpy(c.eta * (1.0 - done))
+        # One forward pass of the online network gives Q(s, .) of the minibatch, then of the
+        # transition's own row (Q_t(s, a), for the return value, left out of the loss so the
+        # minibatch stays uniform), then, for double Q, Q_online(s', .).
+        n = c.batch_size
+        q = self._q(self.online, np.concatenate([obs, row, next_obs] if c.double else [obs, row]))
         with torch.no_grad():
-            target = torch.from_numpy(value).addcmul_(discount, self._q(self.target, next_obs).amax(dim=1))
-        # The transition's own row rides along in the forward pass to give Q_t(s, a) for free;
-        # it is left out of the loss so the minibatch stays uniform.
+            online_next = q[n + 1 :].detach() if c.double else None
+            target = td_target(torch, value, done, c.eta, self._q(self.target, next_obs), online_next)
         actions = torch.from_numpy(np.append(action, t.action))[:, None]
-        chosen = self._q(self.online, np.concatenate([obs, row])).gather(1, actions)[:, 0]
+        chosen = q[: n + 1].gather(1, actions)[:, 0]
         before = float(chosen[-1].detach())
         loss = torch.nn.functional.huber_loss(chosen[:-1], target, delta=c.huber_delta)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if c.max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(self.parameters, c.max_grad_norm, foreach=True)
         self.optimizer.step()
         self.updates += 1
+        if self.updates % c.target_sync == 0:
+            self.sync_target()
         with torch.no_grad():
-            if self.updates % c.target_sync == 0:
-                for (tw, tb), (w, b) in zip(self.target, self.online):
-                    tw.copy_(w)
-                    tb.copy_(b)
             after = float(self._q(self.online, row)[0, t.action])
         return abs(after - before)
 

@@ -1,5 +1,6 @@
 """`neural-q`: torch only when built, the one-line error without it, determinism per seed,
-the checkpoint round trip, both selectors, and learning better than random."""
+the double-Q target, the target network's updates, replay sampling, the input scales, the
+checkpoint round trip, both selectors, and learning better than random."""
 
 from __future__ import annotations
 
@@ -16,8 +17,8 @@ from opnav.core import config as cfg
 from opnav.core import records
 from opnav.core.errors import ConfigError
 from opnav.core.runner import Components, build, execute, run_episode
-from opnav.core.types import Transition
-from opnav.plugins.neural_q import MISSING_TORCH
+from opnav.core.types import Percept, Transition
+from opnav.plugins.neural_q import MISSING_TORCH, PerceptInput, ReplayBuffer, td_target
 
 needs_torch = pytest.mark.skipif(
     importlib.util.find_spec("torch") is None, reason="neural-q needs torch: pip install 'opnav[torch]'"
@@ -77,6 +78,133 @@ def test_deterministic_per_seed(registry):
 
 
 @needs_torch
+def test_double_q_target_takes_the_online_argmax_valued_by_the_target():
+    import torch
+
+    value = np.array([0.5, -1.0, 0.2], dtype=np.float32)
+    done = np.array([0.0, 0.0, 1.0], dtype=np.float32)
+    q_target = torch.tensor([[1.0, 3.0, 2.0], [0.0, -2.0, 4.0], [9.0, 9.0, 9.0]])
+    q_online = torch.tensor([[5.0, 0.0, 1.0], [0.0, 7.0, 1.0], [1.0, 0.0, 0.0]])
+    given = value.copy()
+    double = td_target(torch, value, done, 0.9, q_target, q_online)
+    np.testing.assert_array_equal(value, given)  # its inputs are left as they were
+    # online argmax: actions 0, 1, (done); valued by the target: 1.0, -2.0
+    np.testing.assert_allclose(double.numpy(), [0.5 + 0.9 * 1.0, -1.0 + 0.9 * -2.0, 0.2], rtol=1e-6)
+    single = td_target(torch, value, done, 0.9, q_target)  # DQN: the target's own max
+    np.testing.assert_allclose(single.numpy(), [0.5 + 0.9 * 3.0, -1.0 + 0.9 * 4.0, 0.2], rtol=1e-6)
+
+
+@needs_torch
+def test_double_option_switches_the_target(registry):
+    """The same transitions train differently once the online and target networks differ
+    (the first gradient step is the same: the target starts as a copy)."""
+    weights = []
+    for double in ("true", "false"):
+        comp = make(registry, "learner.warmup=20", "learner.batch_size=20", f"learner.double={double}", seed=3)
+        comp.world.reset()
+        p = comp.sensor.sense(comp.world)
+        for a in range(40):
+            comp.world.step(a % 5)
+            p2 = comp.sensor.sense(comp.world)
+            comp.learner.update(Transition(0, p, a % 5, 0.1, 0, p2, False), comp.selector)
+            p = p2
+        assert comp.learner.updates == 21
+        weights.append(comp.learner.state_dict())
+    assert not np.array_equal(weights[0]["online.0.weight"], weights[1]["online.0.weight"])
+
+
+def _drive(comp, steps: int) -> list[tuple[int, bool]]:
+    """Feed `steps` transitions of a fixed action cycle; after each, (updates, target == online)."""
+    learner = comp.learner
+    comp.world.reset()
+    p = comp.sensor.sense(comp.world)
+    out = []
+    for i in range(steps):
+        comp.world.step(i % 5)
+        p2 = comp.sensor.sense(comp.world)
+        learner.update(Transition(0, p, i % 5, -0.1, 0, p2, False), comp.selector)
+        w = learner.state_dict()
+        same = all(np.array_equal(w[k], w[k.replace("online", "target", 1)]) for k in w if k.startswith("online"))
+        out.append((learner.updates, same))
+        p = p2
+    return out
+
+
+@needs_torch
+def test_target_network_is_copied_every_target_sync_updates(registry):
+    comp = make(registry, "learner.warmup=32", "learner.target_sync=3", "world.max_steps=100")
+    trace = _drive(comp, 45)
+    assert trace[0] == (0, True)  # the target starts as a copy of the online network
+    for updates, same in trace:
+        if updates:
+            assert same == (updates % 3 == 0), trace
+
+
+@needs_torch
+def test_polyak_target_moves_tau_of_the_way(registry):
+    comp = make(registry, "learner.warmup=32", "learner.target_tau=0.25", "learner.target_sync=1000")
+    _drive(comp, 40)
+    before = comp.learner.state_dict()
+    comp.learner.sync_target()
+    after = comp.learner.state_dict()
+    for key in (k for k in before if k.startswith("target")):
+        online = before[key.replace("target", "online", 1)]
+        np.testing.assert_allclose(after[key], before[key] + 0.25 * (online - before[key]), rtol=1e-5, atol=1e-7)
+        assert not np.array_equal(after[key], online)
+
+
+def test_replay_sampling_is_uniform_over_what_is_stored_and_repeats_per_seed():
+    def filled(n: int) -> ReplayBuffer:
+        buffer = ReplayBuffer(capacity=8, row_width=2)
+        for i in range(n):
+            buffer.add(np.array([i, -i], np.float32), i % 5, float(i), np.array([i + 1, 0], np.float32), False)
+        return buffer
+
+    partial = filled(5)
+    obs, action, value, next_obs, done = partial.sample(np.random.default_rng(0), 400)
+    assert set(value.tolist()) == {0.0, 1.0, 2.0, 3.0, 4.0}  # only what was stored, every one of it
+    np.testing.assert_array_equal(obs[:, 0], value)  # the columns of one draw stay one transition
+    np.testing.assert_array_equal(action, value.astype(int) % 5)
+    np.testing.assert_array_equal(next_obs[:, 0], value + 1)
+    ring = filled(11)  # capacity 8: the three oldest are overwritten
+    assert ring.size == 8 and set(ring.sample(np.random.default_rng(1), 400)[2].tolist()) == set(
+        map(float, range(3, 11))
+    )
+    a, b = (filled(11).sample(np.random.default_rng(7), 64) for _ in range(2))
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    c = filled(11).sample(np.random.default_rng(8), 64)
+    assert not np.array_equal(a[2], c[2])
+
+
+def test_percept_input_uses_fixed_scales():
+    enc = PerceptInput(n_ranges=4, max_range=5.0, distance_scale=20.0)
+    row = enc.row(0, Percept(0.5, 5.0, 2.5, 10.0, -np.pi / 2, ranges=(0.5, 5.0, 2.5, 1.0)))
+    assert row.dtype == np.float32
+    np.testing.assert_allclose(row, [0.1, 1.0, 0.5, 0.2, 0.5, -1.0, 0.0], atol=1e-7)
+
+
+@needs_torch
+def test_percept_input_is_the_gym_observation_scaled(registry):
+    """The network's input is the Gymnasium env's observation over fixed scales: the sensor's
+    maximum range for the beams, the arena's diagonal for the target distance."""
+    pytest.importorskip("gymnasium")
+    from opnav.gym import OpnavEnv
+
+    env = OpnavEnv(config={"learner": "neural-q"}, overrides=NEAR_GOAL, registry=registry)
+    obs, _ = env.reset()
+    comp = env.components
+    learner = build(env.resolved, registry).learner
+    high = env.observation_space.high.copy()
+    high[-2:] = 1.0  # sin and cos are not rescaled
+    for action in (2, 0, 4, 2):
+        row = learner.encoder.row(0, comp.sensor.sense(comp.world))
+        np.testing.assert_allclose(row, obs / high, rtol=1e-6)
+        assert 0 <= row[:-2].min() and row[:-2].max() <= 1
+        obs, *_ = env.step(action)
+    assert comp.sensor.max_range == high[0]
+
+
+@needs_torch
 def test_update_reports_the_change_of_its_own_pair(registry):
     comp = make(registry, "learner.warmup=50", "learner.update_every=5", "world.max_steps=60")
     learner = comp.learner
@@ -115,6 +243,7 @@ def test_checkpoint_round_trip(registry, tmp_path):
         restored.load_state_dict({**saved, "online.0.weight": np.zeros((2, 2), np.float32)})
     with pytest.raises(ValueError, match="missing"):
         restored.load_state_dict({k: v for k, v in saved.items() if k != "target.0.bias"})
+    np.testing.assert_array_equal(restored.state_dict()["target.1.weight"], saved["target.1.weight"])
 
 
 @needs_torch
