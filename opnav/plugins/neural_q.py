@@ -76,8 +76,8 @@ class NeuralQConfig(ComponentConfig):
         1.0, gt=0, le=1, description="each target update moves it this far to the online network (1: a hard copy)"
     )
     double: bool = Field(True, description="double Q: the online network picks a', the target network values it")
-    max_grad_norm: float | None = Field(
-        10.0, gt=0, description="the gradient is scaled down to this global L2 norm before each step (None: no clip)"
+    max_grad_norm: float = Field(
+        10.0, ge=0, description="the gradient is scaled down to this global L2 norm before each step (0: no clip)"
     )
     huber_delta: float = Field(1.0, gt=0, description="Huber loss: quadratic below this |TD error|, linear above")
     distance_scale: float | None = Field(
@@ -278,7 +278,7 @@ class NeuralQ(LearningCore):
         loss = torch.nn.functional.huber_loss(chosen[:-1], target, delta=c.huber_delta)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
-        if c.max_grad_norm is not None:
+        if c.max_grad_norm:
             torch.nn.utils.clip_grad_norm_(self.parameters, c.max_grad_norm, foreach=True)
         self.optimizer.step()
         self.updates += 1

@@ -1,6 +1,7 @@
 """`neural-q`: torch only when built, the one-line error without it, determinism per seed,
 the double-Q target, the target network's updates, replay sampling, the input scales, the
-checkpoint round trip, both selectors, and learning better than random."""
+checkpoint round trip, both selectors, learning better than random and (slow) the named
+configuration `neural-q` on the paper scenario."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from click.testing import CliRunner
 
 from opnav.cli import cli
 from opnav.core import config as cfg
-from opnav.core import records
+from opnav.core import records, runner
 from opnav.core.errors import ConfigError
 from opnav.core.runner import Components, build, execute, run_episode
 from opnav.core.types import Percept, Transition
@@ -151,6 +152,24 @@ def test_polyak_target_moves_tau_of_the_way(registry):
         online = before[key.replace("target", "online", 1)]
         np.testing.assert_allclose(after[key], before[key] + 0.25 * (online - before[key]), rtol=1e-5, atol=1e-7)
         assert not np.array_equal(after[key], online)
+
+
+@needs_torch
+def test_gradient_is_clipped_to_max_grad_norm(registry):
+    """A huge V gives a huge gradient (a Huber loss quadratic everywhere); the step uses it
+    scaled to max_grad_norm (0: as it is)."""
+    norms = {}
+    for clip in (1.0, 0.0):
+        options = ("learner.warmup=32", "learner.batch_size=32", "learner.huber_delta=1e9")
+        comp = make(registry, *options, f"learner.max_grad_norm={clip}")
+        comp.world.reset()
+        p = comp.sensor.sense(comp.world)
+        for _ in range(32):
+            comp.learner.update(Transition(0, p, 2, 1e4, 0, p, False), comp.selector)
+        assert comp.learner.updates == 1
+        norms[clip] = float(np.sqrt(sum(float((q.grad**2).sum()) for q in comp.learner.parameters)))
+    assert norms[1.0] == pytest.approx(1.0, rel=1e-4)
+    assert norms[0.0] > 100
 
 
 def test_replay_sampling_is_uniform_over_what_is_stored_and_repeats_per_seed():
@@ -305,3 +324,24 @@ def test_learns_better_than_random(registry):
     assert greedy.stats.reached
     assert learned >= chance + 0.5, (learned, chance)
     assert greedy.stats.steps < min(s.steps for s in random_rounds if not s.reached)
+
+
+def test_named_configuration_resolves(registry):
+    assert "neural-q" in cfg.named_configs()
+    r = cfg.resolve(cfg.load_config("neural-q"), registry)
+    learner = r.components["learner"][1]
+    assert r.components["learner"][0].spec.name == "neural-q" and learner.double and learner.input == "percept"
+    assert r.run.procedure.episodes <= 50 and r.run.procedure.deploy == "greedy"
+    assert r.components["evaluator"][0].spec.name == "progress"
+
+
+@needs_torch
+@pytest.mark.slow
+def test_named_configuration_reaches_the_goal_on_the_paper_scenario(registry):
+    """`--config neural-q`: the deployed greedy policy after 50 rounds reaches the goal on at
+    least 4 of 5 seeds (20/20 and 20/20 measured on seeds 0-19 and 100-119)."""
+    reached = []
+    for seed in range(5):
+        outcome = runner.train(cfg.resolve(cfg.compose(cfg.load_config("neural-q"), seed=seed), registry), registry)
+        reached.append(outcome.summary["evaluation"]["success"])
+    assert sum(reached) >= 4, reached
