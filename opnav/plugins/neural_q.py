@@ -1,18 +1,31 @@
 """Learning core `neural-q`: Q-learning with a neural network instead of the Q table.
 
-The target of eq. 7 is kept, V + eta max_a' Q(s', a'), but Q is a multilayer perceptron
-trained the DQN way (V. Mnih et al., "Human-level control through deep reinforcement
-learning", Nature 518, 2015):
+Not the paper's learning core (an ablation of it). The target of eq. 7 is kept,
+V + eta Q'(s', a'), but Q is a multilayer perceptron trained as a double DQN (V. Mnih et
+al., "Human-level control through deep reinforcement learning", Nature 518, 2015; H. van
+Hasselt et al., "Deep reinforcement learning with double Q-learning", AAAI 2016):
 
-- input (`input`): the continuous percept -- every sonar range over the sensor's maximum,
-  the target distance over `distance_scale`, and sin / cos of the target bearing -- or the
-  one-hot Table I state, which makes the network a (smoothed) Q table;
+- input (`input`): the continuous percept of the Gymnasium env's observation (`opnav.gym`)
+  over fixed scales -- every sonar range over the sensor's maximum range, the target
+  distance over `distance_scale` (default: the arena's diagonal), sin and cos of the target
+  bearing, so every feature lies in [0, 1] or [-1, 1] -- or the one-hot Table I state, which
+  makes the network a (smoothed) Q table. Fixed scales rather than running statistics: the
+  ranges are bounded by the sensor and the distance by the arena, and a saved network's
+  input then means the same whatever its run happened to visit;
 - experience replay: transitions go to a ring buffer of `buffer_size` (numpy arrays);
   every `update_every` steps, once `warmup` transitions are stored, one minibatch of
   `batch_size` is drawn uniformly;
-- a target network, a copy of the online one refreshed every `target_sync` updates, gives
-  max_a' Q(s', a') (no future at the goal);
-- Huber loss between Q(s, a) and the target, minimised by Adam.
+- a target network, updated every `target_sync` gradient steps: a hard copy of the online
+  network (`target_tau = 1`) or Polyak averaging (`target_tau < 1`);
+- double Q (`double`, on by default): a' = argmax_a Q_online(s', a), valued by the target
+  network (`td_target`); off, a' = argmax_a Q_target(s', a), as DQN; no future at the goal;
+- Huber loss between Q(s, a) and the target, minimised by Adam at a constant
+  `learning_rate`, the gradient clipped to the global norm `max_grad_norm`.
+
+Exploration is the selector's (`epsilon-greedy` with its per-step geometric decay to a
+floor), the reward the evaluator's V: the named configuration `neural-q`
+(opnav/configs/neural-q.toml) picks them. n-step returns are not implemented: with the
+`progress` signal every step is paid, and one-step targets already reach the goal below.
 
 `update` returns |Q_{t+1}(s, a) - Q_t(s, a)| of the transition's own pair across the
 gradient step, the quantity of Step 8's test; steps without a gradient step change nothing
@@ -21,7 +34,28 @@ leaves it unchanged.
 
 `eta` defaults to 0.9, not the tabular cores' 0.14 (set `learner.eta = 0.14` to match them):
 on the open arena with a goal 3.5 m away, after 20 rounds with `epsilon-greedy`, the greedy
-evaluation reached the goal for 5 seeds of 5 with 0.9 and for 4 of 5 with 0.14.
+evaluation reached the goal for 5 seeds of 5 with 0.9 and for 4 of 5 with 0.14 (measured
+before double Q and clipping were added).
+
+Measured with `--config neural-q` (50 rounds on the paper scenario, eta = 0.99, a gradient
+step of 64 transitions every 4 steps, a hard target copy every 125 of them, epsilon from 1
+x 0.9997 per step to 0.02; oracle optimum 10.37 m): the deployed greedy policy reaches the
+goal in 18/20 seeds (0-19), all 18 without a collision, path / optimal 1.16 on average
+(1.09-1.25), and in 20/20 on seeds 100-119, without a collision, 1.17 on average (1.09-1.42;
+one seed above 1.3). The two failures (seeds 6 and 15) learned the goal (48 of 50 training
+rounds reach it) but deploy into a wall: a blocked straight move leaves the percept as it
+was, so greedy repeats it; `procedure.deploy = "greedy-unblocked"` on the same networks
+reaches the goal in 20/20, with 4 and 10 collisions on those two. Per seed (median): about
+10,000 environment steps of training (SB3 PPO's 20/20 took 24,000, docs/reproduction.md) and
+21 s (seeds 0-19) and 17.5 s (100-119) of CPU time; the wall time, 105 s and 31 s, followed
+the load of the shared 2-core machine. The goal-blind control (`--control goal-blind`, seeds 0-19) is not at zero: its
+deployed greedy policy reaches the goal in 6/20 [0.15, 0.52] (95% Wilson), against 18/20
+[0.70, 0.97], on paths of 1.3-6.9x the optimum, and its training rounds reach it in 38% of
+rounds (median). A likely cause, not isolated by a measurement: with k = goal_reward = 0 its
+only signal is the punishment, so every value is at most 0 and the goal, which ends the
+round with no future, is the one place where punishment stops; the percept holds the
+target's distance and bearing, so the network can learn to go there. The control removes
+the goal's rewards, not the goal's termination.
 
 torch is imported only when the core is built: listing components never imports it, and
 without torch building fails with one line. Runs are deterministic on CPU for a seed: the

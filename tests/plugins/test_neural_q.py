@@ -339,7 +339,7 @@ def test_named_configuration_resolves(registry):
 @pytest.mark.slow
 def test_named_configuration_reaches_the_goal_on_the_paper_scenario(registry):
     """`--config neural-q`: the deployed greedy policy after 50 rounds reaches the goal on at
-    least 4 of 5 seeds (20/20 and 20/20 measured on seeds 0-19 and 100-119)."""
+    least 4 of 5 seeds (18/20 and 20/20 measured on seeds 0-19 and 100-119)."""
     reached = []
     for seed in range(5):
         outcome = runner.train(cfg.resolve(cfg.compose(cfg.load_config("neural-q"), seed=seed), registry), registry)
