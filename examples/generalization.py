@@ -1,0 +1,606 @@
+"""The generalization study: policies trained on generated worlds only, deployed on worlds none
+of them saw (docs/generalization.md).
+
+    python examples/generalization.py --seeds 200-204 --jobs 2
+
+Every learned method trains over the generated distribution of examples/generalize.toml
+(a fresh random layout every round, density rising from 0 to 0.15) and nothing else:
+
+- `oc-nav`: examples/generalize.toml; `oc-nav-goal-blind`: the same with `control =
+  "goal-blind"` (the evaluator's goal terms zeroed), the control that shows whether what is
+  learned is goal-directed;
+- `neural-q`: examples/generalize-neural.toml (neural-q's named configuration on that world);
+- `ppo`: Stable-Baselines3 PPO (default settings, `n_steps` = 512 on 4 robots: SB3's 2048
+  steps per update) through `opnav.gym.sb3.OpnavVecEnv` on the same world and evaluator, for
+  as many environment steps as oc-nav's runs trained on average (their episodes.jsonl).
+
+Then every method runs on the suite (`SHIPPED` and the MovingAI maps, `LIMIT` tasks each,
+`MAX_STEPS` steps an episode), the tasks chosen once by `opnav.experiments.evaluate.plan_suite`:
+each learned method once per training seed, a hand-written controller (`apf`, `apf-escape`,
+`wall-follow`) once per seed when it draws from its random stream (apf-escape's side), else
+once. The opnav policies run as `opnav eval` runs them (their deployed selector, the stuck
+watch); PPO's deterministic policy runs through `opnav.gym.OpnavEnv` on each task's world,
+start and goal with the same stuck watch, scored by the same `episode_metrics`.
+
+Work is kept under `--work` (run directories, PPO models, one suite report per method and
+seed), so an interrupted study resumes where it stopped. The results are written to
+`--out`/results.json and the tables to `--doc`, both atomically. Needs the gym extra
+(gymnasium, stable-baselines3) and torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing
+import os
+import shutil
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from opnav.core import config as cfg
+from opnav.core import records
+from opnav.core.errors import WorldError
+from opnav.core.lockstep import parse_seeds
+from opnav.core.metrics import episode_metrics
+from opnav.core.registry import get_registry
+from opnav.core.runner import _confined, execute, optimal_length
+from opnav.core.types import EpisodeStats
+from opnav.experiments import evaluate as ev
+from opnav.experiments.sweep.aggregate import wilson
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERALIZE = "examples/generalize.toml"
+
+#: the shipped worlds of the suite (opnav/maps/scenarios), each with its own start and goal.
+SHIPPED = ("transfer-a", "transfer-b", "dense", "u-trap")
+#: tasks per MovingAI map, spread over its .scen buckets (`spread_tasks`).
+LIMIT = 10
+#: the step budget of every episode of the suite, for every method.
+MAX_STEPS = 3000
+#: PPO's robots, and the steps each collects per update (4 x 512: SB3's default 2048).
+PPO_ENVS, PPO_N_STEPS = 4, 512
+#: resamples of the bootstrap intervals of mean SPL.
+DRAWS = 4000
+
+
+@dataclass(frozen=True)
+class Method:
+    """One method of the study: `kind` 'learned' (an opnav config trained per seed), 'ppo' or
+    'hand' (a controller, `learner`; `seeded`: its policy draws from the seed's streams)."""
+
+    name: str
+    kind: str
+    config: str = GENERALIZE
+    control: str = "none"
+    learner: str | None = None
+    seeded: bool = True
+
+
+METHODS = (
+    Method("oc-nav", "learned"),
+    Method("neural-q", "learned", config="examples/generalize-neural.toml"),
+    Method("ppo", "ppo"),
+    Method("apf", "hand", learner="apf", seeded=False),
+    Method("apf-escape", "hand", learner="apf-escape"),
+    Method("wall-follow", "hand", learner="wall-follow", seeded=False),
+    Method("oc-nav-goal-blind", "learned", control="goal-blind"),
+)
+BY_NAME = {m.name: m for m in METHODS}
+#: the learned methods of opnav the target is about (PPO is the outside reference).
+OPNAV_LEARNED = ("oc-nav", "neural-q")
+
+
+# ---------------------------------------------------------------- training
+
+
+def run_dir_of(work: Path, method: Method, seed: int) -> Path:
+    return work / method.name / f"{method.name}-s{seed}"
+
+
+def train_run(method: Method, seed: int, work: Path) -> Path:
+    """Train `method` (an opnav config) from root seed `seed`; a finished run is kept."""
+    run_dir = run_dir_of(work, method, seed)
+    if run_dir.is_dir():
+        summary = records.read_summary(run_dir)
+        if summary is not None and summary["complete"]:
+            return run_dir
+        shutil.rmtree(run_dir)  # an interrupted run: trained again
+    registry = get_registry()
+    data = cfg.compose(
+        cfg.load_toml(ROOT / method.config),
+        None,
+        (),
+        seed=seed,
+        out=str(run_dir.parent),
+        name=run_dir.name,
+        control=method.control,
+    )
+    execute(cfg.resolve(data, registry), registry)
+    return run_dir
+
+
+def training_steps(run_dir: Path) -> int:
+    """The environment steps of a run's training rounds (its episodes.jsonl)."""
+    return sum(r["steps"] for r in records.read_episodes(run_dir / "episodes.jsonl") if r["phase"] == "train")
+
+
+def train_ppo(seed: int, steps: int, work: Path) -> Path:
+    """PPO on generalize.toml's world and evaluator for `steps` environment steps; the model
+    and its training facts (`.json`) are kept. Robot i of seed s trains from root seed
+    100 s + i, so no two training seeds share a robot's layouts."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from opnav.gym.sb3 import OpnavVecEnv
+
+    path = work / "ppo" / f"ppo-s{seed}.zip"
+    if path.is_file() and path.with_suffix(".json").is_file():
+        return path
+    torch.set_num_threads(1)
+    env = OpnavVecEnv(PPO_ENVS, config=cfg.load_toml(ROOT / GENERALIZE), overrides=[f"seed={seed}"])
+    model = PPO("MlpPolicy", env, n_steps=PPO_N_STEPS, seed=seed, device="cpu", verbose=0)
+    env.seed(100 * seed)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - t0
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.name}.partial")
+    model.save(partial)
+    os.replace(partial, path)
+    facts = {"seed": seed, "budget": steps, "steps": int(model.num_timesteps), "train_wall_s": round(wall, 3)}
+    records.write_json(path.with_suffix(".json"), facts)
+    env.close()
+    return path
+
+
+# ---------------------------------------------------------------- the suite
+
+
+def suite_values(maps: str) -> list[str]:
+    return [maps, *SHIPPED]
+
+
+def plans_of(data: dict[str, Any], maps: str) -> list[ev.MapPlan]:
+    return ev.plan_suite(suite_values(maps), data, get_registry(), limit=LIMIT)
+
+
+def eval_path(work: Path, method: Method, seed: int | None) -> Path:
+    return work / "eval" / f"{method.name}-{'once' if seed is None else f's{seed}'}.json"
+
+
+def evaluate(method: Method, seed: int | None, work: Path, maps: str) -> dict[str, Any]:
+    """The suite report of `method` trained (or seeded) with `seed`; kept under `work`."""
+    path = eval_path(work, method, seed)
+    if path.is_file():
+        return records.read_json(path)
+    registry = get_registry()
+    overrides = (f"world.max_steps={MAX_STEPS}",)
+    if method.kind == "hand":
+        data = ev.evaluation_config(learner=method.learner, overrides=overrides, seed=seed)
+        report = ev.evaluate_suite(plans_of(data, maps), registry)
+    elif method.kind == "learned":
+        run_dir = str(run_dir_of(work, method, seed))
+        data = ev.evaluation_config(run_dir=run_dir, overrides=overrides)
+        report = ev.evaluate_suite(plans_of(data, maps), registry, run_dir=run_dir)
+    else:
+        data = ev.evaluation_config(config_file=str(ROOT / GENERALIZE), overrides=overrides, seed=seed)
+        report = ppo_suite(work / "ppo" / f"ppo-s{seed}.zip", plans_of(data, maps))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    records.write_json(path, report)
+    return report
+
+
+def ppo_suite(model_path: Path, plans: Sequence[ev.MapPlan]) -> dict[str, Any]:
+    """PPO's deterministic policy on every task of `plans`, in the report form of
+    `evaluate_suite` (`maps`: world_file, episodes, unsolvable, aggregate; `overall`)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO.load(model_path, device="cpu")
+    maps = []
+    for plan in plans:
+        episodes, unsolvable = [], []
+        for task in plan.tasks:
+            try:
+                episodes.append(ppo_episode(model, plan, task))
+            except ev.Unsolvable as exc:
+                unsolvable.append({"task": task.index, "bucket": task.bucket, "reason": str(exc)})
+        maps.append(
+            {
+                "world_file": plan.world_file,
+                "episodes": episodes,
+                "unsolvable": unsolvable,
+                "aggregate": ev.aggregate(episodes, unsolvable),
+            }
+        )
+    every = [e for m in maps for e in m["episodes"]]
+    return {
+        "learner": "ppo",
+        "maps": maps,
+        "overall": ev.aggregate(every, [u for m in maps for u in m["unsolvable"]]),
+        "complete": True,
+    }
+
+
+def ppo_episode(model: Any, plan: ev.MapPlan, task: ev.Task) -> dict[str, Any]:
+    """One episode of PPO's deterministic policy on one task through `OpnavEnv`, ended as the
+    deployed episode of an opnav policy is (goal, stuck watch, step budget); `Unsolvable` as in
+    `opnav eval` (the robot does not fit the task's start or goal, or no path exists)."""
+    from opnav.gym import OpnavEnv
+
+    world = dict(plan.data["world"])
+    if task.start is not None:
+        world.update(start=list(task.start), goal=list(task.goal))
+    try:
+        env = OpnavEnv(config={**plan.data, "world": world})
+    except WorldError as exc:
+        if task.bucket is None:
+            raise
+        raise ev.Unsolvable(str(exc)) from None
+    w, procedure = env.components.world, env.resolved.run.procedure
+    try:
+        optimal = optimal_length(w)
+    except WorldError as exc:
+        env.close()
+        raise ev.Unsolvable(str(exc)) from None
+    t0 = time.perf_counter()
+    obs, info = env.reset(options={"deployment": True})
+    trajectory = [info["pose"]]
+    steps = collisions = 0
+    path = ret = 0.0
+    reached = stuck = False
+    for steps in range(1, w.max_steps + 1):
+        action, _ = model.predict(obs, deterministic=True)
+        obs, reward, terminated, _, info = env.step(action)
+        (x0, y0, _), (x1, y1, _) = trajectory[-1], info["pose"]
+        path += math.hypot(x1 - x0, y1 - y0)
+        collisions += info["collided"]
+        ret += reward
+        trajectory.append(info["pose"])
+        if terminated:
+            reached = True
+            break
+        window = procedure.stuck_window
+        if window and steps >= window and steps % 10 == 0 and _confined(trajectory, window, procedure.stuck_radius):
+            stuck = True
+            break
+    env.close()
+    stats = EpisodeStats(task.index, "eval", steps, collisions, reached, path, ret, time.perf_counter() - t0)
+    stats.extras["stuck"] = stuck
+    ratio = path / task.scen_optimal if reached and task.scen_optimal else None
+    return {
+        "task": task.index,
+        "bucket": task.bucket,
+        **episode_metrics(stats, w.max_steps, optimal),
+        "scen_length_ratio": ratio,
+    }
+
+
+# ---------------------------------------------------------------- tables
+
+
+def group_of(world_file: str) -> str:
+    """A world's row: a MovingAI map by its kind (`maze-32-32-2.map` -> 'MovingAI maze'), a
+    shipped world by its name."""
+    path = Path(world_file)
+    return f"MovingAI {path.stem.split('-')[0]}" if path.suffix == ".map" else world_file
+
+
+def outcomes(reports: Sequence[dict[str, Any]]) -> dict[tuple[str, int], list[dict[str, Any]]]:
+    """Each evaluated task, (group, task index), with its episodes: one per report (seed)."""
+    out: dict[tuple[str, int], list[dict[str, Any]]] = {}
+    for report in reports:
+        for m in report["maps"]:
+            for e in m["episodes"]:
+                out.setdefault((group_of(m["world_file"]), e["task"]), []).append(e)
+    return out
+
+
+def spl_matrix(tasks: dict[tuple[str, int], list[dict[str, Any]]], keys: Sequence[tuple[str, int]]) -> np.ndarray:
+    """SPL of each task (row) on each seed (column)."""
+    return np.array([[e["spl"] for e in tasks[k]] for k in keys], dtype=float)
+
+
+def bootstrap_means(values: np.ndarray, rng: np.random.Generator, draws: int = DRAWS) -> np.ndarray:
+    """`draws` bootstrap means of a tasks x seeds array, resampled in two stages: the tasks
+    with replacement, then the seeds within each drawn task (one seed: the tasks only)."""
+    n_tasks, n_seeds = values.shape
+    rows = rng.integers(n_tasks, size=(draws, n_tasks))
+    cols = rng.integers(n_seeds, size=(draws, n_tasks, n_seeds))
+    return values[rows[:, :, None], cols].mean(axis=(1, 2))
+
+
+def interval(draws: np.ndarray) -> list[float]:
+    """The 95% percentile interval of bootstrap draws."""
+    low, high = np.quantile(draws, [0.025, 0.975])
+    return [round(float(low), 4), round(float(high), 4)]
+
+
+def summarize(episodes: Sequence[dict[str, Any]], spl: np.ndarray, rng: np.random.Generator) -> dict[str, Any]:
+    """Success k/n and success without a collision, each with its Wilson interval; mean SPL
+    with its bootstrap interval (`spl`: tasks x seeds); collisions per episode; stuck and
+    timed-out episodes."""
+    n = len(episodes)
+    k = sum(bool(e["success"]) for e in episodes)
+    clean = sum(bool(e["success"]) and e["collisions"] == 0 for e in episodes)
+    return {
+        "episodes": n,
+        "tasks": int(spl.shape[0]),
+        "successes": k,
+        "success_ci95": [round(v, 4) for v in wilson(k, n)],
+        "collision_free": clean,
+        "collision_free_ci95": [round(v, 4) for v in wilson(clean, n)],
+        "spl": round(float(spl.mean()), 4),
+        "spl_ci95": interval(bootstrap_means(spl, rng)),
+        "collisions": round(sum(e["collisions"] for e in episodes) / n, 2),
+        "stuck": sum(bool(e["stuck"]) for e in episodes),
+        "timeout": sum(bool(e["timeout"]) for e in episodes),
+    }
+
+
+def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str, Any]:
+    """Per method (its reports: one per seed), per group and overall: `summarize`. Also, for
+    each learned opnav method against each hand-written controller, the paired bootstrap
+    interval of the difference in mean SPL (the same task draws for both)."""
+    rng = np.random.default_rng(seed)
+    per_method = {name: outcomes(rs) for name, rs in reports.items()}
+    groups = sorted({g for tasks in per_method.values() for g, _ in tasks}, key=_group_order)
+    rows: dict[str, dict[str, Any]] = {}
+    for name, tasks in per_method.items():
+        rows[name] = {}
+        for group in [*groups, "overall"]:
+            keys = sorted(k for k in tasks if group in ("overall", k[0]))
+            if keys:
+                eps = [e for k in keys for e in tasks[k]]
+                rows[name][group] = summarize(eps, spl_matrix(tasks, keys), rng)
+    differences = {}
+    for learned in (n for n in OPNAV_LEARNED if n in per_method):
+        for hand in (m.name for m in METHODS if m.kind == "hand" and m.name in per_method):
+            keys = sorted(set(per_method[learned]) & set(per_method[hand]))
+            a, b = spl_matrix(per_method[learned], keys), spl_matrix(per_method[hand], keys)
+            state = rng.bit_generator.state
+            da = bootstrap_means(a, rng)
+            rng.bit_generator.state = state  # the same task draws for both
+            db = bootstrap_means(b, rng)
+            differences[f"{learned} - {hand}"] = {
+                "tasks": len(keys),
+                "spl_difference": round(float(a.mean() - b.mean()), 4),
+                "ci95": interval(da - db),
+            }
+    return {"groups": [*groups, "overall"], "rows": rows, "differences": differences}
+
+
+def _group_order(group: str) -> tuple[int, str]:
+    return (0 if group.startswith("MovingAI") else 1 + list(SHIPPED).index(group), group)
+
+
+def verdict(t: dict[str, Any]) -> str:
+    """The target in words: a learned opnav policy's mean SPL on the suite above every
+    hand-written controller's."""
+    rows = t["rows"]
+    hand = [m.name for m in METHODS if m.kind == "hand" and m.name in rows]
+    learned = [n for n in OPNAV_LEARNED if n in rows]
+    if not hand or not learned:
+        return "The target cannot be judged: the study lacks a learned opnav method or a hand-written controller."
+    best_hand = max(hand, key=lambda n: rows[n]["overall"]["spl"])
+    best = max(learned, key=lambda n: rows[n]["overall"]["spl"])
+    b, h = rows[best]["overall"], rows[best_hand]["overall"]
+    d = t["differences"][f"{best} - {best_hand}"]
+    met = all(b["spl"] > rows[n]["overall"]["spl"] for n in hand)
+    sure = d["ci95"][0] > 0
+    head = "**Target met**" if met and sure else ("**Target not met**" if not met else "**Target not established**")
+    return (
+        f"{head}: the best learned opnav policy, {best}, has mean SPL {b['spl']:.3f} "
+        f"[{b['spl_ci95'][0]:.3f}, {b['spl_ci95'][1]:.3f}] over the suite; the best hand-written "
+        f"controller, {best_hand}, {h['spl']:.3f} [{h['spl_ci95'][0]:.3f}, {h['spl_ci95'][1]:.3f}]. "
+        f"The paired difference {best} - {best_hand} is {d['spl_difference']:+.3f} "
+        f"(95% interval [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}] over {d['tasks']} tasks)"
+        + (
+            "; it excludes 0."
+            if d["ci95"][0] > 0 or d["ci95"][1] < 0
+            else ": the interval holds 0, so the order of the two is not established by this suite."
+        )
+    )
+
+
+# ---------------------------------------------------------------- the document
+
+
+def _cell(row: dict[str, Any] | None, metric: str) -> str:
+    if row is None:
+        return "-"
+    if metric in ("success", "collision_free"):
+        k = row["successes" if metric == "success" else metric]
+        low, high = row[f"{metric}_ci95"]
+        return f"{k}/{row['episodes']} [{low:.2f}, {high:.2f}]"
+    if metric == "spl":
+        low, high = row["spl_ci95"]
+        return f"{row['spl']:.3f} [{low:.3f}, {high:.3f}]"
+    return f"{row['collisions']:.1f}"
+
+
+def markdown(results: dict[str, Any]) -> str:
+    t, meta = results["tables"], results["methods"]
+    names = list(t["rows"])
+    seeds = ", ".join(str(s) for s in results["seeds"])
+    lines = [
+        "# Generalization: worlds the robot has never seen",
+        "",
+        "Generated by `python examples/generalization.py"
+        + f" --seeds {results['seeds_arg']}` (results: docs/generalization/results.json); do not edit by hand.",
+        "",
+        "Every learned policy trained on generated worlds only (examples/generalize.toml's world: a",
+        "fresh random layout of boxes, triangles and polygons every round, density rising from 0",
+        "to 0.15 over 100 rounds; docs/worlds.md), then ran, without learning, on a suite none of",
+        f"them saw: the three MovingAI maps ({LIMIT} tasks each, spread over their `.scen` buckets),",
+        "and the shipped worlds transfer-a, transfer-b, dense and u-trap, every episode with a budget",
+        f"of {MAX_STEPS} steps. The tasks are those of `opnav eval --limit {LIMIT}` (`plan_suite`), the same for",
+        f"every method: {tasks_line(results)}.",
+        "",
+        "| method | what | runs | training steps (mean) |",
+        "| --- | --- | --- | --- |",
+    ]
+    for name in names:
+        m = meta[name]
+        lines.append(f"| {name} | {m['what']} | {m['runs']} | {m['train_steps']} |")
+    lines += [
+        "",
+        f"Training seeds {seeds}, the same for every learned method, none of them used while tuning",
+        "anything; a seeded controller (apf-escape draws the side it follows a boundary on) runs once",
+        "per seed, a deterministic one (apf, wall-follow) once. Each cell pools every episode of a",
+        "method over its seeds. Success is reaching the goal disc (docs/metrics.md): a collision",
+        "(a blocked move) does not end an episode nor cancel its success, so collisions are counted",
+        "apart, and so is success without any; k/n with its 95% Wilson interval. SPL = S l / max(p, l)",
+        "with l the oracle's shortest path and p the path moved; its 95% interval is a percentile",
+        "bootstrap of the mean over",
+        f"{DRAWS} resamples in two stages: the tasks with replacement, then the seeds within each task",
+        "(so a world of one task varies by its seeds only).",
+        "",
+    ]
+    for title, metric in (
+        ("Success, k/n [95% Wilson interval]", "success"),
+        ("Mean SPL [95% bootstrap interval]", "spl"),
+        ("Collisions per episode", "collisions"),
+        ("Reached without a collision, k/n [95% Wilson interval]", "collision_free"),
+    ):
+        lines += [f"## {title}", "", "| world | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+        for group in t["groups"]:
+            cells = [_cell(t["rows"][n].get(group), metric) for n in names]
+            label = f"**{group}**" if group == "overall" else group
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += [
+        "## The target",
+        "",
+        "Target: a learned opnav policy beats every hand-written controller's mean SPL on the suite.",
+        "",
+        verdict(t),
+        "",
+        "| paired difference in mean SPL | tasks | difference | 95% interval |",
+        "| --- | --- | --- | --- |",
+    ]
+    for pair, d in t["differences"].items():
+        lines.append(
+            f"| {pair} | {d['tasks']} | {d['spl_difference']:+.3f} | [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}] |"
+        )
+    lines += ["", *control_lines(t), ""]
+    return "\n".join(lines)
+
+
+def tasks_line(results: dict[str, Any]) -> str:
+    """How many tasks the suite has and how many of them no robot of this radius can do."""
+    maps = next(iter(results["reports"].values()))[0]["maps"]
+    evaluated = sum(len(m["episodes"]) for m in maps)
+    unsolvable = sum(len(m["unsolvable"]) for m in maps)
+    return f"{evaluated + unsolvable} tasks, {unsolvable} of them unsolvable for the robot (left out for all)"
+
+
+def control_lines(t: dict[str, Any]) -> list[str]:
+    """oc-nav against its goal-blind control, in words."""
+    rows = t["rows"]
+    if "oc-nav" not in rows or "oc-nav-goal-blind" not in rows:
+        return []
+    a, b = rows["oc-nav"]["overall"], rows["oc-nav-goal-blind"]["overall"]
+    return [
+        "## Goal-directed?",
+        "",
+        f"oc-nav reached the goal in {a['successes']}/{a['episodes']} episodes (mean SPL {a['spl']:.3f}), "
+        f"its goal-blind control, trained without the evaluator's goal terms, in "
+        f"{b['successes']}/{b['episodes']} (mean SPL {b['spl']:.3f}).",
+    ]
+
+
+# ---------------------------------------------------------------- the study
+
+
+def method_facts(method: Method, seeds: Sequence[int], work: Path) -> dict[str, Any]:
+    """What a method is and how much it trained (mean environment steps per run)."""
+    if method.kind == "hand":
+        what = f"hand-written controller `{method.learner}`"
+        return {"what": what, "runs": len(seeds) if method.seeded else 1, "train_steps": "-"}
+    if method.kind == "ppo":
+        facts = [records.read_json(work / "ppo" / f"ppo-s{s}.json") for s in seeds]
+        steps = [f["steps"] for f in facts]
+        what = f"SB3 PPO, {PPO_ENVS} robots x n_steps {PPO_N_STEPS}, other settings default"
+    else:
+        steps = [training_steps(run_dir_of(work, method, s)) for s in seeds]
+        control = ", goal-blind control" if method.control != "none" else ""
+        what = f"`{method.config}`{control}"
+    return {"what": what, "runs": len(seeds), "train_steps": f"{sum(steps) / len(steps):,.0f}", "steps": steps}
+
+
+def run_all(jobs: list[tuple], pool: ProcessPoolExecutor) -> list[Any]:
+    futures = [pool.submit(*job) for job in jobs]
+    return [f.result() for f in futures]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", default="200-204", help="training seeds, e.g. 200-204")
+    parser.add_argument("--methods", default=",".join(m.name for m in METHODS), help="comma-separated")
+    parser.add_argument("--maps", default=str(ROOT.parent / "shared" / "maps" / "movingai" / "*.map"))
+    parser.add_argument("--jobs", type=int, default=2, help="processes at once")
+    parser.add_argument("--work", type=Path, default=ROOT / "runs" / "generalization")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "generalization")
+    parser.add_argument("--doc", type=Path, default=ROOT / "docs" / "generalization.md")
+    args = parser.parse_args()
+    seeds = parse_seeds(args.seeds)
+    methods = [BY_NAME[n] for n in args.methods.split(",")]
+    ev.world_files([args.maps])  # no map matches: said now
+    t0 = time.perf_counter()
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=args.jobs, mp_context=context) as pool:
+        ppo = any(m.kind == "ppo" for m in methods)
+        trained = {m.name: m for m in methods if m.kind == "learned"} | ({"oc-nav": BY_NAME["oc-nav"]} if ppo else {})
+        run_all([(train_run, m, s, args.work) for m in trained.values() for s in seeds], pool)
+        if ppo:  # as many steps as oc-nav's runs trained on average
+            budget = round(sum(training_steps(run_dir_of(args.work, BY_NAME["oc-nav"], s)) for s in seeds) / len(seeds))
+            run_all([(train_ppo, s, budget, args.work) for s in seeds], pool)
+        evals = [(m, s) for m in methods for s in (seeds if m.kind != "hand" or m.seeded else [None])]
+        found = run_all([(evaluate, m, s, args.work, args.maps) for m, s in evals], pool)
+    reports: dict[str, list[dict[str, Any]]] = {}
+    for (m, _), report in zip(evals, found):
+        reports.setdefault(m.name, []).append(report)
+    results = {
+        "seeds": seeds,
+        "seeds_arg": args.seeds,
+        "suite": {"worlds": suite_values(Path(args.maps).name), "limit": LIMIT, "max_steps": MAX_STEPS},
+        "methods": {m.name: method_facts(m, seeds, args.work) for m in methods},
+        "tables": tables(reports),
+        "reports": {name: [slim(r) for r in rs] for name, rs in reports.items()},
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    records.write_json(args.out / "results.json", results)
+    records.write_atomic(args.doc, markdown(results))
+    print(verdict(results["tables"]))
+
+
+#: the fields of an episode kept in results.json.
+EPISODE_KEYS = ("task", "bucket", "success", "collisions", "stuck", "timeout", "steps", "path_length", "spl")
+
+
+def slim(report: dict[str, Any]) -> dict[str, Any]:
+    """A suite report with its episodes' main fields, its worlds by file name."""
+    return {
+        "maps": [
+            {
+                "world": Path(m["world_file"]).name,
+                "episodes": [{k: e[k] for k in EPISODE_KEYS} for e in m["episodes"]],
+                "unsolvable": [u["task"] for u in m["unsolvable"]],
+            }
+            for m in report["maps"]
+        ],
+    }
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,76 @@
+"""The pure parts of examples/generalization.py: its intervals, tables and verdict on made-up reports."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "examples" / "generalization.py"
+
+
+@pytest.fixture(scope="module")
+def study():
+    spec = importlib.util.spec_from_file_location("generalization_study", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    yield module
+    del sys.modules[spec.name]
+
+
+def episode(task: int, spl: float, collisions: int = 0) -> dict:
+    return {"task": task, "success": spl > 0, "spl": spl, "collisions": collisions, "stuck": False, "timeout": False}
+
+
+def report(maze: list[float], dense: float) -> dict:
+    """A suite report: tasks 0.. of a MovingAI maze with SPLs `maze`, and the dense world."""
+    return {
+        "maps": [
+            {"world_file": "maps/maze-32-32-2.map", "episodes": [episode(i, s) for i, s in enumerate(maze)]},
+            {"world_file": "dense", "episodes": [episode(0, dense, collisions=3)]},
+        ]
+    }
+
+
+def test_bootstrap_of_constant_values_is_that_constant(study):
+    rng = np.random.default_rng(1)
+    draws = study.bootstrap_means(np.full((4, 3), 0.25), rng, draws=200)
+    assert np.allclose(draws, 0.25)
+
+
+def test_bootstrap_resamples_tasks_then_seeds(study):
+    rng = np.random.default_rng(2)
+    one_task = np.array([[0.0, 1.0]])  # one task, two seeds: only the seeds vary
+    draws = study.bootstrap_means(one_task, rng, draws=2000)
+    assert set(np.unique(draws)) == {0.0, 0.5, 1.0}
+    tasks = np.array([[0.0], [1.0]])  # two tasks, one seed each: only the tasks vary
+    assert set(np.unique(study.bootstrap_means(tasks, rng, draws=2000))) == {0.0, 0.5, 1.0}
+
+
+def test_tables_pool_seeds_per_group_and_overall(study):
+    t = study.tables({"oc-nav": [report([1.0, 0.0], 0.5), report([1.0, 1.0], 0.5)], "apf": [report([0.0, 0.0], 0.0)]})
+    assert t["groups"] == ["MovingAI maze", "dense", "overall"]
+    maze = t["rows"]["oc-nav"]["MovingAI maze"]
+    assert (maze["episodes"], maze["tasks"], maze["successes"]) == (4, 2, 3)
+    assert maze["spl"] == pytest.approx(0.75)
+    overall = t["rows"]["oc-nav"]["overall"]
+    assert (overall["episodes"], overall["tasks"]) == (6, 3)
+    assert overall["spl"] == pytest.approx((1 + 0 + 0.5 + 1 + 1 + 0.5) / 6, abs=1e-4)
+    assert overall["collisions"] == pytest.approx(1.0)
+    low, high = overall["success_ci95"]
+    assert low < 5 / 6 < high
+    d = t["differences"]["oc-nav - apf"]
+    assert d["tasks"] == 3 and d["spl_difference"] == pytest.approx(overall["spl"], abs=1e-4)
+    assert d["ci95"][0] > 0
+
+
+def test_verdict_says_met_only_when_a_learned_policy_is_ahead(study):
+    ahead = study.tables({"oc-nav": [report([1.0, 0.9], 0.8)] * 2, "wall-follow": [report([0.1, 0.0], 0.1)]})
+    assert study.verdict(ahead).startswith("**Target met**")
+    behind = study.tables({"oc-nav": [report([0.1, 0.0], 0.1)] * 2, "wall-follow": [report([1.0, 0.9], 0.8)]})
+    assert study.verdict(behind).startswith("**Target not met**")
+    assert "wall-follow" in study.verdict(behind)
