@@ -1,18 +1,31 @@
 """Learning core `neural-q`: Q-learning with a neural network instead of the Q table.
 
-The target of eq. 7 is kept, V + eta max_a' Q(s', a'), but Q is a multilayer perceptron
-trained the DQN way (V. Mnih et al., "Human-level control through deep reinforcement
-learning", Nature 518, 2015):
+Not the paper's learning core (an ablation of it). The target of eq. 7 is kept,
+V + eta Q'(s', a'), but Q is a multilayer perceptron trained as a double DQN (V. Mnih et
+al., "Human-level control through deep reinforcement learning", Nature 518, 2015; H. van
+Hasselt et al., "Deep reinforcement learning with double Q-learning", AAAI 2016):
 
-- input (`input`): the continuous percept -- every sonar range over the sensor's maximum,
-  the target distance over `distance_scale`, and sin / cos of the target bearing -- or the
-  one-hot Table I state, which makes the network a (smoothed) Q table;
+- input (`input`): the continuous percept of the Gymnasium env's observation (`opnav.gym`)
+  over fixed scales -- every sonar range over the sensor's maximum range, the target
+  distance over `distance_scale` (default: the arena's diagonal), sin and cos of the target
+  bearing, so every feature lies in [0, 1] or [-1, 1] -- or the one-hot Table I state, which
+  makes the network a (smoothed) Q table. Fixed scales rather than running statistics: the
+  ranges are bounded by the sensor and the distance by the arena, and a saved network's
+  input then means the same whatever its run happened to visit;
 - experience replay: transitions go to a ring buffer of `buffer_size` (numpy arrays);
   every `update_every` steps, once `warmup` transitions are stored, one minibatch of
   `batch_size` is drawn uniformly;
-- a target network, a copy of the online one refreshed every `target_sync` updates, gives
-  max_a' Q(s', a') (no future at the goal);
-- Huber loss between Q(s, a) and the target, minimised by Adam.
+- a target network, updated every `target_sync` gradient steps: a hard copy of the online
+  network (`target_tau = 1`) or Polyak averaging (`target_tau < 1`);
+- double Q (`double`, on by default): a' = argmax_a Q_online(s', a), valued by the target
+  network (`td_target`); off, a' = argmax_a Q_target(s', a), as DQN; no future at the goal;
+- Huber loss between Q(s, a) and the target, minimised by Adam at a constant
+  `learning_rate`, the gradient clipped to the global norm `max_grad_norm`.
+
+Exploration is the selector's (`epsilon-greedy` with its per-step geometric decay to a
+floor), the reward the evaluator's V: the named configuration `neural-q`
+(opnav/configs/neural-q.toml) picks them. n-step returns are not implemented: with the
+`progress` signal every step is paid, and one-step targets already reach the goal below.
 
 `update` returns |Q_{t+1}(s, a) - Q_t(s, a)| of the transition's own pair across the
 gradient step, the quantity of Step 8's test; steps without a gradient step change nothing
@@ -21,7 +34,28 @@ leaves it unchanged.
 
 `eta` defaults to 0.9, not the tabular cores' 0.14 (set `learner.eta = 0.14` to match them):
 on the open arena with a goal 3.5 m away, after 20 rounds with `epsilon-greedy`, the greedy
-evaluation reached the goal for 5 seeds of 5 with 0.9 and for 4 of 5 with 0.14.
+evaluation reached the goal for 5 seeds of 5 with 0.9 and for 4 of 5 with 0.14 (measured
+before double Q and clipping were added).
+
+Measured with `--config neural-q` (50 rounds on the paper scenario, eta = 0.99, a gradient
+step of 64 transitions every 4 steps, a hard target copy every 125 of them, epsilon from 1
+x 0.9997 per step to 0.02; oracle optimum 10.37 m): the deployed greedy policy reaches the
+goal in 18/20 seeds (0-19), all 18 without a collision, path / optimal 1.16 on average
+(1.09-1.25), and in 20/20 on seeds 100-119, without a collision, 1.17 on average (1.09-1.42;
+one seed above 1.3). The two failures (seeds 6 and 15) learned the goal (48 of 50 training
+rounds reach it) but deploy into a wall: a blocked straight move leaves the percept as it
+was, so greedy repeats it; `procedure.deploy = "greedy-unblocked"` on the same networks
+reaches the goal in 20/20, with 4 and 10 collisions on those two. Per seed (median): about
+10,000 environment steps of training (SB3 PPO's 20/20 took 24,000, docs/reproduction.md) and
+21 s (seeds 0-19) and 17.5 s (100-119) of CPU time; the wall time, 105 s and 31 s, followed
+the load of the shared 2-core machine. The goal-blind control (`--control goal-blind`, seeds 0-19) is not at zero: its
+deployed greedy policy reaches the goal in 6/20 [0.15, 0.52] (95% Wilson), against 18/20
+[0.70, 0.97], on paths of 1.3-6.9x the optimum, and its training rounds reach it in 38% of
+rounds (median). A likely cause, not isolated by a measurement: with k = goal_reward = 0 its
+only signal is the punishment, so every value is at most 0 and the goal, which ends the
+round with no future, is the one place where punishment stops; the percept holds the
+target's distance and bearing, so the network can learn to go there. The control removes
+the goal's rewards, not the goal's termination.
 
 torch is imported only when the core is built: listing components never imports it, and
 without torch building fails with one line. Runs are deterministic on CPU for a seed: the
@@ -71,8 +105,13 @@ class NeuralQConfig(ComponentConfig):
     buffer_size: int = Field(20_000, ge=1, description="replay buffer capacity in transitions (oldest overwritten)")
     warmup: int = Field(500, ge=1, description="transitions stored before the first gradient step")
     update_every: int = Field(1, ge=1, description="environment steps per gradient step")
-    target_sync: int = Field(
-        250, ge=1, description="gradient steps between copies of the online network into the target"
+    target_sync: int = Field(250, ge=1, description="gradient steps between updates of the target network")
+    target_tau: float = Field(
+        1.0, gt=0, le=1, description="each target update moves it this far to the online network (1: a hard copy)"
+    )
+    double: bool = Field(True, description="double Q: the online network picks a', the target network values it")
+    max_grad_norm: float = Field(
+        10.0, ge=0, description="the gradient is scaled down to this global L2 norm before each step (0: no clip)"
     )
     huber_delta: float = Field(1.0, gt=0, description="Huber loss: quadratic below this |TD error|, linear above")
     distance_scale: float | None = Field(
@@ -140,6 +179,29 @@ def check_sizes(config: NeuralQConfig, width: int, row_width: int, n_actions: in
     check_allocation("learner.hidden", list(config.hidden), need)
 
 
+def td_target(
+    torch: Any,
+    value: np.ndarray,
+    done: np.ndarray,
+    eta: float,
+    q_next_target: torch.Tensor,
+    q_next_online: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Eq. 7's target V + eta Q'(s', a'), with no future at the goal (`done`).
+
+    With the online network's values of s' (double Q: H. van Hasselt, A. Guez and D. Silver,
+    "Deep reinforcement learning with double Q-learning", AAAI 2016) a' = argmax_a
+    Q_online(s', a), valued by the target network; without them a' = argmax_a Q_target(s', a),
+    as DQN, whose max over its own noisy estimates biases the target upwards.
+    """
+    if q_next_online is None:
+        best = q_next_target.amax(dim=1)
+    else:
+        best = q_next_target.gather(1, q_next_online.argmax(dim=1, keepdim=True))[:, 0]
+    discount = torch.from_numpy(eta * (1.0 - done))
+    return torch.addcmul(torch.from_numpy(value), discount, best)
+
+
 class ReplayBuffer:
     """A ring buffer of transitions in preallocated numpy arrays."""
 
@@ -177,9 +239,8 @@ class NeuralQ(LearningCore):
         self.online = self._init_layers((encoder.width, *config.hidden, n_actions))
         self.target = [(w.detach().clone(), b.detach().clone()) for w, b in self.online]
         # fused: one kernel for every parameter, the cheapest Adam step on CPU for a network this small.
-        self.optimizer = torch.optim.Adam(
-            [p for layer in self.online for p in layer], lr=config.learning_rate, fused=True
-        )
+        self.parameters = [p for layer in self.online for p in layer]
+        self.optimizer = torch.optim.Adam(self.parameters, lr=config.learning_rate, fused=True)
         self.buffer = ReplayBuffer(config.buffer_size, encoder.row_width)
         self.steps = self.updates = 0
 
@@ -218,6 +279,17 @@ class NeuralQ(LearningCore):
             q = self._q(self.online, self.encoder.row(state, percept)[None])
         return q[0].numpy().astype(float)
 
+    def sync_target(self) -> None:
+        """theta' <- tau theta + (1 - tau) theta' (Polyak averaging; tau = 1 copies)."""
+        tau = self.c.target_tau
+        with self.torch.no_grad():
+            for (tw, tb), (w, b) in zip(self.target, self.online):
+                for target, online in ((tw, w), (tb, b)):
+                    if tau == 1.0:
+                        target.copy_(online)
+                    else:
+                        target.lerp_(online, tau)
+
     def update(self, transition: Transition, selector: ActionSelector) -> float:
         t, c, torch = transition, self.c, self.torch
         row = self.encoder.row(t.state, t.percept)[None]
@@ -226,24 +298,27 @@ class NeuralQ(LearningCore):
         if self.buffer.size < max(c.warmup, c.batch_size) or self.steps % c.update_every:
             return 0.0
         obs, action, value, next_obs, done = self.buffer.sample(self.rng, c.batch_size)
-        discount = torch.from_numpy(c.eta * (1.0 - done))
+        # One forward pass of the online network gives Q(s, .) of the minibatch, then of the
+        # transition's own row (Q_t(s, a), for the return value, left out of the loss so the
+        # minibatch stays uniform), then, for double Q, Q_online(s', .).
+        n = c.batch_size
+        q = self._q(self.online, np.concatenate([obs, row, next_obs] if c.double else [obs, row]))
         with torch.no_grad():
-            target = torch.from_numpy(value).addcmul_(discount, self._q(self.target, next_obs).amax(dim=1))
-        # The transition's own row rides along in the forward pass to give Q_t(s, a) for free;
-        # it is left out of the loss so the minibatch stays uniform.
+            online_next = q[n + 1 :].detach() if c.double else None
+            target = td_target(torch, value, done, c.eta, self._q(self.target, next_obs), online_next)
         actions = torch.from_numpy(np.append(action, t.action))[:, None]
-        chosen = self._q(self.online, np.concatenate([obs, row])).gather(1, actions)[:, 0]
+        chosen = q[: n + 1].gather(1, actions)[:, 0]
         before = float(chosen[-1].detach())
         loss = torch.nn.functional.huber_loss(chosen[:-1], target, delta=c.huber_delta)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if c.max_grad_norm:
+            torch.nn.utils.clip_grad_norm_(self.parameters, c.max_grad_norm, foreach=True)
         self.optimizer.step()
         self.updates += 1
+        if self.updates % c.target_sync == 0:
+            self.sync_target()
         with torch.no_grad():
-            if self.updates % c.target_sync == 0:
-                for (tw, tb), (w, b) in zip(self.target, self.online):
-                    tw.copy_(w)
-                    tb.copy_(b)
             after = float(self._q(self.online, row)[0, t.action])
         return abs(after - before)
 
