@@ -349,7 +349,8 @@ def summarize(episodes: Sequence[dict[str, Any]], spl: np.ndarray, rng: np.rando
 def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str, Any]:
     """Per method (its reports: one per seed), per group and overall: `summarize`. Also, for
     each learned opnav method against each hand-written controller, the paired bootstrap
-    interval of the difference in mean SPL (the same task draws for both)."""
+    interval of the difference in mean SPL (the same task draws for both), and each method's
+    mean of its groups' mean SPLs (`world_means`: every world weighs the same)."""
     rng = np.random.default_rng(seed)
     per_method = {name: outcomes(rs) for name, rs in reports.items()}
     groups = sorted({g for tasks in per_method.values() for g, _ in tasks}, key=_group_order)
@@ -375,7 +376,8 @@ def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str,
                 "spl_difference": round(float(a.mean() - b.mean()), 4),
                 "ci95": interval(da - db),
             }
-    return {"groups": [*groups, "overall"], "rows": rows, "differences": differences}
+    world_means = {name: round(float(np.mean([r[g]["spl"] for g in groups if g in r])), 4) for name, r in rows.items()}
+    return {"groups": [*groups, "overall"], "rows": rows, "differences": differences, "world_means": world_means}
 
 
 def _group_order(group: str) -> tuple[int, str]:
@@ -445,24 +447,28 @@ def markdown(results: dict[str, Any]) -> str:
         f"of {MAX_STEPS} steps. The tasks are those of `opnav eval --limit {LIMIT}` (`plan_suite`), the same for",
         f"every method: {tasks_line(results)}.",
         "",
-        "| method | what | runs | training steps (mean) |",
-        "| --- | --- | --- | --- |",
+        "| method | what | deployed | runs | training steps (mean) |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for name in names:
         m = meta[name]
-        lines.append(f"| {name} | {m['what']} | {m['runs']} | {m['train_steps']} |")
+        lines.append(f"| {name} | {m['what']} | {m['deploy']} | {m['runs']} | {m['train_steps']} |")
     lines += [
         "",
-        f"Training seeds {seeds}, the same for every learned method, none of them used while tuning",
-        "anything; a seeded controller (apf-escape draws the side it follows a boundary on) runs once",
-        "per seed, a deterministic one (apf, wall-follow) once. Each cell pools every episode of a",
-        "method over its seeds. Success is reaching the goal disc (docs/metrics.md): a collision",
-        "(a blocked move) does not end an episode nor cancel its success, so collisions are counted",
-        "apart, and so is success without any; k/n with its 95% Wilson interval. SPL = S l / max(p, l)",
-        "with l the oracle's shortest path and p the path moved; its 95% interval is a percentile",
-        "bootstrap of the mean over",
-        f"{DRAWS} resamples in two stages: the tasks with replacement, then the seeds within each task",
-        "(so a world of one task varies by its seeds only).",
+        f"Training seeds {seeds}, the same for every learned method, none of them used while",
+        "tuning anything. PPO trains as many environment steps as oc-nav's runs did on average (the",
+        "nearest multiple of its 2048-step update above); its robot i of seed s draws the layouts of",
+        "root seed 100 s + i. neural-q divides the target distance by the training arena's diagonal",
+        "on every world (`learner.distance_scale`). A seeded controller (apf-escape draws the side it",
+        "follows a boundary on) runs once per seed, a deterministic one (apf, wall-follow) once. Each",
+        "cell pools every episode of a method over its seeds.",
+        "",
+        "Success is reaching the goal disc (docs/metrics.md): a collision (a blocked move) neither",
+        "ends an episode nor cancels its success, so collisions are counted apart, and so is success",
+        "without any; k/n with its 95% Wilson interval. SPL = S l / max(p, l), l the oracle's",
+        f"shortest path, p the path moved; its 95% interval is a percentile bootstrap of the mean, {DRAWS}",
+        "resamples in two stages: the tasks with replacement, then the seeds within each drawn task",
+        "(a world of one task varies by its seeds alone; a deterministic controller's there is a point).",
         "",
     ]
     for title, metric in (
@@ -491,6 +497,13 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append(
             f"| {pair} | {d['tasks']} | {d['spl_difference']:+.3f} | [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}] |"
         )
+    n_groups = len(t["groups"]) - 1
+    lines += [
+        "",
+        "The overall row weighs every task the same, so the MovingAI maps' tasks carry most of it.",
+        f"Weighing each of the {n_groups} worlds the same instead (the mean of a method's {n_groups} world rows), "
+        "mean SPL is: " + ", ".join(f"{n} {v:.3f}" for n, v in t["world_means"].items()) + ".",
+    ]
     lines += ["", *control_lines(t), ""]
     return "\n".join(lines)
 
@@ -514,7 +527,8 @@ def control_lines(t: dict[str, Any]) -> list[str]:
         "",
         f"oc-nav reached the goal in {a['successes']}/{a['episodes']} episodes (mean SPL {a['spl']:.3f}), "
         f"its goal-blind control, trained without the evaluator's goal terms, in "
-        f"{b['successes']}/{b['episodes']} (mean SPL {b['spl']:.3f}).",
+        f"{b['successes']}/{b['episodes']} (mean SPL {b['spl']:.3f}); without a collision "
+        f"{a['collision_free']}/{a['episodes']} against {b['collision_free']}/{b['episodes']}.",
     ]
 
 
@@ -522,19 +536,24 @@ def control_lines(t: dict[str, Any]) -> list[str]:
 
 
 def method_facts(method: Method, seeds: Sequence[int], work: Path) -> dict[str, Any]:
-    """What a method is and how much it trained (mean environment steps per run)."""
+    """What a method is, the policy it deploys and how much it trained (environment steps
+    per run, and their mean)."""
     if method.kind == "hand":
+        data = ev.evaluation_config(learner=method.learner)
+        deploy = cfg.resolve(data, get_registry()).run.procedure.deploy
         what = f"hand-written controller `{method.learner}`"
-        return {"what": what, "runs": len(seeds) if method.seeded else 1, "train_steps": "-"}
+        return {"what": what, "deploy": deploy, "runs": len(seeds) if method.seeded else 1, "train_steps": "-"}
     if method.kind == "ppo":
-        facts = [records.read_json(work / "ppo" / f"ppo-s{s}.json") for s in seeds]
-        steps = [f["steps"] for f in facts]
+        steps = [records.read_json(work / "ppo" / f"ppo-s{s}.json")["steps"] for s in seeds]
         what = f"SB3 PPO, {PPO_ENVS} robots x n_steps {PPO_N_STEPS}, other settings default"
+        deploy = "deterministic (argmax)"
     else:
         steps = [training_steps(run_dir_of(work, method, s)) for s in seeds]
         control = ", goal-blind control" if method.control != "none" else ""
         what = f"`{method.config}`{control}"
-    return {"what": what, "runs": len(seeds), "train_steps": f"{sum(steps) / len(steps):,.0f}", "steps": steps}
+        deploy = cfg.load_toml(ROOT / method.config)["procedure"]["deploy"]
+    mean = f"{sum(steps) / len(steps):,.0f}"
+    return {"what": what, "deploy": deploy, "runs": len(seeds), "train_steps": mean, "steps": steps}
 
 
 def run_all(jobs: list[tuple], pool: ProcessPoolExecutor) -> list[Any]:

@@ -63,6 +63,7 @@ def test_tables_pool_seeds_per_group_and_overall(study):
     assert overall["collisions"] == pytest.approx(1.0)
     low, high = overall["success_ci95"]
     assert low < 5 / 6 < high
+    assert t["world_means"]["oc-nav"] == pytest.approx((0.75 + 0.5) / 2, abs=1e-4)  # each world weighs the same
     d = t["differences"]["oc-nav - apf"]
     assert d["tasks"] == 3 and d["spl_difference"] == pytest.approx(overall["spl"], abs=1e-4)
     assert d["ci95"][0] > 0
