@@ -50,7 +50,7 @@ from opnav.core.errors import WorldError
 from opnav.core.lockstep import parse_seeds
 from opnav.core.metrics import episode_metrics
 from opnav.core.registry import get_registry
-from opnav.core.runner import _confined, execute, optimal_length
+from opnav.core.runner import confined, execute, optimal_length
 from opnav.core.types import EpisodeStats
 from opnav.experiments import evaluate as ev
 from opnav.experiments.sweep.aggregate import wilson
@@ -269,7 +269,7 @@ def ppo_episode(model: Any, plan: ev.MapPlan, task: ev.Task) -> dict[str, Any]:
             reached = True
             break
         window = procedure.stuck_window
-        if window and steps >= window and steps % 10 == 0 and _confined(trajectory, window, procedure.stuck_radius):
+        if window and steps >= window and steps % 10 == 0 and confined(trajectory, window, procedure.stuck_radius):
             stuck = True
             break
     env.close()

@@ -55,8 +55,8 @@ from opnav.core.runner import (
     RunContext,
     RunResult,
     RunWriter,
-    _confined,
     build,
+    confined,
     default_run_name,
     execute,
     optimal_length,
@@ -429,7 +429,7 @@ class _Rounds:
                 # run_episode's own test, on the same last stuck_window poses of each robot.
                 recent = traj[step - stuck_window + 1 : step + 1]
                 for i in np.flatnonzero(~moves.reached).tolist():
-                    if _confined(recent[:, ids[i]].tolist(), stuck_window, stuck_radius):
+                    if confined(recent[:, ids[i]].tolist(), stuck_window, stuck_radius):
                         stuck_at[ids[i]] = done[i] = True
             if step == max_steps:
                 done[:] = True

@@ -169,7 +169,7 @@ def run_episode(
             watch_stuck
             and steps >= stuck_window
             and steps % 10 == 0
-            and _confined(trajectory, stuck_window, stuck_radius)
+            and confined(trajectory, stuck_window, stuck_radius)
         ):
             stuck = True
             break
@@ -215,7 +215,8 @@ def policy_of(learner: LearningCore, selector: ActionSelector) -> Policy:
     return policy
 
 
-def _confined(trajectory: list[tuple[float, float, float]], window: int, radius: float) -> bool:
+def confined(trajectory: list[tuple[float, float, float]], window: int, radius: float) -> bool:
+    """Whether the last `window` positions all lie within `radius` of their centroid (the stuck watch)."""
     pts = np.asarray(trajectory[-window:])[:, :2]
     return float(np.max(np.hypot(*(pts - pts.mean(axis=0)).T))) < radius
 
