@@ -58,6 +58,7 @@ from opnav.core.runner import (
     build,
     confined,
     default_run_name,
+    deployed_episode,
     execute,
     optimal_length,
     policy_of,
@@ -93,7 +94,7 @@ class Forms:
     evaluator: BatchedEvaluator
     learner: BatchedLearner
     selector: BatchedSelector
-    evaluation_selector: BatchedSelector | None
+    evaluation_selector: BatchedSelector | None  # None: each seed deploys alone
 
 
 def forms_of(comps: Sequence[Components], resolved: Resolved) -> Forms | str:
@@ -104,12 +105,11 @@ def forms_of(comps: Sequence[Components], resolved: Resolved) -> Forms | str:
         if not isinstance(made[slot], form):
             name = resolved.components[slot][0].spec.name
             return f"{slot.replace('_', ' ')} '{name}' has no batched form"
-    evaluation = None
-    proc = resolved.run.procedure
-    if proc.evaluate:
-        evaluation = batched_form([c.evaluation_selector for c in comps])
-        if not isinstance(evaluation, BatchedSelector):
-            return f"the deployed selector (procedure.deploy = '{proc.deploy}') has no batched form"
+    # The deployed episode is one per seed after training: without a batched form of the
+    # deployed selector each seed runs it alone (`runner.deployed_episode`), the same numbers.
+    evaluation = batched_form([c.evaluation_selector for c in comps])
+    if not isinstance(evaluation, BatchedSelector):
+        evaluation = None
     if not all(c.learner.trainable for c in comps):
         return f"learner '{resolved.components['learner'][0].spec.name}' does not learn"
     return Forms(**made, evaluation_selector=evaluation)
@@ -270,7 +270,12 @@ def train_lockstep(
             robots = np.array(still, dtype=np.int64)
             if not len(robots):
                 break
-        if proc.evaluate:
+        if proc.evaluate and forms.evaluation_selector is None:
+            for k, comp in enumerate(comps):
+                comp.world.begin_deployment()
+                ep = deployed_episode(comp, proc, len(episodes[k]) + 1)
+                finished(k, Episode(ep.stats, np.asarray(ep.trajectory, dtype=float)), "eval")
+        elif proc.evaluate:
             everyone = np.arange(len(seeds))
             index = np.array([len(e) + 1 for e in episodes])
             window = {"stuck_window": proc.stuck_window, "stuck_radius": proc.stuck_radius}

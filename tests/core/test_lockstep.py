@@ -102,6 +102,16 @@ def test_robots_whose_rounds_end_at_different_steps_keep_their_own_rounds(regist
     assert_same_as_one_by_one(registry, overrides=over, seeds=seeds)
 
 
+def test_a_deployed_selector_without_a_batched_form_deploys_each_seed_alone(registry):
+    """oc-nav's deployment (`greedy-unblocked`, per-episode memory, no batched form): the
+    rounds run in lockstep, each seed's deployed episode alone, the same files either way."""
+    over = ["procedure.deploy='greedy-unblocked'"]
+    assert lockstep_problem(resolved(registry, overrides=over), registry) is None
+    deployed = [o.episodes[-1] for o in train_lockstep(resolved(registry, VARIANT, over), registry, [0, 1])]
+    assert [e.phase for e in deployed] == ["eval", "eval"]
+    assert_same_as_one_by_one(registry, VARIANT, over, seeds=[0, 1, 2])
+
+
 def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, monkeypatch):
     from opnav.geometry import raycast
 
@@ -115,10 +125,6 @@ def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, monk
 def test_unsupported_components_are_a_config_error_naming_them(registry):
     with pytest.raises(ConfigError, match="learner 'apf' has no batched form"):
         train_lockstep(resolved(registry, {"learner": "apf", "selector": "greedy"}), registry, [0])
-    unblocked = resolved(registry, overrides=["procedure.deploy='greedy-unblocked'"])
-    assert lockstep_problem(unblocked, registry) == (
-        "the deployed selector (procedure.deploy = 'greedy-unblocked') has no batched form"
-    )
     assert lockstep_problem(resolved(registry, {"state_editor": "table1-blocked"}), registry) == (
         "state editor 'table1-blocked' has no batched form"
     )
