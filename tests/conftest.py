@@ -36,3 +36,18 @@ def box_world(tmp_path: Path) -> Path:
     path = tmp_path / "box.toml"
     path.write_text('name = "box"\nsize = [4, 4]\nstart = [2, 2]\ngoal = [3.5, 3.5]\nobstacles = []\n')
     return path
+
+
+@pytest.fixture
+def numba_switch(monkeypatch):
+    """`numba_switch(on)`: the compiled kernels on (numba must be installed) or off for this
+    test, through OPNAV_NO_NUMBA; every kernel is made again, and again after the test."""
+    from opnav.core import compiled
+
+    def switch(on: bool) -> None:
+        monkeypatch.setenv("OPNAV_NO_NUMBA", "0" if on else "1")
+        compiled.reset()
+
+    yield switch
+    monkeypatch.undo()
+    compiled.reset()

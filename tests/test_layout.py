@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "opnav"
 
 #: layer -> the opnav packages its modules may import (besides their own layer).
 ALLOWED: dict[str, tuple[str, ...]] = {
-    "opnav.geometry": ("opnav.core.types", "opnav.core.errors"),
+    "opnav.geometry": ("opnav.core.types", "opnav.core.errors", "opnav.core.compiled"),
     "opnav.core": ("opnav.geometry",),
     "opnav.maps": ("opnav.core", "opnav.geometry"),
     "opnav.plugin": ("opnav.core",),

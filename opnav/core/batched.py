@@ -41,6 +41,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from opnav.core import compiled
+
 if TYPE_CHECKING:
     from opnav.core.interfaces import Policy, TendencyReport, World
     from opnav.core.types import Percept
@@ -48,7 +50,15 @@ if TYPE_CHECKING:
 
 def exact(fn: Callable[..., float], first: np.ndarray, *rest: np.ndarray | float) -> np.ndarray:
     """`fn` (a `math` function) applied elementwise, scalars in `rest` broadcast: the very
-    numbers of scalar code that calls `fn`."""
+    numbers of scalar code that calls `fn`. Its compiled twin (`opnav.core.compiled.ufunc`)
+    does it where there is one; where that gives a non-finite number (where `fn` may raise
+    instead), and without a twin, `fn` itself maps the elements."""
+    twin = compiled.ufunc(fn)
+    if twin is not None:
+        with np.errstate(all="ignore"):  # where `fn` would raise: it is asked below
+            out = twin(first, *rest)
+        if np.isfinite(out).all():
+            return out
     args = [first.ravel().tolist()] + [repeat(float(a)) if np.isscalar(a) else a.ravel().tolist() for a in rest]
     return np.fromiter(map(fn, *args), dtype=float, count=first.size).reshape(first.shape)
 
@@ -180,6 +190,13 @@ class BatchedRayCasting(ABC):
         self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, angles: np.ndarray, max_range: float
     ) -> np.ndarray:
         """`cast_rays` for each robot: `angles` and the result hold one row per robot."""
+
+    def ring(
+        self, angles: np.ndarray, groups: tuple[tuple[int, ...], ...], radius: float, lo: float, hi: float
+    ) -> Any | None:
+        """`RayCasting.ring` shared by every robot (its `read_many` reads many poses at once),
+        or None: the sensor then casts through `cast_rays_many`."""
+        return None
 
 
 class BatchedSensor(BatchedForm):

@@ -217,6 +217,11 @@ class LearningCore(Batchable, ABC):
     def values(self, state: int, percept: Percept) -> np.ndarray:
         """Action values of `state` (tabular cores) or `percept` (function approximators)."""
 
+    def values_of(self, states: Sequence[int], percepts: Sequence[Percept | None]) -> np.ndarray:
+        """`values` of many states at once, one row each (what the tendency cell's policy
+        asks for every state of a round): a core may give them in one call."""
+        return np.array([self.values(s, p) for s, p in zip(states, percepts)]).reshape(len(states), -1)
+
     @abstractmethod
     def update(self, transition: Transition, selector: ActionSelector) -> float:
         """Learn from `transition`; returns |Q_{t+1}(s, a) - Q_t(s, a)| (Step 8's test)."""

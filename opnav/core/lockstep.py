@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 from pydantic import ValidationError
 
-from opnav.core import records
+from opnav.core import compiled, records
 from opnav.core.batched import (
     BatchedEvaluator,
     BatchedLearner,
@@ -325,45 +325,44 @@ def smoothness_of(headings: np.ndarray) -> float:
 
 
 @dataclass
-class _Totals:
-    """A round's running totals per robot (`run_episode`'s collisions, path, ret, max_dq)."""
-
-    collisions: np.ndarray
-    path: np.ndarray
-    ret: np.ndarray
-    max_dq: np.ndarray
-
-    @classmethod
-    def zeros(cls, n: int) -> _Totals:
-        return cls(np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n))
-
-    def take(self, keep: np.ndarray) -> _Totals:
-        return _Totals(self.collisions[keep], self.path[keep], self.ret[keep], self.max_dq[keep])
-
-    def put(self, ids: np.ndarray, other: _Totals) -> None:
-        """Set the totals of robots `ids` to `other`'s."""
-        self.collisions[ids], self.path[ids], self.ret[ids], self.max_dq[ids] = (
-            other.collisions,
-            other.path,
-            other.ret,
-            other.max_dq,
-        )
-
-
-@dataclass
 class _Lane:
-    """The robots `ids` still in a round, one entry each: their pose, percept, state, totals."""
+    """The robots `ids` still in a round, one entry each: their pose, percept and state."""
 
     ids: np.ndarray
     poses: Poses
     percept: Percepts
     state: np.ndarray
-    totals: _Totals
 
     def take(self, keep: np.ndarray) -> _Lane:
-        return _Lane(
-            self.ids[keep], self.poses.take(keep), self.percept.take(keep), self.state[keep], self.totals.take(keep)
-        )
+        return _Lane(self.ids[keep], self.poses.take(keep), self.percept.take(keep), self.state[keep])
+
+
+def _record(
+    step, ids, x, y, heading, collided, reached, moved, value, dq, next_state, learn, traj, met, totals
+):  # pragma: no cover - compiled
+    # One lockstep step's bookkeeping, robot by robot as run_episode keeps it: the pose,
+    # the state met, the running totals (collisions, path, ret, max |dQ|: totals' rows).
+    # Returns how many robots reached the goal, and the first whose |dQ| is not finite (-1).
+    reached_n, bad = 0, -1
+    for k in range(ids.shape[0]):
+        r = ids[k]
+        traj[step, r, 0], traj[step, r, 1], traj[step, r, 2] = x[k], y[k], heading[k]
+        totals[0, r] += collided[k]
+        totals[1, r] += moved[k]
+        totals[2, r] += value[k]
+        if learn:
+            if not math.isfinite(dq[k]) and bad < 0:
+                bad = k
+            if dq[k] > totals[3, r]:
+                totals[3, r] = dq[k]
+            met[step, r] = next_state[k]
+        if reached[k]:
+            reached_n += 1
+    return reached_n, bad
+
+
+#: (_record,) compiled, or None without numba (`_record` then runs as Python).
+_kernels = compiled.Kernels(globals(), ["_record"])
 
 
 class _Rounds:
@@ -395,16 +394,19 @@ class _Rounds:
         poses = world.reset(robots)
         percept = sensor.sense(robots, world, poses)
         # The robots still in the round, one entry each; finished robots are dropped.
-        lane = _Lane(robots.copy(), poses, percept, editor.encode(robots, percept), _Totals.zeros(len(robots)))
+        lane = _Lane(robots.copy(), poses, percept, editor.encode(robots, percept))
         traj = np.empty((max_steps + 1, n_all, 3))
         traj[0, robots] = np.stack([poses.x, poses.y, poses.heading], axis=1)
         met = np.empty((max_steps + 1, n_all), dtype=np.int64)  # the states each robot met
         met[0, robots] = lane.state
-        final = _Totals.zeros(n_all)
+        # collisions, path, ret, max |dQ| of each robot (collisions are counted exactly in floats)
+        totals = np.zeros((4, n_all))
         steps = np.zeros(n_all, dtype=np.int64)
         reached_at = np.zeros(n_all, dtype=bool)
         stuck_at = np.zeros(n_all, dtype=bool)
         watch_stuck = stuck_window > 0 and not learn
+        record = (_kernels() or (_record,))[0]
+        no_dq = np.zeros(0)
         for step in range(1, max_steps + 1):
             ids = lane.ids
             action = selector.select(ids, learner.values(ids, lane.state, lane.percept))
@@ -413,24 +415,39 @@ class _Rounds:
             after = sensor.sense(ids, world, after_poses)
             next_state = editor.encode(ids, after)
             value = f.evaluator.evaluate(ids, lane.percept, after, moves)
-            totals = lane.totals
+            dq = no_dq
             if learn:
                 t = Transitions(lane.state, lane.percept, action, value, next_state, after, moves.reached)
                 dq = learner.update(ids, t, selector)
-                if not np.isfinite(dq).all():
-                    seed = self.seeds[int(ids[~np.isfinite(dq)][0])]
-                    raise OpnavError(
-                        f"learned values became non-finite in round {int(index[0])}, step {step} (seed {seed}): stopped"
-                    )
-                totals.max_dq = np.maximum(totals.max_dq, dq)
-                met[step, ids] = next_state
-            totals.collisions += moves.collided
-            totals.path += moves.moved
-            totals.ret += value
-            traj[step, ids] = np.stack([moves.x, moves.y, moves.heading], axis=1)
+            m = moves
+            reached_n, bad = record(
+                step,
+                ids,
+                m.x,
+                m.y,
+                m.heading,
+                m.collided,
+                m.reached,
+                m.moved,
+                value,
+                dq,
+                next_state,
+                learn,
+                traj,
+                met,
+                totals,
+            )
+            if bad >= 0:
+                raise OpnavError(
+                    f"learned values became non-finite in round {int(index[0])}, step {step} "
+                    f"(seed {self.seeds[int(ids[bad])]}): stopped"
+                )
             lane.poses, lane.percept, lane.state = after_poses, after, next_state
+            stuck_check = watch_stuck and step >= stuck_window and step % 10 == 0
+            if not (reached_n or stuck_check or step == max_steps):
+                continue
             done = moves.reached.copy()
-            if watch_stuck and step >= stuck_window and step % 10 == 0:
+            if stuck_check:
                 # run_episode's own test, on the same last stuck_window poses of each robot.
                 recent = traj[step - stuck_window + 1 : step + 1]
                 for i in np.flatnonzero(~moves.reached).tolist():
@@ -442,7 +459,6 @@ class _Rounds:
                 gone = ids[done]
                 steps[gone] = step
                 reached_at[gone] = moves.reached[done]
-                final.put(gone, lane.totals.take(done))
                 lane = lane.take(~done)
                 if not len(lane.ids):
                     break
@@ -461,17 +477,17 @@ class _Rounds:
                     comp.learner.forget(s)
                 extras.update(report.stats)
                 # run_episode's max |dQ| is a numpy float, and numpy rounds it: so do we.
-                extras["max_dq"] = float(round(np.float64(final.max_dq[k]), 9))
+                extras["max_dq"] = float(round(np.float64(totals[3, k]), 9))
             extras["smoothness"] = round(smoothness_of(traj[: steps[k] + 1, k, 2]), 6)
             extras.update(member.report())
             stats = EpisodeStats(
                 episode=int(index[i]),
                 phase="train" if learn else "eval",
                 steps=int(steps[k]),
-                collisions=int(final.collisions[k]),
+                collisions=int(totals[0, k]),
                 reached=bool(reached_at[k]),
-                path_length=float(final.path[k]),
-                ret=float(final.ret[k]),
+                path_length=float(totals[1, k]),
+                ret=float(totals[2, k]),
                 wall_s=wall * int(steps[k]) / total,
                 extras=extras,
             )

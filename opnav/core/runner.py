@@ -209,8 +209,7 @@ def policy_of(learner: LearningCore, selector: ActionSelector) -> Policy:
     """The current action probabilities of many states at once, for the tendency cell."""
 
     def policy(states: Sequence[int], percepts: Sequence[Percept | None]) -> np.ndarray:
-        rows = [learner.values(s, p) for s, p in zip(states, percepts)]
-        return selector.probabilities(np.array(rows).reshape(len(rows), -1))
+        return selector.probabilities(learner.values_of(states, percepts))
 
     return policy
 

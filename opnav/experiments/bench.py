@@ -49,7 +49,7 @@ import numpy as np
 from opnav.core import config as cfg
 from opnav.core import records
 from opnav.core.registry import Registry, build_registry
-from opnav.core.runner import Components, build, policy_of, run_episode, train
+from opnav.core.runner import Components, Outcome, build, policy_of, run_episode, train
 from opnav.core.types import Percept, Pose, StepResult, Transition
 
 MAP_CELLS = (64, 128, 256)
@@ -133,12 +133,8 @@ class _Posed:
     """The arena seen by a sensor at a recorded pose, so `sense` can be timed alone."""
 
     def __init__(self, world: Any) -> None:
-        self.robot_radius, self.goal, self.cast_rays, self.ring = (
-            world.robot_radius,
-            world.goal,
-            world.cast_rays,
-            world.ring,
-        )
+        self.robot_radius, self.goal, self.obstacles = world.robot_radius, world.goal, world.obstacles
+        self.cast_rays, self.ring = world.cast_rays, world.ring
         self.pose = world.start
 
 
@@ -396,28 +392,47 @@ LOCKSTEP_ROBOTS = (1, 4, 8, 64, 256)
 
 
 def batched(registry: Registry, robots: tuple[int, ...], rounds: int, max_steps: int) -> dict[str, Any]:
-    """Robot-steps per CPU second of `train_lockstep` at each robot count (seeds 0..n-1, build
-    included), and of the first four seeds one by one (`train`), interleaved, medians of 3."""
+    """Robot-steps per CPU second of training rounds, in lockstep (`train_lockstep`, seeds
+    0..n-1) at each robot count and one by one (`train`, seeds 0-3), interleaved, medians of 3.
+
+    Each figure is the difference of two runs of the same seeds, of 1 + `rounds` rounds and
+    of 1 round (no deployed episode): the extra rounds' steps over their extra CPU time, so
+    building the seeds' components (reported apart, CPU ms per seed) does not count.
+    """
     from opnav.core.lockstep import train_lockstep
 
-    resolved = paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}",))
     train_lockstep(paper_config(registry, 1, overrides=("world.max_steps=5",)), registry, [0, 1])  # warm-up
+    over = (f"world.max_steps={max_steps}", "procedure.evaluate=false", "procedure.stop_at_convergence=false")
+    configs = {(r, seed): paper_config(registry, r, seed, over) for r in (1, 1 + rounds) for seed in range(4)}
 
-    def lockstep(n: int) -> int:
-        return sum(e.steps for o in train_lockstep(resolved, registry, list(range(n))) for e in o.episodes)
+    def rate(run: Callable[[int], list[Outcome]]) -> tuple[float, float]:
+        """(robot-steps per CPU s of the extra rounds, CPU s of everything else)."""
+        costs = []
+        for r in (1, 1 + rounds):
+            t0 = time.process_time()
+            outcomes = run(r)
+            costs.append((time.process_time() - t0, sum(e.steps for o in outcomes for e in o.episodes)))
+        (t1, n1), (t2, n2) = costs
+        per_s = (n2 - n1) / max(t2 - t1, 1e-9)
+        return per_s, t1 - n1 / per_s
 
-    def one_by_one() -> int:
-        over = (f"world.max_steps={max_steps}",)
-        runs = (train(paper_config(registry, rounds, seed, over), registry) for seed in range(4))
-        return sum(e.steps for o in runs for e in o.episodes)
+    def one_by_one(r: int) -> list[Outcome]:
+        return [train(configs[r, seed], registry) for seed in range(4)]
 
     per_s: dict[int, list[float]] = {n: [] for n in robots}
+    build_ms: dict[int, list[float]] = {n: [] for n in robots}
     alone: list[float] = []
     for _ in range(3):
-        alone.append(1e6 / cpu_us(one_by_one))
+        alone.append(rate(one_by_one)[0])
         for n in robots:
-            per_s[n].append(1e6 / cpu_us(lambda n=n: lockstep(n)))
-    return {"one_by_one_per_cpu_s": statistics.median(alone), **{n: statistics.median(v) for n, v in per_s.items()}}
+            steps, rest = rate(lambda r, n=n: train_lockstep(configs[r, 0], registry, list(range(n))))
+            per_s[n].append(steps)
+            build_ms[n].append(rest * 1e3 / n)
+    return {
+        "one_by_one_per_cpu_s": statistics.median(alone),
+        "build_ms_per_seed": {n: statistics.median(v) for n, v in build_ms.items()},
+        **{n: statistics.median(v) for n, v in per_s.items()},
+    }
 
 
 _SWEEP = """[sweep]
@@ -607,7 +622,10 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
         ratio("map_sense_over_paper", "  sensor.sense alone", big["sense_us"], paper["sense_us"], "", lambda v: None),
     ]
     alone = batch["one_by_one_per_cpu_s"]
-    figures.append(Figure("one_by_one_per_s", "seeds one by one, robot-steps per CPU s", alone, "robot-steps/s"))
+    label = "training rounds one by one, robot-steps per CPU s"
+    figures.append(Figure("one_by_one_per_s", label, alone, "robot-steps/s"))
+    build_ms = batch["build_ms_per_seed"][max(LOCKSTEP_ROBOTS)]
+    figures.append(Figure("lockstep_build_ms", "  lockstep: building a seed, apart", build_ms, "ms (CPU)"))
     for n in LOCKSTEP_ROBOTS:
         target = {64: (">= 200,000 /core", batch[n] >= 200_000), 4: (">= 1x one-by-one", batch[n] >= alone)}
         figures.append(
@@ -671,9 +689,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _finite(obj: Any) -> Any:
-    """JSON-safe: tuples as lists, non-finite floats as None."""
+    """JSON-safe: keys as strings (JSON sorts them), tuples as lists, non-finite floats as None."""
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {str(k): _finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_finite(v) for v in obj]
     if isinstance(obj, float) and not math.isfinite(obj):

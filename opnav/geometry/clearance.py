@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from opnav.core import compiled
 from opnav.geometry import raycast
 
 
@@ -24,62 +25,48 @@ def _point_segment_d2(px, py, ax, ay, dx, dy):  # pragma: no cover - compiled
     return ex * ex + ey * ey
 
 
-def _clearance_many_loops(x0, y0, x1, y1, radius, band, ax, ay, dx, dy, out):  # pragma: no cover - compiled
-    # out[k]: -1 when the disc swept from (x0, y0) to (x1, y1) clearly hits a segment (its
-    # path passes closer than radius - band), +1 when it clearly misses (farther than
-    # radius + band from every segment), 0 in between.
+def clearance_of(px, py, qx, qy, radius, band, ax, ay, dx, dy):  # pragma: no cover - compiled
+    # -1 when the disc swept from P to Q clearly hits a segment (its path passes closer than
+    # radius - band), +1 when it clearly misses (farther than radius + band from every
+    # segment), 0 in between. Kernels may call it (`helpers`, after `_kernels`).
     hit2 = (radius - band) ** 2 if radius > band else -1.0
     miss2 = (radius + band) ** 2
+    mx, my = qx - px, qy - py
+    # A segment farther than radius + band + |PQ| from P is clear of the whole move.
+    far2 = (radius + band + 2.0 * math.sqrt(mx * mx + my * my)) ** 2
+    best = math.inf
+    for j in range(ax.shape[0]):
+        if _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]) > far2:
+            continue
+        bx, by = ax[j] + dx[j], ay[j] + dy[j]
+        # A proper crossing: each segment's ends strictly on both sides of the other's line
+        # (touching and collinear cases fall to the distances below).
+        s1 = dx[j] * (py - ay[j]) - dy[j] * (px - ax[j])
+        s2 = dx[j] * (qy - ay[j]) - dy[j] * (qx - ax[j])
+        s3 = mx * (ay[j] - py) - my * (ax[j] - px)
+        s4 = mx * (by - py) - my * (bx - px)
+        if s1 * s2 < 0.0 and s3 * s4 < 0.0:
+            return -1
+        d2 = min(
+            _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]),
+            _point_segment_d2(qx, qy, ax[j], ay[j], dx[j], dy[j]),
+            _point_segment_d2(ax[j], ay[j], px, py, mx, my),
+            _point_segment_d2(bx, by, px, py, mx, my),
+        )
+        if d2 < best:
+            best = d2
+            if best < hit2:
+                return -1
+    return -1 if best < hit2 else (1 if best > miss2 else 0)
+
+
+def _clearance_many_loops(x0, y0, x1, y1, radius, band, ax, ay, dx, dy, out):  # pragma: no cover - compiled
     for k in range(x0.shape[0]):
-        px, py = x0[k], y0[k]
-        qx, qy = x1[k], y1[k]
-        mx, my = qx - px, qy - py
-        # A segment farther than radius + band + |PQ| from P is clear of the whole move.
-        far2 = (radius + band + 2.0 * math.sqrt(mx * mx + my * my)) ** 2
-        best = math.inf
-        for j in range(ax.shape[0]):
-            if _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]) > far2:
-                continue
-            bx, by = ax[j] + dx[j], ay[j] + dy[j]
-            # A proper crossing: each segment's ends strictly on both sides of the other's line
-            # (touching and collinear cases fall to the distances below).
-            s1 = dx[j] * (py - ay[j]) - dy[j] * (px - ax[j])
-            s2 = dx[j] * (qy - ay[j]) - dy[j] * (qx - ax[j])
-            s3 = mx * (ay[j] - py) - my * (ax[j] - px)
-            s4 = mx * (by - py) - my * (bx - px)
-            if s1 * s2 < 0.0 and s3 * s4 < 0.0:
-                best = 0.0
-                break
-            d2 = min(
-                _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]),
-                _point_segment_d2(qx, qy, ax[j], ay[j], dx[j], dy[j]),
-                _point_segment_d2(ax[j], ay[j], px, py, mx, my),
-                _point_segment_d2(bx, by, px, py, mx, my),
-            )
-            if d2 < best:
-                best = d2
-                if best < hit2:
-                    break
-        out[k] = -1 if best < hit2 else (1 if best > miss2 else 0)
+        out[k] = clearance_of(x0[k], y0[k], x1[k], y1[k], radius, band, ax, ay, dx, dy)
 
 
-_KERNELS: tuple | None = None
-
-
-def _kernels() -> tuple | None:
-    """(clearance_many,) compiled, or None without numba (or with OPNAV_NO_NUMBA=1, as the
-    ray caster)."""
-    global _KERNELS, _point_segment_d2
-    if _KERNELS is None:
-        if raycast._kernel() is None:
-            return None
-        import numba
-
-        jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division, no checks
-        # numba resolves the kernels' globals when it compiles them: the helper first.
-        _point_segment_d2 = jit(getattr(_point_segment_d2, "py_func", _point_segment_d2))
-        _KERNELS = (jit(_clearance_many_loops),)
-    return _KERNELS
+#: (clearance_many,) compiled, or None without numba (or with OPNAV_NO_NUMBA=1).
+_kernels = compiled.Kernels(globals(), ["_clearance_many_loops"], helpers=["_point_segment_d2", "clearance_of"])
 
 
 def clearance_many(

@@ -22,11 +22,12 @@ bit for bit.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+
+from opnav.core import compiled
 
 GRID_MIN_SEGMENTS = 100
 """From this many segments the compiled caster walks the grid (fewer: every segment is
@@ -270,27 +271,23 @@ def _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima):  # prag
             minima[g] = v
 
 
-_KERNEL = None
+def _ring_many(
+    xs, ys, headings, spec, group, seg, grid, start, items, seen, buf, minima, ranges, mins
+):  # pragma: no cover - compiled
+    # _ring_loop for many poses: row k of ranges and mins for the pose (xs[k], ys[k], headings[k]).
+    for k in range(xs.shape[0]):
+        spec[0], spec[1], spec[2] = xs[k], ys[k], headings[k]
+        _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima)
+        for i in range(ranges.shape[1]):
+            ranges[k, i] = buf[3, i]
+        for g in range(mins.shape[1]):
+            mins[k, g] = minima[g]
 
 
-def _kernel():
-    """The compiled kernels (cast, ring), or None without numba (or with OPNAV_NO_NUMBA=1)."""
-    global _KERNEL, _rays_all, _rays_grid
-    if _KERNEL is None:
-        _KERNEL = False
-        if os.environ.get("OPNAV_NO_NUMBA", "") in ("", "0"):
-            try:
-                import numba
-            except ImportError:
-                pass
-            else:
-                # IEEE division (a ray parallel to a segment divides by zero), no checks.
-                jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-                # numba resolves the kernels' globals when it compiles them: the helpers first.
-                _rays_all = jit(getattr(_rays_all, "py_func", _rays_all))
-                _rays_grid = jit(getattr(_rays_grid, "py_func", _rays_grid))
-                _KERNEL = (jit(_cast_loops), jit(_ring_loop))
-    return _KERNEL or None
+#: (cast, ring, ring for many poses), compiled; None without numba (or with OPNAV_NO_NUMBA=1).
+_kernel = compiled.Kernels(
+    globals(), ["_cast_loops", "_ring_loop", "_ring_many"], helpers=["_rays_all", "_rays_grid", "_ring_loop"]
+)
 
 
 class RayCaster:
@@ -303,7 +300,7 @@ class RayCaster:
     def __init__(self, segments: Segments, grid: bool | None = None) -> None:
         self.s = segments
         kernels = _kernel()
-        self.kernel, self._ring = kernels if kernels is not None else (None, None)
+        self.kernel, self._ring, self._ring_many = kernels if kernels is not None else (None, None, None)
         use_grid = kernels is not None and (len(segments) >= GRID_MIN_SEGMENTS if grid is None else grid)
         self.grid = SegmentGrid.build(segments) if use_grid else None
         g = self.grid
@@ -355,7 +352,7 @@ class Ring:
 
     def __init__(self, caster: RayCaster, angles, groups, radius: float, lo: float, hi: float) -> None:
         n = len(angles)
-        self._kernel, self._args = caster._ring, caster._args()
+        self._kernel, self._many, self._args = caster._ring, caster._ring_many, caster._args()
         self._spec = np.array([0.0, 0.0, 0.0, radius, lo, hi, *np.asarray(angles, dtype=float)])
         self._group = np.full(n, -1, dtype=np.int64)
         for g, members in enumerate(groups):
@@ -369,3 +366,9 @@ class Ring:
         spec = self._spec
         spec[0], spec[1], spec[2] = x, y, heading
         self._kernel(spec, self._group, *self._args, self._buf, self.minima)
+
+    def read_many(self, x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`read` at many poses (float64 arrays): each pose's ranges (one row) and minima (one row)."""
+        ranges, minima = np.empty((len(x), len(self.ranges))), np.empty((len(x), len(self.minima)))
+        self._many(x, y, heading, self._spec, self._group, *self._args, self._buf, self.minima, ranges, minima)
+        return ranges, minima

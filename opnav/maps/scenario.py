@@ -9,6 +9,7 @@ scenarios through `opnav.maps.occupancy`; `opnav.maps.load.load_scenario` reads 
 from __future__ import annotations
 
 import difflib
+import functools
 import json
 import math
 import tomllib
@@ -73,7 +74,14 @@ def read_polygon_file(name_or_path: str) -> Scenario:
                 "give a .toml or .json path)"
             )
         text, source = shipped.read_text(), f"scenario '{name_or_path}'"
-    fmt, parse = ("JSON", json.loads) if path.suffix == ".json" else ("TOML", tomllib.loads)
+    return _scenario_of(text, source, path.suffix == ".json")
+
+
+@functools.lru_cache(maxsize=32)
+def _scenario_of(text: str, source: str, is_json: bool) -> Scenario:
+    """The scenario a world file's text holds (cached by the text: a run builds its world
+    once per seed, a sweep once per cell and seed; a Scenario is immutable)."""
+    fmt, parse = ("JSON", json.loads) if is_json else ("TOML", tomllib.loads)
     try:
         data = parse(text)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:

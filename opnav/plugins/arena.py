@@ -21,13 +21,16 @@ import pymunk
 import pymunk.autogeometry
 from pydantic import Field
 
+from opnav.core import compiled
 from opnav.core.batched import BatchedRayCasting, BatchedWorld, Moves, Poses, exact
+from opnav.core.compiled import remainder
 from opnav.core.errors import WorldError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import BuildContext, RayCasting, World
 from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
-from opnav.geometry.clearance import clearance_many
+from opnav.geometry import clearance
+from opnav.geometry.clearance import clearance_of
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.geometry.raycast import RayCaster, Ring, Segments
 from opnav.maps.load import load_scenario, oracle_path
@@ -40,6 +43,7 @@ _ROBOT_CATEGORY = 0b10
 #: obstacle, or overlaps one by more than that, are decided by geometry; pymunk decides the
 #: rest. The two tests can disagree only where rounding decides (~1e-15 m on arenas of metres).
 CLEARANCE = 1e-7
+TAU = math.tau
 
 
 def _is_path(value: str) -> bool:
@@ -275,6 +279,46 @@ class Arena(World, RayCasting):
         return out
 
 
+def _step_loop(  # pragma: no cover - compiled
+    x, y, heading, actions, turns, step, gx, gy, goal_radius, radius, band, ax, ay, dx, dy, out, collided, reached
+):
+    # Arena.step for each robot: its pose arithmetic, the swept disc's clearance
+    # (opnav.geometry.clearance) and, where it moves, the goal test. out[:, k] = (x, y, heading,
+    # moved). A clearance of 0 is left to pymunk, and a goal distance within 1e-12
+    # (relative) of the rim to math.hypot, CPython's own algorithm (this sqrt and it differ
+    # by <= 2 ulp): unsure[k] = 1 and 2 (both: 3). Returns how many robots are unsure.
+    margin = 1e-12 * max(1.0, goal_radius)
+    unsure_n = 0
+    for k in range(x.shape[0]):
+        h = remainder(heading[k] + turns[actions[k]], TAU)
+        mx = x[k] + step * math.cos(h)
+        my = y[k] + step * math.sin(h)
+        c = clearance_of(x[k], y[k], mx, my, radius, band, ax, ay, dx, dy)
+        out[2, k] = h
+        reached[k] = 0
+        if c < 0:
+            out[0, k], out[1, k], out[3, k] = x[k], y[k], 0.0
+            collided[k] = 1
+            continue
+        out[0, k], out[1, k], out[3, k] = mx, my, step
+        collided[k] = 2 if c == 0 else 0
+        ex, ey = gx - mx, gy - my
+        d = math.sqrt(ex * ex + ey * ey)
+        if d < goal_radius - margin:
+            reached[k] = 1
+        elif d <= goal_radius + margin:
+            reached[k] = 2
+        if collided[k] == 2 or reached[k] == 2:
+            unsure_n += 1
+    return unsure_n
+
+
+#: (_step_loop,) compiled, or None without numba.
+_kernels = compiled.Kernels(
+    globals(), ["_step_loop"], helpers=["remainder", "clearance_of"], needs=[clearance._kernels]
+)
+
+
 class BatchedArena(BatchedWorld, BatchedRayCasting):
     """`Arena.step` and `Arena.cast_rays` for many robots in one arena (Sec. III-B).
 
@@ -297,37 +341,50 @@ class BatchedArena(BatchedWorld, BatchedRayCasting):
 
     def step(self, ids: np.ndarray, poses: Poses, actions: np.ndarray) -> Moves:
         a = self.arena
-        x, y = poses.x, poses.y
-        heading = exact(math.remainder, poses.heading + self.turns[actions], math.tau)
-        nx = x + a.step_length * exact(math.cos, heading)
-        ny = y + a.step_length * exact(math.sin, heading)
-        collided = self._blocked(x, y, nx, ny)
-        nx = np.where(collided, x, nx)
-        ny = np.where(collided, y, ny)
-        gx, gy = a.goal
-        reached = ~collided & (exact(math.hypot, gx - nx, gy - ny) <= a.goal_radius)
-        moved = np.where(collided, 0.0, a.step_length)
-        return Moves(nx, ny, heading, collided, reached, moved)
+        x, y, n = poses.x, poses.y, len(ids)
+        # out: rows x, y, heading, moved; collided and reached: 0 no, 1 yes, 2 unsure.
+        out, collided, reached = np.empty((4, n)), np.empty(n, np.int8), np.empty(n, np.int8)
+        kernels = _kernels()
+        if kernels is None:
+            out[2] = heading = exact(math.remainder, poses.heading + self.turns[actions], math.tau)
+            out[0] = x + a.step_length * exact(math.cos, heading)
+            out[1] = y + a.step_length * exact(math.sin, heading)
+            out[3] = a.step_length
+            collided[:], reached[:] = 2, 2  # pymunk and math.hypot decide every move
+            unsure = n
+        else:
+            s = a.caster.s
+            options = (a.step_length, *a.goal, a.goal_radius, a.robot_radius, CLEARANCE)
+            unsure = kernels[0](
+                x, y, poses.heading, actions, self.turns, *options, s.ax, s.ay, s.dx, s.dy, out, collided, reached
+            )
+        if unsure:
+            self._decide(x, y, out, collided, reached)
+        return Moves(out[0], out[1], out[2], collided.view(bool), reached.view(bool), out[3])
 
-    def _blocked(self, x: np.ndarray, y: np.ndarray, nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
-        """`Arena.step`'s pymunk swept-disc query, asked only where the geometry is not clear."""
-        r = self.arena.robot_radius
-        clear = clearance_many(self.arena.caster.s, x, y, nx, ny, r, CLEARANCE)
-        if clear is None:
-            clear = np.zeros(len(x), dtype=np.int8)
-        blocked = clear < 0
-        ask = np.flatnonzero(clear == 0)
-        query = self.query
-        for k, x0, y0, x1, y1 in zip(
-            ask.tolist(), x[ask].tolist(), y[ask].tolist(), nx[ask].tolist(), ny[ask].tolist()
-        ):
-            blocked[k] = query((x0, y0), (x1, y1), r, _OBSTACLE) is not None
-        return blocked
+    def _decide(self, x: np.ndarray, y: np.ndarray, out: np.ndarray, collided: np.ndarray, reached: np.ndarray) -> None:
+        """The moves `_step_loop` left unsure: `Arena.step`'s own pymunk query and goal test."""
+        a, query = self.arena, self.query
+        gx, gy = a.goal
+        for k in np.flatnonzero((collided == 2) | (reached == 2)).tolist():
+            if collided[k] == 2:
+                nx, ny = float(out[0, k]), float(out[1, k])
+                collided[k] = query((float(x[k]), float(y[k])), (nx, ny), a.robot_radius, _OBSTACLE) is not None
+                if collided[k]:
+                    out[0, k], out[1, k], out[3, k], reached[k] = x[k], y[k], 0.0, 0
+                    continue
+            if reached[k] == 2:
+                reached[k] = math.hypot(gx - float(out[0, k]), gy - float(out[1, k])) <= a.goal_radius
 
     def cast_rays_many(
         self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, angles: np.ndarray, max_range: float
     ) -> np.ndarray:
         return self.arena.caster.cast_many(x, y, angles, max_range)
+
+    def ring(
+        self, angles: np.ndarray, groups: tuple[tuple[int, ...], ...], radius: float, lo: float, hi: float
+    ) -> Ring | None:
+        return self.arena.ring(angles, groups, radius, lo, hi)
 
 
 def _is_convex(poly: Polygon) -> bool:

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydantic import Field
 
+from opnav.core import compiled
 from opnav.core.batched import BatchedSelector, Uniforms, exact
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, SelectorContext
@@ -156,22 +157,36 @@ class BatchedBoltzmann(BatchedSelector):
         return np.maximum(self.t_min, self.t0 * exact(pow, t.astype(float), -1.0 / self.phi))
 
     def select(self, ids: np.ndarray, values: np.ndarray) -> np.ndarray:
-        temperature = self.temperatures(self.t[ids])
+        u = self.uniforms.take(ids)
+        kernels = _kernels()
+        if kernels is None:
+            temperature = self.temperatures(self.t[ids])
+            weights = weights_many(values, temperature)
+            totals = row_sums(weights)
+            actions = draw_rows(u, weights, totals)
+        else:
+            n, m = values.shape
+            temperature, weights, totals, actions = np.empty(n), np.empty((n, m)), np.empty(n), np.empty(n, np.int64)
+            kernels[0](
+                self.t[ids], self.t0, -1.0 / self.phi, self.t_min, values, u, temperature, weights, totals, actions
+            )
         self.temperature[ids] = temperature
         self.t[ids] += 1
-        weights = weights_many(values, temperature)
-        totals = row_sums(weights)
         self.last = (ids, values, weights, totals)
-        return draw_rows(self.uniforms.take(ids), weights, totals)
+        return actions
 
     def probability(self, ids: np.ndarray, values: np.ndarray, actions: np.ndarray) -> np.ndarray:
         last = self.last
         if last is not None and np.array_equal(last[0], ids) and np.array_equal(last[1], values):
             weights, totals = last[2], last[3]  # the same temperatures too: no select since
-        else:
+            return weights[np.arange(len(ids)), actions] / totals
+        kernels = _kernels()
+        if kernels is None:
             weights = weights_many(values, self.temperature[ids])
-            totals = row_sums(weights)
-        return weights[np.arange(len(ids)), actions] / totals
+            return weights[np.arange(len(ids)), actions] / row_sums(weights)
+        p = np.empty(len(ids))
+        kernels[1](values, self.temperature[ids], actions, p)
+        return p
 
     def sync(self, ids: np.ndarray) -> None:
         for k in ids.tolist():
@@ -183,6 +198,57 @@ class BatchedBoltzmann(BatchedSelector):
 def weights_many(values: np.ndarray, temperature: np.ndarray) -> np.ndarray:
     """`_weights` per row: exp((Q - max Q) / T) with each row's temperature, eq. 9's numerators."""
     return exact(math.exp, (values - values.max(axis=1, keepdims=True)) / temperature[:, None])
+
+
+def _select_loop(t, t0, power, t_min, values, u, temperature, weights, totals, actions):  # pragma: no cover - compiled
+    # Boltzmann.select for each robot: T = max(t_min, T0 t^power), the weights
+    # exp((Q - max Q) / T) and their sum added left to right, and `draw` with the robot's u.
+    n = values.shape[1]
+    for k in range(values.shape[0]):
+        tk = t0 * float(t[k]) ** power
+        tk = tk if tk > t_min else t_min
+        temperature[k] = tk
+        top = values[k, 0]
+        for i in range(1, n):
+            if values[k, i] > top:
+                top = values[k, i]
+        total = 0.0
+        for i in range(n):
+            w = math.exp((values[k, i] - top) / tk)
+            weights[k, i] = w
+            total += w
+        totals[k] = total
+        threshold = u[k] * total
+        acc = 0.0
+        actions[k] = n - 1
+        for i in range(n):
+            acc += weights[k, i]
+            if threshold < acc:
+                actions[k] = i
+                break
+
+
+def _probability_loop(values, temperature, actions, p):  # pragma: no cover - compiled
+    # Boltzmann.probability for each robot: its action's weight over the weights' sum.
+    n = values.shape[1]
+    for k in range(values.shape[0]):
+        top = values[k, 0]
+        for i in range(1, n):
+            if values[k, i] > top:
+                top = values[k, i]
+        total = 0.0
+        mine = 0.0
+        for i in range(n):
+            w = math.exp((values[k, i] - top) / temperature[k])
+            total += w
+            if i == actions[k]:
+                mine = w
+        p[k] = mine / total
+
+
+#: (_select_loop, _probability_loop) compiled, or None: without numba, and from Python 3.12
+#: on, whose `sum` of floats compensates (the numpy forms call it).
+_kernels = compiled.Kernels(globals(), ["_select_loop", "_probability_loop"], usable=sys.version_info < (3, 12))
 
 
 class FinalBoltzmann(ActionSelector):

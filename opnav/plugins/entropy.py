@@ -70,6 +70,12 @@ class EntropyCell(TendencyCell):
         self.this_round.add(state)
         self.deleted.discard(state)  # a deleted state met again is re-admitted
 
+    def observe_all(self, states: Sequence[int]) -> None:
+        """`observe(s, None)` for each of `states`, in order (`visited` keeps first insertions)."""
+        self.visited.update(dict.fromkeys(states))
+        self.this_round.update(states)
+        self.deleted.difference_update(states)
+
     def end_round(self, policy: Policy) -> TendencyReport:
         states = list(self.visited)
         h = entropy(policy(states, [self.visited[s] for s in states])) if states else np.zeros(0)
@@ -111,8 +117,7 @@ class BatchedEntropy(BatchedTendency):
         cell = self.members[k]
         distinct, first = np.unique(met, return_index=True)
         cell.begin_round()
-        for s in distinct[np.argsort(first)].tolist():
-            cell.observe(s, None)
+        cell.observe_all(distinct[np.argsort(first)].tolist())
         return cell.end_round(policy)
 
 

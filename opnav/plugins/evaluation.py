@@ -36,7 +36,9 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from opnav.core import compiled
 from opnav.core.batched import BatchedEvaluator, Moves, Percepts, exact
+from opnav.core.compiled import degrees
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import Evaluator, EvaluatorContext
 from opnav.core.specs import ComponentConfig, EvaluatorSpec
@@ -122,6 +124,16 @@ class BatchedPaperEvaluator(_SameOptions):
     def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
         c = self.c
         front = c.d_obs == "front"
+        kernels = _kernels()
+        if kernels is not None:
+            out = np.empty(len(ids))
+            options = (front, c.case_by == "after", c.theta_unit == "deg", c.d_min, c.d_max, c.punishment)
+            betas = (c.beta1, c.beta2, c.beta3, c.beta4)
+            b, a = before, after
+            columns = (b.left, b.front, b.right, b.target_distance, b.target_bearing)
+            columns += (a.left, a.front, a.right, a.target_distance, a.target_bearing)
+            kernels[0](*columns, moves.collided, *options, *betas, out)
+            return out
         d_after = after.front if front else after.obstacle_distance
         d_before = before.front if front else before.obstacle_distance
         d_case = d_after if c.case_by == "after" else d_before
@@ -133,6 +145,44 @@ class BatchedPaperEvaluator(_SameOptions):
         far = -c.beta1 * signed_square_many(dd_tar) - c.beta2 * signed_square_many(dtheta)
         near = c.beta3 * signed_square_many(d_after - d_before) - c.beta4 * signed_square_many(dd_tar)
         return np.where(punished, c.punishment, np.where(d_case >= c.d_max, far, near))
+
+
+def _obstacle(left, front, right, front_only):  # pragma: no cover - compiled
+    # Percept.front, or Percept.obstacle_distance: min(left, front, right) as Python's min.
+    if front_only:
+        return front
+    d = left
+    if front < d:
+        d = front
+    if right < d:
+        d = right
+    return d
+
+
+def _paper_loop(  # pragma: no cover - compiled
+    bl, bf, br, bd, bb, al, af, ar, ad, ab, collided, front, by_after, deg, d_min, d_max, punish, b1, b2, b3, b4, out
+):
+    # PaperEvaluator.evaluate for each robot, in its order of operations.
+    for k in range(out.shape[0]):
+        d_after = _obstacle(al[k], af[k], ar[k], front)
+        d_before = _obstacle(bl[k], bf[k], br[k], front)
+        d_case = d_after if by_after else d_before
+        if collided[k] or d_after <= d_min or d_case <= d_min:
+            out[k] = punish
+            continue
+        dd_tar = ad[k] - bd[k]
+        if d_case >= d_max:
+            dtheta = abs(ab[k]) - abs(bb[k])
+            if deg:
+                dtheta = degrees(dtheta)
+            out[k] = -b1 * math.copysign(dd_tar * dd_tar, dd_tar) - b2 * math.copysign(dtheta * dtheta, dtheta)
+        else:
+            dd_obs = d_after - d_before
+            out[k] = b3 * math.copysign(dd_obs * dd_obs, dd_obs) - b4 * math.copysign(dd_tar * dd_tar, dd_tar)
+
+
+#: (_paper_loop,) compiled, or None without numba.
+_kernels = compiled.Kernels(globals(), ["_paper_loop"], helpers=["_obstacle", "degrees"])
 
 
 class ProgressConfig(ComponentConfig):

@@ -30,6 +30,9 @@ class TabularCore(LearningCore):
     def values(self, state: int, percept: Percept | None = None) -> np.ndarray:
         return self.q[state]
 
+    def values_of(self, states: Sequence[int], percepts: Sequence[Percept | None]) -> np.ndarray:
+        return self.q[np.asarray(states, dtype=np.int64)]
+
     def target(self, value: float, next_state: int, done: bool, eta: float) -> float:
         """V_t + eta * max_a Q(s(t+1), a); a terminal state has no future."""
         return value if done else value + eta * max(self.q[next_state].tolist())

@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from opnav.core import compiled
 from opnav.core.batched import BatchedSelector, Transitions, exact
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext
@@ -123,6 +124,20 @@ class BatchedSigmoidQ(BatchedTabular):
         super().__init__(members)
         self.solve = members[0].solve
 
+    def update(self, ids: np.ndarray, t: Transitions, selector: BatchedSelector) -> np.ndarray:
+        kernels = _kernels()
+        if kernels is None or self.solve:
+            return super().update(ids, t, selector)
+        # `predict`: p(t) of each row, p(t+1) of the row moved at g = 1/2, then eq. 7-8.
+        n, m = len(ids), self.q.shape[2]
+        rows, moved, old, target = np.empty((n, m)), np.empty((n, m)), np.empty(n), np.empty(n)
+        kernels[0](self.q, ids, t.state, t.action, t.value, t.next_state, t.done, self.eta, rows, moved, old, target)
+        p_now = selector.probability(ids, rows, t.action)
+        p_next = selector.probability(ids, moved, t.action)
+        dq = np.empty(n)
+        kernels[1](self.q, ids, t.state, t.action, old, target, p_now, p_next, dq)
+        return dq
+
     def new_values(
         self,
         ids: np.ndarray,
@@ -166,6 +181,44 @@ class BatchedSigmoidQ(BatchedTabular):
                 lo = np.where(up, lo, mid)
             g = 0.5 * (lo + hi)
         return np.where(usable, g, 0.5)
+
+
+def _predict_loop(
+    q, ids, state, action, value, next_state, done, eta, rows, moved, old, target
+):  # pragma: no cover - compiled
+    # Each robot's Q(s, .) (rows), its target V + eta max Q(s', .) (V when done), and the
+    # row with Q(s, a) moved half-way to the target (SigmoidQ._rate's p_after(0.5)).
+    m = q.shape[2]
+    for k in range(ids.shape[0]):
+        r, s, a = ids[k], state[k], action[k]
+        if done[k]:
+            target[k] = value[k]
+        else:
+            top = q[r, next_state[k], 0]
+            for i in range(1, m):
+                if q[r, next_state[k], i] > top:
+                    top = q[r, next_state[k], i]
+            target[k] = value[k] + eta * top
+        for i in range(m):
+            rows[k, i] = moved[k, i] = q[r, s, i]
+        old[k] = q[r, s, a]
+        moved[k, a] = (1.0 - 0.5) * old[k] + 0.5 * target[k]
+
+
+def _apply_loop(q, ids, state, action, old, target, p_now, p_next, dq):  # pragma: no cover - compiled
+    # Eq. 8's rate from p(t) and p(t+1) (1/2 where p(t) is 0), eq. 7's new Q(s, a), |dQ|.
+    for k in range(ids.shape[0]):
+        g = 0.5
+        if p_now[k] > 0.0:
+            x = (p_now[k] - p_next[k]) / p_now[k]
+            g = 1.0 / (1.0 + math.exp(x)) if x < EXP_LIMIT else 0.0
+        new = (1.0 - g) * old[k] + g * target[k]
+        q[ids[k], state[k], action[k]] = new
+        dq[k] = abs(new - old[k])
+
+
+#: (_predict_loop, _apply_loop) compiled, or None without numba.
+_kernels = compiled.Kernels(globals(), ["_predict_loop", "_apply_loop"])
 
 
 def build_sigmoid_q(config: SigmoidQConfig, context: LearnerContext) -> SigmoidQ:

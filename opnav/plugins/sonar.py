@@ -21,7 +21,9 @@ from operator import itemgetter
 import numpy as np
 from pydantic import Field, model_validator
 
+from opnav.core import compiled
 from opnav.core.batched import BatchedRayCasting, BatchedSensor, BatchedWorld, Percepts, Poses, exact
+from opnav.core.compiled import remainder
 from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
@@ -119,29 +121,63 @@ class Sonar16(SensingModel):
 
 
 class BatchedSonar(BatchedSensor):
-    """`Sonar16.sense` for many robots, in a world with batched ray casting."""
+    """`Sonar16.sense` for many robots, in a world with batched ray casting: through the
+    world's shared ring where it has one (one compiled call for every robot's beams), else
+    through `cast_rays_many` and numpy, in `Sonar16.read`'s order of operations."""
 
     def __init__(self, members: Sequence[Sonar16]) -> None:
         super().__init__(members)
         first = members[0]
         self.angles, self.lo, self.hi = first.angles, first.min_range, first.max_range
         self.groups = [list(g) for g in first.groups]
+        self._world: BatchedWorld | None = None
+        self._ring: Ring | None = None
+
+    def _ring_of(self, world: BatchedRayCasting) -> Ring | None:
+        if world is not self._world:
+            self._world, self._ring = world, None
+            radius = world.robot_radius
+            if (radius == radius[0]).all():
+                groups = tuple(tuple(g) for g in self.groups)
+                self._ring = world.ring(self.angles, groups, float(radius[0]), self.lo, self.hi)
+        return self._ring
 
     def sense(self, ids: np.ndarray, world: BatchedWorld, poses: Poses) -> Percepts:
         if not isinstance(world, BatchedRayCasting):
             raise TypeError(f"sensor sonar-16 casts rays, and the batched world ({type(world).__name__}) cannot")
-        r = world.robot_radius[ids]
         x, y, heading = poses.x, poses.y, poses.heading
-        lo, hi = self.lo, self.hi
-        # Sonar16.read, in its order of operations. Casting to hi + the largest radius gives
-        # the same readings: a ray longer than hi + r is clipped to hi either way.
-        cast = world.cast_rays_many(ids, x, y, heading[:, None] + self.angles, hi + float(world.robot_radius.max()))
-        d = cast - r[:, None]
-        ranges = np.where(d < lo, lo, np.where(d > hi, hi, d))
-        left, front, right = (ranges[:, g].min(axis=1) for g in self.groups)
-        dx, dy = world.goal_x[ids] - x, world.goal_y[ids] - y
-        bearing = exact(math.remainder, exact(math.atan2, dy, dx) - heading, math.tau)
+        ring = self._ring_of(world)
+        if ring is not None:
+            ranges, minima = ring.read_many(x, y, heading)
+            left, front, right = minima.T
+        else:
+            r = world.robot_radius[ids]
+            lo, hi = self.lo, self.hi
+            # Casting to hi + the largest radius gives the same readings: a ray longer than
+            # hi + r is clipped to hi either way.
+            cast = world.cast_rays_many(ids, x, y, heading[:, None] + self.angles, hi + float(world.robot_radius.max()))
+            d = cast - r[:, None]
+            ranges = np.where(d < lo, lo, np.where(d > hi, hi, d))
+            left, front, right = (ranges[:, g].min(axis=1) for g in self.groups)
+        kernels = _kernels()
+        if kernels is None:
+            dx, dy = world.goal_x[ids] - x, world.goal_y[ids] - y
+            bearing = exact(math.remainder, exact(math.atan2, dy, dx) - heading, math.tau)
+        else:
+            dx, dy, bearing = np.empty(len(x)), np.empty(len(x)), np.empty(len(x))
+            kernels[0](ids, world.goal_x, world.goal_y, x, y, heading, dx, dy, bearing)
         return Percepts(left, front, right, exact(math.hypot, dx, dy), bearing, ranges)
+
+
+def _bearing_loop(ids, gx, gy, x, y, heading, dx, dy, bearing):  # pragma: no cover - compiled
+    # Sonar16.sense's offsets to the goal and its bearing, robot by robot.
+    for k in range(x.shape[0]):
+        dx[k], dy[k] = gx[ids[k]] - x[k], gy[ids[k]] - y[k]
+        bearing[k] = remainder(math.atan2(dy[k], dx[k]) - heading[k], TAU)
+
+
+TAU = math.tau
+_kernels = compiled.Kernels(globals(), ["_bearing_loop"], helpers=["remainder"])
 
 
 def build_sonar(config: SonarConfig, context: SensorContext) -> Sonar16:

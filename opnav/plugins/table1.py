@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydantic import Field, field_validator
 
+from opnav.core import compiled
 from opnav.core.batched import BatchedStateEditor, Percepts
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import StateEditor, StateEditorContext
@@ -124,6 +125,14 @@ class BatchedTable1(BatchedStateEditor):
         self.theta_edges = np.asarray(editor.theta_edges)
 
     def encode(self, ids: np.ndarray, percepts: Percepts) -> np.ndarray:
+        kernels = _kernels()
+        if kernels is not None:
+            p, e = percepts, self.editor
+            index = np.empty(len(ids), dtype=np.int64)
+            columns = (p.left, p.front, p.right, p.target_distance, p.target_bearing)
+            edges = (self.obstacle_edges, self.target_edges, self.theta_edges)
+            kernels[0](*columns, *edges, np.asarray(e.radix, dtype=np.int64), e.signed, index)
+            return index
         ob, bearing = self.obstacle_edges, percepts.target_bearing
         theta = np.searchsorted(self.theta_edges, np.abs(bearing), side="right")
         if self.editor.signed:
@@ -140,6 +149,38 @@ class BatchedTable1(BatchedStateEditor):
         for level, base in zip(levels, self.editor.radix):
             index = index * base + level
         return index
+
+
+def _bisect_right(edges, v):  # pragma: no cover - compiled
+    # bisect.bisect_right: the number of edges <= v, by bisect's own comparisons.
+    lo, hi = 0, edges.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if v < edges[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+def _encode_loop(
+    left, front, right, distance, bearing, ob, target, theta, radix, signed, index
+):  # pragma: no cover - compiled
+    # Table1.encode for each robot: the five levels of Table I, as one mixed-radix number.
+    half = theta.shape[0]
+    for k in range(left.shape[0]):
+        level = _bisect_right(theta, abs(bearing[k]))
+        if signed:
+            level = half + level if bearing[k] >= 0 else half - level
+        i = _bisect_right(ob, left[k])
+        i = i * radix[1] + _bisect_right(ob, front[k])
+        i = i * radix[2] + _bisect_right(ob, right[k])
+        i = i * radix[3] + _bisect_right(target, distance[k])
+        index[k] = i * radix[4] + level
+
+
+#: (_encode_loop,) compiled, or None without numba.
+_kernels = compiled.Kernels(globals(), ["_encode_loop"], helpers=["_bisect_right"])
 
 
 def build_table1(config: Table1Config, context: StateEditorContext) -> Table1:

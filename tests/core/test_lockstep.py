@@ -112,12 +112,8 @@ def test_a_deployed_selector_without_a_batched_form_deploys_each_seed_alone(regi
     assert_same_as_one_by_one(registry, VARIANT, over, seeds=[0, 1, 2])
 
 
-def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, monkeypatch):
-    from opnav.geometry import raycast
-
-    monkeypatch.setenv("OPNAV_NO_NUMBA", "1")
-    monkeypatch.setattr(raycast, "_KERNEL", None)
-    monkeypatch.setattr(clearance, "_KERNELS", None)
+def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, numba_switch):
+    numba_switch(False)
     assert clearance._kernels() is None
     assert_same_as_one_by_one(registry, seeds=[0, 1], episodes=2)
 

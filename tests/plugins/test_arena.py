@@ -166,14 +166,12 @@ def test_cells_are_scaled():
 
 
 @pytest.mark.parametrize("compiled", [True, False])
-def test_fast_casts_match_pymunk_queries(monkeypatch, compiled):
-    from opnav.geometry import raycast
+def test_fast_casts_match_pymunk_queries(numba_switch, compiled):
     from opnav.geometry.polygons import distance_to_polygon
 
     if compiled:
         pytest.importorskip("numba", reason="the compiled caster needs the 'fast' extra")
-    monkeypatch.setattr(raycast, "_KERNEL", None)
-    monkeypatch.setenv("OPNAV_NO_NUMBA", "0" if compiled else "1")
+    numba_switch(compiled)
     w = arena()
     assert w.caster.compiled is compiled
     rng = np.random.default_rng(0)

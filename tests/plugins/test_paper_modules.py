@@ -317,3 +317,26 @@ def test_boltzmann_probability_after_one_change_is_the_uncached_one_bit_for_bit(
     changed[action] = new
     for values in (row, changed, [*row[:-1], row[-1] + 1.0]):
         assert cached.probability(values, action) == fresh.probability(values, action)
+
+
+def test_observe_all_is_observe_of_each_state_in_order():
+    from opnav.plugins.entropy import EntropyCell
+
+    one, bulk = EntropyCell(10, 5, 1, 1e-9), EntropyCell(10, 5, 1, 1e-9)
+    for cell in (one, bulk):
+        cell.deleted = {3, 4}
+        cell.begin_round()
+    for s in (5, 3, 7, 5):
+        one.observe(s, None)
+    bulk.observe_all([5, 3, 7, 5])
+    assert list(one.visited.items()) == list(bulk.visited.items())
+    assert (one.this_round, one.deleted) == (bulk.this_round, bulk.deleted)
+
+
+def test_tabular_values_of_many_states_are_their_rows():
+    from opnav.plugins.q_learning import QLearning, QLearningConfig
+
+    core = QLearning(6, 5, QLearningConfig())
+    core.q[:] = np.arange(30.0).reshape(6, 5)
+    np.testing.assert_array_equal(core.values_of([4, 1, 4], [None] * 3), core.q[[4, 1, 4]])
+    assert core.values_of([], []).shape == (0, 5)
