@@ -265,11 +265,26 @@ class Uniforms:
 
     def take(self, ids: np.ndarray) -> np.ndarray:
         """One number for each robot of `ids` (distinct robots)."""
-        pos = self.pos[ids]
-        u = self.buf[ids, pos]
-        pos += 1
-        self.pos[ids] = pos
-        for k in ids[pos == self.block].tolist():
-            self.buf[k] = self.rngs[k].random(self.block)
-            self.pos[k] = 0
+        u = np.empty(len(ids))
+        take = (_kernels() or (_take,))[0]
+        if take(self.buf, self.pos, ids, u):
+            for k in ids[self.pos[ids] == self.block].tolist():
+                self.buf[k] = self.rngs[k].random(self.block)
+                self.pos[k] = 0
         return u
+
+
+def _take(buf, pos, ids, u):  # pragma: no cover - compiled
+    # Uniforms.take: robot ids[i]'s next number into u[i]; True when some robot's block is
+    # used up (the caller draws its next block, in Python).
+    spent = False
+    for i in range(ids.shape[0]):
+        k = ids[i]
+        u[i] = buf[k, pos[k]]
+        pos[k] += 1
+        spent |= pos[k] == buf.shape[1]
+    return spent
+
+
+#: (_take,) compiled, or None without numba (`_take` then runs as Python).
+_kernels = compiled.Kernels(globals(), ["_take"])

@@ -66,10 +66,10 @@ from opnav.core.runner import (
 from opnav.core.types import EpisodeStats
 
 #: Below this many seeds `opnav run --seeds` and `opnav sweep` run the seeds one by one:
-#: lockstep's fixed cost per step (one numpy call per formula, ~1.35 ms CPU on the paper's
-#: pipeline against ~30 us more per robot) pays off from about 9 robots, measured
-#: (docs/performance.md); 12 leaves a margin (~1.3x one-by-one there).
-MIN_ROBOTS = 12
+#: a lockstep step has a fixed cost (about ten compiled calls and the runner's bookkeeping,
+#: ~0.3 ms CPU on the paper's pipeline) against ~75 us per robot-step one by one, so it
+#: pays from about 4 robots, measured (docs/performance.md); 6 leaves a margin (~1.3x).
+MIN_ROBOTS = 6
 
 #: slot -> the batched ABC its component's form must be.
 FORMS: dict[str, type] = {

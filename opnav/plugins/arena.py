@@ -225,12 +225,22 @@ class Arena(World, RayCasting):
         step = self.step_length
         nx = x + step * math.cos(heading)
         ny = y + step * math.sin(heading)
-        if self._query((x, y), (nx, ny), self.robot_radius, _OBSTACLE) is not None:
+        if self.blocked(x, y, nx, ny):
             self._pose = pose = Pose(x, y, heading)
             return StepResult(pose, True, False, 0.0)
         self._pose = pose = Pose(nx, ny, heading)
         gx, gy = self.goal
         return StepResult(pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, step)
+
+    def blocked(self, x: float, y: float, nx: float, ny: float) -> bool:
+        """Whether the robot's disc, swept from (x, y) to (nx, ny), touches an obstacle: the
+        space's pymunk query, asked only where the swept disc's clearance
+        (`opnav.geometry.clearance`, compiled) does not decide it by more than `CLEARANCE`."""
+        kernels = _kernels()
+        clear = 0 if kernels is None else kernels[1](x, y, nx, ny, self.robot_radius, CLEARANCE, self.caster.s.rows)
+        if clear:
+            return clear < 0
+        return self._query((x, y), (nx, ny), self.robot_radius, _OBSTACLE) is not None
 
     @classmethod
     def batched(cls, members: Sequence[Arena]) -> BatchedArena | None:
@@ -313,9 +323,14 @@ def _step_loop(  # pragma: no cover - compiled
     return unsure_n
 
 
-#: (_step_loop,) compiled, or None without numba.
+def _clearance_one(px, py, qx, qy, radius, band, seg):  # pragma: no cover - compiled
+    # clearance_of one move, the segments given as rows (ax, ay, dx, dy).
+    return clearance_of(px, py, qx, qy, radius, band, seg[0], seg[1], seg[2], seg[3])
+
+
+#: (_step_loop, _clearance_one) compiled, or None without numba.
 _kernels = compiled.Kernels(
-    globals(), ["_step_loop"], helpers=["remainder", "clearance_of"], needs=[clearance._kernels]
+    globals(), ["_step_loop", "_clearance_one"], helpers=["remainder", "clearance_of"], needs=[clearance._kernels]
 )
 
 

@@ -160,24 +160,22 @@ class BatchedBoltzmann(BatchedSelector):
         u = self.uniforms.take(ids)
         kernels = _kernels()
         if kernels is None:
-            temperature = self.temperatures(self.t[ids])
+            self.temperature[ids] = temperature = self.temperatures(self.t[ids])
+            self.t[ids] += 1
             weights = weights_many(values, temperature)
             totals = row_sums(weights)
             actions = draw_rows(u, weights, totals)
         else:
             n, m = values.shape
-            temperature, weights, totals, actions = np.empty(n), np.empty((n, m)), np.empty(n), np.empty(n, np.int64)
-            kernels[0](
-                self.t[ids], self.t0, -1.0 / self.phi, self.t_min, values, u, temperature, weights, totals, actions
-            )
-        self.temperature[ids] = temperature
-        self.t[ids] += 1
+            weights, totals, actions = np.empty((n, m)), np.empty(n), np.empty(n, np.int64)
+            schedule = (self.t0, -1.0 / self.phi, self.t_min)
+            kernels[0](ids, self.t, self.temperature, *schedule, values, u, weights, totals, actions)
         self.last = (ids, values, weights, totals)
         return actions
 
     def probability(self, ids: np.ndarray, values: np.ndarray, actions: np.ndarray) -> np.ndarray:
         last = self.last
-        if last is not None and np.array_equal(last[0], ids) and np.array_equal(last[1], values):
+        if last is not None and _same(last[0], ids) and _same(last[1], values):
             weights, totals = last[2], last[3]  # the same temperatures too: no select since
             return weights[np.arange(len(ids)), actions] / totals
         kernels = _kernels()
@@ -195,19 +193,27 @@ class BatchedBoltzmann(BatchedSelector):
             self.members[k]._last = None
 
 
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a is b or np.array_equal(a, b)
+
+
 def weights_many(values: np.ndarray, temperature: np.ndarray) -> np.ndarray:
     """`_weights` per row: exp((Q - max Q) / T) with each row's temperature, eq. 9's numerators."""
     return exact(math.exp, (values - values.max(axis=1, keepdims=True)) / temperature[:, None])
 
 
-def _select_loop(t, t0, power, t_min, values, u, temperature, weights, totals, actions):  # pragma: no cover - compiled
-    # Boltzmann.select for each robot: T = max(t_min, T0 t^power), the weights
-    # exp((Q - max Q) / T) and their sum added left to right, and `draw` with the robot's u.
+def _select_loop(
+    ids, t, temperature, t0, power, t_min, values, u, weights, totals, actions
+):  # pragma: no cover - compiled
+    # Boltzmann.select for each robot ids[k]: T = max(t_min, T0 t^power) from its clock t,
+    # which advances, the weights exp((Q - max Q) / T) and their sum added left to right,
+    # and `draw` with the robot's u.
     n = values.shape[1]
     for k in range(values.shape[0]):
-        tk = t0 * float(t[k]) ** power
+        tk = t0 * float(t[ids[k]]) ** power
         tk = tk if tk > t_min else t_min
-        temperature[k] = tk
+        temperature[ids[k]] = tk
+        t[ids[k]] += 1
         top = values[k, 0]
         for i in range(1, n):
             if values[k, i] > top:

@@ -70,6 +70,7 @@ class BatchedTabular(BatchedLearner):
         for m, table in zip(members, self.q):
             m.q = table
         self.eta = members[0].eta
+        self.last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # values' ids, states, rows
 
     @staticmethod
     def same(members: Sequence[TabularCore], *names: str) -> bool:
@@ -77,7 +78,17 @@ class BatchedTabular(BatchedLearner):
         return len({tuple(getattr(m, n) for n in names) for m in members}) == 1
 
     def values(self, ids: np.ndarray, states: np.ndarray, percepts: Percepts) -> np.ndarray:
-        return self.q[ids, states]
+        self.last = (ids, states, self.q[ids, states])
+        return self.last[2]
+
+    def rows(self, ids: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """Q(s, .) of each robot as a buffer to fill: the array `values` last returned when
+        asked for these very `ids` and `states` arrays (the selection's values, which a
+        selector recognises without comparing them), else a new one."""
+        last = self.last
+        if last is not None and last[0] is ids and last[1] is states:
+            return last[2]
+        return np.empty((len(ids), self.q.shape[2]))
 
     def target(self, ids: np.ndarray, t: Transitions) -> np.ndarray:
         """`TabularCore.target` for each robot: V + eta max_a Q(s(t+1), a), or V when done."""

@@ -130,7 +130,7 @@ class BatchedSigmoidQ(BatchedTabular):
             return super().update(ids, t, selector)
         # `predict`: p(t) of each row, p(t+1) of the row moved at g = 1/2, then eq. 7-8.
         n, m = len(ids), self.q.shape[2]
-        rows, moved, old, target = np.empty((n, m)), np.empty((n, m)), np.empty(n), np.empty(n)
+        rows, moved, old, target = self.rows(ids, t.state), np.empty((n, m)), np.empty(n), np.empty(n)
         kernels[0](self.q, ids, t.state, t.action, t.value, t.next_state, t.done, self.eta, rows, moved, old, target)
         p_now = selector.probability(ids, rows, t.action)
         p_next = selector.probability(ids, moved, t.action)

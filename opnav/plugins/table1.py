@@ -123,6 +123,7 @@ class BatchedTable1(BatchedStateEditor):
         self.obstacle_edges = np.asarray(editor.obstacle_edges)
         self.target_edges = np.asarray(editor.target_edges)
         self.theta_edges = np.asarray(editor.theta_edges)
+        self.radix = np.asarray(editor.radix, dtype=np.int64)
 
     def encode(self, ids: np.ndarray, percepts: Percepts) -> np.ndarray:
         kernels = _kernels()
@@ -131,7 +132,7 @@ class BatchedTable1(BatchedStateEditor):
             index = np.empty(len(ids), dtype=np.int64)
             columns = (p.left, p.front, p.right, p.target_distance, p.target_bearing)
             edges = (self.obstacle_edges, self.target_edges, self.theta_edges)
-            kernels[0](*columns, *edges, np.asarray(e.radix, dtype=np.int64), e.signed, index)
+            kernels[0](*columns, *edges, self.radix, e.signed, index)
             return index
         ob, bearing = self.obstacle_edges, percepts.target_bearing
         theta = np.searchsorted(self.theta_edges, np.abs(bearing), side="right")
