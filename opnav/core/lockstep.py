@@ -67,9 +67,9 @@ from opnav.core.types import EpisodeStats
 
 #: Below this many seeds `opnav run --seeds` and `opnav sweep` run the seeds one by one:
 #: a lockstep step has a fixed cost (about ten compiled calls and the runner's bookkeeping,
-#: ~0.3 ms CPU on the paper's pipeline) against ~75 us per robot-step one by one, so it
-#: pays from about 4 robots, measured (docs/performance.md); 6 leaves a margin (~1.3x).
-MIN_ROBOTS = 6
+#: ~0.15 ms CPU on the paper's pipeline) against ~70 us per robot-step one by one, so it
+#: pays from about 3 robots, measured (1.4-1.7x at 4; docs/performance.md).
+MIN_ROBOTS = 4
 
 #: slot -> the batched ABC its component's form must be.
 FORMS: dict[str, type] = {

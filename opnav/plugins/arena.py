@@ -43,6 +43,9 @@ _ROBOT_CATEGORY = 0b10
 #: obstacle, or overlaps one by more than that, are decided by geometry; pymunk decides the
 #: rest. The two tests can disagree only where rounding decides (~1e-15 m on arenas of metres).
 CLEARANCE = 1e-7
+#: Up to this many obstacle segments the clearance decides moves; on bigger maps its test of
+#: every segment costs more than pymunk's query, which has a spatial index (docs/performance.md).
+CLEARANCE_MAX_SEGMENTS = 1000
 TAU = math.tau
 
 
@@ -237,7 +240,10 @@ class Arena(World, RayCasting):
         space's pymunk query, asked only where the swept disc's clearance
         (`opnav.geometry.clearance`, compiled) does not decide it by more than `CLEARANCE`."""
         kernels = _kernels()
-        clear = 0 if kernels is None else kernels[1](x, y, nx, ny, self.robot_radius, CLEARANCE, self.caster.s.rows)
+        rows = self.caster.s.rows
+        clear = 0
+        if kernels is not None and rows.shape[1] <= CLEARANCE_MAX_SEGMENTS:
+            clear = kernels[1](x, y, nx, ny, self.robot_radius, CLEARANCE, rows)
         if clear:
             return clear < 0
         return self._query((x, y), (nx, ny), self.robot_radius, _OBSTACLE) is not None
@@ -293,17 +299,23 @@ def _step_loop(  # pragma: no cover - compiled
     x, y, heading, actions, turns, step, gx, gy, goal_radius, radius, band, ax, ay, dx, dy, out, collided, reached
 ):
     # Arena.step for each robot: its pose arithmetic, the swept disc's clearance
-    # (opnav.geometry.clearance) and, where it moves, the goal test. out[:, k] = (x, y, heading,
-    # moved). A clearance of 0 is left to pymunk, and a goal distance within 1e-12
-    # (relative) of the rim to math.hypot, CPython's own algorithm (this sqrt and it differ
-    # by <= 2 ulp): unsure[k] = 1 and 2 (both: 3). Returns how many robots are unsure.
+    # (opnav.geometry.clearance, up to CLEARANCE_MAX_SEGMENTS segments) and, where it moves,
+    # the goal test. out[:, k] = (x, y, heading, moved); collided[k] and reached[k] are 0 or
+    # 1, or 2 where this loop leaves them to Arena.step's own tests: a move the clearance
+    # does not decide to pymunk, a goal distance within 1e-12 (relative) of the rim to
+    # math.hypot, CPython's own algorithm (this sqrt and it differ by <= 2 ulp). Returns how
+    # many robots have a 2.
     margin = 1e-12 * max(1.0, goal_radius)
     unsure_n = 0
     for k in range(x.shape[0]):
         h = remainder(heading[k] + turns[actions[k]], TAU)
         mx = x[k] + step * math.cos(h)
         my = y[k] + step * math.sin(h)
-        c = clearance_of(x[k], y[k], mx, my, radius, band, ax, ay, dx, dy)
+        c = (
+            clearance_of(x[k], y[k], mx, my, radius, band, ax, ay, dx, dy)
+            if ax.shape[0] <= CLEARANCE_MAX_SEGMENTS
+            else 0
+        )
         out[2, k] = h
         reached[k] = 0
         if c < 0:

@@ -194,7 +194,20 @@ class BatchedBoltzmann(BatchedSelector):
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    return a is b or np.array_equal(a, b)
+    """Whether two arrays of one shape hold the same numbers (`np.array_equal`)."""
+    if a is b:
+        return True
+    kernels = _kernels()
+    if kernels is None or a.shape != b.shape or a.dtype != b.dtype:
+        return np.array_equal(a, b)
+    return kernels[2](a.reshape(-1), b.reshape(-1))
+
+
+def _equal_loop(a, b):  # pragma: no cover - compiled
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
 
 
 def weights_many(values: np.ndarray, temperature: np.ndarray) -> np.ndarray:
@@ -252,9 +265,11 @@ def _probability_loop(values, temperature, actions, p):  # pragma: no cover - co
         p[k] = mine / total
 
 
-#: (_select_loop, _probability_loop) compiled, or None: without numba, and from Python 3.12
-#: on, whose `sum` of floats compensates (the numpy forms call it).
-_kernels = compiled.Kernels(globals(), ["_select_loop", "_probability_loop"], usable=sys.version_info < (3, 12))
+#: (_select_loop, _probability_loop, _equal_loop) compiled, or None: without numba, and from
+#: Python 3.12 on, whose `sum` of floats compensates (the numpy forms call it).
+_kernels = compiled.Kernels(
+    globals(), ["_select_loop", "_probability_loop", "_equal_loop"], usable=sys.version_info < (3, 12)
+)
 
 
 class FinalBoltzmann(ActionSelector):

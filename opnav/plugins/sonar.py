@@ -164,9 +164,10 @@ class BatchedSonar(BatchedSensor):
             dx, dy = world.goal_x[ids] - x, world.goal_y[ids] - y
             bearing = exact(math.remainder, exact(math.atan2, dy, dx) - heading, math.tau)
         else:
-            dx, dy, bearing = np.empty(len(x)), np.empty(len(x)), np.empty(len(x))
+            dx, dy, bearing = np.empty((3, len(x)))
             kernels[0](ids, world.goal_x, world.goal_y, x, y, heading, dx, dy, bearing)
-        return Percepts(left, front, right, exact(math.hypot, dx, dy), bearing, ranges)
+        distance = np.fromiter(map(math.hypot, dx.tolist(), dy.tolist()), dtype=float, count=len(x))
+        return Percepts(left, front, right, distance, bearing, ranges)
 
 
 def _bearing_loop(ids, gx, gy, x, y, heading, dx, dy, bearing):  # pragma: no cover - compiled
