@@ -1,15 +1,14 @@
-"""Swept-disc clearance of many moves against segments, compiled when numba is installed.
+"""Swept-disc clearance of a move against segments, compiled when numba is installed.
 
-`clearance_many` sorts the moves of a disc into clear hits, clear misses and the few that
-pass within a hair of touching, which an exact test (the arena's pymunk query) decides:
-the batched form of `opnav.plugins.arena.Arena.step`'s collision test.
+`clearance` sorts a move of a disc into a clear hit, a clear miss or one that passes within
+a hair of touching, which an exact test (the arena's pymunk query) decides: the first part
+of `opnav.plugins.arena.Arena.step`'s collision test. Kernels (the arena's batched step)
+call `clearance_of` itself.
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
 
 from opnav.core import compiled
 from opnav.geometry import raycast
@@ -60,25 +59,18 @@ def clearance_of(px, py, qx, qy, radius, band, ax, ay, dx, dy):  # pragma: no co
     return -1 if best < hit2 else (1 if best > miss2 else 0)
 
 
-def _clearance_many_loops(x0, y0, x1, y1, radius, band, ax, ay, dx, dy, out):  # pragma: no cover - compiled
-    for k in range(x0.shape[0]):
-        out[k] = clearance_of(x0[k], y0[k], x1[k], y1[k], radius, band, ax, ay, dx, dy)
+def _clearance_loop(px, py, qx, qy, radius, band, seg):  # pragma: no cover - compiled
+    return clearance_of(px, py, qx, qy, radius, band, seg[0], seg[1], seg[2], seg[3])
 
 
-#: (clearance_many,) compiled, or None without numba (or with OPNAV_NO_NUMBA=1).
-_kernels = compiled.Kernels(globals(), ["_clearance_many_loops"], helpers=["_point_segment_d2", "clearance_of"])
+#: (_clearance_loop,) compiled, or None without numba (or with OPNAV_NO_NUMBA=1).
+_kernels = compiled.Kernels(globals(), ["_clearance_loop"], helpers=["_point_segment_d2", "clearance_of"])
 
 
-def clearance_many(
-    segments: raycast.Segments,
-    x0: np.ndarray,
-    y0: np.ndarray,
-    x1: np.ndarray,
-    y1: np.ndarray,
-    radius: float,
-    band: float,
-) -> np.ndarray | None:
-    """For each move (x0, y0) -> (x1, y1) of a disc of `radius`: -1 when it clearly hits a
+def clearance(
+    segments: raycast.Segments, x0: float, y0: float, x1: float, y1: float, radius: float, band: float
+) -> int | None:
+    """For the move (x0, y0) -> (x1, y1) of a disc of `radius`: -1 when it clearly hits a
     segment, +1 when it clearly misses every one, 0 when it passes within `band` of touching;
     None without numba.
 
@@ -86,9 +78,4 @@ def clearance_many(
     of metres: with a band far above that, "clearly" holds for any exact test.
     """
     kernels = _kernels()
-    if kernels is None:
-        return None
-    out = np.empty(len(x0), dtype=np.int8)
-    s = segments
-    kernels[0](x0, y0, x1, y1, float(radius), float(band), s.ax, s.ay, s.dx, s.dy, out)
-    return out
+    return None if kernels is None else kernels[0](x0, y0, x1, y1, radius, band, segments.rows)

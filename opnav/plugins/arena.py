@@ -239,11 +239,10 @@ class Arena(World, RayCasting):
         """Whether the robot's disc, swept from (x, y) to (nx, ny), touches an obstacle: the
         space's pymunk query, asked only where the swept disc's clearance
         (`opnav.geometry.clearance`, compiled) does not decide it by more than `CLEARANCE`."""
-        kernels = _kernels()
-        rows = self.caster.s.rows
-        clear = 0
-        if kernels is not None and rows.shape[1] <= CLEARANCE_MAX_SEGMENTS:
-            clear = kernels[1](x, y, nx, ny, self.robot_radius, CLEARANCE, rows)
+        segments = self.caster.s
+        clear = None
+        if len(segments) <= CLEARANCE_MAX_SEGMENTS:
+            clear = clearance.clearance(segments, x, y, nx, ny, self.robot_radius, CLEARANCE)
         if clear:
             return clear < 0
         return self._query((x, y), (nx, ny), self.robot_radius, _OBSTACLE) is not None
@@ -335,14 +334,9 @@ def _step_loop(  # pragma: no cover - compiled
     return unsure_n
 
 
-def _clearance_one(px, py, qx, qy, radius, band, seg):  # pragma: no cover - compiled
-    # clearance_of one move, the segments given as rows (ax, ay, dx, dy).
-    return clearance_of(px, py, qx, qy, radius, band, seg[0], seg[1], seg[2], seg[3])
-
-
-#: (_step_loop, _clearance_one) compiled, or None without numba.
+#: (_step_loop,) compiled, or None without numba.
 _kernels = compiled.Kernels(
-    globals(), ["_step_loop", "_clearance_one"], helpers=["remainder", "clearance_of"], needs=[clearance._kernels]
+    globals(), ["_step_loop"], helpers=["remainder", "clearance_of"], needs=[clearance._kernels]
 )
 
 

@@ -17,7 +17,6 @@ from opnav.core.metrics import smoothness
 from opnav.core.runner import build, episodes_jsonl, train
 from opnav.core.types import Percept, Pose, StepResult
 from opnav.geometry import clearance
-from opnav.geometry.clearance import clearance_many
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.plugins.arena import _OBSTACLE, CLEARANCE, Arena
 from opnav.plugins.boltzmann import Boltzmann, BoltzmannConfig, _weights, draw, draw_rows, row_sums, weights_many
@@ -275,7 +274,8 @@ def free_moves(world, n, seed):
 def test_clear_moves_are_pymunks_decision(registry, compiled, scenario):
     world = build(resolved(registry, overrides=[f"world.scenario='{scenario}'"]), registry).world
     x0, y0, x1, y1 = free_moves(world, 4000, seed=6)
-    clear = clearance_many(world.caster.s, x0, y0, x1, y1, world.robot_radius, CLEARANCE)
+    moves = zip(x0.tolist(), y0.tolist(), x1.tolist(), y1.tolist())
+    clear = np.array([clearance.clearance(world.caster.s, *move, world.robot_radius, CLEARANCE) for move in moves])
     query = world.space.segment_query_first
     hit = np.array(
         [query((a, b), (c, d), world.robot_radius, _OBSTACLE) is not None for a, b, c, d in zip(x0, y0, x1, y1)]
