@@ -19,6 +19,13 @@ class BatchedForm(ABC):  # noqa: B024 - the kinds' batched ABCs below it hold th
     def __init__(self, members: Sequence[Any]) -> None:
         self.members = list(members)
 
+    def begin_episode(self, ids: Any) -> None:
+        """`begin_episode` of robots `ids` (after their reset): each one's member hears it. A
+        form whose one member serves many robots (`LearningCore.robot_memory`) begins each
+        robot's own memory instead."""
+        for k in ids.tolist():
+            self.members[k].begin_episode()
+
 
 class Batchable:
     """The optional batched form of a component class (every interface of Fig. 2 has it)."""

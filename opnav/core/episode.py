@@ -20,7 +20,7 @@ such a robot's stepper leaves the tendency cell's round to its caller (`rounds=F
 `step(action)` takes an action from outside instead (a Gymnasium agent's): the learning
 core's values and the selector's draw are skipped, the rest is the same. A stepper without
 a selector takes only such actions and learns nothing; the learning core and the selector
-are then not parts of the step.
+are then not parts of the step (the state editor and the evaluator always are).
 
 `BatchedStepper` takes the same steps for many robots at once, each step one call of every
 component's batched form (`opnav.core.batched`): the lockstep runner's and the vector env's.
@@ -84,7 +84,8 @@ class Stepper:
         self.rounds = rounds
         self.learner, self.tendency, self.selector = comp.learner, comp.tendency, selector
         self.learn = learn and selector is not None and comp.learner.trainable
-        self.parts = (comp.learner, self.editor, selector) if selector is not None else (self.editor,)
+        chosen = (comp.learner, self.editor, selector) if selector is not None else (self.editor,)
+        self.parts = (*chosen, comp.evaluator)
         # Only the parts that override `after_step` are called back: one without memory costs nothing per step.
         self.listeners = [p.after_step for p in (self.editor, selector) if p is not None and _hears_steps(p)]
         self._step, self._sense, self._encode = comp.world.step, comp.sensor.sense, comp.state_editor.encode
@@ -190,10 +191,9 @@ class BatchedStepper:
 
     def begin(self, ids: np.ndarray) -> Lane:
         """A new episode for robots `ids` (`Stepper.begin`, the tendency's round left to `end`)."""
-        for part in (self.learner, self.editor, self.selector):
+        for part in (self.learner, self.editor, self.selector, self.evaluator):
             if part is not None:
-                for k in ids.tolist():
-                    part.members[k].begin_episode()
+                part.begin_episode(ids)
         poses = self.world.reset(ids)
         percept = self.sensor.sense(ids, self.world, poses)
         return Lane(ids.copy(), poses, percept, self._encode(ids, percept))

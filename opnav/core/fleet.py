@@ -84,7 +84,7 @@ def sharing_problem(learner: LearningCore, resolved: Resolved) -> str | None:
         return (
             f"procedure.robots = {n}: learner '{name}' does not learn, so robots have nothing to feed; set robots = 1"
         )
-    if n > 1 and type(learner).begin_episode is not LearningCore.begin_episode:
+    if n > 1 and type(learner).begin_episode is not LearningCore.begin_episode and not learner.robot_memory:
         return (
             f"procedure.robots = {n}: learner '{name}' keeps memory of its robot's episode (begin_episode), "
             "which robots cannot share; set robots = 1"
@@ -226,13 +226,22 @@ def round_record(
 def fleet_mode(comps: list[Components], resolved: Resolved, mode: Mode) -> Forms | str:
     """The fleet's batched forms, or why it runs one robot at a time (one line): `auto` runs
     in lockstep from `lockstep.MIN_ROBOTS` robots on, as seeds; `lockstep` insists (a
-    ConfigError when a component has no batched form). Both give the same numbers."""
-    if mode == "one-by-one":
+    ConfigError when a component has no batched form). Both give the same numbers. A core
+    that keeps each robot's memory in its batched form (`LearningCore.robot_memory`) always
+    runs its robots in lockstep, where only that form tells them apart."""
+    remembers = len(comps) > 1 and comps[0].learner.robot_memory
+    if mode == "one-by-one" and not remembers:
         return "asked for"
     forms = forms_of(comps, resolved)
+    if remembers and (mode == "one-by-one" or isinstance(forms, str)):
+        why = "one by one was asked for" if mode == "one-by-one" else forms
+        raise ConfigError(
+            f"procedure.robots = {len(comps)}: learner '{resolved.components['learner'][0].spec.name}' keeps "
+            f"each robot's memory in its batched form, so its robots run in lockstep, but {why}"
+        )
     if mode == "lockstep" and isinstance(forms, str):
         raise ConfigError(f"--batch lockstep: {forms}; run the robots one by one")
-    if mode == "auto" and not isinstance(forms, str) and len(comps) < MIN_ROBOTS:
+    if mode == "auto" and not isinstance(forms, str) and len(comps) < MIN_ROBOTS and not remembers:
         return f"{len(comps)} robot(s), fewer than the {MIN_ROBOTS} from which lockstep pays"
     return forms
 

@@ -170,6 +170,9 @@ class Evaluator(Batchable, ABC):
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         """V for the transition `before` -> `after`."""
 
+    def begin_episode(self) -> None:
+        """Called after each reset of the world (evaluators that follow the robot's episode)."""
+
 
 class ActionSelector(Batchable, ABC):
     """Chooses an action index from action values (Sec. III-E)."""
@@ -209,6 +212,11 @@ class LearningCore(Batchable, ABC):
     """Action values for a state, and their update from a transition (Sec. III-D)."""
 
     trainable: bool = True
+
+    robot_memory: bool = False
+    """True when the core's batched form keeps a memory per robot id (its own
+    `begin_episode(ids)`), so that many robots can share one core in lockstep although the
+    scalar core remembers one robot's episode (`procedure.robots`)."""
 
     def begin_episode(self) -> None:
         """Called after each reset of the world, before the episode's first step."""

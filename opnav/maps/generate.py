@@ -1,4 +1,4 @@
-"""Generated worlds: a random field of convex polygons, a maze and rooms with doorways.
+"""Generated worlds: a random field of convex polygons, a maze, rooms with doorways, random cells.
 
 Each generator is a pure function of its options, a `numpy.random.Generator` and the robot
 radius, and returns a `Scenario` whose start and goal are at least `min_start_goal` apart,
@@ -15,9 +15,12 @@ the robot does not fit) are one-line errors naming the option.
   one route between any two cells), walls `wall` thick, corridors `corridor` wide.
 - `rooms_world`: `rooms` rooms across and up, partition walls at jittered positions, one
   doorway `door` wide at a random place in every wall between two neighbouring rooms.
+- `cells_world`: square cells `cell` wide, each blocked with probability `density`, as the
+  MovingAI `random-*` maps are made (an occupancy grid of `cell` resolution).
 
 Mazes and rooms are occupancy grids of `GRID_RESOLUTION` cells (their lengths are rounded
-to it), so their oracle is the grid search of `opnav.maps.grid.shortest_path`. None of
+to it), cells worlds grids of `cell`, so their oracle is the grid search of
+`opnav.maps.grid.shortest_path`. None of
 these worlds is the paper's: they are an extension (docs/paper-mapping.md, docs/worlds.md).
 """
 
@@ -25,6 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Literal
 
 import numpy as np
@@ -64,7 +68,10 @@ class LayoutOptions(ComponentConfig):
     count: int | None = Field(
         None, ge=0, le=10_000, description="random: number of polygons (set it to use it instead of density)"
     )
-    density: float = Field(0.15, ge=0, lt=1, description="random: fraction of the arena the polygons cover")
+    density: float = Field(
+        0.15, ge=0, lt=1, description="random: fraction of the arena the polygons cover; cells: each cell's chance"
+    )
+    cell: float = Field(1.0, gt=0, description="cells: side of a square cell, m (the MovingAI maps': 1 m)")
     sizes: tuple[float, float] = Field(
         (0.5, 1.5), description="random: least and greatest polygon size, m (diameter of its circumcircle)"
     )
@@ -172,7 +179,31 @@ def rooms_world(options: LayoutOptions, rng: np.random.Generator, robot_radius: 
     return _solvable("rooms", layout, options, rng, robot_radius)
 
 
-GENERATORS: dict[str, Generator] = {"random": random_world, "maze": maze_world, "rooms": rooms_world}
+def cells_world(options: LayoutOptions, rng: np.random.Generator, robot_radius: float) -> Scenario:
+    """Square cells `cell` wide, each blocked with probability `density`: the layout of the
+    MovingAI `random-*` maps, whose walls are a grid's blocky edges."""
+    _fits("cell", options.cell, robot_radius)
+    nx, ny = (round(side / options.cell) for side in options.size)
+    if nx * ny < 2:
+        raise WorldError(
+            f"world.cell: a {options.size[0]:g} x {options.size[1]:g} m arena holds {nx * ny} cell of "
+            f"{options.cell:g} m; enlarge world.size or make world.cell smaller"
+        )
+
+    def layout() -> tuple[tuple[Polygon, ...], OccupancyGrid, str]:
+        occupied = rng.random((ny, nx)) < options.density
+        grid = OccupancyGrid(occupied, options.cell)
+        return grid.rectangles(), grid, f"{int(occupied.sum())} of {nx * ny} cells blocked"
+
+    return _solvable("cells", layout, options, rng, robot_radius)
+
+
+GENERATORS: dict[str, Generator] = {
+    "random": random_world,
+    "maze": maze_world,
+    "rooms": rooms_world,
+    "cells": cells_world,
+}
 """The generators by scenario name (`world.scenario` of the `generated` world)."""
 
 
@@ -183,6 +214,7 @@ _EASIER = {
     "random": "lower world.density (or world.count)",
     "maze": "widen world.corridor",
     "rooms": "widen world.door",
+    "cells": "lower world.density",
 }
 """What makes each generator's layouts easier to solve, for its error message."""
 
@@ -224,8 +256,9 @@ def _solvable(
             grid=grid,
         )
         try:
-            if oracle_path(scenario, robot_radius).reachable:
-                return scenario
+            route = oracle_path(scenario, robot_radius)
+            if route.reachable:
+                return replace(scenario, solved=(robot_radius, route))
         except WorldError:  # start or goal refused by the oracle's approximation: draw again
             continue
     raise WorldError(

@@ -13,7 +13,7 @@ import functools
 import json
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -25,6 +25,7 @@ from opnav.core.types import Polygon
 from opnav.geometry.polygons import polygon_problem, signed_area
 
 if TYPE_CHECKING:
+    from opnav.geometry.paths.result import PathResult
     from opnav.maps.grid import OccupancyGrid
 
 WORLDS = "opnav.maps.worlds"
@@ -37,7 +38,9 @@ class Scenario:
     cells became merged rectangles.
 
     `grid` is that map's occupancy grid (its cells, resolution and map-frame origin), so
-    the oracle can search it instead of the rectangles; None for polygon worlds.
+    the oracle can search it instead of the rectangles; None for polygon worlds. `solved`
+    is the oracle's route when it is known already (a generated layout's, with the robot
+    radius it was solved for), so that it is not searched twice.
     """
 
     name: str
@@ -50,6 +53,7 @@ class Scenario:
     obstacles: tuple[Polygon, ...]
     source: str
     grid: OccupancyGrid | None = None
+    solved: tuple[float, PathResult] | None = field(default=None, compare=False, repr=False)
 
 
 def shipped_scenarios() -> list[str]:

@@ -21,8 +21,9 @@ arXiv:1707.06347, 2017):
   `frames` of them side by side (oldest first, the episode's first repeated before it).
 
 Rollouts are per robot: each robot (`Lane`) keeps its own trajectory and its own frames, so
-the batched form serves the robots of one learner and the seeds of lockstep alike; a rollout
-trains once the robots hold `rollout_steps` transitions each on average.
+the batched form serves the robots of one learner (`procedure.robots`, always in lockstep)
+and the seeds of lockstep alike; a rollout trains once the robots hold `rollout_steps`
+transitions each on average.
 """
 
 from __future__ import annotations
@@ -183,6 +184,8 @@ class Lane:
 
 class ActorCritic(LearningCore):
     """A policy network (logits) and a value network, trained by PPO per rollout (module doc)."""
+
+    robot_memory = True  # each robot its lane (`BatchedActorCritic.begin_episode`)
 
     def __init__(
         self, config: ActorCriticConfig, encoder: PerceptInput, n_actions: int, rng: np.random.Generator
@@ -416,6 +419,11 @@ class BatchedActorCritic(BatchedLearner):
     the robots that share one member are passed through its networks together."""
 
     exact = True
+
+    def begin_episode(self, ids: np.ndarray) -> None:
+        """Each robot's lane begins: its frames forgotten, its trajectory cut."""
+        for k in ids.tolist():
+            self.members[k].lane(k).begin()
 
     def _groups(self, ids: np.ndarray) -> dict[int, list[int]]:
         """Row indices of `ids` by member (one group per learner)."""

@@ -30,6 +30,7 @@ from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
 from opnav.geometry import clearance
 from opnav.geometry.clearance import clearance_of
+from opnav.geometry.paths.result import PathResult
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.geometry.raycast import Layouts, RayCaster, Ring, Segments
 from opnav.maps.load import load_scenario, oracle_path
@@ -47,9 +48,9 @@ CLEARANCE = 1e-7
 CLEARANCE_MAX_SEGMENTS = 1000
 
 
-#: How many layouts' optimal lengths `Arena.optimal_length` keeps (`_OPTIMA`, oldest first).
+#: How many layouts' oracle routes `Arena.oracle_route` keeps (`_OPTIMA`, oldest first).
 OPTIMA_KEPT = 8
-_OPTIMA: dict[tuple, float] = {}
+_OPTIMA: dict[tuple, PathResult] = {}
 
 
 def move(x: float, y: float, heading: float, turn: float, step: float) -> tuple[float, float, float]:
@@ -269,11 +270,18 @@ class Arena(World, RayCasting):
         return (self.actions, self.step_length, self.robot_radius, self.goal_radius, self.max_steps)
 
     def optimal_length(self) -> float:
+        """The length of `oracle_route()`."""
+        return self.oracle_route().length
+
+    def oracle_route(self) -> PathResult:
         """Shortest collision-free path of the robot disc from the start to the goal point
         (`opnav.maps.load.oracle_path`: exact among polygons, on the inflated grid of a map),
         remembered for the last `OPTIMA_KEPT` layouts asked for (by value: the seeds of one
-        world, which lockstep asks one by one, search once)."""
+        world, which lockstep asks one by one, search once); a layout solved when it was drawn
+        (`Scenario.solved`) is not searched again."""
         scenario, grid = self.scenario, self.scenario.grid
+        if scenario.solved is not None and scenario.solved[0] == self.robot_radius:
+            return scenario.solved[1]
         key = (
             replace(scenario, grid=None),
             None if grid is None else (grid.occupied.tobytes(), grid.occupied.shape, grid.resolution, grid.origin),
@@ -282,7 +290,7 @@ class Arena(World, RayCasting):
         if key not in _OPTIMA:
             if len(_OPTIMA) >= OPTIMA_KEPT:
                 del _OPTIMA[next(iter(_OPTIMA))]
-            _OPTIMA[key] = oracle_path(scenario, self.robot_radius).length
+            _OPTIMA[key] = oracle_path(scenario, self.robot_radius)
         return _OPTIMA[key]
 
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:

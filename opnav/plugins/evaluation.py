@@ -21,6 +21,15 @@ paper's signal squares its terms, so approaching by one 0.1 m step earns 0.44 * 
 stepping 0.1 m away from an obstacle earns 0.72 * 0.01: the goal barely counts (see
 docs/paper-mapping.md). `progress` exists so an ablation can show that difference.
 
+`route` is not the paper's either: `progress` with the target distance replaced by how far
+the robot is from the goal along the oracle's shortest route of the layout (the distance to
+the route's nearest point plus the route's length from there, `remaining_along`), so the
+detour a wall forces is not punished. It needs the map (the world's `oracle_route`): a
+signal for training on known layouts (a `generated` world) whose policy is then deployed on
+maps it never saw. As a difference of potentials it leaves the best policy of the goal
+reward unchanged (A. Ng, D. Harada, S. Russell, "Policy invariance under reward
+transformations", ICML 1999).
+
 Each spec lists its goal terms, the options that make V depend on the target: the
 goal-blind control sets them to 0 (`opnav.core.controls`; paper: beta1, beta2, beta4;
 progress: k and goal_reward). A weight of 0 is therefore allowed, though the paper asks for
@@ -31,17 +40,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
 from opnav.core import compiled
 from opnav.core.batched import BatchedEvaluator, Moves, Percepts
+from opnav.core.errors import ConfigError, WorldError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import Evaluator, PerceptContext
 from opnav.core.specs import ComponentConfig, EvaluatorSpec
 from opnav.core.types import Percept, StepResult
+from opnav.geometry.paths.result import remaining_along, rests
 
 
 class PaperEvaluatorConfig(ComponentConfig):
@@ -213,12 +224,83 @@ class BatchedProgressEvaluator(_SameOptions):
     LOOP = 1
 
 
+def route_value(phi_before: float, phi_after: float, d_obs: float, collided: bool, reached: bool, options) -> float:
+    """`route`'s V: `progress_value` with the route's remaining length `phi` (m) for the
+    target distance; `options` are (k, goal_reward, d_min, punishment)."""
+    k, goal_reward, d_min, punishment = options
+    if collided or d_obs <= d_min:
+        return punishment
+    return k * (phi_before - phi_after) + (goal_reward if reached else 0.0)
+
+
+class RouteEvaluator(Evaluator):
+    """`route` (see the module doc): progress along the oracle's route of the world's layout.
+
+    The route is the layout's at the episode's start (`begin_episode`); V compares the
+    robot's remaining length along it after the move with that before it. The position
+    before is read back from the pose after: a move turns, then goes `moved` metres straight
+    ahead (the arena's moves), and a blocked move does not move at all."""
+
+    def __init__(self, config: ProgressConfig, world: Any) -> None:
+        self.c, self.world = config, world
+        self.options = (config.k, config.goal_reward, config.d_min, config.punishment)
+        self.points = np.zeros((1, 2))
+        self.rest = np.zeros(1)
+
+    def begin_episode(self) -> None:
+        """The route of the layout now laid out."""
+        route = self.world.oracle_route()
+        if not route.reachable:
+            raise WorldError(f"evaluator route: the goal {self.world.goal} cannot be reached from the start")
+        self.points = np.asarray(route.path, dtype=float)
+        self.rest = rests(self.points)
+
+    def remaining(self, x: float, y: float) -> float:
+        """How far (x, y) is from the goal along the route (`remaining_along`)."""
+        return remaining_along(self.points, self.rest, x, y)
+
+    def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
+        return self.value(*result.pose, result.moved, after.obstacle_distance, result.collided, result.reached)
+
+    def value(
+        self, x: float, y: float, heading: float, moved: float, d_obs: float, collided: bool, reached: bool
+    ) -> float:
+        """V of a move that ended at (x, y, heading) after going `moved` metres (`route_value`)."""
+        phi = self.remaining(x - moved * math.cos(heading), y - moved * math.sin(heading))
+        return route_value(phi, self.remaining(x, y), d_obs, collided, reached, self.options)
+
+    @classmethod
+    def batched(cls, members: Sequence[RouteEvaluator]) -> BatchedRouteEvaluator | None:
+        return BatchedRouteEvaluator(members) if all(type(m) is cls for m in members) else None
+
+
+class BatchedRouteEvaluator(BatchedEvaluator):
+    """`RouteEvaluator.evaluate` for many robots, each member on its own world's route."""
+
+    def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
+        d_obs = np.minimum(np.minimum(after.left, after.front), after.right).tolist()
+        columns = (moves.x, moves.y, moves.heading, moves.moved, moves.collided, moves.reached)
+        rows = zip(ids.tolist(), d_obs, *(c.tolist() for c in columns), strict=True)
+        return np.array([self.members[k].value(x, y, h, m, d, c, r) for k, d, x, y, h, m, c, r in rows], dtype=float)
+
+
 def build_paper_evaluator(config: PaperEvaluatorConfig, context: PerceptContext) -> PaperEvaluator:
     return PaperEvaluator(config)
 
 
 def build_progress_evaluator(config: ProgressConfig, context: PerceptContext) -> ProgressEvaluator:
     return ProgressEvaluator(config)
+
+
+def build_route_evaluator(config: ProgressConfig, context: PerceptContext) -> RouteEvaluator:
+    """The evaluator over the world's oracle route: a world that knows its layout's route
+    (`oracle_route`, the arena's and the generated world's)."""
+    if not callable(getattr(context.world, "oracle_route", None)):
+        raise ConfigError(
+            f"evaluator route: the world {type(context.world).__name__} gives no oracle route; "
+            "use an arena or generated world, or evaluator progress"
+        )
+    return RouteEvaluator(config, context.world)
 
 
 @hookimpl
@@ -237,5 +319,12 @@ def opnav_register_evaluators():
             config=ProgressConfig,
             goal_terms=("k", "goal_reward"),
             summary="not the paper's: progress towards the target per metre, goal bonus, V = -1 below d_min",
+        ),
+        EvaluatorSpec(
+            name="route",
+            factory=build_route_evaluator,
+            config=ProgressConfig,
+            goal_terms=("k", "goal_reward"),
+            summary="not the paper's: progress along the oracle's route per metre (training on known maps), goal bonus",
         ),
     ]

@@ -1,6 +1,8 @@
 """World `generated`: the `arena` on a layout drawn by a generator (`opnav.maps.generate`).
 
-`scenario` picks the generator (`random`, `maze`, `rooms`); its options are the world's.
+`scenario` picks the generator (`random`, `maze`, `rooms`, `cells`); its options are the
+world's. `mix` names the generators the training rounds draw from instead, one drawn
+uniformly from the training stream each round.
 The world's own random stream is split in two: the layout the world is built with (its
 `optimal_length()`, and the one deployed after training) is drawn from one, every training
 layout from the other, so the deployed layout is held out from training. With
@@ -33,10 +35,19 @@ from opnav.maps.generate import GENERATORS, LayoutOptions
 from opnav.maps.scenario import Scenario
 from opnav.plugins.arena import Arena, BatchedArena, RobotConfig
 
+Scenarios = Literal["random", "maze", "rooms", "cells"]
+
 
 class GeneratedConfig(RobotConfig, LayoutOptions):
-    scenario: Literal["random", "maze", "rooms"] = Field(
-        "random", description="generator: random polygons, a maze, or rooms with doorways (docs/worlds.md)"
+    scenario: Scenarios = Field(
+        "random", description="generator: random polygons, a maze, rooms with doorways or random cells (docs/worlds.md)"
+    )
+    mix: tuple[Scenarios, ...] = Field(
+        (),
+        description=(
+            "redraw = 'round': each training round's generator, drawn from these alike (empty: scenario's); the "
+            "held-out layout stays scenario's"
+        ),
     )
     redraw: Literal["run", "round"] = Field(
         "run",
@@ -56,9 +67,13 @@ class GeneratedConfig(RobotConfig, LayoutOptions):
 
     @model_validator(mode="after")
     def _check_curriculum(self) -> GeneratedConfig:
+        if self.mix and self.redraw != "round":
+            raise ValueError("mix needs redraw = 'round' (it draws each training round's generator)")
         if self.curriculum_from is not None:
             if self.scenario != "random" or self.redraw != "round":
                 raise ValueError("curriculum_from needs scenario = 'random' and redraw = 'round'")
+            if self.mix:
+                raise ValueError("curriculum_from raises the random world's density: drop mix, or curriculum_from")
             if self.count is None and self.curriculum_from >= 1:
                 raise ValueError(
                     f"curriculum_from is a density below 1 when count is not set (got {self.curriculum_from})"
@@ -92,9 +107,10 @@ class GeneratedWorld(Arena):
         """With `redraw = "round"`, lay out a fresh training layout (never the held-out one)."""
         if self.config.redraw != "round":
             return
-        options = self.round_options(index, rounds)
+        options, mix = self.round_options(index, rounds), self.config.mix
+        generate = GENERATORS[mix[int(self.training.integers(len(mix)))]] if mix else self.generate
         for _ in range(options.tries):
-            scenario = self.generate(options, self.training, self.robot_radius)
+            scenario = generate(options, self.training, self.robot_radius)
             if not _same_layout(scenario, self.held_out):
                 self.lay_out(scenario)
                 return

@@ -123,6 +123,20 @@ def test_neural_q_fed_by_four_robots_trains_and_replays_every_robots_transitions
     assert learner.updates > 0 and any((before[k] != v).any() for k, v in learner.state_dict().items())
 
 
+def test_actor_critic_fed_by_robots_runs_in_lockstep_each_robot_its_own_memory(registry):
+    pytest.importorskip("torch")
+    over = ["world.max_steps=30", "learner.rollout_steps=16", "learner.frames=3"]
+    kw = {"overrides": over, "file_data": cfg.load_config("actor-critic"), "episodes": 2}
+    lines = []
+    got = train_fleet(resolved(registry, 2, **kw), registry, say=lines.append)
+    assert lines == ["2 robots in lockstep: every component has a batched form"]  # even below MIN_ROBOTS
+    again = fleet(registry, 2, "auto", **kw)
+    assert episodes_jsonl(got.episodes) == episodes_jsonl(again.episodes)
+    assert all((got.checkpoint[k] == v).all() for k, v in again.checkpoint.items())
+    with pytest.raises(ConfigError, match=r"^procedure\.robots = 2: learner 'actor-critic' keeps each robot's memory"):
+        fleet(registry, 2, "one-by-one", **kw)
+
+
 def test_a_learner_that_cannot_be_fed_says_so(registry):
     with pytest.raises(ConfigError, match=r"^procedure\.robots = 2: learner 'apf' does not learn"):
         build_fleet(resolved(registry, 2, {"learner": "apf", "selector": "greedy"}), registry)

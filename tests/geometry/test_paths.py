@@ -17,6 +17,7 @@ from opnav.cli import cli
 from opnav.commands.oracle import oracle
 from opnav.core.errors import WorldError
 from opnav.geometry.paths import PathResult, grid_shortest_path, path_length, polygon_shortest_path
+from opnav.geometry.paths.result import remaining_along, rests
 from opnav.maps.movingai import read_map, read_scen
 
 MAPS = ("maze-32-32-2", "random-32-32-10", "room-32-32-4")
@@ -37,6 +38,19 @@ def test_path_length() -> None:
     assert path_length([(0, 0), (3, 4), (3, 5)]) == 6.0
     assert path_length([(1, 1)]) == 0.0
     assert path_length([]) == 0.0
+
+
+def test_remaining_along_a_polyline_is_the_offset_plus_the_rest_from_the_nearest_point() -> None:
+    points = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]])  # 4 m east, then 3 m north
+    rest = rests(points)
+    np.testing.assert_allclose(rest, [7.0, 3.0, 0.0])
+    assert remaining_along(points, rest, 0.0, 0.0) == pytest.approx(7.0)
+    assert remaining_along(points, rest, 1.0, 0.0) == pytest.approx(6.0)  # on the route: the rest of it
+    assert remaining_along(points, rest, 1.0, -0.5) == pytest.approx(6.5)  # off it: plus the offset
+    assert remaining_along(points, rest, 4.0, 3.0) == pytest.approx(0.0)
+    # nearer the second leg than the first: measured from there, not through the corner
+    assert remaining_along(points, rest, 3.5, 2.0) == pytest.approx(0.5 + 1.0)
+    assert remaining_along(points[:1], rests(points[:1]), 3.0, 4.0) == pytest.approx(5.0)
 
 
 def test_grid_straight_line() -> None:

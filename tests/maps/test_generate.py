@@ -13,7 +13,15 @@ from opnav.core.errors import WorldError
 from opnav.geometry.paths import UNREACHABLE
 from opnav.geometry.polygons import distance_to_polygon
 from opnav.maps import generate
-from opnav.maps.generate import CLEARANCE, GENERATORS, LayoutOptions, maze_world, random_world, rooms_world
+from opnav.maps.generate import (
+    CLEARANCE,
+    GENERATORS,
+    LayoutOptions,
+    cells_world,
+    maze_world,
+    random_world,
+    rooms_world,
+)
 from opnav.maps.load import oracle_path
 
 RADIUS = 0.25
@@ -81,6 +89,15 @@ def test_a_maze_is_a_perfect_maze_of_corridors_the_robot_fits():
     assert s.grid is not None and s.size == pytest.approx((13.0, 9.4))  # 11 x 8 cells of 1.2 m, less one wall
 
 
+def test_cells_are_a_grid_of_the_cell_size_blocked_at_the_density():
+    for seed in range(3):
+        s = draw("cells", seed, size=(32.0, 32.0), density=0.1, cell=1.0, min_start_goal=10.0)
+        assert s.grid is not None and s.grid.resolution == 1.0 and s.grid.occupied.shape == (32, 32)
+        assert 0.05 <= s.grid.occupied.mean() <= 0.15
+        assert s.solved is not None and s.solved[0] == RADIUS and s.solved[1] == oracle_path(s, RADIUS)
+    assert not draw("cells", 0, density=0.0, **SMALL).obstacles
+
+
 def test_rooms_have_a_door_in_every_wall_between_neighbours():
     s = draw("rooms", 0, rooms=(2, 1), door=1.0, wall=0.2)
     # One partition wall, one door cut into it: the wall is two rectangles.
@@ -98,6 +115,8 @@ def test_rooms_have_a_door_in_every_wall_between_neighbours():
         (maze_world, {"size": (1.0, 1.0)}, "world.size:"),
         (rooms_world, {"door": 0.4}, "world.door: 0.4 m is too narrow"),
         (rooms_world, {"rooms": (20, 2)}, "world.rooms: 20 rooms do not fit"),
+        (cells_world, {"cell": 0.4}, "world.cell: 0.4 m is too narrow"),
+        (cells_world, {"size": (1.0, 1.0)}, "world.cell: a 1 x 1 m arena holds 1 cell"),
     ],
 )
 def test_options_that_cannot_be_met_are_one_line_naming_the_option(generator, options, needle):

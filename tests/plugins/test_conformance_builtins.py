@@ -10,6 +10,7 @@ import pytest
 from opnav.core.kinds import KINDS
 from opnav.core.registry import BUILTIN_COMPONENTS, build_registry
 from opnav.testing import (
+    Bench,
     Conformance,
     EvaluatorConformance,
     LearnerConformance,
@@ -47,6 +48,11 @@ class TestGeneratedRooms(WorldConformance):
     options: ClassVar = {"scenario": "rooms"}
 
 
+class TestGeneratedCells(WorldConformance):
+    component = "generated"
+    options: ClassVar = {"scenario": "cells", "mix": ["cells", "maze"], "redraw": "round"}
+
+
 class TestSonar16(SensorConformance):
     component = "sonar-16"
 
@@ -81,6 +87,11 @@ class TestPaperEvaluator(EvaluatorConformance):
 
 class TestProgressEvaluator(EvaluatorConformance):
     component = "progress"
+
+
+class TestRouteEvaluator(EvaluatorConformance):
+    component = "route"
+    bench: ClassVar = Bench(world=(BUILTINS.get("world", "arena").spec, {"scenario": "u-trap"}))
 
 
 class TestSigmoidQ(LearnerConformance):

@@ -52,6 +52,27 @@ def test_each_round_draws_a_fresh_layout_and_deployment_puts_the_held_out_one_ba
     assert layout(w) == held_out and w.optimal_length() == optimum
 
 
+def test_mix_draws_each_rounds_generator_from_its_list_and_deploys_the_scenarios():
+    w = world(scenario="random", mix=("maze", "rooms", "cells"), redraw="round")
+    drawn = []
+    for i in range(1, 13):
+        w.begin_round(i, 12)
+        drawn.append(w.scenario.name)
+    assert set(drawn) == {"maze", "rooms", "cells"}
+    w.begin_deployment()
+    assert w.scenario.name == "random"
+    with pytest.raises(ValueError, match="mix needs redraw = 'round'"):
+        GeneratedConfig(mix=("maze",))
+
+
+def test_a_drawn_layout_keeps_its_route_so_the_oracle_searches_once(monkeypatch):
+    w = world(scenario="cells")
+    route = w.oracle_route()
+    assert w.scenario.solved == (w.robot_radius, route) and route == oracle_path(w.scenario, w.robot_radius)
+    monkeypatch.setattr("opnav.plugins.arena.oracle_path", lambda *a: pytest.fail("searched again"))
+    assert w.optimal_length() == route.length
+
+
 def test_the_sonar_built_with_the_world_reads_each_new_layout():
     w = world(redraw="round")
     sonar = Sonar16(SonarConfig())
@@ -133,6 +154,7 @@ def test_a_run_trains_on_fresh_layouts_and_is_deployed_on_the_held_out_one(regis
         (["world.curriculum_from=0.0", "world.density=0.15"], "greedy"),
         (["world.scenario='maze'"], "greedy-unblocked"),
         (["world.scenario='rooms'"], "greedy"),
+        (["world.scenario='cells'", "world.mix=['maze', 'rooms', 'cells']", "evaluator.name='route'"], "greedy"),
     ],
 )
 def test_lockstep_seeds_give_the_records_of_each_seed_alone(registry, tmp_path, options, deploy):

@@ -289,6 +289,33 @@ def test_progress_evaluator():
     assert e.evaluate(percept(), percept(), BLOCKED) == -1.0
 
 
+def test_route_evaluator_pays_progress_along_the_oracles_route_not_towards_the_goal():
+    from opnav.plugins.evaluation import ProgressConfig, RouteEvaluator
+    from opnav.plugins.generated import GeneratedConfig, GeneratedWorld
+
+    w = GeneratedWorld(GeneratedConfig(scenario="maze", size=(9.0, 7.0), min_start_goal=4.0), RNG(2))
+    e = RouteEvaluator(ProgressConfig(k=2.0, goal_reward=1.0), w)
+    e.begin_episode()
+    route, length = np.array(w.oracle_route().path), w.oracle_route().length
+    assert e.remaining(*route[0]) == pytest.approx(length)
+
+    def moved_to(point, heading, reached=False):
+        return StepResult(Pose(*point, heading), collided=False, reached=reached, moved=0.1)
+
+    # 0.1 m along the route's first leg: 0.2 earned, whatever the straight line to the goal says
+    leg = route[1] - route[0]
+    heading = math.atan2(leg[1], leg[0])
+    there = route[0] + 0.1 * leg / np.linalg.norm(leg)
+    assert e.evaluate(percept(), percept(), moved_to(there, heading)) == pytest.approx(0.2)
+    assert e.evaluate(percept(), percept(), moved_to(route[0], heading + math.pi)) == pytest.approx(-0.2)
+    assert e.evaluate(percept(), percept(), BLOCKED._replace(pose=Pose(*there, 0.0))) == -1.0
+    assert e.evaluate(percept(0.05, 2, 2), percept(0.05, 2, 2), moved_to(there, heading)) == -1.0
+    last = route[-1] - route[-2]
+    heading = math.atan2(last[1], last[0])
+    arrive = moved_to(route[-1], heading, reached=True)
+    assert e.evaluate(percept(), percept(), arrive) == pytest.approx(2.0 * 0.1 + 1.0)
+
+
 def test_case_by_before_and_theta_in_degrees():
     before = percept(5, 5, 5, dist=3.0, bearing=0.5)
     after = percept(4.0, 5, 5, dist=2.9, bearing=0.4)
