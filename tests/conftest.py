@@ -57,20 +57,22 @@ def numba_switch(monkeypatch):
 
 class Gate:
     """The test-only plugin of tests/data/gate for `opnav` subprocesses: every run started
-    with `env()` stops after an episode (of the `seeds` given, else of every seed) until
-    `open()`; `wait_held(n, proc)` returns once `n` processes wait there."""
+    with `env()` stops after an episode (of the `seeds` given, else of every seed; `at`
+    "run-end": at the end of the run instead) until `open()`; `wait_held(n, proc)` returns
+    once `n` processes wait there."""
 
     def __init__(self, folder: Path) -> None:
         folder.mkdir()
         self.folder = folder
 
-    def env(self, seeds: str = "") -> dict[str, str]:
+    def env(self, seeds: str = "", at: str = "episode") -> dict[str, str]:
         path = [str(DATA / "gate"), *filter(None, [os.environ.get("PYTHONPATH")])]
         return {
             **os.environ,
             "OPNAV_LOAD_PLUGINS": "gate",
             "OPNAV_GATE": str(self.folder),
             "OPNAV_GATE_SEEDS": seeds,
+            "OPNAV_GATE_AT": at,
             "PYTHONPATH": os.pathsep.join(path),
             "COLUMNS": "200",
         }

@@ -44,20 +44,32 @@ def test_a_checkpoint_too_large_to_write_still_leaves_the_summary(tmp_path):
     assert not list((out / "r").glob(".*.tmp"))
 
 
-@pytest.fixture
-def tiny_tmpfs(tmp_path):
-    """A real 100 KB tmpfs (needs root and mount; skipped otherwise)."""
+def _tmpfs(tmp_path, size: str):
+    """A real tmpfs of `size` (needs root and mount; skipped otherwise)."""
     if not sys.platform.startswith("linux") or os.geteuid() != 0:
         pytest.skip("mounting a tmpfs needs root on Linux")
     mnt = tmp_path / f"tmpfs-{uuid.uuid4().hex[:6]}"
     mnt.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=100k", "tmpfs", str(mnt)], capture_output=True)
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True)
     if made.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs: {made.stderr.decode().strip()}")
     try:
         yield mnt
     finally:
         subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+@pytest.fixture
+def tiny_tmpfs(tmp_path):
+    """A real 100 KB tmpfs."""
+    yield from _tmpfs(tmp_path, "100k")
+
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    """A real 256 KB tmpfs: room for the start of four runs (their config, versions and
+    held-back summary space), and a few hundred rounds."""
+    yield from _tmpfs(tmp_path, "256k")
 
 
 @pytest.mark.slow
@@ -88,3 +100,98 @@ def test_a_temporary_file_left_by_a_killed_writer_is_removed_by_the_next_write(t
     records.write_atomic(tmp_path / "episodes.jsonl", "{}\n")
     assert not stale.exists() and other.exists()
     assert (tmp_path / "episodes.jsonl").read_text() == "{}\n"
+
+
+@pytest.mark.slow
+def test_a_really_full_disk_in_lockstep_leaves_every_seeds_summary_and_names_the_file(small_tmpfs):
+    """Found: four seeds in lockstep on a full tmpfs left one seed with a 12 KB temporary of
+    NULs (its held-back summary space, cut short by the full disk) and an empty
+    episodes.jsonl, and named another seed's failure. As a single run: the file that met the
+    full disk is named, every seed keeps its whole lines and a summary, and no temporary stays."""
+    from opnav.core import records
+
+    seeds = ["--seeds", "0-3", "--batch", "lockstep"]
+    proc = subprocess.run(
+        [*RUN, "--out", str(small_tmpfs), *seeds, "--episodes", "2000", "-o", "world.max_steps=10"],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "disk full" in lines[0], proc.stderr
+    assert str(small_tmpfs / "r-s") in lines[0]
+    for seed in range(4):
+        run = small_tmpfs / f"r-s{seed}"
+        assert json.loads((run / "summary.json").read_text())["complete"] is False, run
+        assert records.read_episodes(run / "episodes.jsonl"), run  # whole lines only
+        assert not list(run.glob(".*.tmp")), run
+    assert not list(small_tmpfs.glob(".*.tmp"))
+
+
+def test_a_full_disk_mid_lockstep_run_names_the_seeds_file_and_keeps_every_summary(tmp_path, monkeypatch):
+    """The disk fills in the middle of seed 2's third line of episodes.jsonl, four seeds in
+    lockstep: as a single run, the half line is cut away, the file is named, and every seed
+    keeps its finished lines and an incomplete summary. Found: seed 2 kept no summary and its
+    held-back summary space stayed, a temporary, as the seeds were written only at the end."""
+    import errno
+
+    from click.testing import CliRunner
+
+    from opnav.cli import cli
+    from opnav.core import records
+
+    real_append, real_write = records.append_line, os.write
+    calls = {"episodes": 0}
+
+    def half_then_full(fd, data):
+        real_write(fd, bytes(data[: len(data) // 2]))
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def failing(path, line):
+        calls["episodes"] += path.parent.name == "x-s2"
+        if calls["episodes"] == 3:
+            monkeypatch.setattr(os, "write", half_then_full)
+        try:
+            return real_append(path, line)
+        finally:
+            monkeypatch.setattr(os, "write", real_write)
+
+    monkeypatch.setattr(records, "append_line", failing)
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    args = ["--seeds", "0-3", "--batch", "lockstep", "--episodes", "5", "-q", "-o", "world.max_steps=30"]
+    r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "--name", "x", *args])
+    failed = tmp_path / "x-s2" / "episodes.jsonl"
+    assert (
+        r.exit_code == 1
+        and r.stderr.strip() == f"error: {failed}: disk full (no space left on device); files already written are kept"
+    ), r.output
+    for seed, lines in enumerate([3, 3, 2, 2]):  # the seeds before seed 2 had finished round 3
+        d = tmp_path / f"x-s{seed}"
+        text = (d / "episodes.jsonl").read_text()
+        assert len(text.splitlines()) == lines and text.endswith("\n"), d
+        assert records.read_summary(d)["complete"] is False and not list(d.glob(".*.tmp")), d
+
+
+def test_an_unwritable_out_is_found_before_a_lockstep_run_trains(tmp_path, monkeypatch):
+    """Found: `--out` a regular file was refused after every seed had trained (17 s; a single
+    run refuses it in 1.9 s). The seeds' run directories are made before the first round."""
+    from click.testing import CliRunner
+
+    from opnav.cli import cli
+    from opnav.core import lockstep
+
+    def trained(*args, **kwargs):
+        raise AssertionError("a round ran before --out was checked")
+
+    monkeypatch.setattr(lockstep.Rounds, "episode", trained)
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    regular = tmp_path / "a-file"
+    regular.write_text("not a folder")
+    for out in (regular, regular / "below"):
+        args = ["--seeds", "0-3", "--batch", "lockstep", "--episodes", "5", "-q", "--out", str(out)]
+        r = CliRunner().invoke(cli, ["run", *args])
+        assert r.exit_code == 1, r.output
+        assert r.stderr.strip().startswith("error: output directory ") and "cannot write" in r.stderr, r.output
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.output

@@ -255,3 +255,89 @@ def test_a_writer_killed_mid_line_leaves_a_torn_line_the_readers_recognize(tmp_p
     assert report.exit_code == 0, report.output
     page = (tmp_path / "report" / "report.html").read_text()
     assert "the last line was cut short" in page and "not finished" in page
+
+
+#: Four seeds in lockstep (`--batch lockstep`: below `lockstep.MIN_ROBOTS` auto would run them one by one).
+LOCKSTEP = ["--seeds", "0-3", "--batch", "lockstep", "--episodes", "3", "-o", "world.max_steps=50", "-q"]
+SEEDS = ("r-s0", "r-s1", "r-s2", "r-s3")
+
+
+def start_lockstep(out: Path, gate, seeds: str, at: str = "episode") -> subprocess.Popen:
+    """`opnav run --seeds 0-3` in lockstep, returned once the gate holds it: after round 1 of
+    every seed (`seeds` "3", the last seed), or (`at` "run-end") as seed `seeds` ends."""
+    cmd = [sys.executable, "-m", "opnav", "run", "--out", str(out), "--name", "r", *LOCKSTEP]
+    proc = subprocess.Popen(
+        cmd,
+        env=gate.env(seeds, at),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_sigint,
+    )
+    gate.wait_held(1, proc)
+    return proc
+
+
+def _default_sigint() -> None:
+    """Ctrl-C raises KeyboardInterrupt in the child even where the tests run with SIGINT
+    ignored (a background job), which Python would otherwise keep ignoring."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.slow
+def test_kill_9_of_a_lockstep_run_keeps_every_seeds_finished_rounds(tmp_path, gate):
+    """Found: `kill -9` of `opnav run --seeds 0-7 --batch lockstep` after 14 rounds of every
+    seed left no run directory at all. Each seed's directory is made as training starts and
+    its episodes.jsonl grows by a flushed line per round, as a single run's."""
+    from opnav.core import records
+
+    out = tmp_path / "out"
+    proc = start_lockstep(out, gate, "3")
+    proc.kill()
+    proc.communicate(timeout=30)
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == list(SEEDS)
+    for name in SEEDS:
+        run = out / name
+        assert (run / "config.toml").is_file() and not (run / "summary.json").exists()
+        assert [e["episode"] for e in records.read_episodes(run / "episodes.jsonl")] == [1]
+    r = subprocess.run(
+        [sys.executable, "-m", "opnav", "run", "--out", str(out), "--name", "next", "--episodes", "1", "-q"],
+        env=ENV,
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    assert not list(out.glob("*/.*.tmp")), "the next run removes the killed run's temporaries"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "sig, status, said", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")]
+)
+@pytest.mark.parametrize("moment", ["training", "final writes"])
+def test_a_signal_to_a_lockstep_run_leaves_every_seeds_summary(tmp_path, gate, sig, status, said, moment):
+    """SIGTERM or Ctrl-C after round 1 of every seed, or as the seeds' files are written (held
+    at seed 1's run end: seed 0 written, seeds 1-3 not). Found: in the final writes only seed
+    0 was kept, seeds 1-3 were lost and a `.summary.json.*.tmp` stayed, with exit 143 / 130
+    as if kept. Every seed now keeps its rounds and its summary (incomplete where the signal
+    came before it was written), and no temporary stays."""
+    from opnav.core import records
+
+    out = tmp_path / "out"
+    training = moment == "training"
+    proc = start_lockstep(out, gate, "3" if training else "1", "episode" if training else "run-end")
+    try:
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == status, err
+    assert err.strip().splitlines()[-1] == said and "Traceback" not in err
+    for name in SEEDS:
+        run = out / name
+        summary = records.read_summary(run)
+        assert summary is not None, f"{name}: no summary.json"
+        assert summary["complete"] is (not training and name == "r-s0"), name
+        trained = [e for e in records.read_episodes(run / "episodes.jsonl") if e["phase"] == "train"]
+        assert summary["episodes"] == len(trained) == (1 if training else 3), name
+        assert (run / "checkpoint.npz").is_file() and not list(run.glob(".*.tmp")), name
