@@ -195,3 +195,29 @@ def test_an_unwritable_out_is_found_before_a_lockstep_run_trains(tmp_path, monke
         assert r.exit_code == 1, r.output
         assert r.stderr.strip().startswith("error: output directory ") and "cannot write" in r.stderr, r.output
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.output
+
+
+def test_held_back_space_cut_short_by_a_full_disk_is_refused_and_removed(tmp_path, monkeypatch):
+    """A nearly full disk takes part of a write and refuses the rest only at the next: the
+    summary's held-back space (`records.reserve`) was kept as 12 KB of NULs, its 16 KB not
+    held. Now the rest is written too, and the refusal names the file and leaves nothing."""
+    import errno
+
+    from opnav.core import records
+
+    real_write = os.write
+    room = {"bytes": 12 * 1024}
+
+    def filling(fd, data):
+        if room["bytes"] <= 0:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        taken = real_write(fd, bytes(data[: room["bytes"]]))
+        room["bytes"] -= taken
+        return taken
+
+    monkeypatch.setattr(os, "write", filling)
+    with pytest.raises(OSError, match="No space left on device") as caught:
+        records.reserve(tmp_path / "summary.json", 16 * 1024)
+    monkeypatch.undo()
+    assert caught.value.filename == str(tmp_path / "summary.json")
+    assert list(tmp_path.iterdir()) == []

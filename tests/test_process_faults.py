@@ -126,6 +126,44 @@ def test_sigterm_of_opnav_run_keeps_the_summary_and_the_checkpoint(tmp_path, gat
     assert (out / "r" / "checkpoint.npz").is_file()
 
 
+@pytest.mark.slow
+def test_sigterm_in_a_runs_final_writes_still_writes_its_summary(tmp_path, gate):
+    """Held as the run ends (its rounds done, its files not yet written): the summary was
+    lost to the signal; it is written, marked incomplete, with the rest of the files."""
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "opnav", "run", "--out", str(out), "--name", "r", "--episodes", "2", "-q"]
+    proc = subprocess.Popen(cmd, env=gate.env(at="run-end"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        gate.wait_held(1, proc)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143 and err.strip() == "terminated", err
+    summary = json.loads((out / "r" / "summary.json").read_text())
+    assert summary["complete"] is False and summary["episodes"] == 2
+    assert (out / "r" / "checkpoint.npz").is_file() and not list((out / "r").glob(".*.tmp"))
+
+
+def test_ctrl_c_while_a_runs_files_are_written_leaves_its_summary(tmp_path, monkeypatch, registry):
+    """Ctrl-C as the checkpoint is being written: the checkpoint's temporary is removed and
+    the summary still written, marked incomplete, before the interruption goes on."""
+    from opnav.core import config as cfg
+    from opnav.core import records
+    from opnav.core.runner import execute
+
+    def interrupted(path, arrays):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(records, "save_checkpoint", interrupted)
+    data = cfg.compose(None, {}, ["world.max_steps=20"], episodes=2, out=str(tmp_path), name="r")
+    with pytest.raises(KeyboardInterrupt):
+        execute(cfg.resolve(data, registry), registry)
+    run = tmp_path / "r"
+    assert records.read_summary(run)["complete"] is False and (run / "trajectory.json").is_file()
+    assert not (run / "checkpoint.npz").exists() and not list(run.glob(".*.tmp"))
+
+
 def test_the_next_run_removes_temporaries_of_dead_writers_only(tmp_path):
     """`.NAME.HOST-PID.*.tmp` files: a dead writer's are removed, a live one's (another run
     into the same --out), another host's and untagged ones stay."""
