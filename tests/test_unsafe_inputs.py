@@ -123,8 +123,13 @@ def test_nan_values_stop_a_fleet_of_robots(tmp_path, monkeypatch, batch):
 
 def test_nan_values_stop_a_lockstep_run(monkeypatch):
     from opnav.core import config as cfg
-    from opnav.core.lockstep import train_lockstep
+    from opnav.core.lockstep import train_runs, with_seed
+    from opnav.core.runner import Reporter
     from opnav.plugins.q_learning import BatchedTabular
+
+    class Ended(Reporter):
+        def end(self, outcome):
+            ended.append(outcome)
 
     monkeypatch.setattr(BatchedTabular, "values", lambda self, ids, states, percepts: np.full((len(ids), 5), np.nan))
     reg = build_registry(load_entry_points=False)
@@ -132,7 +137,7 @@ def test_nan_values_stop_a_lockstep_run(monkeypatch):
     resolved = cfg.resolve(cfg.compose(None, components, ["world.max_steps=20"], episodes=3), reg)
     ended = []
     with pytest.raises(OpnavError, match="non-finite in round 1"):
-        train_lockstep(resolved, reg, [0, 1, 2], ended.append)
+        train_runs([with_seed(resolved, seed) for seed in (0, 1, 2)], reg, [[Ended()] for _ in range(3)])
     assert [o.summary["complete"] for o in ended] == [False] * 3
 
 

@@ -299,7 +299,7 @@ def train_fleet(
         complete, raised = True, False
     finally:
         wall = time.perf_counter() - t0
-        receivers = [r.end for r in reporters]
+        receivers = [[r.end for r in reporters]]
         try:
             run = (context, episodes, trajectories)
             (outcome,) = end_run([run], hook, [optimal], wall, complete, receivers, raised)

@@ -22,8 +22,9 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import make_dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -34,7 +35,7 @@ from opnav.core.batchable import batched_form
 from opnav.core.batched import (
     BatchedSelector,
 )
-from opnav.core.config import MAX_RUNS, Resolved, RunConfig
+from opnav.core.config import MAX_RUNS, ProcedureConfig, Resolved, RunConfig
 from opnav.core.entries import Registry
 from opnav.core.episode import BatchedStepper
 from opnav.core.errors import ConfigError, OpnavError
@@ -170,9 +171,13 @@ def execute_seeds(
     """`runner.execute` for each seed, in lockstep or one by one (`choose_mode`, said once).
 
     Each seed gets its run directory under `run.out`, named ``<name>-s<seed>`` (with
-    `run.name`) or by `runner.default_run_name`; the files are the same either way. In
-    lockstep the run directories are written as the seeds end, all at once; Ctrl-C writes
-    each seed's finished rounds, its summary marked incomplete, as `execute` does.
+    `run.name`) or by `runner.default_run_name`; the files are the same either way, and so
+    is what a run keeps at every moment. In lockstep every seed's run directory is made
+    before the first round (an unwritable `--out` is refused before any training), its
+    episodes.jsonl grows by a flushed line as each of its rounds ends, and Ctrl-C, SIGTERM
+    or a full disk leaves every seed its finished rounds and its summary, marked incomplete,
+    as `execute` leaves one run. The `reporter` of each seed (the progress display) is shown
+    the seeds one after another, each once it has ended (`Replayed`).
     """
     runs = [with_seed(resolved, seed) for seed in seeds]
     runs = [_named(run, resolved.run.name) for run in runs]
@@ -182,26 +187,10 @@ def execute_seeds(
         return [execute(run, registry, reporter()) for run in runs]
     say(f"{len(seeds)} seeds in lockstep: every component has a batched form")
     records.remove_dead_temporaries(resolved.run.out)
-    results: list[RunResult] = []
-    by_seed = {run.run.seed: run for run in runs}
-
-    def write(outcome: Outcome) -> None:
-        run = by_seed[outcome.resolved.run.seed]
-        assert run.run.name is not None, "every seed's run is named (`_named`)"
-        run_dir = records.make_run_dir(run.run.out, run.run.name)
-        writer = RunWriter(registry)
-        seen = [writer, *filter(None, [reporter()])]
-        for r in seen:
-            r.start(run, run_dir)
-        for stats in outcome.episodes:
-            for r in seen:
-                r.episode(stats)
-        for r in seen:
-            r.end(outcome)
-        results.append(RunResult(run_dir, outcome.summary, outcome.episodes))
-
-    train_lockstep(resolved, registry, seeds, ended=write)
-    return results
+    writers = [RunWriter(registry) for _ in runs]
+    shown = [[Replayed(r)] if (r := reporter()) else [] for _ in runs]
+    outcomes = train_runs(runs, registry, [[w, *s] for w, s in zip(writers, shown, strict=True)], _run_dir)
+    return [RunResult(w.run_dir, o.summary, o.episodes) for w, o in zip(writers, outcomes, strict=True)]
 
 
 def _named(run: Resolved, name: str | None) -> Resolved:
@@ -210,41 +199,74 @@ def _named(run: Resolved, name: str | None) -> Resolved:
     return Resolved(run.run.model_copy(update={"name": named}), run.components)
 
 
-def train_lockstep(
-    resolved: Resolved,
-    registry: Registry,
-    seeds: Sequence[int],
-    ended: Callable[[Outcome], None] | None = None,
-) -> list[Outcome]:
+def _run_dir(run: Resolved) -> Path:
+    """A fresh run directory for the seed's run, named by `_named`."""
+    assert run.run.name is not None, "every seed's run is named (`_named`)"
+    return records.make_run_dir(run.run.out, run.run.name)
+
+
+class Replayed(Reporter):
+    """`reporter`, shown a seed's run once it has ended: its start, each of its episodes and
+    its end, as one run. The seeds train together, and a progress display follows one run at
+    a time: it sees one seed after another."""
+
+    def __init__(self, reporter: Reporter) -> None:
+        self.reporter = reporter
+
+    def start(self, resolved: Resolved, run_dir: Path | None) -> None:
+        self.started = (resolved, run_dir)
+
+    def end(self, outcome: Outcome) -> None:
+        self.reporter.start(*self.started)
+        for stats in outcome.episodes:
+            self.reporter.episode(stats)
+        self.reporter.end(outcome)
+
+
+def train_lockstep(resolved: Resolved, registry: Registry, seeds: Sequence[int]) -> list[Outcome]:
     """Train and evaluate `resolved` once per seed, all seeds in lockstep (see module doc).
 
     Returns one Outcome per seed, in order, equal in its episodes, trajectories and
-    checkpoint to `runner.train` with that seed. The run lifecycle hooks are called for
-    every seed, as `train` calls them, and `ended` is given each seed's outcome, in order,
-    also after Ctrl-C or a failure (the summary then says `complete: false`). A
-    configuration without batched forms is a ConfigError naming the component.
+    checkpoint to `runner.train` with that seed. A configuration without batched forms is a
+    ConfigError naming the component.
     """
-    if not seeds:
+    return train_runs([with_seed(resolved, seed) for seed in seeds], registry)
+
+
+def train_runs(
+    runs: Sequence[Resolved],
+    registry: Registry,
+    reporters: Sequence[Sequence[Reporter]] = (),
+    make_run_dir: Callable[[Resolved], Path] | None = None,
+) -> list[Outcome]:
+    """`train_lockstep` of `runs`, one configuration over several seeds, each run as
+    `runner.train` runs it alone: its run directory (`make_run_dir`) made once every world
+    is known to be solvable, the run lifecycle hooks, and its `reporters` (one list per run)
+    started before the first round, shown each of its episodes as it ends and its outcome
+    at the end, also after Ctrl-C or a failure (the summary then says `complete: false`).
+    """
+    if not runs:
         return []
-    runs = [with_seed(resolved, seed) for seed in seeds]
     comps = [build(run, registry) for run in runs]
     try:
-        forms = forms_of(comps, resolved)
+        forms = forms_of(comps, runs[0])
         if isinstance(forms, str):
             raise ConfigError(f"lockstep seeds: {forms}; run these seeds one by one")
         optimal = [optimal_length(c.world) for c in comps]  # a generated world's differs per seed
+        run_dirs = [make_run_dir(run) if make_run_dir else None for run in runs]
     except BaseException:
         for comp in comps:
             comp.world.close()
         raise
-    proc = resolved.run.procedure
+    proc = runs[0].run.procedure
     hook = registry.pm.hook
-    contexts = [RunContext(run, comp, None) for run, comp in zip(runs, comps, strict=True)]
+    contexts = [RunContext(*made) for made in zip(runs, comps, run_dirs, strict=True)]
     for context in contexts:
         hook.opnav_run_start(run=context)
-    episodes: list[list[EpisodeStats]] = [[] for _ in seeds]
-    trajectories: list[dict[str, np.ndarray]] = [{} for _ in seeds]
-    rounds = Rounds(comps, forms, list(seeds))
+    started: list[list[Reporter]] = [[] for _ in runs]  # each run's reporters, once started
+    episodes: list[list[EpisodeStats]] = [[] for _ in runs]
+    trajectories: list[dict[str, np.ndarray]] = [{} for _ in runs]
+    rounds = Rounds(comps, forms, [run.run.seed for run in runs])
     worlds = [c.world for c in comps]
     complete = False
     raised = True
@@ -253,10 +275,13 @@ def train_lockstep(
     def finished(k: int, ep: Episode[np.ndarray], key: str) -> None:
         episodes[k].append(ep.stats)
         trajectories[k][key] = ep.trajectory
+        for r in started[k]:
+            r.episode(ep.stats)
         hook.opnav_episode_end(run=contexts[k], stats=ep.stats)
 
     try:
-        robots = np.arange(len(seeds))
+        _start(contexts, reporters or [()] * len(runs), started)
+        robots = np.arange(len(runs))
         for i in range(1, proc.episodes + 1):
             _begin(worlds, robots, i, proc.episodes)
             still = []
@@ -268,33 +293,44 @@ def train_lockstep(
             robots = np.array(still, dtype=np.int64)
             if not len(robots):
                 break
-        if proc.evaluate and forms.evaluation_selector is None:
-            for k, comp in enumerate(comps):
-                comp.world.begin_deployment()
-                alone = deployed_episode(comp, proc, len(episodes[k]) + 1)
-                finished(k, Episode(alone.stats, np.asarray(alone.trajectory, dtype=float)), "eval")
-        elif proc.evaluate and forms.evaluation_selector is not None:
-            everyone = np.arange(len(seeds))
-            _begin(worlds, everyone, None, proc.episodes)
-            index = np.array([len(e) + 1 for e in episodes])
-            deployed = rounds.episode(
-                everyone,
-                index,
-                False,
-                forms.evaluation_selector,
-                stuck_window=proc.stuck_window,
-                stuck_radius=proc.stuck_radius,
-            )
-            for k, ep in enumerate(deployed):
+        if proc.evaluate:
+            for k, ep in enumerate(_deployed(rounds, proc, [len(e) + 1 for e in episodes])):
                 finished(k, ep, "eval")
         complete = True
         raised = False
     finally:
         kept = [{key: [tuple(p) for p in poses.tolist()] for key, poses in t.items()} for t in trajectories]
-        receivers = [ended] if ended is not None else []
+        receivers = [[r.end for r in begun] for begun in started]
         runs_ended = list(zip(contexts, episodes, kept, strict=True))
         outcomes = end_run(runs_ended, hook, optimal, time.perf_counter() - t0, complete, receivers, raised)
     return outcomes
+
+
+def _start(
+    contexts: Sequence[RunContext], reporters: Sequence[Sequence[Reporter]], started: list[list[Reporter]]
+) -> None:
+    """Start each run's reporters, each noted in `started` once started: those, and only
+    those, see the run's end (a writer whose start met a full disk has nothing to end)."""
+    for context, own, begun in zip(contexts, reporters, started, strict=True):
+        for r in own:
+            r.start(context.resolved, context.run_dir)
+            begun.append(r)
+
+
+def _deployed(rounds: Rounds, proc: ProcedureConfig, index: list[int]) -> Iterator[Episode[np.ndarray]]:
+    """Every seed's deployed episode (numbered `index`) after training, in order: in lockstep
+    through the deployed selector's batched form, or each seed alone where it has none
+    (`runner.deployed_episode`), each given as it ends."""
+    selector = rounds.forms.evaluation_selector
+    if selector is None:
+        for comp, number in zip(rounds.comps, index, strict=True):
+            comp.world.begin_deployment()
+            ep = deployed_episode(comp, proc, number)
+            yield Episode(ep.stats, np.asarray(ep.trajectory, dtype=float))
+        return
+    everyone = np.arange(len(rounds.comps))
+    _begin([c.world for c in rounds.comps], everyone, None, proc.episodes)
+    yield from rounds.episode(everyone, np.array(index), False, selector, proc.stuck_window, proc.stuck_radius)
 
 
 def _begin(worlds: Sequence[World], robots: np.ndarray, index: int | None, rounds: int) -> None:

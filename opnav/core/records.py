@@ -79,9 +79,7 @@ def append_line(path: Path, line: str) -> None:
     try:
         size = os.fstat(fd).st_size
         try:
-            view = memoryview(payload)
-            while view:
-                view = view[os.write(fd, view) :]
+            _write_all(fd, payload)
             os.fsync(fd)
         except BaseException as exc:
             os.ftruncate(fd, size)
@@ -99,14 +97,24 @@ def reserve(path: Path, size: int) -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{writer_tag()}.", suffix=".tmp")
     try:
-        os.write(fd, bytes(size))
+        _write_all(fd, bytes(size))
         os.fsync(fd)
-    except OSError as exc:
+    except BaseException as exc:
         os.close(fd)
         os.unlink(tmp)
-        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        if isinstance(exc, OSError):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        raise
     os.close(fd)
     return Path(tmp)
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """Write all of `data` to `fd`: a nearly full disk takes part of a write and refuses the
+    rest only at the next (found: a summary's held-back space left as 12 KB of its 16)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
 
 
 def check_writable(path: Path) -> None:

@@ -281,7 +281,7 @@ def train(
         raised = False
     finally:
         wall = time.perf_counter() - t0
-        receivers = [r.end for r in reporters]
+        receivers = [[r.end for r in reporters]]
         (outcome,) = end_run([(context, episodes, trajectories)], hook, [optimal], wall, complete, receivers, raised)
     return outcome
 
@@ -292,34 +292,46 @@ def end_run(
     optimal: Sequence[float],
     wall: float,
     complete: bool,
-    receivers: Sequence[Callable[[Outcome], None]],
+    receivers: Sequence[Sequence[Callable[[Outcome], None]]],
     raised: bool,
 ) -> list[Outcome]:
     """The end of a run of one seed or of many in lockstep, also after Ctrl-C or a failure
-    (`complete` False): each seed's summary (with its own `optimal` length) and `Outcome`,
-    its `opnav_run_end` hook, every receiver given every outcome, in order, and each world
-    closed.
+    (`complete` False): run by run, its summary (with its own `optimal` length) and
+    `Outcome`, its `opnav_run_end` hook and its `receivers` (one list per run) given the
+    outcome; then each world closed.
 
-    Every receiver gets every outcome even after one failed (the writer on a full disk); the
-    first failure is raised unless another exception is already on its way (`raised`).
+    Every run is ended even after one of them failed (the writer on a full disk, a plugin's
+    hook) or Ctrl-C / SIGTERM came meanwhile: the runs not yet ended then say `complete:
+    false`, and the interruption is raised once all are. Otherwise the first failure is
+    raised unless another exception is already on its way (`raised`).
     """
     outcomes = []
-    for (context, episodes, trajectories), best in zip(runs, optimal, strict=True):
+    failures: list[Exception] = []
+    stopped: list[KeyboardInterrupt] = []
+
+    def attempt(call: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+        try:
+            call(*args, **kwargs)
+        except Exception as exc:
+            failures.append(exc)
+        except KeyboardInterrupt as exc:
+            stopped.append(exc)
+
+    for (context, episodes, trajectories), best, receive in zip(runs, optimal, receivers, strict=True):
         comp, proc = context.components, context.resolved.run.procedure
         summary = summarize(episodes, comp.world.max_steps, proc.epsilon, best, complete=complete, wall_s=wall)
         checkpoint = comp.learner.state_dict() if comp.learner.trainable else None
         outcome = Outcome(context.resolved, episodes, trajectories, summary, checkpoint)
         outcomes.append(outcome)
-        hook.opnav_run_end(run=context, outcome=outcome)
-    failures: list[Exception] = []
-    for outcome in outcomes:
-        for receive in receivers:
-            try:
-                receive(outcome)
-            except Exception as exc:
-                failures.append(exc)
+        attempt(hook.opnav_run_end, run=context, outcome=outcome)
+        for receiver in receive:
+            if stopped and outcome.complete:
+                outcome.summary = {**outcome.summary, "complete": False}
+            attempt(receiver, outcome)
     for context, _, _ in runs:
         context.components.world.close()
+    if stopped:
+        raise stopped[0]
     if failures and not raised:
         raise failures[0]
     return outcomes
@@ -351,8 +363,15 @@ class RunWriter(Reporter):
         records.append_line(self.run_dir / "episodes.jsonl", episode_line(stats))
 
     def end(self, outcome: Outcome) -> None:
+        """The end-of-run files (`write_outcome`); Ctrl-C or SIGTERM among them still leaves
+        the summary, marked incomplete."""
         self._reserve.unlink(missing_ok=True)
-        write_outcome(self.run_dir, outcome)
+        try:
+            write_outcome(self.run_dir, outcome)
+        except KeyboardInterrupt:
+            outcome.summary = {**outcome.summary, "complete": False}
+            records.write_json(self.run_dir / "summary.json", outcome.summary)
+            raise
 
 
 def episode_line(stats: EpisodeStats) -> str:
