@@ -234,6 +234,12 @@ def opnav_run_start(run):
 def opnav_episode_end(run, stats):
     if os.environ.get("BREAK") == "episode" and stats.episode == 2:
         raise RuntimeError("episode end broke")
+
+
+@hookimpl
+def opnav_run_end(run, outcome):
+    if os.environ.get("BREAK") == "end":
+        raise RuntimeError("run end broke")
 """
 
 
@@ -264,6 +270,8 @@ def broken_plugin(tmp_path, monkeypatch):
         ([], "episode", "RuntimeError: episode end broke"),
         (["--seeds", "0-1", "--batch", "one-by-one"], "episode", "RuntimeError: episode end broke"),
         (["--seeds", "0-1", "--batch", "lockstep"], "episode", "RuntimeError: episode end broke"),
+        ([], "end", "RuntimeError: run end broke"),
+        (["--seeds", "0-3", "--batch", "lockstep"], "end", "RuntimeError: run end broke"),
     ],
     ids=[
         "factory",
@@ -273,6 +281,8 @@ def broken_plugin(tmp_path, monkeypatch):
         "opnav_episode_end",
         "two seeds",
         "lockstep",
+        "opnav_run_end",
+        "opnav_run_end in lockstep",
     ],
 )
 def test_a_plugin_failing_at_run_time_is_one_line_naming_it_and_keeps_what_finished(
@@ -289,6 +299,10 @@ def test_a_plugin_failing_at_run_time_is_one_line_naming_it_and_keeps_what_finis
         (run,) = sorted(out.iterdir())[:1]
         assert len(records.read_episodes(run / "episodes.jsonl")) == 2
         assert records.read_summary(run)["complete"] is False
+    if env == "end":  # every round finished: every run's files are written, its summary incomplete
+        for run in sorted(out.iterdir()):
+            assert len(records.read_episodes(run / "episodes.jsonl")) == 4 and (run / "checkpoint.npz").is_file()
+            assert records.read_summary(run)["complete"] is False
 
 
 def test_a_long_shortest_path_search_says_how_far_it_got(monkeypatch, capsys):

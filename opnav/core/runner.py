@@ -302,8 +302,9 @@ def end_run(
 
     Every run is ended even after one of them failed (the writer on a full disk, a plugin's
     hook) or Ctrl-C / SIGTERM came meanwhile: the runs not yet ended then say `complete:
-    false`, and the interruption is raised once all are. Otherwise the first failure is
-    raised unless another exception is already on its way (`raised`).
+    false` (as the runs after it would be missing one by one), and the interruption is
+    raised once all are. Otherwise the first failure is raised unless another exception is
+    already on its way (`raised`).
     """
     outcomes = []
     failures: list[Exception] = []
@@ -325,7 +326,7 @@ def end_run(
         outcomes.append(outcome)
         attempt(hook.opnav_run_end, run=context, outcome=outcome)
         for receiver in receive:
-            if stopped and outcome.complete:
+            if (stopped or failures) and outcome.complete:
                 outcome.summary = {**outcome.summary, "complete": False}
             attempt(receiver, outcome)
     for context, _, _ in runs:
