@@ -198,7 +198,8 @@ import re
 from pydantic import field_validator
 
 from opnav.core.hookspecs import hookimpl
-from opnav.core.specs import ComponentConfig, NoOptions, SelectorSpec
+from opnav.core.specs import ComponentConfig, LearnerSpec, NoOptions, SelectorSpec
+from opnav.plugins.q_learning import QLearning, QLearningConfig
 from opnav.plugins.selectors import Greedy
 
 
@@ -213,6 +214,19 @@ class Checked(ComponentConfig):
 
 def _raising(config, context):
     raise RuntimeError("the factory broke")
+
+
+class ShortValues(QLearning):
+    def values(self, state, percept=None):
+        return super().values(state, percept)[:3]
+
+
+@hookimpl
+def opnav_register_learners():
+    def build(config, ctx):
+        return ShortValues(ctx.n_states, ctx.n_actions, config)
+
+    return [LearnerSpec(name="short-values", factory=build, config=QLearningConfig)]
 
 
 @hookimpl
@@ -260,6 +274,12 @@ def broken_plugin(tmp_path, monkeypatch):
     return tmp_path
 
 
+#: a learning core's values of 3 actions in a world of 5 (found: the run ended complete, two turns never taken)
+SHORT = (
+    "InterfaceError: learning core ShortValues: values gave shape (3,), not one value for each of the world's 5 actions"
+)
+
+
 @pytest.mark.parametrize(
     "args, env, needle",
     [
@@ -272,6 +292,8 @@ def broken_plugin(tmp_path, monkeypatch):
         (["--seeds", "0-1", "--batch", "lockstep"], "episode", "RuntimeError: episode end broke"),
         ([], "end", "RuntimeError: run end broke"),
         (["--seeds", "0-3", "--batch", "lockstep"], "end", "RuntimeError: run end broke"),
+        (["--learner", "short-values"], "", SHORT),
+        (["--learner", "short-values", "--robots", "2"], "", SHORT),
     ],
     ids=[
         "factory",
@@ -283,6 +305,8 @@ def broken_plugin(tmp_path, monkeypatch):
         "lockstep",
         "opnav_run_end",
         "opnav_run_end in lockstep",
+        "values of the wrong length",
+        "values of the wrong length, two robots",
     ],
 )
 def test_a_plugin_failing_at_run_time_is_one_line_naming_it_and_keeps_what_finished(

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from opnav.core import batched
+from opnav.core.errors import InterfaceError
 from opnav.core.interfaces import ActionSelector, LearningCore, Policy, StateEditor, TendencyCell, TendencyReport
 from opnav.core.types import Percept, Pose, StepResult, Transition
 
@@ -104,7 +105,24 @@ class Stepper:
         self.state = self._encode(self.percept)
         if self.learn and self.rounds:
             self.tendency.begin_round()
+        if self.selector is not None:
+            self._values = self._checked_values
         return pose
+
+    def _checked_values(self, state: int, percept: Percept | None) -> np.ndarray:
+        """The learning core's values of the episode's first step, checked: one per action of
+        the world (found: a core giving 3 of 5 ran to the end, two turns never taken); the
+        episode's later steps call the core's `values` itself."""
+        self._values = values = self.learner.values
+        q = values(state, percept)
+        n = len(self.world.actions)
+        if np.shape(q) != (n,):
+            raise InterfaceError(
+                f"learning core {type(self.learner).__name__}: values gave shape {np.shape(q)}, "
+                f"not one value for each of the world's {n} actions",
+                self.learner,
+            )
+        return q
 
     def step(self, action: int | None = None) -> tuple[int, StepResult, float, float]:
         """Steps 2-7: the action (given, or the selector's), the move's result, its V, and

@@ -32,6 +32,16 @@ class WorldError(ConfigError):
     """A world file or scenario that cannot be used (bad polygon, start inside an obstacle...)."""
 
 
+class InterfaceError(Exception):
+    """A component that broke its interface (a learning core's values of the wrong length):
+    a plugin's bug, not the user's, which `registry.plugin_failure` names by the package of
+    `component`, as a plugin failing in its own code is named."""
+
+    def __init__(self, message: str, component: object) -> None:
+        super().__init__(message)
+        self.component = component
+
+
 class DamagedFileError(OpnavError):
     """A file opnav wrote (summary.json, sweep.json, episodes.jsonl...) that exists but cannot
     be read back as what it should be: truncated, overwritten, of the wrong shape."""

@@ -27,7 +27,7 @@ import pluggy
 
 from opnav.core import hookspecs
 from opnav.core.entries import Entry, Registry
-from opnav.core.errors import ConfigError, OpnavError, PluginError
+from opnav.core.errors import ConfigError, InterfaceError, OpnavError, PluginError
 from opnav.core.kinds import KINDS
 
 if TYPE_CHECKING:  # the specs import pydantic: only listing or building components needs them
@@ -348,9 +348,10 @@ def plugin_failures(registry: Registry, suspects: Sequence[Entry] = ()) -> Itera
 def plugin_failure(exc: BaseException, registry: Registry, suspects: Sequence[Entry] = ()) -> PluginError:
     """An exception a run met, as one line like a plugin's failure at load time: the plugin
     and its distribution, then `Type: first line`. The plugin is the one whose package holds
-    the innermost frame of the traceback (a factory, a hook, an option validator); else the
-    only third-party component among `suspects` (a lazy factory naming a missing module, or
-    values of the wrong length, fail in opnav's own code)."""
+    the innermost frame of the traceback (a factory, a hook, an option validator), or the one
+    of the component an `InterfaceError` names (values of the wrong length, found in opnav's
+    own code); else the only third-party component among `suspects` (a lazy factory naming a
+    missing module fails in opnav's own code)."""
     packages: dict[str, tuple[str, str]] = {}
     for name, plugin in registry.pm.list_name_plugin():
         dist = registry.distributions.get(name, "opnav==")
@@ -364,6 +365,8 @@ def plugin_failure(exc: BaseException, registry: Registry, suspects: Sequence[En
     while tb is not None:
         culprit = packages.get(tb.tb_frame.f_globals.get("__name__", "").partition(".")[0], culprit)
         tb = tb.tb_next
+    if culprit is None and isinstance(exc, InterfaceError):
+        culprit = packages.get(_package(exc.component))
     if culprit is None:
         third_party = {(e.plugin, e.distribution) for e in suspects if not e.distribution.startswith("opnav==")}
         culprit = third_party.pop() if len(third_party) == 1 else None
