@@ -350,7 +350,9 @@ def test_kill_9_of_a_lockstep_run_keeps_every_seeds_finished_rounds(tmp_path, ga
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "sig, status, said", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")]
+    "sig, status, said",
+    [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")],
+    ids=["SIGTERM", "SIGINT"],
 )
 @pytest.mark.parametrize("moment", ["training", "final writes"])
 def test_a_signal_to_a_lockstep_run_leaves_every_seeds_summary(tmp_path, gate, sig, status, said, moment):
