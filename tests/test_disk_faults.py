@@ -221,3 +221,29 @@ def test_held_back_space_cut_short_by_a_full_disk_is_refused_and_removed(tmp_pat
     monkeypatch.undo()
     assert caught.value.filename == str(tmp_path / "summary.json")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_lockstep_run_whose_third_run_directory_cannot_be_made_leaves_none(tmp_path, monkeypatch):
+    """The third seed's run directory is refused (a disk out of inodes): the two made before
+    it are removed again, nothing has trained, and the error is its one line."""
+    from click.testing import CliRunner
+
+    from opnav.cli import cli
+    from opnav.core import records
+    from opnav.core.errors import OpnavError
+
+    real = records.make_run_dir
+    made = []
+
+    def third_refused(out, name):
+        made.append(name)
+        if len(made) == 3:
+            raise OpnavError(f"output directory {out}: cannot write (no space left on device)")
+        return real(out, name)
+
+    monkeypatch.setattr(records, "make_run_dir", third_refused)
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    args = ["--seeds", "0-3", "--batch", "lockstep", "--episodes", "5", "-q", "--out", str(tmp_path / "out")]
+    r = CliRunner().invoke(cli, ["run", "--name", "x", *args])
+    assert r.exit_code == 1 and r.stderr.strip().startswith("error: output directory "), r.output
+    assert made == ["x-s0", "x-s1", "x-s2"] and list((tmp_path / "out").iterdir()) == []

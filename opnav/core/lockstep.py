@@ -19,6 +19,7 @@ uses has a batched form (`lockstep_problem`).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import time
@@ -253,7 +254,7 @@ def train_runs(
         if isinstance(forms, str):
             raise ConfigError(f"lockstep seeds: {forms}; run these seeds one by one")
         optimal = [optimal_length(c.world) for c in comps]  # a generated world's differs per seed
-        run_dirs = [make_run_dir(run) if make_run_dir else None for run in runs]
+        run_dirs = _run_dirs(runs, make_run_dir)
     except BaseException:
         for comp in comps:
             comp.world.close()
@@ -304,6 +305,23 @@ def train_runs(
         runs_ended = list(zip(contexts, episodes, kept, strict=True))
         outcomes = end_run(runs_ended, hook, optimal, time.perf_counter() - t0, complete, receivers, raised)
     return outcomes
+
+
+def _run_dirs(runs: Sequence[Resolved], make: Callable[[Resolved], Path] | None) -> list[Path | None]:
+    """Each run's fresh run directory (`make`; None without it). Should one fail, those made
+    are removed again: a refused `--out` leaves nothing, as it leaves nothing of a run alone."""
+    if make is None:
+        return [None] * len(runs)
+    made: list[Path | None] = []
+    try:
+        for run in runs:
+            made.append(make(run))
+    except BaseException:
+        for run_dir in filter(None, made):
+            with contextlib.suppress(OSError):
+                run_dir.rmdir()
+        raise
+    return made
 
 
 def _start(
