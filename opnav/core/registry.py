@@ -42,6 +42,7 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
         "arena",
         "generated",
         "sonar",
+        "lidar",
         "table1",
         "table1_memory",
         "entropy",

@@ -57,6 +57,22 @@ class TestSonar16(SensorConformance):
     component = "sonar-16"
 
 
+class TestSonar16Noisy(SensorConformance):
+    component = "sonar-16"
+    options: ClassVar = {"range_noise": 0.05, "dropout": 0.1, "angle_jitter_deg": 2.0}
+
+
+class TestLidar(SensorConformance):
+    component = "lidar"
+    options: ClassVar = {"beams": 90, "fov_deg": 270.0, "resolution": 0.01}
+
+
+class TestLidarNoisy(SensorConformance):
+    component = "lidar"
+    options: ClassVar = {"range_noise": 0.02, "dropout": 0.05, "angle_jitter_deg": 0.5}
+    bench: ClassVar = Bench(world=(BUILTINS.get("world", "arena").spec, {"scenario": "dense"}))
+
+
 class TestTable1(StateEditorConformance):
     component = "table1"
 

@@ -26,9 +26,9 @@ from opnav.core.batched import (
     Transitions,
 )
 from opnav.core.kinds import KINDS
-from opnav.core.types import Percept
+from opnav.core.types import Percept, Pose
 from opnav.testing.checks.framework import NotApplicable, check, fail
-from opnav.testing.rig import KIT_SEED, Rig, Subject, boundary_percepts, transitions, walk
+from opnav.testing.rig import KIT_SEED, Rig, Step, Subject, boundary_percepts, transitions, walk
 
 ROBOTS = 3
 STEPS = 200
@@ -98,13 +98,29 @@ def _world(subject: Subject, rigs: list[Rig], form: BatchedWorld, exact: bool) -
 
 
 def _sensor(subject: Subject, rigs: list[Rig], form: BatchedSensor, exact: bool) -> None:
+    # The form reads every pose each robot's scalar sensor read, in the walk's order, with
+    # members built afresh from the same seeds: a sensor that draws (noise) draws as its
+    # scalar twin did.
+    fresh = batched_form([subject.build(seed).subject for seed in range(ROBOTS)])
+    assert isinstance(fresh, type(form)), "the same builds give the same batched form"
     worlds = CastingWorlds([r.world for r in rigs])
-    walks = [walk(r.world, r.sensor, STEPS, seed=KIT_SEED + k) for k, r in enumerate(rigs)]
-    for i in range(STEPS):
-        poses = [w[i].pose for w in walks]  # where each robot sensed `before`
+    reads = [_readings(walk(r.world, r.sensor, STEPS, seed=KIT_SEED + k)) for k, r in enumerate(rigs)]
+    for i in range(min(map(len, reads))):
+        poses, want = zip(*(robot[i] for robot in reads), strict=True)
         x, y, heading = (np.array(c, dtype=float) for c in zip(*poses, strict=True))
-        got = form.sense(np.arange(len(rigs)), worlds, Poses(x, y, heading))
-        _percepts(f"step {i + 1}", got, Percepts.of([_sensed(w[i].before) for w in walks]), exact)
+        got = fresh.sense(np.arange(len(rigs)), worlds, Poses(x, y, heading))
+        _percepts(f"reading {i + 1}", got, Percepts.of(want), exact)
+
+
+def _readings(steps: Sequence[Step]) -> list[tuple[Pose, Percept]]:
+    """Every (pose, percept) the walk's sensor read, in order: the start's, each step's
+    after it, and the start's again after a step reached the goal."""
+    out = [(steps[0].pose, _sensed(steps[0].before))]
+    for i, s in enumerate(steps):
+        out.append((s.reported, _sensed(s.after)))
+        if s.result.reached and i + 1 < len(steps):
+            out.append((steps[i + 1].pose, _sensed(steps[i + 1].before)))
+    return out
 
 
 def _percepts(what: str, got: Percepts, want: Percepts, exact: bool) -> None:
