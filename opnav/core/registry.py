@@ -53,6 +53,7 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
         "boltzmann",
         "selectors",
         "apf",
+        "planner",
         "neural_q",
         "actor_critic",
     ]

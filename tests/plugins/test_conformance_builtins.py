@@ -135,6 +135,11 @@ class TestApfEscape(LearnerConformance):
     component = "apf-escape"
 
 
+class TestPlanner(LearnerConformance):
+    component = "planner"
+    bench: ClassVar = Bench(world=(BUILTINS.get("world", "arena").spec, {"scenario": "u-trap"}))
+
+
 class TestNeuralQ(LearnerConformance):
     component = "neural-q"
     requires_modules = ("torch",)
