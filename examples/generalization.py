@@ -10,6 +10,8 @@ Every learned method trains over the generated distribution of examples/generali
   "goal-blind"` (the evaluator's goal terms zeroed), the control that shows whether what is
   learned is goal-directed;
 - `neural-q`: examples/generalize-neural.toml (neural-q's named configuration on that world);
+- `planner`: the map-aware reference (the oracle's route followed by pure pursuit), given
+  the map and the pose as no other method is: in the tables, and left out of the target;
 - `ppo`: Stable-Baselines3 PPO (default settings, `n_steps` = 512 on 4 robots: SB3's 2048
   steps per update) through `opnav.gym.sb3.OpnavVecEnv` on the same world and evaluator, for
   as many environment steps as oc-nav's runs trained on average (their episodes.jsonl).
@@ -17,7 +19,7 @@ Every learned method trains over the generated distribution of examples/generali
 Then every method runs on the suite (`SHIPPED` and the MovingAI maps, `LIMIT` tasks each,
 `MAX_STEPS` steps an episode), the tasks chosen once by `opnav.experiments.evaluate.plan_suite`:
 each learned method once per training seed, a hand-written controller (`apf`, `apf-escape`,
-`wall-follow`) once per seed when it draws from its random stream (apf-escape's side), else
+`wall-follow`, `planner`) once per seed when it draws from its random stream (apf-escape's side), else
 once. The opnav policies run as `opnav eval` runs them (their deployed selector, the stuck
 watch); PPO's deterministic policy runs through `opnav.gym.OpnavEnv` on each task's world,
 start and goal with the same stuck watch, scored by the same `episode_metrics`.
@@ -73,7 +75,9 @@ DRAWS = 4000
 @dataclass(frozen=True)
 class Method:
     """One method of the study: `kind` 'learned' (an opnav config trained per seed), 'ppo' or
-    'hand' (a controller, `learner`; `seeded`: its policy draws from the seed's streams)."""
+    'hand' (a controller, `learner`; `seeded`: its policy draws from the seed's streams;
+    `reference`: it is given the map and the pose, so it is the bound a user with a map
+    would get, shown in the tables and left out of the target)."""
 
     name: str
     kind: str
@@ -81,6 +85,7 @@ class Method:
     control: str = "none"
     learner: str | None = None
     seeded: bool = True
+    reference: bool = False
 
 
 METHODS = (
@@ -90,6 +95,7 @@ METHODS = (
     Method("apf", "hand", learner="apf", seeded=False),
     Method("apf-escape", "hand", learner="apf-escape"),
     Method("wall-follow", "hand", learner="wall-follow", seeded=False),
+    Method("planner", "hand", learner="planner", seeded=False, reference=True),
     Method("oc-nav-goal-blind", "learned", control="goal-blind"),
 )
 BY_NAME = {m.name: m for m in METHODS}
@@ -354,7 +360,7 @@ def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str,
                 rows[name][group] = summarize(eps, spl_matrix(tasks, keys), rng)
     differences = {}
     for learned in (n for n in OPNAV_LEARNED if n in per_method):
-        for hand in (m.name for m in METHODS if m.kind == "hand" and m.name in per_method):
+        for hand in (m.name for m in METHODS if competing(m) and m.name in per_method):
             keys = sorted(set(per_method[learned]) & set(per_method[hand]))
             a, b = spl_matrix(per_method[learned], keys), spl_matrix(per_method[hand], keys)
             state = rng.bit_generator.state
@@ -370,6 +376,11 @@ def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str,
     return {"groups": [*groups, "overall"], "rows": rows, "differences": differences, "world_means": world_means}
 
 
+def competing(method: Method) -> bool:
+    """A hand-written controller the target is about (the map-aware reference is not)."""
+    return method.kind == "hand" and not method.reference
+
+
 def _group_order(group: str) -> tuple[int, str]:
     return (0 if group.startswith("MovingAI") else 1 + list(SHIPPED).index(group), group)
 
@@ -378,7 +389,7 @@ def verdict(t: dict[str, Any]) -> str:
     """The target in words: a learned opnav policy's mean SPL on the suite above every
     hand-written controller's."""
     rows = t["rows"]
-    hand = [m.name for m in METHODS if m.kind == "hand" and m.name in rows]
+    hand = [m.name for m in METHODS if competing(m) and m.name in rows]
     learned = [n for n in OPNAV_LEARNED if n in rows]
     if not hand or not learned:
         return "The target cannot be judged: the study lacks a learned opnav method or a hand-written controller."
@@ -494,7 +505,7 @@ def markdown(results: dict[str, Any]) -> str:
         f"Weighing each of the {n_groups} worlds the same instead (the mean of a method's {n_groups} world rows), "
         "mean SPL is: " + ", ".join(f"{n} {v:.3f}" for n, v in t["world_means"].items()) + ".",
     ]
-    lines += ["", *control_lines(t), ""]
+    lines += ["", *control_lines(t), "", *reference_lines(t)]
     return "\n".join(lines)
 
 
@@ -522,6 +533,35 @@ def control_lines(t: dict[str, Any]) -> list[str]:
     ]
 
 
+def reference_lines(t: dict[str, Any]) -> list[str]:
+    """The map-aware reference against its own target, in words and world by world."""
+    lines = []
+    for m in (m for m in METHODS if m.reference and m.name in t["rows"]):
+        rows = t["rows"][m.name]
+        o = rows["overall"]
+        met = o["successes"] >= 0.95 * o["episodes"] and o["spl"] >= 0.85
+        lines += [
+            f"## Map-aware reference: {m.name}",
+            "",
+            f"`{m.learner}` is given what no other method is: the layout's oracle route and the robot's pose",
+            "(opnav/plugins/planner.py: the route followed by pure pursuit with the robot's own turns). It is",
+            "the bound a user with a map would get, so it is left out of the target and of its paired",
+            "differences. Its own target, at least 95% success and mean SPL at least 0.85 over the suite:",
+            f"**{'met' if met else 'not met'}**, {o['successes']}/{o['episodes']} reached, mean SPL {o['spl']:.3f}. "
+            "SPL is capped at 1: the goal disc is reached before",
+            "the goal point that the oracle's length l is measured to, so a path can be shorter than l.",
+            "",
+            "| world | success | mean SPL | collisions per episode |",
+            "| --- | --- | --- | --- |",
+        ]
+        for group in t["groups"]:
+            label = f"**{group}**" if group == "overall" else group
+            cells = " | ".join(_cell(rows.get(group), metric) for metric in ("success", "spl", "collisions"))
+            lines.append(f"| {label} | {cells} |")
+        lines.append("")
+    return lines
+
+
 # ---------------------------------------------------------------- the study
 
 
@@ -531,7 +571,8 @@ def method_facts(method: Method, seeds: Sequence[int], work: Path) -> dict[str, 
     if method.kind == "hand":
         data = ev.evaluation_config(learner=method.learner)
         deploy = opnav.resolve(data).run.procedure.deploy
-        what = f"hand-written controller `{method.learner}`"
+        kind = "map-aware reference" if method.reference else "hand-written controller"
+        what = f"{kind} `{method.learner}`"
         return {"what": what, "deploy": deploy, "runs": len(seeds) if method.seeded else 1, "train_steps": "-"}
     if method.kind == "ppo":
         steps = [records.read_json(work / "ppo" / f"ppo-s{s}.json")["steps"] for s in seeds]

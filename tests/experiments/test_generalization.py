@@ -75,3 +75,20 @@ def test_verdict_says_met_only_when_a_learned_policy_is_ahead(study):
     behind = study.tables({"oc-nav": [report([0.1, 0.0], 0.1)] * 2, "wall-follow": [report([1.0, 0.9], 0.8)]})
     assert study.verdict(behind).startswith("**Target not met**")
     assert "wall-follow" in study.verdict(behind)
+
+
+def test_the_map_aware_reference_is_tabled_but_left_out_of_the_target(study):
+    reports = {
+        "oc-nav": [report([1.0, 0.9], 0.8)] * 2,
+        "wall-follow": [report([0.1, 0.0], 0.1)],
+        "planner": [report([1.0, 1.0], 0.99)],
+    }
+    t = study.tables(reports)
+    assert "planner" in t["rows"] and not any("planner" in pair for pair in t["differences"])
+    assert study.verdict(t).startswith("**Target met**")
+    lines = study.reference_lines(t)
+    assert lines[0] == "## Map-aware reference: planner"
+    assert any("**met**, 3/3 reached, mean SPL 0.997" in line for line in lines)
+    assert "| **overall** | 3/3" in "\n".join(lines)
+    slow = study.tables({"planner": [report([1.0, 0.0], 0.99)]})
+    assert any("**not met**, 2/3 reached" in line for line in study.reference_lines(slow))
