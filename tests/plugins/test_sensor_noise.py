@@ -8,6 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from opnav.core.batched import Poses
+from opnav.core.compiled import numba
+from opnav.core.types import Pose
 from opnav.plugins.arena import Arena, ArenaConfig
 from opnav.plugins.lidar import Lidar, LidarConfig
 from opnav.plugins.sonar import Sonar16, SonarConfig
@@ -103,3 +106,26 @@ def test_a_noisy_sensor_needs_a_stream():
 def test_bad_sensor_options_are_one_line_naming_the_option(tmp_path, sensor, option, needle):
     r = invoke("run", "--sensor", sensor, "-o", option, "--episodes", "1", "--out", str(tmp_path / "o"))
     one_line(r, 2, needle)
+
+
+@pytest.mark.parametrize("noise", [{"range_noise": 0.05, "dropout": 0.2}, {"angle_jitter_deg": 3.0, "dropout": 0.1}])
+def test_the_batched_form_in_an_arena_reads_what_each_robot_reads_alone(noise):
+    """Through the arena's compiled ring (or its batched casts, with jitter): each robot's
+    noise is its own member's, the same numbers as the scalar sensor of the same seed."""
+    worlds = [Arena.from_config(ArenaConfig(scenario="dense")) for _ in range(3)]
+    batched_world = Arena.batched(worlds)
+    config = LidarConfig(beams=30, resolution=0.05, **noise)
+    form = Lidar.batched([Lidar(config, np.random.default_rng(k)) for k in range(3)])
+    alone = [Lidar(config, np.random.default_rng(k)) for k in range(3)]
+    rng = np.random.default_rng(9)
+    ids = np.arange(3)
+    x0, y0, x1, y1 = worlds[0].bounds
+    for _ in range(50):
+        poses = Poses(rng.uniform(x0, x1, 3), rng.uniform(y0, y1, 3), rng.uniform(-math.pi, math.pi, 3))
+        got = form.sense(ids, batched_world, poses)
+        for k, (world, sensor) in enumerate(zip(worlds, alone, strict=True)):
+            world._pose = Pose(poses.x[k], poses.y[k], poses.heading[k])
+            want = sensor.sense(world)
+            assert got.ranges[k].tolist() == list(want.ranges)
+            assert (got.left[k], got.front[k], got.right[k]) == (want.left, want.front, want.right)
+    assert (form._ring is not None) == ("angle_jitter_deg" not in noise and numba() is not None)
