@@ -56,7 +56,8 @@ class PlannerConfig(ComponentConfig):
     window: float = Field(
         2.0,
         gt=0,
-        description="m along the route on either side of the last projection searched for the next one",
+        description="m along the route on either side of the last projection searched for the next one "
+        "(more than one step)",
     )
     avoid_blocked: bool = Field(True, description="rank last the actions whose move the world says is blocked")
 
@@ -159,6 +160,11 @@ def build_planner(config: PlannerConfig, context: LearnerContext) -> Planner:
     if not callable(getattr(world, "oracle_route", None)):
         raise ConfigError(
             f"learner planner: the world {type(world).__name__} gives no oracle route; use an arena or generated world"
+        )
+    if config.window <= world.step_length:
+        raise ConfigError(
+            f"learner.window: {config.window} m cannot follow a robot moving {world.step_length} m a step; "
+            f"raise it above {world.step_length:g} m"
         )
     return Planner(config, world)
 

@@ -15,7 +15,7 @@ from opnav.core.types import Pose
 from opnav.plugins.arena import Arena, ArenaConfig
 from opnav.plugins.planner import Planner, PlannerConfig, Route, build_planner
 from opnav.testing.fakes import Room, RoomConfig
-from tests.oneline import invoke
+from tests.oneline import invoke, one_line
 
 MOVINGAI = Path(__file__).resolve().parent.parent / "data" / "movingai"
 
@@ -81,6 +81,13 @@ def test_a_world_without_an_oracle_is_refused_in_one_line():
     context = LearnerContext(np.random.default_rng(0), world, None, 1, world.n_actions)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="learner planner: the world Room gives no oracle route"):
         build_planner(PlannerConfig(), context)
+
+
+def test_a_window_too_short_to_follow_the_robot_is_one_line(tmp_path):
+    r = invoke("eval", "--learner", "planner", "-o", "learner.window=0.05", "--world-file", "u-trap")
+    one_line(r, 2, "learner.window: 0.05 m cannot follow a robot moving 0.1 m a step; raise it above 0.1 m")
+    r = invoke("eval", "--learner", "planner", "-o", "learner.lookahead=0", "--world-file", "u-trap")
+    one_line(r, 2, "learner.lookahead: input should be greater than 0")
 
 
 def test_opnav_eval_runs_it_as_a_controller(tmp_path):
