@@ -240,7 +240,8 @@ class BatchedBeams(BatchedSensor):
 
     def sense(self, ids: np.ndarray, world: BatchedWorld, poses: Poses) -> Percepts:
         if not isinstance(world, BatchedRayCasting):
-            raise TypeError(f"sensor {self.spec} casts rays, and the batched world ({type(world).__name__}) cannot")
+            name, kind = self.members[0].config.sensor, type(world).__name__
+            raise TypeError(f"sensor {name} casts rays, and the batched world ({kind}) cannot")
         x, y, heading = poses.x, poses.y, poses.heading
         ring = None if self.jitter else self._ring_of(world)
         if ring is not None:

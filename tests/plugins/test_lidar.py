@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from opnav.core.batched import BatchedWorld, Poses
 from opnav.plugins.arena import Arena, ArenaConfig
 from opnav.plugins.lidar import Lidar, LidarConfig
 
@@ -69,3 +70,17 @@ def test_the_target_is_read_as_the_sonar_reads_it(box_world):
 def test_bad_options(options, needle):
     with pytest.raises(ValidationError, match=re.escape(needle)):
         LidarConfig(**options)
+
+
+def test_the_batched_form_needs_a_world_that_casts_rays():
+    class Walker(BatchedWorld):  # moves robots, casts no rays
+        def reset(self, ids):
+            raise AssertionError("not called")
+
+        def step(self, ids, poses, actions):
+            raise AssertionError("not called")
+
+    form = Lidar.batched([Lidar(LidarConfig()), Lidar(LidarConfig())])
+    poses = Poses(np.zeros(2), np.zeros(2), np.zeros(2))
+    with pytest.raises(TypeError, match=r"sensor lidar casts rays, and the batched world \(Walker\) cannot"):
+        form.sense(np.arange(2), Walker([]), poses)
