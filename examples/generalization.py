@@ -461,7 +461,7 @@ def markdown(results: dict[str, Any]) -> str:
         "nearest multiple of its 2048-step update above); its robot i of seed s draws the layouts of",
         "root seed 100 s + i. neural-q divides the target distance by the training arena's diagonal",
         "on every world (`learner.distance_scale`). A seeded controller (apf-escape draws the side it",
-        "follows a boundary on) runs once per seed, a deterministic one (apf, wall-follow) once. Each",
+        "follows a boundary on) runs once per seed, a deterministic one (apf, wall-follow, planner) once. Each",
         "cell pools every episode of a method over its seeds.",
         "",
         "Success is reaching the goal disc (docs/metrics.md): a collision (a blocked move) neither",
