@@ -42,6 +42,7 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
         "arena",
         "generated",
         "sonar",
+        "lidar",
         "table1",
         "table1_memory",
         "entropy",
@@ -52,6 +53,7 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
         "boltzmann",
         "selectors",
         "apf",
+        "planner",
         "neural_q",
         "actor_critic",
     ]
