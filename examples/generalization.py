@@ -3,13 +3,17 @@ of them saw (docs/generalization.md).
 
     python examples/generalization.py --seeds 200-204 --jobs 2
 
-Every learned method trains over the generated distribution of examples/generalize.toml
-(a fresh random layout every round, density rising from 0 to 0.15) and nothing else:
+Every learned method trains over a generated distribution and nothing else, oc-nav,
+neural-q and PPO over examples/generalize.toml's (a fresh random layout every round, density
+rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize-ac-grids.toml:
 
 - `oc-nav`: examples/generalize.toml; `oc-nav-goal-blind`: the same with `control =
   "goal-blind"` (the evaluator's goal terms zeroed), the control that shows whether what is
   learned is goal-directed;
 - `neural-q`: examples/generalize-neural.toml (neural-q's named configuration on that world);
+- `actor-critic`: examples/generalize-ac-grids.toml (one network fed by 64 robots, each round
+  on fresh 32 x 32 m cells, maze and rooms layouts, rewarded along the oracle's route), deployed
+  by its config's selector; `actor-critic-sampled`: the same runs deployed by `sample`;
 - `planner`: the map-aware reference (the oracle's route followed by pure pursuit), given
   the map and the pose as no other method is: in the tables, and left out of the target;
 - `ppo`: Stable-Baselines3 PPO (default settings, `n_steps` = 512 on 4 robots: SB3's 2048
@@ -98,7 +102,6 @@ METHODS = (
     Method("neural-q", "learned", config="examples/generalize-neural.toml"),
     Method("actor-critic", "learned", config=GRIDS),
     Method("actor-critic-sampled", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample"),
-    Method("oc-nav-grids", "learned", config="examples/generalize-oc-grids.toml"),
     Method("ppo", "ppo"),
     Method("apf", "hand", learner="apf", seeded=False),
     Method("apf-escape", "hand", learner="apf-escape"),
@@ -108,7 +111,7 @@ METHODS = (
 )
 BY_NAME = {m.name: m for m in METHODS}
 #: the learned methods of opnav the target is about (PPO is the outside reference).
-OPNAV_LEARNED = ("oc-nav", "neural-q", "actor-critic", "actor-critic-sampled", "oc-nav-grids")
+OPNAV_LEARNED = ("oc-nav", "neural-q", "actor-critic", "actor-critic-sampled")
 
 
 # ---------------------------------------------------------------- training

@@ -127,6 +127,18 @@ def test_the_one_learner_figures_are_environment_steps_per_cpu_second(registry):
     )
 
 
+def test_the_one_learner_figures_on_the_grid_worlds_count_every_core(registry):
+    pytest.importorskip("torch")
+    small = [o for o in batched.GRID_WORLD if not o.startswith(("world.size", "world.max_steps"))]
+    world = [*small, "world.size=[8.0, 8.0]", "world.min_start_goal=3.0"]
+    rates = batched.fleet(registry, 2, 1, 20, repeats=1, cores=batched.GRID_CORES, world=world)
+    assert set(rates) == set(batched.GRID_CORES) and all(r is None or r > 0 for r in rates.values())
+    figures = batched.fleet_figures(rates, robots=2, key="fleet_grid_per_s", where="grid worlds")
+    judge(figures)
+    assert [f.key for f in figures] == [f"fleet_grid_per_s:{c}" for c in batched.GRID_CORES]
+    assert all(f.target for f in figures)
+
+
 def test_every_target_judges_a_figure_the_benchmark_prints():
     stat = {"us": 2.0, "sense_us": 1.0, "segments": 4}
     keys = {
@@ -138,6 +150,7 @@ def test_every_target_judges_a_figure_the_benchmark_prints():
                 {"one_by_one_per_cpu_s": 1.0, "build_ms_per_seed": {256: 1.0}, 1: 1, 4: 1, 8: 1, 64: 1, 256: 1}
             ),
             *batched.fleet_figures({"sigmoid-q": 1.0, "neural-q": 1.0}),
+            *batched.fleet_figures({c: 1.0 for c in batched.GRID_CORES}, key="fleet_grid_per_s", where="grids"),
             *batched.generated_figures({"per_s": 1.0, "build_ms_per_seed": 1.0, "draw_ms_per_round": 1.0}, {64: 1}),
             *processes.figures(
                 {"runs": 2, "speedup": 1.0},

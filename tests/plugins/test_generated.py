@@ -17,7 +17,7 @@ from opnav.core import records
 from opnav.core.hookspecs import hookimpl
 from opnav.core.lockstep import lockstep_problem, train_lockstep
 from opnav.core.runner import build, episodes_jsonl, execute, train
-from opnav.experiments.bench.batched import GENERALIZE_WORLD
+from opnav.experiments.bench.batched import GENERALIZE_WORLD, GRID_WORLD
 from opnav.experiments.evaluate import evaluation_config, with_world
 from opnav.maps.load import oracle_path
 from opnav.plugins.arena import BatchedArena
@@ -220,3 +220,12 @@ def test_the_benchmark_measures_examples_generalize_world():
     options = dict(o.removeprefix("world.").split("=", 1) for o in GENERALIZE_WORLD[1:])
     assert GENERALIZE_WORLD[0] == f"world={example['name']}"
     assert {k: tomllib.loads(f"v = {v}")["v"] for k, v in options.items()} == {k: example[k] for k in options}
+
+
+def test_the_benchmark_measures_examples_grid_world():
+    example = tomllib.loads((Path(__file__).parents[2] / "examples" / "generalize-ac-grids.toml").read_text())
+    options = dict(o.removeprefix("world.").split("=", 1) for o in GRID_WORLD[1:-1])
+    assert GRID_WORLD[0] == f"world={example['world']['name']}"
+    assert GRID_WORLD[-1] == f"evaluator={example['evaluator']['name']}"
+    world = {k: tomllib.loads(f"v = {v}")["v"] for k, v in options.items()}
+    assert world == {k: example["world"][k] for k in options}

@@ -24,7 +24,9 @@ are one table (`figures.TARGETS`):
   one by one; 64 seeds in lockstep on examples/generalize.toml's generated world, its ratio
   to the paper world's; and one learning core fed by 64 robots (`opnav.core.fleet.train_fleet`):
   sigmoid-q on the paper world, and neural-q in its named configuration, environment steps
-  per CPU s;
+  per CPU s; and the same for oc-nav's sigmoid-q, neural-q and actor-critic on
+  examples/generalize-ac-grids.toml's grid worlds (a fresh 32 x 32 m layout per robot and
+  round, the route evaluator), whose rate counts the layouts drawn each round;
 - `processes`: the same small `opnav sweep` with --workers 1 and --workers 2, subprocesses,
   wall time; `opnav --help`, median of 5 subprocesses (with whatever plugins are installed);
   a 20-round paper run by the CLI in a subprocess with OPNAV_LOAD_PLUGINS='', its wall time
@@ -64,6 +66,9 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
         raw["maps"] = maps.map_costs(registry, rounds, max_steps, folder)
         raw["batched"] = batched.batched(registry, batched.LOCKSTEP_ROBOTS, 2, 300 if quick else 1000)
         raw["fleet"] = batched.fleet(registry, batched.FLEET_ROBOTS, 1 if quick else 2, 100 if quick else None)
+        raw["fleet_grid"] = batched.fleet(
+            registry, batched.FLEET_ROBOTS, 1, None, 1 if quick else 2, batched.GRID_CORES, batched.GRID_WORLD
+        )
         raw["generated"] = batched.generated(registry, 2, 300 if quick else 1000)
         raw["sweep"] = processes.sweep(2 if quick else 4, 2 if quick else 5, max_steps, 1 if quick else 3, folder)
     finally:
@@ -78,6 +83,7 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
         *maps.figures(raw["maps"]),
         *batched.figures(raw["batched"]),
         *batched.fleet_figures(raw["fleet"]),
+        *batched.fleet_figures(raw["fleet_grid"], key="fleet_grid_per_s", where="grid worlds (generalize-ac-grids)"),
         *batched.generated_figures(raw["generated"], raw["batched"]),
         *processes.figures(raw["sweep"], raw["startup_s"], raw["paper_run"], raw["paper_run_no_numba"]),
     ]

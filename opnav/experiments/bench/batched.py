@@ -24,6 +24,8 @@ FLEET_ROBOTS = 64
 #: (None: the paper's) and the steps of its rounds (neural-q's gradient steps make its
 #: rounds about a hundred times dearer, so shorter rounds keep its timing to seconds).
 FLEET_CORES: dict[str, tuple[str | None, int]] = {"sigmoid-q": (None, 1000), "neural-q": ("neural-q", 100)}
+#: The cores that need torch.
+TORCH_CORES = ("neural-q", "actor-critic")
 #: examples/generalize.toml's world: a fresh random layout, start and goal every round, its
 #: density rising from 0 to 0.15 (tests/plugins/test_generated.py holds them equal).
 GENERALIZE_WORLD = (
@@ -35,6 +37,32 @@ GENERALIZE_WORLD = (
     "world.redraw='round'",
     "world.min_start_goal=6.0",
 )
+#: examples/generalize-ac-grids.toml's world and evaluator: every round each robot on a fresh
+#: 32 x 32 m layout of cells, a maze or rooms, rewarded along the oracle's route (held equal to
+#: the example by tests/plugins/test_generated.py).
+GRID_WORLD = (
+    "world=generated",
+    "world.scenario='cells'",
+    "world.mix=['cells', 'maze', 'rooms']",
+    "world.size=[32.0, 32.0]",
+    "world.density=0.1",
+    "world.cell=1.0",
+    "world.corridor=2.0",
+    "world.wall=1.0",
+    "world.rooms=[6, 6]",
+    "world.door=1.0",
+    "world.redraw='round'",
+    "world.min_start_goal=6.0",
+    "world.max_steps=1500",
+    "evaluator=route",
+)
+#: The cores of the one-learner figures on the grid worlds: configuration and round length
+#: (neural-q's gradient steps: shorter rounds, as `FLEET_CORES`).
+GRID_CORES: dict[str, tuple[str | None, int]] = {
+    "sigmoid-q": ("oc-nav", 1500),
+    "neural-q": ("neural-q", 100),
+    "actor-critic": ("actor-critic", 1500),
+}
 #: Seeds of the generated world's lockstep figure.
 GENERATED_ROBOTS = 64
 
@@ -100,22 +128,29 @@ def batched(
 
 
 def fleet(
-    registry: Registry, robots: int, rounds: int, max_steps: int | None = None, repeats: int = 3
+    registry: Registry,
+    robots: int,
+    rounds: int,
+    max_steps: int | None = None,
+    repeats: int = 3,
+    cores: dict[str, tuple[str | None, int]] = FLEET_CORES,
+    world: Sequence[str] = (),
 ) -> dict[str, float | None]:
     """Environment steps per CPU second of one learning core fed by `robots` robots
-    (`opnav.core.fleet.train_fleet`, seed 0, the paper world), for each core of
-    `FLEET_CORES` whose packages are installed (None otherwise): as `batched`, the extra
-    rounds of a run of 1 + `rounds` rounds over a run of 1 round, the fastest of `repeats`
-    timings each. `max_steps` replaces the cores' round lengths (a quick benchmark)."""
+    (`opnav.core.fleet.train_fleet`, seed 0, the paper world or the overrides `world`), for
+    each core of `cores` whose packages are installed (None otherwise): as `batched`, the
+    extra rounds of a run of 1 + `rounds` rounds over a run of 1 round, the fastest of
+    `repeats` timings each. `max_steps` replaces the cores' round lengths (a quick benchmark)."""
     from opnav.core import config as cfg
     from opnav.core.fleet import train_fleet
 
     out: dict[str, float | None] = {}
-    for core, (named, steps) in FLEET_CORES.items():
-        if core == "neural-q" and importlib.util.find_spec("torch") is None:
+    for core, (named, steps) in cores.items():
+        if core in TORCH_CORES and importlib.util.find_spec("torch") is None:
             out[core] = None
             continue
-        over = [f"procedure.robots={robots}", f"world.max_steps={max_steps or steps}", "procedure.evaluate=false"]
+        over = [*world, f"procedure.robots={robots}", f"world.max_steps={max_steps or steps}"]
+        over.append("procedure.evaluate=false")
         over.append("procedure.stop_at_convergence=false")
         data = cfg.load_config(named) if named else None
         configs = {r: cfg.resolve(cfg.compose(data, None, over, episodes=r, seed=0), registry) for r in (1, 1 + rounds)}
@@ -136,15 +171,17 @@ def _silent(line: str) -> None:
     """How the robots run (in lockstep or one at a time) is the fleet's line, not a figure."""
 
 
-def fleet_figures(rates: dict[str, float | None], robots: int = FLEET_ROBOTS) -> list[Figure]:
+def fleet_figures(
+    rates: dict[str, float | None], robots: int = FLEET_ROBOTS, key: str = "fleet_per_s", where: str = "paper world"
+) -> list[Figure]:
     """Environment steps per CPU s of one learner fed by `robots` robots, per core."""
     return [
         labelled(
-            f"fleet_per_s:{core}",
-            f"one {core} fed by {robots} robots, paper world",
+            f"{key}:{core}",
+            f"one {core} fed by {robots} robots, {where}",
             rate,
             "env steps/s",
-            "torch not installed" if core == "neural-q" and rate is None else NOT_MEASURED,
+            "torch not installed" if core in TORCH_CORES and rate is None else NOT_MEASURED,
         )
         for core, rate in rates.items()
     ]
