@@ -21,9 +21,12 @@ and bisect libraries, not of any formula). Nothing here imports numba before a l
 from __future__ import annotations
 
 import bisect
+import hashlib
 import math
 import os
+import types
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -104,12 +107,57 @@ class Kernels:
             self._generation, self._made = _GENERATION, None
             if numba() is not None:
                 register(self.formulas)
+                forget_stale(self.namespace, self.names, self.formulas)
                 self._made = tuple(jit(self.namespace[name]) for name in self.names)
         return self._made
 
     def loops(self) -> tuple:
         """The compiled loops, or without numba the Python functions (the same numbers)."""
         return self() or tuple(self.namespace[name] for name in self.names)
+
+
+def code_digest(functions: Sequence[Callable]) -> str:
+    """A digest of the functions' code (bytecode, constants, names), nested code included."""
+    h = hashlib.sha256()
+    todo = [getattr(fn, "py_func", fn).__code__ for fn in functions]
+    while todo:
+        code = todo.pop()
+        h.update(code.co_code)
+        h.update(repr(code.co_names).encode())
+        for const in code.co_consts:
+            if isinstance(const, types.CodeType):
+                todo.append(const)
+            else:
+                h.update(repr(const).encode())
+    return h.hexdigest()
+
+
+def forget_stale(namespace: dict[str, Any], names: Sequence[str], formulas: Sequence[Callable]) -> None:
+    """Remove the on-disk caches of a module's loops `names` when they or the formulas they
+    call changed since they were cached. numba's cache of a loop is keyed on the loop's own
+    source file only: a formula edited in another module would leave the loop compiled with
+    the old formula. The digest of loops and formulas (`code_digest`) is kept beside the
+    caches, in the `__pycache__` folder numba writes them to; where that folder cannot be
+    written, numba caches elsewhere and nothing is removed."""
+    source = namespace.get("__file__")
+    if not source:
+        return
+    folder, stem = Path(source).parent / "__pycache__", Path(source).stem
+    stamp = folder / f"{stem}.{names[0]}.kernels-digest"
+    digest = code_digest([*(namespace[n] for n in names), *formulas])
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:
+        for name in names:
+            for cached in folder.glob(f"{stem}.{name}-*.nb[ic]"):
+                cached.unlink(missing_ok=True)
+        folder.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        return
 
 
 def remainder(x, y):  # pragma: no cover - compiled

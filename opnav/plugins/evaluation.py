@@ -192,14 +192,6 @@ def _progress_loop(before, after, collided, reached, options, out):
         out[k] = progress_value(before[k], after[k], collided[k], reached[k], options)
 
 
-#: (_paper_loop, _progress_loop), compiled or as Python.
-_kernels = compiled.Kernels(
-    globals(),
-    ["_paper_loop", "_progress_loop"],
-    formulas=[signed_square, obstacle_distance, paper_value, progress_value],
-)
-
-
 class ProgressConfig(ComponentConfig):
     k: float = Field(1.0, ge=0, description="reward per metre of progress towards the target")
     goal_reward: float = Field(1.0, ge=0, description="added when the step reaches the goal")
@@ -244,44 +236,82 @@ class RouteEvaluator(Evaluator):
     def __init__(self, config: ProgressConfig, world: Any) -> None:
         self.c, self.world = config, world
         self.options = (config.k, config.goal_reward, config.d_min, config.punishment)
-        self.points = np.zeros((1, 2))
-        self.rest = np.zeros(1)
+        self.xs, self.ys, self.rest = np.zeros(1), np.zeros(1), np.zeros(1)
+        self.version = 0  # counts the routes taken up, for the batched form's packing
 
     def begin_episode(self) -> None:
         """The route of the layout now laid out."""
         route = self.world.oracle_route()
         if not route.reachable:
             raise WorldError(f"evaluator route: the goal {self.world.goal} cannot be reached from the start")
-        self.points = np.asarray(route.path, dtype=float)
-        self.rest = rests(self.points)
+        points = np.asarray(route.path, dtype=float)
+        self.xs, self.ys = points[:, 0].copy(), points[:, 1].copy()
+        self.rest = rests(self.xs, self.ys)
+        self.version += 1
 
     def remaining(self, x: float, y: float) -> float:
         """How far (x, y) is from the goal along the route (`remaining_along`)."""
-        return remaining_along(self.points, self.rest, x, y)
+        return remaining_along(self.xs, self.ys, self.rest, 0, len(self.xs), x, y)
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
-        return self.value(*result.pose, result.moved, after.obstacle_distance, result.collided, result.reached)
-
-    def value(
-        self, x: float, y: float, heading: float, moved: float, d_obs: float, collided: bool, reached: bool
-    ) -> float:
-        """V of a move that ended at (x, y, heading) after going `moved` metres (`route_value`)."""
-        phi = self.remaining(x - moved * math.cos(heading), y - moved * math.sin(heading))
-        return route_value(phi, self.remaining(x, y), d_obs, collided, reached, self.options)
+        x, y, heading = result.pose
+        phi = self.remaining(x - result.moved * math.cos(heading), y - result.moved * math.sin(heading))
+        return route_value(
+            phi, self.remaining(x, y), after.obstacle_distance, result.collided, result.reached, self.options
+        )
 
     @classmethod
     def batched(cls, members: Sequence[RouteEvaluator]) -> BatchedRouteEvaluator | None:
-        return BatchedRouteEvaluator(members) if all(type(m) is cls for m in members) else None
+        if len({m.c for m in members}) != 1 or any(type(m) is not cls for m in members):
+            return None
+        return BatchedRouteEvaluator(members)
 
 
 class BatchedRouteEvaluator(BatchedEvaluator):
-    """`RouteEvaluator.evaluate` for many robots, each member on its own world's route."""
+    """`RouteEvaluator.evaluate` for many robots, each on its member's route: the routes packed
+    end to end (again whenever a member takes up a new one), one compiled loop over robots."""
+
+    def __init__(self, members: Sequence[RouteEvaluator]) -> None:
+        super().__init__(members)
+        self.packed: tuple[int, ...] = ()
+
+    def _pack(self) -> None:
+        versions = tuple(m.version for m in self.members)
+        if versions != self.packed:
+            self.xs = np.concatenate([m.xs for m in self.members])
+            self.ys = np.concatenate([m.ys for m in self.members])
+            self.rest = np.concatenate([m.rest for m in self.members])
+            self.at = np.cumsum([0, *(len(m.xs) for m in self.members)])
+            self.packed = versions
 
     def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
-        d_obs = np.minimum(np.minimum(after.left, after.front), after.right).tolist()
-        columns = (moves.x, moves.y, moves.heading, moves.moved, moves.collided, moves.reached)
-        rows = zip(ids.tolist(), d_obs, *(c.tolist() for c in columns), strict=True)
-        return np.array([self.members[k].value(x, y, h, m, d, c, r) for k, d, x, y, h, m, c, r in rows], dtype=float)
+        self._pack()
+        out = np.empty(len(ids))
+        d_obs = np.minimum(np.minimum(after.left, after.front), after.right)
+        m = moves
+        _kernels.loops()[2](
+            self.xs, self.ys, self.rest, self.at, ids, m.x, m.y, m.heading, m.moved, d_obs, m.collided, m.reached,
+            self.members[0].options, out,
+        )  # fmt: skip
+        return out
+
+
+def _route_loop(xs, ys, rest, at, ids, x, y, heading, moved, d_obs, collided, reached, options, out):
+    # RouteEvaluator.evaluate for each robot, on robot ids[i]'s route: vertices at[k] .. at[k + 1] - 1.
+    for i in range(out.shape[0]):
+        lo, hi = at[ids[i]], at[ids[i] + 1]
+        bx, by = x[i] - moved[i] * math.cos(heading[i]), y[i] - moved[i] * math.sin(heading[i])
+        phi = remaining_along(xs, ys, rest, lo, hi, bx, by)
+        phi_after = remaining_along(xs, ys, rest, lo, hi, x[i], y[i])
+        out[i] = route_value(phi, phi_after, d_obs[i], collided[i], reached[i], options)
+
+
+#: (_paper_loop, _progress_loop, _route_loop), compiled or as Python.
+_kernels = compiled.Kernels(
+    globals(),
+    ["_paper_loop", "_progress_loop", "_route_loop"],
+    formulas=[signed_square, obstacle_distance, paper_value, progress_value, remaining_along, route_value],
+)
 
 
 def build_paper_evaluator(config: PaperEvaluatorConfig, context: PerceptContext) -> PaperEvaluator:

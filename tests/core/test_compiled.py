@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import bisect
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -94,3 +97,38 @@ def test_a_formula_compiles_into_a_loop_and_stays_the_python_function(numba_swit
     out = np.empty(3)
     kernels()[0](np.arange(3.0), out)
     assert out.tolist() == [0.0, 2.0, 4.0] and type(twice).__name__ == "function"
+
+
+LOOP_MODULE = """
+import numpy as np
+from opnav.core import compiled
+from formula import shift
+
+def _loop(x, out):
+    for i in range(out.shape[0]):
+        out[i] = shift(x[i])
+
+kernels = compiled.Kernels(globals(), ["_loop"], formulas=[shift])
+out = np.empty(1)
+kernels()[0](np.zeros(1), out)
+print(out[0])
+"""
+
+
+def test_a_formula_edited_in_another_module_is_compiled_again_not_taken_from_the_cache(tmp_path):
+    """numba keys a loop's disk cache on the loop's own file: the loop's module keeps its
+    cache unless the digest of what it compiles changed (`compiled.forget_stale`)."""
+    pytest.importorskip("numba", reason="the compiled loops need the 'fast' extra")
+    (tmp_path / "loop.py").write_text(LOOP_MODULE)
+
+    def run(step: float) -> str:
+        (tmp_path / "formula.py").write_text(f"def shift(x):\n    return x + {step}\n")
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path]), "OPNAV_NO_NUMBA": "0"}
+        done = subprocess.run([sys.executable, "loop.py"], cwd=tmp_path, env=env, capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        return done.stdout.strip()
+
+    assert run(1.0) == "1.0"
+    assert list((tmp_path / "__pycache__").glob("loop._loop-*.nbi"))  # cached on disk
+    assert run(1.0) == "1.0"
+    assert run(2.0) == "2.0"  # the loop's file did not change; the formula did

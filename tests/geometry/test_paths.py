@@ -41,16 +41,21 @@ def test_path_length() -> None:
 
 
 def test_remaining_along_a_polyline_is_the_offset_plus_the_rest_from_the_nearest_point() -> None:
-    points = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]])  # 4 m east, then 3 m north
-    rest = rests(points)
+    xs, ys = np.array([0.0, 4.0, 4.0]), np.array([0.0, 0.0, 3.0])  # 4 m east, then 3 m north
+    rest = rests(xs, ys)
     np.testing.assert_allclose(rest, [7.0, 3.0, 0.0])
-    assert remaining_along(points, rest, 0.0, 0.0) == pytest.approx(7.0)
-    assert remaining_along(points, rest, 1.0, 0.0) == pytest.approx(6.0)  # on the route: the rest of it
-    assert remaining_along(points, rest, 1.0, -0.5) == pytest.approx(6.5)  # off it: plus the offset
-    assert remaining_along(points, rest, 4.0, 3.0) == pytest.approx(0.0)
+
+    def along(x, y, lo=0, hi=3):
+        return remaining_along(xs, ys, rest, lo, hi, x, y)
+
+    assert along(0.0, 0.0) == pytest.approx(7.0)
+    assert along(1.0, 0.0) == pytest.approx(6.0)  # on the route: the rest of it
+    assert along(1.0, -0.5) == pytest.approx(6.5)  # off it: plus the offset
+    assert along(4.0, 3.0) == pytest.approx(0.0)
     # nearer the second leg than the first: measured from there, not through the corner
-    assert remaining_along(points, rest, 3.5, 2.0) == pytest.approx(0.5 + 1.0)
-    assert remaining_along(points[:1], rests(points[:1]), 3.0, 4.0) == pytest.approx(5.0)
+    assert along(3.5, 2.0) == pytest.approx(0.5 + 1.0)
+    assert remaining_along(xs, ys, rests(xs[:1], ys[:1]), 0, 1, 3.0, 4.0) == pytest.approx(5.0)
+    assert along(4.0, 4.0, lo=1) == pytest.approx(1.0)  # a polyline of vertices 1 and 2 of the arrays
 
 
 def test_grid_straight_line() -> None:

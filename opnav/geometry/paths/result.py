@@ -35,26 +35,30 @@ def path_length(points: Sequence[Sequence[float]]) -> float:
     return float(np.hypot(steps[:, 0], steps[:, 1]).sum())
 
 
-def remaining_along(points: np.ndarray, rest: np.ndarray, x: float, y: float) -> float:
-    """How far (x, y) is from the end of the polyline `points` along it: the distance to its
-    nearest point q, plus the polyline's length from q on. `rest[i]` is the length from
-    vertex i to the end (`rests`). Among segments equally near, the later one counts. A
-    polyline of one point is its distance to that point."""
-    a, b = points[:-1], points[1:]
-    if not len(a):
-        return math.hypot(x - points[0, 0], y - points[0, 1])
-    d = b - a
-    seg = np.einsum("ij,ij->i", d, d)
-    t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / np.where(seg > 0, seg, 1.0), 0.0, 1.0)
-    qx, qy = a[:, 0] + t * d[:, 0], a[:, 1] + t * d[:, 1]
-    off = np.hypot(x - qx, y - qy)
-    i = len(off) - 1 - int(np.argmin(off[::-1]))
-    return float(off[i] + math.hypot(b[i, 0] - qx[i], b[i, 1] - qy[i]) + rest[i + 1])
+def remaining_along(xs, ys, rest, lo: int, hi: int, x: float, y: float) -> float:
+    """How far (x, y) is from the end of the polyline of vertices lo .. hi - 1 of `xs`, `ys`
+    along it: the distance to its nearest point q, plus the polyline's length from q on.
+    `rest[i]` is the length from vertex i to the polyline's end (`rests`). Among segments
+    equally near, the later one counts. A polyline of one vertex is its distance to it."""
+    # sqrt of the sum of squares, not hypot: numba's hypot is the C library's, not CPython's.
+    ex, ey = x - xs[lo], y - ys[lo]
+    best, out = math.inf, math.sqrt(ex * ex + ey * ey)
+    for i in range(lo, hi - 1):
+        ax, ay, dx, dy = xs[i], ys[i], xs[i + 1] - xs[i], ys[i + 1] - ys[i]
+        seg = dx * dx + dy * dy
+        t = 0.0 if seg == 0.0 else min(max(((x - ax) * dx + (y - ay) * dy) / seg, 0.0), 1.0)
+        qx, qy = ax + t * dx, ay + t * dy
+        off = math.sqrt((x - qx) * (x - qx) + (y - qy) * (y - qy))
+        if off <= best:
+            best = off
+            bx, by = xs[i + 1] - qx, ys[i + 1] - qy
+            out = off + math.sqrt(bx * bx + by * by) + rest[i + 1]
+    return out
 
 
-def rests(points: np.ndarray) -> np.ndarray:
-    """Each vertex's length along the polyline `points` to its end (`remaining_along`)."""
-    if len(points) < 2:
-        return np.zeros(len(points))
-    steps = np.hypot(*np.diff(points, axis=0).T)
+def rests(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Each vertex's length along the polyline (`xs`, `ys`) to its end (`remaining_along`)."""
+    if len(xs) < 2:
+        return np.zeros(len(xs))
+    steps = np.hypot(np.diff(xs), np.diff(ys))
     return np.concatenate([np.cumsum(steps[::-1])[::-1], [0.0]])
