@@ -24,16 +24,18 @@ from opnav.core.hookspecs import hookimpl
 @click.option("--out", default="runs", show_default=True, help="Directory receiving the run directories.")
 def compare(configs: tuple[str, ...], seed: int, overrides: tuple[str, ...], out: str) -> None:
     """Train and deploy each CONFIG (a named configuration or a TOML file) once; compare them."""
+    from rich.markup import escape
     from rich.table import Table
 
+    from opnav.commands import numbers
+    from opnav.commands.terminal import make_console
     from opnav.core import config as cfg
     from opnav.core import records
+    from opnav.core.extras import install_hint
     from opnav.core.registry import get_registry
     from opnav.core.runner import execute
 
     registry = get_registry()
-    from opnav.commands.terminal import make_console
-
     console = make_console()
     stamp = time.strftime("%Y%m%d-%H%M%S")
     resolved = {
@@ -50,11 +52,10 @@ def compare(configs: tuple[str, ...], seed: int, overrides: tuple[str, ...], out
         table.add_column(column)
     results = {}
     for name, run in resolved.items():
-        console.print(f"[bold]{name}[/]: {run.run.procedure.episodes} rounds ...")
+        console.print(f"[bold]{escape(name)}[/]: {run.run.procedure.episodes} rounds ...")
         result = execute(run, registry)
         results[name] = result
         ev, proc = result.summary["evaluation"], run.run.procedure
-        ratio = "-" if ev["length_ratio"] is None else f"{ev['length_ratio']:.2f}"
         train_s = sum(e.wall_s for e in result.episodes if e.phase == "train")
         table.add_row(
             name,
@@ -62,19 +63,19 @@ def compare(configs: tuple[str, ...], seed: int, overrides: tuple[str, ...], out
             proc.deploy,
             "yes" if ev["success"] else "no",
             str(ev["collisions"]),
-            ratio,
-            f"{ev['spl']:.2f}",
+            numbers.fraction(ev["length_ratio"]),
+            numbers.fraction(ev["spl"]),
             f"{train_s:.1f}",
         )
-        console.print(f"  run directory: {result.run_dir}")
+        console.print(f"  run directory: {escape(str(result.run_dir))}")
     console.print(table)
     figure = _figure(resolved, results, registry)
     if figure is None:
-        console.print("(no trajectory figure: matplotlib is not installed; pip install 'opnav[report]')")
+        console.print(escape(f"(no trajectory figure: matplotlib is not installed; {install_hint('report')})"))
         return
     path = Path(out) / f"{stamp}-compare-s{seed}.png"
     records.write_atomic(path, figure)
-    console.print(f"trajectories: {path}")
+    console.print(f"trajectories: {escape(str(path))}")
 
 
 def _figure(resolved, results, registry) -> bytes | None:

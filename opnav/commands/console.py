@@ -13,6 +13,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from opnav.commands import numbers
 from opnav.commands.terminal import Heartbeat, make_console
 from opnav.core.config import Resolved
 from opnav.core.entries import Registry
@@ -37,9 +38,9 @@ class RichReporter(Reporter):
     def start(self, resolved: Resolved, run_dir: Path | None) -> None:
         self.deploy = resolved.run.procedure.deploy
         names = ", ".join(f"{slot}={e.spec.name}" for slot, (e, _) in resolved.components.items())
-        self.console.print(f"[bold]opnav run[/] seed={resolved.run.seed} {names}")
+        self.console.print(f"[bold]opnav run[/] seed={resolved.run.seed} {escape(names)}")
         if run_dir is not None:
-            self.console.print(f"run directory: {run_dir}")
+            self.console.print(f"run directory: {escape(str(run_dir))}")
         episodes = resolved.run.procedure.episodes
         self.progress = Progress(
             TextColumn("rounds"),
@@ -60,7 +61,7 @@ class RichReporter(Reporter):
             f"steps {stats.steps:>5}",
             f"collisions {stats.collisions:>4}",
             "[green]reached[/]" if stats.reached else "[red]not reached[/]",
-            f"path {stats.path_length:6.2f} m",
+            f"path {numbers.metres(stats.path_length):>8}",
         ]
         if "entropy" in x:
             parts.append(f"entropy {x['entropy']:.3f}")
@@ -69,7 +70,7 @@ class RichReporter(Reporter):
         if "robots" in x:
             parts.append(f"{x['robots_reached']}/{x['robots']} robots reached")
         if stats.phase == "train" and stats.wall_s > 0:
-            parts.append(f"{stats.steps / stats.wall_s:,.0f} steps/s")
+            parts.append(numbers.per_second(stats.steps / stats.wall_s))
         if not self.quiet:
             self.console.print("  ".join(parts))
         if self.progress is not None and stats.phase == "train":
@@ -83,17 +84,18 @@ class RichReporter(Reporter):
         summary = outcome.summary
         t = summary["training"]
         state = "complete" if summary["complete"] else "[red]incomplete[/]"
-        rounds = f"{summary['episodes']} rounds, success rate {t['success_rate']}, " if summary["episodes"] else ""
+        rate = numbers.fraction(t["success_rate"])
+        rounds = f"{summary['episodes']} rounds, success rate {rate}, " if summary["episodes"] else ""
         self.console.print(
-            f"{state}: {rounds}{summary['steps_total']} steps in {summary['wall_s']} s ({summary['steps_per_s']} "
-            "steps/s)"
+            f"{state}: {rounds}{summary['steps_total']} steps in {numbers.seconds(summary['wall_s'])} "
+            f"({numbers.per_second(summary['steps_per_s'])})"
         )
         ev = summary.get("evaluation")
         if ev:
             self.console.print(
                 f"deployed ({self.deploy}): {'reached' if ev['success'] else 'not reached'}, "
-                f"collisions {ev['collisions']}, "
-                f"path {ev['path_length']} m (optimal {ev['optimal_length']} m), SPL {ev['spl']}"
+                f"collisions {ev['collisions']}, path {numbers.metres(ev['path_length'])} "
+                f"(optimal {numbers.metres(ev['optimal_length'])}), SPL {numbers.fraction(ev['spl'])}"
             )
 
 
@@ -153,7 +155,9 @@ def print_components(registry: Registry, kind: str | None, verbose: bool, consol
     console = console or make_console()
     for k in [kind_named(kind).name] if kind else list(KINDS):
         table = Table(title=KINDS[k].plural.replace("_", " "), title_justify="left", show_lines=verbose)
-        for col in ("name", "aliases", "plugin", "summary", "options"):
+        for col in ("name", "aliases", "plugin"):  # names are never split: the prose columns wrap instead
+            table.add_column(col, no_wrap=True)
+        for col in ("summary", "options"):
             table.add_column(col, overflow="fold")
         for name in registry.names(k):
             entry = registry.get(k, name)

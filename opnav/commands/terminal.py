@@ -44,4 +44,4 @@ class Heartbeat:
         now = time.monotonic()
         if not self.console.is_terminal and (now - self.last >= self.every or self.done >= self.total):
             self.last = now
-            self.console.print(f"{self.what}: {self.done}/{self.total} ({now - self.t0:.0f} s)")
+            self.console.print(f"{self.what}: {self.done}/{self.total} ({now - self.t0:.1f} s)")

@@ -1,0 +1,62 @@
+"""One convention each across the commands: hints print their brackets, names are never split
+in a table, and numbers are printed one way (`opnav.commands.numbers`)."""
+
+from __future__ import annotations
+
+import io
+import re
+
+from click.testing import CliRunner
+from rich.console import Console
+
+from opnav.cli import cli
+from opnav.commands import compare, numbers
+from opnav.commands.console import print_components
+from opnav.core import extras
+from opnav.core.registry import get_registry
+
+
+def test_the_missing_figure_hint_keeps_the_extra_in_brackets(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(compare, "_figure", lambda *args: None)  # as without matplotlib
+    args = ["compare", "paper", "--out", str(tmp_path), "-o", "procedure.episodes=1", "-o", "world.max_steps=20"]
+    r = CliRunner().invoke(cli, args)
+    assert r.exit_code == 0, r.output
+    hint = next(line for line in r.output.splitlines() if "no trajectory figure" in line)
+    assert "[report]" in hint and hint.endswith(f"{extras.install_hint('report')})")
+
+
+def test_from_a_checkout_the_hint_is_the_editable_install_of_the_extra(monkeypatch) -> None:
+    monkeypatch.chdir(extras.CHECKOUT)
+    assert re.fullmatch(r"\S*pip install -e '\.\[gym\]'", extras.install_hint("gym"))
+    monkeypatch.setattr(extras, "CHECKOUT", extras.CHECKOUT / "no-such-folder")
+    assert extras.install_hint("gym") == "pip install 'opnav[gym]'"
+
+
+def test_a_100_column_table_never_splits_a_name() -> None:
+    out = io.StringIO()
+    registry = get_registry()
+    print_components(registry, "selector", True, Console(file=out, width=100))
+    text = out.getvalue()
+    for name in registry.names("selector"):
+        entry = registry.get("selector", name)
+        assert re.search(rf"│ {re.escape(name)} +│", text), name
+        assert re.search(rf"│ {re.escape(entry.plugin)} +│", text), entry.plugin
+
+
+def test_numbers_are_printed_one_way() -> None:
+    assert numbers.metres(10.370436) == "10.37 m" and numbers.metres(None) == "-"
+    assert numbers.fraction(0.666667) == "0.67" and numbers.fraction(None) == "-"
+    assert numbers.seconds(6.71) == "6.7 s" and numbers.per_second(12345.6) == "12,346 steps/s"
+
+
+def test_a_run_summary_prints_rounded_numbers(tmp_path) -> None:
+    args = ["run", "--episodes", "2", "-o", "world.max_steps=30", "--out", str(tmp_path), "-q"]
+    r = CliRunner().invoke(cli, args)
+    assert r.exit_code == 0, r.output
+    summary = next(line for line in r.output.splitlines() if line.startswith("complete: "))
+    shape = r"complete: 2 rounds, success rate \d\.\d\d, \d+ steps in \d+\.\d s \([\d,-]+ steps/s\)"
+    assert re.fullmatch(shape, summary), summary
+    deployed = next(line for line in r.output.splitlines() if line.startswith("deployed "))
+    assert re.search(r"path \d+\.\d\d m \(optimal \d+\.\d\d m\), SPL (\d\.\d\d|-)$", deployed), deployed
+    heartbeat = next(line for line in r.output.splitlines() if line.startswith("rounds: "))
+    assert re.fullmatch(r"rounds: 2/2 \(\d+\.\d s\)", heartbeat)
