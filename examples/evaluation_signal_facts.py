@@ -6,7 +6,7 @@ poses and along the training steps of the paper's configuration, and which share
 obstacle term of eq. 6 (beta3 sign(dd_obs) dd_obs^2) comes from steps where d_obs jumps by
 more than two step lengths: the nearest reading changing sonar group, not the robot moving.
 
-    python examples/evaluation_signal_facts.py --poses 20000 --seeds 3
+    python examples/evaluation_signal_facts.py --poses 20000 --seed-count 3
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ def training_steps(seeds: int, registry) -> dict[str, dict[str, float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=20_000)
-    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--seed-count", type=int, default=3, help="seeds 0..N-1")
     args = parser.parse_args()
     registry = get_registry()
     for world in ("paper", "open"):
@@ -92,9 +92,9 @@ def main() -> None:
             f"{world}: case 1 at {args.poses} random free poses: "
             + ", ".join(f"{k} {v:.2%}" for k, v in shares.items())
         )
-    for reading, facts in training_steps(args.seeds, registry).items():
+    for reading, facts in training_steps(args.seed_count, registry).items():
         print(
-            f"d_obs = {reading}: {facts['steps']} free training steps ({args.seeds} seeds x 20 rounds), case 1 in "
+            f"d_obs = {reading}: {facts['steps']} free training steps ({args.seed_count} seeds x 20 rounds), case 1 in "
             f"{facts['case1']:.2%}; jumps (|dd_obs| > 0.2 m) carry {facts['jump_share']:.0%} of the eq. 6 obstacle term"
         )
 

@@ -1,6 +1,6 @@
 """The paper's configuration and its one-module variants over seeds, as in docs/paper-mapping.md.
 
-    python examples/paper_seeds.py [--seeds 10] [--out runs/paper-seeds]
+    python examples/paper_seeds.py [--seed-count 10] [--out runs/paper-seeds]
 
 Prints one row per variant: how often the final greedy episode reaches the goal without a
 collision, the share of training rounds that reach it, mean steps of rounds 1-5 and 16-20,
@@ -25,7 +25,7 @@ VARIANTS = {
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seed-count", type=int, default=10, help="seeds 0..N-1")
     ap.add_argument("--out", default="runs/paper-seeds")
     args = ap.parse_args()
     print(
@@ -35,7 +35,7 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, components in VARIANTS.items():
         rows = []
-        for seed in range(args.seeds):
+        for seed in range(args.seed_count):
             result = opnav.run(None, seed=seed, out=args.out, name=f"{name.replace(' ', '')}-s{seed}", **components)
             train = [e for e in result.episodes if e.phase == "train"]
             ev = result.summary["evaluation"]

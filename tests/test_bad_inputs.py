@@ -137,7 +137,7 @@ def test_a_sweep_of_a_billion_seeds_is_refused_at_once(tmp_path):
     one_line(invoke("sweep", str(path), "--dry-run"), 2, "sweep.seeds: 1000000000 seeds")
     path.write_text('[sweep]\nname = "big"\nseeds = 60000\n[factors]\nselector = ["boltzmann", "epsilon-greedy"]\n')
     one_line(invoke("sweep", str(path), "--dry-run"), 2, "sweep.seeds: 60000 seeds x 3 points = 180000 runs")
-    one_line(invoke("sweep", str(path), "--dry-run", "--seeds", "1000000000"), 2, "1000000000 seeds")
+    one_line(invoke("sweep", str(path), "--dry-run", "--seed-count", "1000000000"), 2, "1000000000 seeds")
 
 
 @pytest.mark.parametrize("where", ["missing/e.json", "file/e.json"])
@@ -237,7 +237,7 @@ def test_seed_ranges_beyond_the_runs_a_command_may_make_are_refused_at_once(tmp_
 def test_reproduce_refuses_one_round_before_training(tmp_path):
     """Found: `--episodes 1` trained for 35 s, then `KeyError: 'last'`: Fig. 7 sets the first
     round beside the last, and one round has no last."""
-    r = invoke("reproduce", "--seeds", "2", "--episodes", "1", "--out", str(tmp_path / "o"))
+    r = invoke("reproduce", "--seed-count", "2", "--episodes", "1", "--out", str(tmp_path / "o"))
     one_line(r, 2, "--episodes", "1 is not in the range x>=2")
     assert not (tmp_path / "o").exists()
     from opnav.core.errors import ConfigError

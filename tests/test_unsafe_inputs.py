@@ -37,7 +37,7 @@ def test_reproduce_checks_its_out_and_anchor_before_training(tmp_path, no_traini
     """Found: an unwritable --out and a damaged --anchor were found after all the training."""
     blocker = tmp_path / "file"
     blocker.write_text("")
-    args = ("reproduce", "--seeds", "2", "--episodes", "2")
+    args = ("reproduce", "--seed-count", "2", "--episodes", "2")
     one_line(invoke(*args, "--out", str(blocker / "out")), 1, "--out", str(blocker))
     one_line(invoke(*args, "--out", str(tmp_path / "o"), "--doc", str(blocker / "r.md")), 1, "--doc")
     for damaged in ('{"runs": [{"steps": "x"}]}', '{"runs": [5]}', '{"runs": [], "config": 3}', "{"):

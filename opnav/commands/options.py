@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import click
@@ -64,3 +64,38 @@ def json_option(fn):
 def override_option(help: str):
     """`-o/--option KEY=VALUE`, repeatable, into the parameter `overrides`."""
     return click.option("-o", "--option", "overrides", multiple=True, metavar="KEY=VALUE", help=help)
+
+
+SEEDS_HELP = "Run these seeds, e.g. 0-19 or 0,3,5-7 (one number: that seed alone)."
+
+
+def seed_options(count_help: str):
+    """`--seeds RANGES` (the seeds themselves, as `opnav run --seeds`) and `--seed-count N`
+    (seeds 0..N-1), into the parameters `seed_list` and `seed_count` (`chosen_seeds`)."""
+
+    def add(fn):
+        fn = click.option("--seed-count", type=click.IntRange(min=1), default=None, help=count_help)(fn)
+        return click.option("--seeds", "seed_list", default=None, metavar="RANGES", help=SEEDS_HELP)(fn)
+
+    return add
+
+
+def chosen_seeds(seed_list: str | None, seed_count: int | None, first: int = 0) -> Sequence[int] | None:
+    """The seeds of `seed_options`: `--seeds` parsed (`opnav.core.lockstep.parse_seeds`), else
+    `range(first, first + seed_count)`, else None. `--seeds N`, which counted seeds in
+    these commands before, is refused in one line naming both new spellings."""
+    from opnav.core.errors import ConfigError
+    from opnav.core.lockstep import parse_seeds
+
+    if seed_list is None:
+        return None if seed_count is None else range(first, first + seed_count)
+    if seed_count is not None:
+        raise ConfigError("--seeds: give --seeds or --seed-count, not both")
+    text = seed_list.strip()
+    if text.isdigit():
+        n = int(text)
+        raise ConfigError(
+            f"--seeds {text}: one number no longer counts seeds; write --seed-count {text} for seeds "
+            f"0-{max(n - 1, 0)}, or --seeds {n}-{n} for seed {n} alone"
+        )
+    return parse_seeds(seed_list)

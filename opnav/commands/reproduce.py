@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from opnav.commands.options import GeneratedHelp
+from opnav.commands.options import GeneratedHelp, chosen_seeds, seed_options
 from opnav.core.hookspecs import hookimpl
 
 
@@ -17,10 +17,14 @@ def _backend_help() -> str:
     return f"Where runs execute: {', '.join(BACKENDS)}."
 
 
+DEFAULT_SEEDS = 20
+MIN_SEEDS = 2  # the claims compare seeds: one seed has no spread
+
+
 @click.command("reproduce")
-@click.option("--seeds", type=click.IntRange(min=2), default=20, show_default=True, help="Seeds per variant.")
+@seed_options(f"Seeds per variant, FIRST .. FIRST+N-1 (default {DEFAULT_SEEDS}; at least {MIN_SEEDS}).")
 @click.option(
-    "--first-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds FIRST .. FIRST+SEEDS-1."
+    "--first-seed", type=click.IntRange(min=0), default=0, show_default=True, help="The first seed of --seed-count."
 )
 @click.option(  # Fig. 7 sets the first round beside the last: one round has no last
     "--episodes", type=click.IntRange(min=2), default=20, show_default=True, help="Training rounds per run (>= 2)."
@@ -38,7 +42,8 @@ def _backend_help() -> str:
 @click.option("--backend", default="local", show_default=True, cls=GeneratedHelp, generate=_backend_help)
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: one per core).")
 def reproduce(
-    seeds: int,
+    seed_list: str | None,
+    seed_count: int | None,
     first_seed: int,
     episodes: int,
     out: str,
@@ -47,18 +52,26 @@ def reproduce(
     backend: str,
     workers: int | None,
 ) -> None:
-    """Train the paper's method and table1-signed over SEEDS seeds; write Figs. 5-9 and the claims.
+    """Train the paper's method and table1-signed over many seeds; write Figs. 5-9 and the claims.
 
     Needs the `report` extra (matplotlib) for the figures.
     """
     from rich.progress import Progress
 
+    from opnav.core.errors import ConfigError
     from opnav.core.registry import get_registry
     from opnav.experiments.report import require_matplotlib
     from opnav.experiments.reproduce import run as rp
     from opnav.experiments.reproduce.render import write_all
     from opnav.experiments.sweep.backends import make_backend
 
+    if seed_list is not None and first_seed:
+        raise ConfigError("--first-seed: goes with --seed-count; --seeds names the seeds themselves")
+    picked = chosen_seeds(seed_list, seed_count, first_seed) or range(first_seed, first_seed + DEFAULT_SEEDS)
+    if len(picked) < MIN_SEEDS:
+        option = "--seeds" if seed_list is not None else "--seed-count"
+        raise ConfigError(f"{option}: reproduce compares seeds: give at least {MIN_SEEDS}")
+    seeds = len(picked)
     require_matplotlib()
     # what the end writes is checked first: found after all the training, it lost the training
     anchored = _read_anchor(anchor) if anchor else None
@@ -74,13 +87,12 @@ def reproduce(
     heartbeat = Heartbeat(console, "reproduce", total)
     with Progress(transient=True, console=console) as bar:
         task = bar.add_task("reproduce", total=total)
-        chosen_seeds = range(first_seed, first_seed + seeds)
 
         def advance() -> None:
             bar.advance(task)
             heartbeat.tick()
 
-        results = rp.reproduce(registry, chosen_seeds, chosen, episodes, advance)
+        results = rp.reproduce(registry, picked, chosen, episodes, advance)
     for path in write_all(results, registry, Path(out), Path(doc) if doc else None, anchored):
         click.echo(f"wrote {path}")
     click.echo(f"{seeds} seeds in {results.wall_s:.0f} s")

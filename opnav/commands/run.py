@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from opnav.commands.options import GeneratedHelp, override_option, slot_options
+from opnav.commands.options import SEEDS_HELP, GeneratedHelp, override_option, slot_options
 from opnav.core.hookspecs import hookimpl
 
 
@@ -28,12 +28,7 @@ def _batch_help() -> str:
 @override_option("Set an option, e.g. selector.t0=2.")
 @click.option("--episodes", type=int, default=None, help="Training rounds.")
 @click.option("--seed", type=int, default=None, help="Root seed.")
-@click.option(
-    "--seeds",
-    "seed_list",
-    default=None,
-    help="Run these seeds, e.g. 0-19 or 0,3,5-7: one run directory each, <name>-s<seed>.",
-)
+@click.option("--seeds", "seed_list", default=None, metavar="RANGES", help=f"{SEEDS_HELP} One run directory each.")
 @click.option(
     "--batch",
     type=click.Choice(["auto", "lockstep", "one-by-one"]),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from opnav.commands.options import override_option
+from opnav.commands.options import chosen_seeds, override_option, seed_options
 from opnav.core.hookspecs import hookimpl
 
 
@@ -23,7 +23,7 @@ from opnav.core.hookspecs import hookimpl
 @click.option(
     "--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Retries of a run whose worker died."
 )
-@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Replace the file's seeds by seeds 0..N-1.")
+@seed_options("Replace the file's seeds by seeds 0..N-1.")
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training rounds of the base.")
 @override_option("Set a base option, e.g. world.max_steps=30.")
 @click.option("--dry-run", is_flag=True, help="Validate and list the runs; run nothing.")
@@ -35,7 +35,8 @@ def sweep(
     workers: int | None,
     address: str | None,
     retries: int,
-    seeds: int | None,
+    seed_list: str | None,
+    seed_count: int | None,
     episodes: int | None,
     overrides: tuple[str, ...],
     dry_run: bool,
@@ -60,6 +61,7 @@ def sweep(
 
     console = make_console()
     registry = get_registry()
+    seeds = seed_count if seed_list is None else list(chosen_seeds(seed_list, seed_count) or ())
     plan = load_plan(sweep_file, registry, out=out, seeds=seeds, overrides=overrides, episodes=episodes)
     runner = make_backend(backend, workers, retries, address)
     if dry_run:

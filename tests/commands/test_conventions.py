@@ -60,3 +60,34 @@ def test_a_run_summary_prints_rounded_numbers(tmp_path) -> None:
     assert re.search(r"path \d+\.\d\d m \(optimal \d+\.\d\d m\), SPL (\d\.\d\d|-)$", deployed), deployed
     heartbeat = next(line for line in r.output.splitlines() if line.startswith("rounds: "))
     assert re.fullmatch(r"rounds: 2/2 \(\d+\.\d s\)", heartbeat)
+
+
+SWEEP = '[sweep]\nname = "s"\nseeds = 1\n[base.world]\nname = "arena"\n[factors]\nselector = ["boltzmann"]\n'
+
+
+def _dry_run(tmp_path, *args: str):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP)
+    return CliRunner().invoke(cli, ["sweep", str(path), "--dry-run", "--out", str(tmp_path / "out"), *args])
+
+
+def _seeds_listed(output: str) -> list[int]:
+    return [int(m) for m in re.findall(r"  seed (\d+)  ", output)]
+
+
+def test_seeds_are_ranges_everywhere_and_a_count_is_seed_count(tmp_path) -> None:
+    r = _dry_run(tmp_path, "--seeds", "2-4,7")
+    assert r.exit_code == 0, r.output
+    assert _seeds_listed(r.output) == [2, 3, 4, 7]
+    r = _dry_run(tmp_path, "--seed-count", "2")
+    assert r.exit_code == 0 and _seeds_listed(r.output) == [0, 1]
+
+
+def test_the_old_count_spelling_is_one_line_naming_the_new_ones(tmp_path) -> None:
+    for r in (_dry_run(tmp_path, "--seeds", "3"), CliRunner().invoke(cli, ["reproduce", "--seeds", "3"])):
+        assert r.exit_code == 2 and r.output.count("\n") == 1, r.output
+        assert "--seed-count 3 for seeds 0-2" in r.output and "--seeds 3-3" in r.output
+    r = _dry_run(tmp_path, "--seeds", "0-1", "--seed-count", "2")
+    assert r.exit_code == 2 and r.output == "error: --seeds: give --seeds or --seed-count, not both\n"
+    r = CliRunner().invoke(cli, ["reproduce", "--seeds", "0-3", "--first-seed", "2"])
+    assert r.exit_code == 2 and r.output.startswith("error: --first-seed: goes with --seed-count")

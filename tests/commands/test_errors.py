@@ -41,7 +41,7 @@ CASES = [
     (["components", "world", "extra"], 2, "got unexpected extra argument (extra)"),
     (["compare"], 2, "missing argument 'CONFIG...'; see 'opnav compare --help'"),
     (["compare", "paper", "--seed", "abc"], 2, "--seed: 'abc' is not a valid integer; see 'opnav compare --help'"),
-    (["reproduce", "--seeds", "1"], 2, "--seeds: 1 is not in the range x>=2"),
+    (["reproduce", "--seed-count", "1"], 2, "--seed-count: reproduce compares seeds: give at least 2"),
     (["plugins", "--foo"], 2, "no such option --foo; see 'opnav plugins --help'"),
     (["check", "planner", "x"], 2, "unknown component kind 'planner'"),
     (["check", "selector", "nope"], 2, "unknown selector 'nope'"),

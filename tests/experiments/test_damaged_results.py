@@ -142,7 +142,7 @@ def test_another_sweep_into_the_same_out_is_refused(sweep, tmp_path):
     for extra in ((), ("--dry-run",)):
         r = _invoke("sweep", str(other), "--backend", "serial", "--out", str(out), "-q", *extra)
         assert "holds another sweep" in one_line_naming(r, out / "sweep.json")
-    more_seeds = _invoke("sweep", str(path), "--backend", "serial", "--out", str(out), "--seeds", "3", "-q")
+    more_seeds = _invoke("sweep", str(path), "--backend", "serial", "--out", str(out), "--seed-count", "3", "-q")
     assert "holds another sweep" in one_line_naming(more_seeds, out / "sweep.json")
     assert (out / "sweep.json").read_bytes() == before
 

@@ -221,14 +221,14 @@ def load_plan(
     registry: Registry,
     *,
     out: str | Path | None = None,
-    seeds: int | None = None,
+    seeds: int | list[int] | None = None,
     overrides: tuple[str, ...] | list[str] = (),
     episodes: int | None = None,
 ) -> Plan:
     """Read, expand and validate a sweep file; every problem is a one-line ConfigError.
 
     `overrides` (`-o key=value`) and `episodes` change the base before the factors apply;
-    `seeds` replaces the file's seeds by a count.
+    `seeds` replaces the file's seeds: a count (seeds 0..N-1) or a list of seeds.
     """
     path = Path(path)
     try:
