@@ -53,12 +53,14 @@ def parse_skips(items: tuple[str, ...]) -> dict[str, str]:
     "-o", "--option", "options", multiple=True, metavar="KEY=VALUE", help="An option of the component, e.g. -o t0=2."
 )
 @click.option(
-    "--limit",
+    "--greedy-limit",
     "limit",
     multiple=True,
     metavar="KEY=VALUE",
-    help="Options putting a selector at its greedy limit, e.g. --limit t0=1e-6.",
+    help="Options putting a selector at its greedy limit, e.g. --greedy-limit t0=1e-6.",
 )
+# its first spelling, kept (KEY=VALUE is never eval's --limit count) but no longer shown
+@click.option("--limit", "old_limit", multiple=True, hidden=True)
 @click.option("--skip", "skips", multiple=True, metavar="CHECK=REASON", help="Skip a check, giving the reason.")
 @click.option("--slow", is_flag=True, help="Include the slow checks (learning better than random).")
 @json_option
@@ -67,6 +69,7 @@ def check(
     name: str,
     options: tuple[str, ...],
     limit: tuple[str, ...],
+    old_limit: tuple[str, ...],
     skips: tuple[str, ...],
     slow: bool,
     as_json: bool,
@@ -88,7 +91,8 @@ def check(
     entry = registry.get(kind, name)
     spec = entry.spec
     chosen = parse_options(options, "-o", kind, spec.name)
-    limit_options = parse_options(limit, "--limit", kind, spec.name) if limit else None
+    limit = (*limit, *old_limit)
+    limit_options = parse_options(limit, "--greedy-limit", kind, spec.name) if limit else None
     try:
         spec.config.model_validate({**chosen, **(limit_options or {})})
     except ValidationError as exc:

@@ -52,12 +52,11 @@ from opnav.core.hookspecs import hookimpl
 @click.option("--seed", type=int, default=None, help="Root seed (default: the run's).")
 @click.option(
     "--out",
-    "out_file",
-    type=click.Path(dir_okay=False),
+    type=click.Path(),
     default=None,
     help=(
-        "JSON results (default: RUN_DIR/eval-WORLD.json, else runs/eval/eval-WORLD.json; eval-suite.json for "
-        "several worlds)."
+        "Directory receiving the JSON results, eval-WORLD.json (eval-suite.json for several worlds; default: "
+        "RUN_DIR, else runs/eval). A path ending .json that is no directory names the file itself."
     ),
 )
 @json_option
@@ -72,7 +71,7 @@ def eval_cmd(
     config_file: str | None,
     overrides: tuple[str, ...],
     seed: int | None,
-    out_file: str | None,
+    out: str | None,
     as_json: bool,
 ) -> None:
     """Evaluate a trained RUN_DIR, or a controller (--learner), on each WORLD.
@@ -94,7 +93,7 @@ def eval_cmd(
     suite = len(world_files) > 1 or any(ev.is_pattern(w) for w in world_files)
     if suite and start is not None:
         raise click.UsageError("--start and --goal are for one world: a suite takes each world's own tasks")
-    target = _writable_target(out_file, run_dir, "suite" if suite else Path(world_files[0]).stem)
+    target = _writable_target(out, run_dir, "suite" if suite else Path(world_files[0]).stem)
 
     def write(report: dict) -> None:
         try:
@@ -184,15 +183,19 @@ def _check_arguments(
         raise click.UsageError("--scen cannot be combined with --start/--goal")
 
 
-def _writable_target(out_file: str | None, run_dir: str | None, stem: str) -> Path:
-    """Where the results go (--out, else beside the run or under runs/eval), checked writable
-    before evaluating: an unwritable --out is found in a moment, not after the episodes."""
+def _writable_target(out: str | None, run_dir: str | None, stem: str) -> Path:
+    """Where the results go: eval-STEM.json in the folder --out (made if missing, as every
+    command's --out), else beside the run or under runs/eval; a --out ending .json that is no
+    folder is the file itself (eval's first spelling of --out), whose folder must exist.
+    Checked writable before evaluating: an unwritable --out is found in a moment, not after
+    the episodes."""
     from opnav.core import records
     from opnav.core.errors import OpnavError, os_reason
 
-    target = Path(out_file) if out_file else (Path(run_dir) if run_dir else Path("runs") / "eval") / f"eval-{stem}.json"
+    named_file = out is not None and out.endswith(".json") and not Path(out).is_dir()
+    target = Path(out) if named_file else Path(out or run_dir or Path("runs") / "eval") / f"eval-{stem}.json"
     try:
-        if out_file is None:  # the default folder; a given --out's folder must exist
+        if not named_file:
             target.parent.mkdir(parents=True, exist_ok=True)
         records.check_writable(target)
     except OSError as exc:

@@ -91,3 +91,24 @@ def test_the_old_count_spelling_is_one_line_naming_the_new_ones(tmp_path) -> Non
     assert r.exit_code == 2 and r.output == "error: --seeds: give --seeds or --seed-count, not both\n"
     r = CliRunner().invoke(cli, ["reproduce", "--seeds", "0-3", "--first-seed", "2"])
     assert r.exit_code == 2 and r.output.startswith("error: --first-seed: goes with --seed-count")
+
+
+def _eval_apf(*args: str):
+    task = ["--world-file", "open", "--learner", "apf", "--start", "2,2", "--goal", "6,5", "-o", "world.max_steps=5"]
+    return CliRunner().invoke(cli, ["eval", *task, *args])
+
+
+def test_evals_out_is_a_folder_as_everywhere(tmp_path) -> None:
+    r = _eval_apf("--out", str(tmp_path / "made"))
+    assert r.exit_code == 0, r.output
+    assert [p.name for p in (tmp_path / "made").iterdir()] == ["eval-open.json"]
+    r = _eval_apf("--out", str(tmp_path / "e.json"))  # the first spelling, a file: kept
+    assert r.exit_code == 0 and (tmp_path / "e.json").is_file()
+
+
+def test_checks_key_value_limit_is_greedy_limit_and_evals_limit_a_count() -> None:
+    r = CliRunner().invoke(cli, ["check", "selector", "boltzmann", "--greedy-limit", "t0=1e-6"])
+    assert r.exit_code == 0 and "  pass  greedy_limit" in r.output
+    shown = CliRunner().invoke(cli, ["check", "--help"]).output
+    assert "--greedy-limit KEY=VALUE" in shown and "--limit" not in shown
+    assert "--limit INTEGER RANGE" in CliRunner().invoke(cli, ["eval", "--help"]).output

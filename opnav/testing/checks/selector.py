@@ -112,7 +112,7 @@ def check_selector_greedy_limit(subject: Subject) -> None:
     if subject.limit_options is None:
         raise NotApplicable(
             "it claims greedy_limit but is not greedy with its options as given; name the options of its limit "
-            "(limit_options / --limit KEY=VALUE, e.g. a tiny temperature) to check the claim"
+            "(limit_options / --greedy-limit KEY=VALUE, e.g. a tiny temperature) to check the claim"
         )
     fail(problem)
 
