@@ -83,6 +83,8 @@ def run(
     source = cfg.config_path(config_file) if config_file else None
     with plugin_failures(registry):  # an option validator's
         resolved = cfg.resolve_file(data, registry, source, file_data)
+    if source is not None and resolved.run.name is None:  # named after the configuration, as by compare
+        resolved = _named_after(resolved, source.stem, per_seed=seeds is not None)
     try:
         with plugin_failures(registry, [entry for entry, _ in resolved.components.values()]):
             say = RichReporter(quiet=quiet).console.print
@@ -93,6 +95,17 @@ def run(
         raise ConfigError(cfg.blame_file(str(exc), source, file_data, data)) from None
     if not all(result.summary["complete"] for result in results):
         sys.exit(1)
+
+
+def _named_after(resolved, label: str, per_seed: bool):
+    """`resolved` with its run directory named after its configuration `label`:
+    `<stamp>-<label>-s<seed>`, or its stem `<stamp>-<label>` when each seed's run adds its own
+    `-s<seed>` (`--seeds`)."""
+    from opnav.core.config import Resolved
+    from opnav.core.runner import default_run_name, run_stem
+
+    name = run_stem(resolved, label) if per_seed else default_run_name(resolved, label)
+    return Resolved(resolved.run.model_copy(update={"name": name}), resolved.components)
 
 
 @hookimpl

@@ -193,10 +193,18 @@ def confined(trajectory: list[tuple[float, float, float]], window: int, radius: 
     return float(np.max(np.hypot(*(pts - pts.mean(axis=0)).T))) < radius
 
 
-def default_run_name(resolved: Resolved) -> str:
+def run_stem(resolved: Resolved, label: str | None = None) -> str:
+    """`<stamp>-<label>`, the run directory's name before `-s<seed>`: `label` is the name of
+    the configuration run (`oc-nav`, a config file's stem, as `opnav compare` names its
+    runs), else the learner and the selector (`sigmoid-q-boltzmann`)."""
     c = resolved.components
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    return f"{stamp}-{c['learner'][0].spec.name}-{c['selector'][0].spec.name}-s{resolved.run.seed}"
+    label = label or f"{c['learner'][0].spec.name}-{c['selector'][0].spec.name}"
+    return f"{time.strftime('%Y%m%d-%H%M%S')}-{label}"
+
+
+def default_run_name(resolved: Resolved, label: str | None = None) -> str:
+    """`<stamp>-<label>-s<seed>` (`run_stem`)."""
+    return f"{run_stem(resolved, label)}-s{resolved.run.seed}"
 
 
 def optimal_length(world: World) -> float:

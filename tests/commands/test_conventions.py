@@ -112,3 +112,19 @@ def test_checks_key_value_limit_is_greedy_limit_and_evals_limit_a_count() -> Non
     shown = CliRunner().invoke(cli, ["check", "--help"]).output
     assert "--greedy-limit KEY=VALUE" in shown and "--limit" not in shown
     assert "--limit INTEGER RANGE" in CliRunner().invoke(cli, ["eval", "--help"]).output
+
+
+def _run_names(folder) -> list[str]:
+    """The run directories in `folder`, without their time stamp."""
+    return sorted(p.name.split("-", 2)[2] for p in folder.iterdir() if p.is_dir())
+
+
+def test_run_names_its_directories_after_the_configuration_as_compare_does(tmp_path) -> None:
+    tiny = ["--episodes", "1", "-o", "world.max_steps=20", "-q"]
+    for out, more in (("one", ()), ("seeds", ("--seeds", "0-1", "--batch", "one-by-one"))):
+        r = CliRunner().invoke(cli, ["run", "--config", "oc-nav", "--out", str(tmp_path / out), *tiny, *more])
+        assert r.exit_code == 0, r.output
+    assert _run_names(tmp_path / "one") == ["oc-nav-s0"]
+    assert _run_names(tmp_path / "seeds") == ["oc-nav-s0", "oc-nav-s1"]
+    r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path / "flags"), *tiny])
+    assert r.exit_code == 0 and _run_names(tmp_path / "flags") == ["sigmoid-q-boltzmann-s0"]  # no config: its modules
