@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import re
+import tomllib
 
 from click.testing import CliRunner
 from rich.console import Console
@@ -128,3 +129,12 @@ def test_run_names_its_directories_after_the_configuration_as_compare_does(tmp_p
     assert _run_names(tmp_path / "seeds") == ["oc-nav-s0", "oc-nav-s1"]
     r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path / "flags"), *tiny])
     assert r.exit_code == 0 and _run_names(tmp_path / "flags") == ["sigmoid-q-boltzmann-s0"]  # no config: its modules
+
+
+def test_the_readme_gives_one_quiet_install_line_per_extra() -> None:
+    project = tomllib.loads((extras.CHECKOUT / "pyproject.toml").read_text())["project"]
+    extras_declared = project["optional-dependencies"]
+    readme = (extras.CHECKOUT / "README.md").read_text()
+    quiet = 'PYTHONWARNINGS="ignore:Editable installation" .venv/bin/pip install -e '
+    listed = re.findall(rf"^{re.escape(quiet)}'\.\[(\w+)\]'", readme, flags=re.MULTILINE)
+    assert sorted(listed) == sorted(extras_declared)
