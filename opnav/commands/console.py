@@ -162,7 +162,8 @@ def print_components(registry: Registry, kind: str | None, verbose: bool, consol
         for name in registry.names(k):
             entry = registry.get(k, name)
             spec = entry.spec
-            table.add_row(name, ", ".join(spec.aliases), entry.plugin, spec.summary, _options(spec.config, verbose))
+            cells = (name, ", ".join(spec.aliases), entry.plugin, spec.summary, _options(spec.config, verbose))
+            table.add_row(*map(escape, cells))
         console.print(table)
 
 
@@ -183,10 +184,10 @@ def print_plugins(registry: Registry, console: Console | None = None) -> None:
         table.add_column(col, overflow="fold")
     data = plugins_data(registry)
     for p in data["plugins"]:
-        table.add_row(p["plugin"], p["distribution"], ", ".join(p["hooks"]))
+        table.add_row(*map(escape, (p["plugin"], p["distribution"], ", ".join(p["hooks"]))))
     console.print(table)
     for line in data["problems"]:
-        console.print(f"[yellow]skipped:[/] {line}")
+        console.print(f"[yellow]skipped:[/] {escape(line)}")
 
 
 # ---------------------------------------------------------------- opnav sweep
@@ -205,8 +206,8 @@ class SweepProgress:
 
     def begin(self, plan: Plan, outcome: SweepOutcome, backend: str) -> None:
         self.console.print(
-            f"[bold]opnav sweep[/] {plan.name}: {len(plan.points)} points x {len(plan.seeds)} seeds = {outcome.total} "
-            f"runs, {outcome.skipped} already finished; backend {backend}; {plan.out}"
+            f"[bold]opnav sweep[/] {escape(plan.name)}: {len(plan.points)} points x {len(plan.seeds)} seeds = "
+            f"{outcome.total} runs, {outcome.skipped} already finished; backend {backend}; {escape(str(plan.out))}"
         )
         columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())
         self.progress = Progress(*columns, console=self.console)
@@ -217,7 +218,7 @@ class SweepProgress:
         if lockstep:
             self.console.print(f"lockstep: the seeds of {lockstep} of {cells} cells run together")
         if one_by_one:
-            self.console.print(f"one by one: {'; '.join(one_by_one)}")
+            self.console.print(f"one by one: {escape('; '.join(one_by_one))}")
 
     def done(self, run: RunPlan, label: str, summary: dict[str, Any]) -> None:
         if self.progress is not None:
@@ -255,9 +256,10 @@ def print_aggregate(agg: dict[str, Any], console: Console | None = None) -> None
     console = console or Console()
     shorts = {m.key: m.short for m in METRICS}
     table = Table(
-        title=f"sweep {agg['sweep']}: {agg['design']}, {len(agg['seeds'])} seeds, mean±95% CI",
+        title=escape(f"sweep {agg['sweep']}: {agg['design']}, {len(agg['seeds'])} seeds, mean±95% CI"),
         title_justify="left",
-        caption="; ".join(f"{p['label']} = {', '.join(p['same_as'])}" for p in agg["points"] if p["same_as"]) or None,
+        caption=escape("; ".join(f"{p['label']} = {', '.join(p['same_as'])}" for p in agg["points"] if p["same_as"]))
+        or None,
         caption_justify="left",
         box=box.SIMPLE_HEAD,
     )
@@ -267,7 +269,7 @@ def print_aggregate(agg: dict[str, Any], console: Console | None = None) -> None
         table.add_column(shorts.get(key, key), justify="right")
     for p in agg["points"]:
         cells = [format_stat(p["metrics"][m], p["finished"]) for m in agg["metrics"]]
-        table.add_row(p["label"], f"{p['finished']}/{p['runs']}", *cells)
+        table.add_row(escape(p["label"]), f"{p['finished']}/{p['runs']}", *cells)
     console.print(table)
 
 
@@ -290,7 +292,8 @@ def print_report(report: dict[str, Any], console: Console) -> None:
     """A one-world report as a rich table: one row per episode, then the means, the success
     rate with its interval and the unsolvable tasks."""
     source = f"run {report['run_dir']}" if report["run_dir"] else "controller"
-    table = Table(title=f"opnav eval: {report['learner']} ({source}) on {report['world_file']}", title_justify="left")
+    title = escape(f"opnav eval: {report['learner']} ({source}) on {report['world_file']}")
+    table = Table(title=title, title_justify="left")
     for col in ("task", "start (m)", "goal (m)", "success", "collisions", "steps", "path (m)", "optimal (m)", "SPL"):
         table.add_column(col, justify="left" if col in ("start (m)", "goal (m)") else "right")
     for row in report["episodes"]:
@@ -324,13 +327,13 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         k_n, ci = _success(a)
         console.print(f"success {k_n} (95% interval {ci})")
     for u in report["unsolvable"]:
-        console.print(f"[yellow]task {u['task']} unsolvable for this robot:[/] {u['reason']}")
+        console.print(f"[yellow]task {u['task']} unsolvable for this robot:[/] {escape(u['reason'])}")
 
 
 def print_suite(report: dict[str, Any], console: Console) -> None:
     """A suite report as a rich table: one row per world, then the overall row."""
     source = f"run {report['run_dir']}" if report["run_dir"] else "controller"
-    title = f"opnav eval: {report['learner']} ({source}) on {len(report['maps'])} worlds"
+    title = escape(f"opnav eval: {report['learner']} ({source}) on {len(report['maps'])} worlds")
     table = Table(title=title, title_justify="left")
     columns = ("world", "tasks", "unsolvable", "success", "95% interval", "SPL", "collisions", "path/opt")
     for col in (*columns, "path/scen", "stuck"):
@@ -351,7 +354,7 @@ def print_suite(report: dict[str, Any], console: Console) -> None:
         )
 
     for label, m in zip(labels, report["maps"], strict=True):
-        row(label, m["aggregate"])
+        row(escape(label), m["aggregate"])
     table.add_section()
     row(f"overall ({len(report['maps'])} worlds)", report["overall"])
     console.print(table)

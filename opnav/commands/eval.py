@@ -102,6 +102,7 @@ def eval_cmd(
             raise OpnavError(f"--out {target}: cannot write ({os_reason(exc)})") from None
 
     registry = get_registry()
+    from rich.markup import escape
     from rich.progress import Progress
 
     from opnav.commands.console import print_report, print_suite
@@ -148,7 +149,7 @@ def eval_cmd(
         print_report(shown, console)
     write(report)
     if not as_json:
-        console.print(f"wrote {target}")
+        console.print(f"wrote {escape(str(target))}")
     failure = ev.nothing_evaluated(report)
     if failure is not None:
         raise OpnavError(failure)

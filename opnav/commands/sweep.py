@@ -50,6 +50,8 @@ def sweep(
     2 for a bad sweep file, 130 after Ctrl-C.
     """
 
+    from rich.markup import escape
+
     from opnav.commands.console import SweepProgress, print_aggregate
     from opnav.commands.terminal import make_console
     from opnav.core.errors import OpnavError
@@ -78,7 +80,8 @@ def sweep(
     print_aggregate(agg, console)
     csv_path, json_path = aggregate.write_aggregate(plan.out, agg)
     console.print(
-        f"wrote {csv_path} and {json_path} ({outcome.written} runs run now, {outcome.skipped} found finished)"
+        f"wrote {escape(str(csv_path))} and {escape(str(json_path))} ({outcome.written} runs run now, "
+        f"{outcome.skipped} found finished)"
     )
     if outcome.failures:
         first_id, first = next(iter(outcome.failures.items()))

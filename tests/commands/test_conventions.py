@@ -12,9 +12,11 @@ from rich.console import Console
 
 from opnav.cli import cli
 from opnav.commands import compare, numbers
-from opnav.commands.console import print_components
+from opnav.commands.console import print_components, print_plugins
 from opnav.core import extras
 from opnav.core.registry import get_registry
+from opnav.plugin import SelectorSpec, hookimpl
+from opnav.testing import registry_with
 
 
 def test_the_missing_figure_hint_keeps_the_extra_in_brackets(tmp_path, monkeypatch) -> None:
@@ -31,6 +33,24 @@ def test_from_a_checkout_the_hint_is_the_editable_install_of_the_extra(monkeypat
     assert re.fullmatch(r"\S*pip install -e '\.\[gym\]'", extras.install_hint("gym"))
     monkeypatch.setattr(extras, "CHECKOUT", extras.CHECKOUT / "no-such-folder")
     assert extras.install_hint("gym") == "pip install 'opnav[gym]'"
+
+
+class _Bracketed:
+    """A plugin whose selector's summary names an extra in brackets."""
+
+    @hookimpl
+    def opnav_register_selectors(self):
+        return [SelectorSpec(name="bracketed", factory=lambda config, context: None, summary="needs opnav[report]")]
+
+
+def test_listings_print_their_brackets() -> None:
+    registry = registry_with(_Bracketed())
+    registry.problems.append("plugin 'x' skipped: pip install 'opnav[gym]'")
+    out = io.StringIO()
+    console = Console(file=out, width=200)
+    print_components(registry, "selector", False, console)
+    print_plugins(registry, console)
+    assert "needs opnav[report]" in out.getvalue() and "pip install 'opnav[gym]'" in out.getvalue()
 
 
 def test_a_100_column_table_never_splits_a_name() -> None:
