@@ -135,10 +135,24 @@ def plugins_data(registry: Registry) -> dict[str, Any]:
             "plugin": name,
             "distribution": registry.distributions.get(name, "?"),
             "hooks": sorted(h.name for h in registry.pm.get_hookcallers(plugin) or ()),
+            "import_s": round(registry.import_s[name], 3) if name in registry.import_s else None,
         }
         for name, plugin in sorted(registry.pm.list_name_plugin(), key=lambda p: p[0])
     ]
     return {"plugins": plugins, "problems": list(registry.problems)}
+
+
+def slow_imports(registry: Registry) -> list[str]:
+    """One line per installed plugin whose import took more than `SLOW_IMPORT_S` (its time),
+    which every `opnav` command pays."""
+    from opnav.core.registry import SLOW_IMPORT_S
+
+    return [
+        f"plugin '{name}' took {numbers.seconds(s)} to import, which every opnav command pays: import numpy, "
+        "pydantic and the like inside the hook and the factory (docs/plugins/tutorial.md, Part 1, step 3)"
+        for name, s in sorted(registry.import_s.items())
+        if s > SLOW_IMPORT_S
+    ]
 
 
 def _type_name(annotation: Any) -> str:
@@ -180,14 +194,17 @@ def _options(model, verbose: bool) -> str:
 def print_plugins(registry: Registry, console: Console | None = None) -> None:
     console = console or make_console()
     table = Table(title="plugins", title_justify="left")
-    for col in ("plugin", "distribution", "hooks"):
+    for col in ("plugin", "distribution", "import", "hooks"):
         table.add_column(col, overflow="fold")
     data = plugins_data(registry)
     for p in data["plugins"]:
-        table.add_row(*map(escape, (p["plugin"], p["distribution"], ", ".join(p["hooks"]))))
+        took = "-" if p["import_s"] is None else numbers.seconds(p["import_s"])
+        table.add_row(*map(escape, (p["plugin"], p["distribution"], took, ", ".join(p["hooks"]))))
     console.print(table)
     for line in data["problems"]:
         console.print(f"[yellow]skipped:[/] {escape(line)}")
+    for line in slow_imports(registry):
+        console.print(f"[yellow]slow import:[/] {escape(line)}")
 
 
 # ---------------------------------------------------------------- opnav sweep

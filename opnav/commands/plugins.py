@@ -13,7 +13,11 @@ from opnav.core.hookspecs import hookimpl
 @click.command("plugins")
 @json_option
 def plugins(as_json: bool) -> None:
-    """List loaded plugins: distribution, version and the hooks each implements."""
+    """List loaded plugins: distribution, version, import time and the hooks each implements.
+
+    An installed plugin whose import is slow is named below the table with its time: every
+    opnav command imports every plugin, so every command pays it.
+    """
     from opnav.commands.console import plugins_data, print_plugins
     from opnav.core.registry import get_registry
 

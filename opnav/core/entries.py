@@ -36,6 +36,7 @@ class Registry:
     aliases: dict[str, dict[str, str]]
     distributions: dict[str, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    import_s: dict[str, float] = field(default_factory=dict)  # entry point's plugin name -> seconds its import took
 
     def names(self, kind: str) -> list[str]:
         return sorted(self.entries[kind_named(kind).name])

@@ -17,9 +17,10 @@ import math
 import os
 import sys
 import threading
+import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
@@ -81,6 +82,7 @@ class Plugins:
     distributions: dict[str, str]  # plugin name -> "distribution==version"
     trusted: frozenset[str]
     problems: list[str]
+    import_s: dict[str, float] = field(default_factory=dict)  # entry point's plugin name -> seconds (`_import`)
 
 
 def _split_env(var: str) -> list[str] | None:
@@ -139,6 +141,16 @@ def _load_entry_points(plugins: Plugins, strict: bool) -> None:
             )
             continue
         plugins.distributions[ep.name] = f"{dist}=={ep.dist.version if ep.dist else '?'}"
+        plugins.import_s[ep.name] = _IMPORT_S.get(ep.value, 0.0)
+
+
+#: an entry point whose import takes longer is named by `opnav plugins` with its time: every
+#: `opnav` command imports every plugin (to list its commands, `opnav --help` too), so each pays it.
+SLOW_IMPORT_S = 0.1
+
+#: entry point value -> seconds its first import in this process took; a later load of the
+#: same plugin (the components' registry after the commands') finds it imported.
+_IMPORT_S: dict[str, float] = {}
 
 
 #: seconds a plugin may take to import (OPNAV_PLUGIN_TIMEOUT): one that hung at import hung `opnav --help`.
@@ -166,7 +178,9 @@ def _import(ep: md.EntryPoint, limit: float) -> object:
 
     def load() -> None:
         try:
+            t0 = time.perf_counter()
             done.append(ep.load())
+            _IMPORT_S.setdefault(ep.value, time.perf_counter() - t0)
         except BaseException as exc:  # handed to the caller's one-line report
             failed.append(exc)
 
@@ -230,7 +244,7 @@ def build_registry(
     strict = strict_from_env() if strict is None else strict
     plugins = load_plugins(load_entry_points=load_entry_points, strict=strict, extra_plugins=extra_plugins)
     entries, aliases = collect_specs(plugins, strict)
-    return Registry(plugins.pm, entries, aliases, plugins.distributions, plugins.problems)
+    return Registry(plugins.pm, entries, aliases, plugins.distributions, plugins.problems, plugins.import_s)
 
 
 _REGISTRY: Registry | None = None

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import io
 import os
 import subprocess
 import sys
@@ -8,8 +9,11 @@ from pathlib import Path
 
 import pydantic
 import pytest
+from rich.console import Console
 
 import opnav
+from opnav.commands.console import plugins_data, print_plugins
+from opnav.core import registry as core_registry
 from opnav.core.errors import PluginError, UnknownComponentError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.registry import build_registry
@@ -217,3 +221,15 @@ def test_a_plugin_calling_sys_exit_at_import_is_one_warning_and_the_cli_works(pl
     assert [x for x in r.stderr.splitlines() if "exiter" in x] == [
         "opnav: warning: plugin 'exiter' (exiter) skipped: SystemExit: 3"
     ]
+
+
+def test_opnav_plugins_names_a_plugin_whose_import_is_slow_with_its_time(plugin_dir, monkeypatch):
+    _dist(plugin_dir, "heavyplug", "heavyplug_mod", "from opnav.plugin import hookimpl\n")
+    reg = build_registry()
+    took = {p["plugin"]: p["import_s"] for p in plugins_data(reg)["plugins"]}
+    assert took["heavyplug"] >= 0 and took["opnav.plugins.arena"] is None  # measured for entry points only
+    monkeypatch.setattr(core_registry, "SLOW_IMPORT_S", -1.0)  # every import counts as slow: no clock raced
+    out = io.StringIO()
+    print_plugins(reg, Console(file=out, width=300))
+    (line,) = [line for line in out.getvalue().splitlines() if "heavyplug" in line and "slow import" in line]
+    assert f"plugin 'heavyplug' took {reg.import_s['heavyplug']:.1f} s to import, which every opnav" in line
