@@ -42,6 +42,9 @@ class RichReporter(Reporter):
         if run_dir is not None:
             self.console.print(f"run directory: {escape(str(run_dir))}")
         episodes = resolved.run.procedure.episodes
+        self.heartbeat = Heartbeat(self.console, "rounds", episodes)
+        if not self.console.is_terminal:  # the heartbeat says how far; a bar would leave an empty line
+            return
         self.progress = Progress(
             TextColumn("rounds"),
             BarColumn(),
@@ -52,7 +55,6 @@ class RichReporter(Reporter):
         )
         self.progress.start()
         self.task = self.progress.add_task("rounds", total=episodes)
-        self.heartbeat = Heartbeat(self.console, "rounds", episodes)
 
     def episode(self, stats: EpisodeStats) -> None:
         x = stats.extras
@@ -73,8 +75,9 @@ class RichReporter(Reporter):
             parts.append(numbers.per_second(stats.steps / stats.wall_s))
         if not self.quiet:
             self.console.print("  ".join(parts))
-        if self.progress is not None and stats.phase == "train":
-            self.progress.advance(self.task)
+        if stats.phase == "train":
+            if self.progress is not None:
+                self.progress.advance(self.task)
             if self.quiet:
                 self.heartbeat.tick()
 
