@@ -326,7 +326,7 @@ def print_report(report: dict[str, Any], console: Console) -> None:
             str(row["steps"]),
             _num(row["path_length"], ".2f"),
             _num(row["optimal_length"], ".2f"),
-            _num(row["spl"], ".3f"),
+            numbers.fraction(row["spl"]),
         )
     m = report["mean"]
     table.add_section()
@@ -334,12 +334,12 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         f"mean of {len(report['episodes'])}",
         "",
         "",
-        _num(m["success"], ".2f"),
+        numbers.fraction(m["success"]),
         _num(m["collisions"], ".1f"),
         _num(m["steps"], ".0f"),
         _num(m["path_length"], ".2f"),
         _num(m["optimal_length"], ".2f"),
-        _num(m["spl"], ".3f"),
+        numbers.fraction(m["spl"]),
     )
     console.print(table)
     a = report["aggregate"]
@@ -366,7 +366,7 @@ def print_suite(report: dict[str, Any], console: Console) -> None:
             str(a["tasks"]),
             str(a["unsolvable"]),
             *_success(a),
-            _num(a["spl"], ".3f"),
+            numbers.fraction(a["spl"]),
             _num(a["collisions"], ".1f"),
             _num(a["length_ratio"], ".2f"),
             _num(a["scen_length_ratio"], ".2f"),

@@ -209,10 +209,12 @@ def _map_line(report: dict, worlds: int) -> str:
     m = report["maps"][-1]
     a = m["aggregate"]
     unsolvable = f", {a['unsolvable']} unsolvable for this robot" if a["unsolvable"] else ""
-    spl = "-" if a["spl"] is None else format(a["spl"], ".3f")
+    from opnav.commands.numbers import fraction
+
     name = Path(m["world_file"]).name
     return (
-        f"world {len(report['maps'])}/{worlds} {name}: {a['successes']}/{a['evaluated']} reached{unsolvable}, SPL {spl}"
+        f"world {len(report['maps'])}/{worlds} {name}: {a['successes']}/{a['evaluated']} reached{unsolvable}, "
+        f"SPL {fraction(a['spl'])}"
     )
 
 
