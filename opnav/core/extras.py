@@ -18,7 +18,7 @@ def install_hint(extra: str) -> str:
     if not (CHECKOUT / "pyproject.toml").is_file():
         return f"pip install 'opnav[{extra}]'"
     here = Path.cwd().resolve()
-    pip = Path(sys.executable).with_name("pip")
+    pip = Path(sys.executable or "pip").with_name("pip")  # sys.executable may be empty (an embedded Python)
     shown_pip = os.path.relpath(pip) if pip.is_relative_to(here) else str(pip)
     where = "." if here == CHECKOUT else str(CHECKOUT)
     return f"{shown_pip} install -e '{where}[{extra}]'"
