@@ -13,6 +13,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from opnav.commands import numbers
 from opnav.commands.terminal import Heartbeat, make_console
 from opnav.core.config import Resolved
 from opnav.core.entries import Registry
@@ -37,10 +38,13 @@ class RichReporter(Reporter):
     def start(self, resolved: Resolved, run_dir: Path | None) -> None:
         self.deploy = resolved.run.procedure.deploy
         names = ", ".join(f"{slot}={e.spec.name}" for slot, (e, _) in resolved.components.items())
-        self.console.print(f"[bold]opnav run[/] seed={resolved.run.seed} {names}")
+        self.console.print(f"[bold]opnav run[/] seed={resolved.run.seed} {escape(names)}")
         if run_dir is not None:
-            self.console.print(f"run directory: {run_dir}")
+            self.console.print(f"run directory: {escape(str(run_dir))}")
         episodes = resolved.run.procedure.episodes
+        self.heartbeat = Heartbeat(self.console, "rounds", episodes)
+        if not self.console.is_terminal:  # the heartbeat says how far; a bar would leave an empty line
+            return
         self.progress = Progress(
             TextColumn("rounds"),
             BarColumn(),
@@ -51,7 +55,6 @@ class RichReporter(Reporter):
         )
         self.progress.start()
         self.task = self.progress.add_task("rounds", total=episodes)
-        self.heartbeat = Heartbeat(self.console, "rounds", episodes)
 
     def episode(self, stats: EpisodeStats) -> None:
         x = stats.extras
@@ -60,7 +63,7 @@ class RichReporter(Reporter):
             f"steps {stats.steps:>5}",
             f"collisions {stats.collisions:>4}",
             "[green]reached[/]" if stats.reached else "[red]not reached[/]",
-            f"path {stats.path_length:6.2f} m",
+            f"path {numbers.metres(stats.path_length):>8}",
         ]
         if "entropy" in x:
             parts.append(f"entropy {x['entropy']:.3f}")
@@ -69,11 +72,12 @@ class RichReporter(Reporter):
         if "robots" in x:
             parts.append(f"{x['robots_reached']}/{x['robots']} robots reached")
         if stats.phase == "train" and stats.wall_s > 0:
-            parts.append(f"{stats.steps / stats.wall_s:,.0f} steps/s")
+            parts.append(numbers.per_second(stats.steps / stats.wall_s))
         if not self.quiet:
             self.console.print("  ".join(parts))
-        if self.progress is not None and stats.phase == "train":
-            self.progress.advance(self.task)
+        if stats.phase == "train":
+            if self.progress is not None:
+                self.progress.advance(self.task)
             if self.quiet:
                 self.heartbeat.tick()
 
@@ -83,17 +87,18 @@ class RichReporter(Reporter):
         summary = outcome.summary
         t = summary["training"]
         state = "complete" if summary["complete"] else "[red]incomplete[/]"
-        rounds = f"{summary['episodes']} rounds, success rate {t['success_rate']}, " if summary["episodes"] else ""
+        rate = numbers.fraction(t["success_rate"])
+        rounds = f"{summary['episodes']} rounds, success rate {rate}, " if summary["episodes"] else ""
         self.console.print(
-            f"{state}: {rounds}{summary['steps_total']} steps in {summary['wall_s']} s ({summary['steps_per_s']} "
-            "steps/s)"
+            f"{state}: {rounds}{summary['steps_total']} steps in {numbers.seconds(summary['wall_s'])} "
+            f"({numbers.per_second(summary['steps_per_s'])})"
         )
         ev = summary.get("evaluation")
         if ev:
             self.console.print(
                 f"deployed ({self.deploy}): {'reached' if ev['success'] else 'not reached'}, "
-                f"collisions {ev['collisions']}, "
-                f"path {ev['path_length']} m (optimal {ev['optimal_length']} m), SPL {ev['spl']}"
+                f"collisions {ev['collisions']}, path {numbers.metres(ev['path_length'])} "
+                f"(optimal {numbers.metres(ev['optimal_length'])}), SPL {numbers.fraction(ev['spl'])}"
             )
 
 
@@ -133,10 +138,24 @@ def plugins_data(registry: Registry) -> dict[str, Any]:
             "plugin": name,
             "distribution": registry.distributions.get(name, "?"),
             "hooks": sorted(h.name for h in registry.pm.get_hookcallers(plugin) or ()),
+            "import_s": round(registry.import_s[name], 3) if name in registry.import_s else None,
         }
         for name, plugin in sorted(registry.pm.list_name_plugin(), key=lambda p: p[0])
     ]
     return {"plugins": plugins, "problems": list(registry.problems)}
+
+
+def slow_imports(registry: Registry) -> list[str]:
+    """One line per installed plugin whose import took more than `SLOW_IMPORT_S` (its time),
+    which every `opnav` command pays."""
+    from opnav.core.registry import SLOW_IMPORT_S
+
+    return [
+        f"plugin '{name}' took {numbers.seconds(s)} to import, which every opnav command pays: import numpy, "
+        "pydantic and the like inside the hook and the factory (docs/plugins/tutorial.md, Part 1, step 3)"
+        for name, s in sorted(registry.import_s.items())
+        if s > SLOW_IMPORT_S
+    ]
 
 
 def _type_name(annotation: Any) -> str:
@@ -153,12 +172,15 @@ def print_components(registry: Registry, kind: str | None, verbose: bool, consol
     console = console or make_console()
     for k in [kind_named(kind).name] if kind else list(KINDS):
         table = Table(title=KINDS[k].plural.replace("_", " "), title_justify="left", show_lines=verbose)
-        for col in ("name", "aliases", "plugin", "summary", "options"):
+        for col in ("name", "aliases", "plugin"):  # names are never split: the prose columns wrap instead
+            table.add_column(col, no_wrap=True)
+        for col in ("summary", "options"):
             table.add_column(col, overflow="fold")
         for name in registry.names(k):
             entry = registry.get(k, name)
             spec = entry.spec
-            table.add_row(name, ", ".join(spec.aliases), entry.plugin, spec.summary, _options(spec.config, verbose))
+            cells = (name, ", ".join(spec.aliases), entry.plugin, spec.summary, _options(spec.config, verbose))
+            table.add_row(*map(escape, cells))
         console.print(table)
 
 
@@ -175,14 +197,17 @@ def _options(model, verbose: bool) -> str:
 def print_plugins(registry: Registry, console: Console | None = None) -> None:
     console = console or make_console()
     table = Table(title="plugins", title_justify="left")
-    for col in ("plugin", "distribution", "hooks"):
+    for col in ("plugin", "distribution", "import", "hooks"):
         table.add_column(col, overflow="fold")
     data = plugins_data(registry)
     for p in data["plugins"]:
-        table.add_row(p["plugin"], p["distribution"], ", ".join(p["hooks"]))
+        took = "-" if p["import_s"] is None else numbers.seconds(p["import_s"])
+        table.add_row(*map(escape, (p["plugin"], p["distribution"], took, ", ".join(p["hooks"]))))
     console.print(table)
     for line in data["problems"]:
-        console.print(f"[yellow]skipped:[/] {line}")
+        console.print(f"[yellow]skipped:[/] {escape(line)}")
+    for line in slow_imports(registry):
+        console.print(f"[yellow]slow import:[/] {escape(line)}")
 
 
 # ---------------------------------------------------------------- opnav sweep
@@ -201,8 +226,8 @@ class SweepProgress:
 
     def begin(self, plan: Plan, outcome: SweepOutcome, backend: str) -> None:
         self.console.print(
-            f"[bold]opnav sweep[/] {plan.name}: {len(plan.points)} points x {len(plan.seeds)} seeds = {outcome.total} "
-            f"runs, {outcome.skipped} already finished; backend {backend}; {plan.out}"
+            f"[bold]opnav sweep[/] {escape(plan.name)}: {len(plan.points)} points x {len(plan.seeds)} seeds = "
+            f"{outcome.total} runs, {outcome.skipped} already finished; backend {backend}; {escape(str(plan.out))}"
         )
         columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())
         self.progress = Progress(*columns, console=self.console)
@@ -213,7 +238,7 @@ class SweepProgress:
         if lockstep:
             self.console.print(f"lockstep: the seeds of {lockstep} of {cells} cells run together")
         if one_by_one:
-            self.console.print(f"one by one: {'; '.join(one_by_one)}")
+            self.console.print(f"one by one: {escape('; '.join(one_by_one))}")
 
     def done(self, run: RunPlan, label: str, summary: dict[str, Any]) -> None:
         if self.progress is not None:
@@ -251,9 +276,10 @@ def print_aggregate(agg: dict[str, Any], console: Console | None = None) -> None
     console = console or Console()
     shorts = {m.key: m.short for m in METRICS}
     table = Table(
-        title=f"sweep {agg['sweep']}: {agg['design']}, {len(agg['seeds'])} seeds, mean±95% CI",
+        title=escape(f"sweep {agg['sweep']}: {agg['design']}, {len(agg['seeds'])} seeds, mean±95% CI"),
         title_justify="left",
-        caption="; ".join(f"{p['label']} = {', '.join(p['same_as'])}" for p in agg["points"] if p["same_as"]) or None,
+        caption=escape("; ".join(f"{p['label']} = {', '.join(p['same_as'])}" for p in agg["points"] if p["same_as"]))
+        or None,
         caption_justify="left",
         box=box.SIMPLE_HEAD,
     )
@@ -263,7 +289,7 @@ def print_aggregate(agg: dict[str, Any], console: Console | None = None) -> None
         table.add_column(shorts.get(key, key), justify="right")
     for p in agg["points"]:
         cells = [format_stat(p["metrics"][m], p["finished"]) for m in agg["metrics"]]
-        table.add_row(p["label"], f"{p['finished']}/{p['runs']}", *cells)
+        table.add_row(escape(p["label"]), f"{p['finished']}/{p['runs']}", *cells)
     console.print(table)
 
 
@@ -286,7 +312,8 @@ def print_report(report: dict[str, Any], console: Console) -> None:
     """A one-world report as a rich table: one row per episode, then the means, the success
     rate with its interval and the unsolvable tasks."""
     source = f"run {report['run_dir']}" if report["run_dir"] else "controller"
-    table = Table(title=f"opnav eval: {report['learner']} ({source}) on {report['world_file']}", title_justify="left")
+    title = escape(f"opnav eval: {report['learner']} ({source}) on {report['world_file']}")
+    table = Table(title=title, title_justify="left")
     for col in ("task", "start (m)", "goal (m)", "success", "collisions", "steps", "path (m)", "optimal (m)", "SPL"):
         table.add_column(col, justify="left" if col in ("start (m)", "goal (m)") else "right")
     for row in report["episodes"]:
@@ -299,7 +326,7 @@ def print_report(report: dict[str, Any], console: Console) -> None:
             str(row["steps"]),
             _num(row["path_length"], ".2f"),
             _num(row["optimal_length"], ".2f"),
-            _num(row["spl"], ".3f"),
+            numbers.fraction(row["spl"]),
         )
     m = report["mean"]
     table.add_section()
@@ -307,12 +334,12 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         f"mean of {len(report['episodes'])}",
         "",
         "",
-        _num(m["success"], ".2f"),
+        numbers.fraction(m["success"]),
         _num(m["collisions"], ".1f"),
         _num(m["steps"], ".0f"),
         _num(m["path_length"], ".2f"),
         _num(m["optimal_length"], ".2f"),
-        _num(m["spl"], ".3f"),
+        numbers.fraction(m["spl"]),
     )
     console.print(table)
     a = report["aggregate"]
@@ -320,13 +347,13 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         k_n, ci = _success(a)
         console.print(f"success {k_n} (95% interval {ci})")
     for u in report["unsolvable"]:
-        console.print(f"[yellow]task {u['task']} unsolvable for this robot:[/] {u['reason']}")
+        console.print(f"[yellow]task {u['task']} unsolvable for this robot:[/] {escape(u['reason'])}")
 
 
 def print_suite(report: dict[str, Any], console: Console) -> None:
     """A suite report as a rich table: one row per world, then the overall row."""
     source = f"run {report['run_dir']}" if report["run_dir"] else "controller"
-    title = f"opnav eval: {report['learner']} ({source}) on {len(report['maps'])} worlds"
+    title = escape(f"opnav eval: {report['learner']} ({source}) on {len(report['maps'])} worlds")
     table = Table(title=title, title_justify="left")
     columns = ("world", "tasks", "unsolvable", "success", "95% interval", "SPL", "collisions", "path/opt")
     for col in (*columns, "path/scen", "stuck"):
@@ -339,7 +366,7 @@ def print_suite(report: dict[str, Any], console: Console) -> None:
             str(a["tasks"]),
             str(a["unsolvable"]),
             *_success(a),
-            _num(a["spl"], ".3f"),
+            numbers.fraction(a["spl"]),
             _num(a["collisions"], ".1f"),
             _num(a["length_ratio"], ".2f"),
             _num(a["scen_length_ratio"], ".2f"),
@@ -347,7 +374,7 @@ def print_suite(report: dict[str, Any], console: Console) -> None:
         )
 
     for label, m in zip(labels, report["maps"], strict=True):
-        row(label, m["aggregate"])
+        row(escape(label), m["aggregate"])
     table.add_section()
     row(f"overall ({len(report['maps'])} worlds)", report["overall"])
     console.print(table)

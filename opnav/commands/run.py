@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from opnav.commands.options import GeneratedHelp, override_option, slot_options
+from opnav.commands.options import SEEDS_HELP, GeneratedHelp, override_option, slot_options
 from opnav.core.hookspecs import hookimpl
 
 
@@ -28,12 +28,7 @@ def _batch_help() -> str:
 @override_option("Set an option, e.g. selector.t0=2.")
 @click.option("--episodes", type=int, default=None, help="Training rounds.")
 @click.option("--seed", type=int, default=None, help="Root seed.")
-@click.option(
-    "--seeds",
-    "seed_list",
-    default=None,
-    help="Run these seeds, e.g. 0-19 or 0,3,5-7: one run directory each, <name>-s<seed>.",
-)
+@click.option("--seeds", "seed_list", default=None, metavar="RANGES", help=f"{SEEDS_HELP} One run directory each.")
 @click.option(
     "--batch",
     type=click.Choice(["auto", "lockstep", "one-by-one"]),
@@ -88,6 +83,8 @@ def run(
     source = cfg.config_path(config_file) if config_file else None
     with plugin_failures(registry):  # an option validator's
         resolved = cfg.resolve_file(data, registry, source, file_data)
+    if source is not None and resolved.run.name is None:  # named after the configuration, as by compare
+        resolved = _named_after(resolved, source.stem, per_seed=seeds is not None)
     try:
         with plugin_failures(registry, [entry for entry, _ in resolved.components.values()]):
             say = RichReporter(quiet=quiet).console.print
@@ -98,6 +95,17 @@ def run(
         raise ConfigError(cfg.blame_file(str(exc), source, file_data, data)) from None
     if not all(result.summary["complete"] for result in results):
         sys.exit(1)
+
+
+def _named_after(resolved, label: str, per_seed: bool):
+    """`resolved` with its run directory named after its configuration `label`:
+    `<stamp>-<label>-s<seed>`, or its stem `<stamp>-<label>` when each seed's run adds its own
+    `-s<seed>` (`--seeds`)."""
+    from opnav.core.config import Resolved
+    from opnav.core.runner import default_run_name, run_stem
+
+    name = run_stem(resolved, label) if per_seed else default_run_name(resolved, label)
+    return Resolved(resolved.run.model_copy(update={"name": name}), resolved.components)
 
 
 @hookimpl

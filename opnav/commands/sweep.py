@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from opnav.commands.options import override_option
+from opnav.commands.options import chosen_seeds, override_option, seed_options
 from opnav.core.hookspecs import hookimpl
 
 
@@ -23,7 +23,7 @@ from opnav.core.hookspecs import hookimpl
 @click.option(
     "--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Retries of a run whose worker died."
 )
-@click.option("--seeds", type=click.IntRange(min=1), default=None, help="Replace the file's seeds by seeds 0..N-1.")
+@seed_options("Replace the file's seeds by seeds 0..N-1.")
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="Training rounds of the base.")
 @override_option("Set a base option, e.g. world.max_steps=30.")
 @click.option("--dry-run", is_flag=True, help="Validate and list the runs; run nothing.")
@@ -35,7 +35,8 @@ def sweep(
     workers: int | None,
     address: str | None,
     retries: int,
-    seeds: int | None,
+    seed_list: str | None,
+    seed_count: int | None,
     episodes: int | None,
     overrides: tuple[str, ...],
     dry_run: bool,
@@ -49,6 +50,8 @@ def sweep(
     2 for a bad sweep file, 130 after Ctrl-C.
     """
 
+    from rich.markup import escape
+
     from opnav.commands.console import SweepProgress, print_aggregate
     from opnav.commands.terminal import make_console
     from opnav.core.errors import OpnavError
@@ -60,6 +63,7 @@ def sweep(
 
     console = make_console()
     registry = get_registry()
+    seeds = seed_count if seed_list is None else list(chosen_seeds(seed_list, seed_count) or ())
     plan = load_plan(sweep_file, registry, out=out, seeds=seeds, overrides=overrides, episodes=episodes)
     runner = make_backend(backend, workers, retries, address)
     if dry_run:
@@ -76,7 +80,8 @@ def sweep(
     print_aggregate(agg, console)
     csv_path, json_path = aggregate.write_aggregate(plan.out, agg)
     console.print(
-        f"wrote {csv_path} and {json_path} ({outcome.written} runs run now, {outcome.skipped} found finished)"
+        f"wrote {escape(str(csv_path))} and {escape(str(json_path))} ({outcome.written} runs run now, "
+        f"{outcome.skipped} found finished)"
     )
     if outcome.failures:
         first_id, first = next(iter(outcome.failures.items()))
