@@ -29,6 +29,11 @@ from opnav.core.types import Percept, Polygon, Pose, StepResult, Transition
 Policy = Callable[[Sequence[int], Sequence["Percept | None"]], np.ndarray]
 
 
+#: a world's round budget in steps where its config sets none: 100 s at the paper's 0.1 s
+#: sample time (docs/paper-mapping.md); the Gymnasium specs' `max_episode_steps` too.
+ROUND_BUDGET = 1000
+
+
 class World(Batchable, ABC):
     """An arena with static obstacles, a robot, a start and a goal.
 

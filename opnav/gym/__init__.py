@@ -50,15 +50,21 @@ from opnav.core import config as cfg
 from opnav.core.config import Resolved
 from opnav.core.entries import Registry
 from opnav.core.episode import Stepper
-from opnav.core.interfaces import World
+from opnav.core.interfaces import ROUND_BUDGET, World
 from opnav.core.lifecycle import Components
 from opnav.core.registry import get_registry
 from opnav.core.runner import build
+from opnav.core.types import Pose
+from opnav.gym import render
 from opnav.maps.scenario import shipped_scenarios
 
-__all__ = ["ENV_ID", "OpnavEnv", "register", "resolve_config", "scenario_id"]
+__all__ = ["BUDGET", "ENV_ID", "OpnavEnv", "register", "resolve_config", "scenario_id"]
 
 ENV_ID = "opnav/Arena-v0"
+
+#: the registered specs' `max_episode_steps`: `world.max_steps`'s default, the shipped worlds'
+#: round budget (none of their files sets another), so `TimeLimit` and the env truncate together.
+BUDGET = ROUND_BUDGET
 
 Observation = Literal["percept", "state"]
 
@@ -72,7 +78,11 @@ def register() -> str:
     """Register `ENV_ID` and every shipped scenario's id with gymnasium, once (done on import);
     returns `ENV_ID`."""
     if ENV_ID not in gymnasium.registry:
-        entry = {"entry_point": "opnav.gym:OpnavEnv", "vector_entry_point": "opnav.gym.vector:OpnavVectorEnv"}
+        entry = {
+            "entry_point": "opnav.gym:OpnavEnv",
+            "vector_entry_point": "opnav.gym.vector:OpnavVectorEnv",
+            "max_episode_steps": BUDGET,
+        }
         gymnasium.register(id=ENV_ID, **entry)
         for name in shipped_scenarios():
             gymnasium.register(id=scenario_id(name), **entry, kwargs={"scenario": name})
@@ -156,7 +166,7 @@ def begin_episode(world: World, index: int, resolved: Resolved, *, deployment: b
 class OpnavEnv(gymnasium.Env):
     """One composed opnav world as a Gymnasium environment (see the module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(render.RENDER_MODES), "render_fps": render.RENDER_FPS}
 
     def __init__(
         self,
@@ -165,12 +175,18 @@ class OpnavEnv(gymnasium.Env):
         observation: Observation = "percept",
         registry: Registry | None = None,
         scenario: str | None = None,
+        render_mode: str | None = None,
     ) -> None:
-        """`scenario` (the per-scenario ids set it) sets `world.scenario` before `overrides`."""
+        """`scenario` (the per-scenario ids set it) sets `world.scenario` before `overrides`;
+        `render_mode` `"rgb_array"` or `"human"` (`opnav.gym.render`)."""
         check_observation(observation)
+        render.check_render_mode(render_mode)
         self.registry = registry or get_registry()
         self.resolved = resolve_config(config, scenario_overrides(scenario, overrides), self.registry)
         self.observation = observation
+        self.render_mode = render_mode
+        self.window = render.Window() if render_mode == "human" else None
+        self.trail: list[tuple[float, float]] = []  # the robot's positions this episode, when rendering
         self._build(self.resolved.run.seed)
         self.action_space, self.observation_space = env_spaces(self.components, observation)
 
@@ -200,6 +216,8 @@ class OpnavEnv(gymnasium.Env):
         begin_episode(self.components.world, self._round, self.resolved, deployment=deployment)
         pose = self.stepper.begin()
         self._steps = 0
+        self.trail = []
+        self._moved(pose)
         return self._observe(), {"pose": (pose.x, pose.y, pose.heading)}
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -212,14 +230,38 @@ class OpnavEnv(gymnasium.Env):
         terminated = result.reached
         truncated = not terminated and self._steps >= self.components.world.max_steps
         pose = result.pose
+        self._moved(pose)
         info = {"pose": (pose.x, pose.y, pose.heading), "collided": result.collided, "is_success": result.reached}
         return self._observe(), float(value), terminated, truncated, info
+
+    def _moved(self, pose: Pose) -> None:
+        """Extend the trail when rendering; show the frame in `"human"` mode (drawn each step)."""
+        if self.render_mode is not None:
+            self.trail.append((pose.x, pose.y))
+        if self.window is not None:
+            self.window.show(self._frame())
+
+    def _frame(self) -> np.ndarray:
+        world, percept = self.components.world, self.stepper.percept
+        angles = getattr(self.components.sensor, "angles", ())
+        return render.frame(world, world.pose, self.trail, percept.ranges, angles)
+
+    def render(self) -> np.ndarray | None:
+        """`"rgb_array"`: the frame now (`opnav.gym.render.frame`); `"human"` draws in
+        `step` and `reset` and returns None, as Gymnasium's envs do; None without a mode."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self.stepper.percept is None:
+            raise RuntimeError("opnav env: render() before reset()")
+        return self._frame()
 
     def _check_open(self, call: str) -> None:
         if getattr(self, "closed", False):
             raise RuntimeError(f"opnav env: {call}() after close()")
 
     def close(self) -> None:
+        if self.window is not None:
+            self.window.close()
         self.components.world.close()
         self.closed = True
 

@@ -16,8 +16,16 @@ world as `OpnavEnv.reset` does.
 default for opnav's ids). Autoreset follows Gymnasium's modes: `next-step` (the default: the
 step after an episode ends resets that robot, with reward 0) or `same-step` (the robot is
 reset in the step that ends it; its last observation is `infos["final_obs"]`), which the
-Stable-Baselines3 adapter `opnav.gym.sb3` uses. `infos` carries `is_success` (the goal
-reached) and `collided` for every robot.
+Stable-Baselines3 adapter `opnav.gym.sb3` uses. `infos` are the very dicts `SyncVectorEnv`
+gathers from the robots' `OpnavEnv` infos (`robot_infos`): `pose` of every robot, at `reset`
+too, and `collided` and `is_success` of the robots that stepped, each with its `_key` mask;
+in `same-step` mode an ended robot's step info is under `final_info`.
+
+`max_episode_steps` (what `gymnasium.make_vec` passes from the spec) is the budget
+`TimeLimit` gives the single env: a robot is truncated after `min(world.max_steps,
+max_episode_steps)` steps. `render_mode="rgb_array"`: `render()` is every robot's frame
+(`opnav.gym.render.frame`), a tuple as `SyncVectorEnv`'s; `"human"`: one window of the
+frames tiled, drawn each step.
 """
 
 from __future__ import annotations
@@ -51,6 +59,7 @@ from opnav.gym import (
     check_observation,
     deployment_of,
     env_spaces,
+    render,
     resolve_config,
     scenario_overrides,
 )
@@ -98,10 +107,44 @@ class _OneByOne:
         return Lane(ids, Poses(xyh[:, 0], xyh[:, 1], xyh[:, 2]), percepts, np.array([s.state for s in steppers]))
 
 
+def plain(value: Any) -> Any:
+    """A numpy scalar as the Python value the single env gives (`np.int64` -> `int`, `np.bool_` -> `bool`)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def robot_infos(
+    poses: Poses,
+    posed: np.ndarray | None = None,
+    stepped: np.ndarray | None = None,
+    collided: np.ndarray | None = None,
+    success: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """The infos `SyncVectorEnv` gathers (`VectorEnv._add_info`) from the robots' `OpnavEnv`
+    infos: `pose` (an object array of `(x, y, heading)` tuples) of the robots `posed` (all of
+    them without a mask), and the bools `collided` and `is_success` of the robots that
+    `stepped`; every key with its `_key` mask, and present only when some robot has it."""
+    n = len(poses.x)
+    posed = np.ones(n, dtype=bool) if posed is None else posed
+    infos: dict[str, Any] = {}
+    if posed.any():
+        pose = np.full(n, None, dtype=object)
+        for i in np.flatnonzero(posed).tolist():
+            pose[i] = (float(poses.x[i]), float(poses.y[i]), float(poses.heading[i]))
+        infos |= {"pose": pose, "_pose": posed.copy()}
+    if stepped is not None and collided is not None and success is not None and stepped.any():
+        for key, flags in (("collided", collided), ("is_success", success)):
+            infos |= {key: np.where(stepped, flags, False), f"_{key}": stepped.copy()}
+    return infos
+
+
 class OpnavVectorEnv(VectorEnv):
     """`num_envs` robots of one composed configuration (see the module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": list(render.RENDER_MODES),
+        "render_fps": render.RENDER_FPS,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
 
     def __init__(
         self,
@@ -112,18 +155,28 @@ class OpnavVectorEnv(VectorEnv):
         registry: Registry | None = None,
         scenario: str | None = None,
         autoreset: str = "next-step",
+        render_mode: str | None = None,
+        max_episode_steps: int | None = None,
     ) -> None:
-        """`num_envs` robots of `config` (as `OpnavEnv`'s); `autoreset` 'next-step' or 'same-step'."""
+        """`num_envs` robots of `config` (as `OpnavEnv`'s); `autoreset` 'next-step' or 'same-step';
+        `max_episode_steps` a `TimeLimit`'s budget (the module docstring)."""
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1 (got {num_envs!r})")
         if autoreset not in MODES:
             raise ValueError(f"autoreset must be one of {', '.join(MODES)} (got {autoreset!r})")
+        if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be an integer >= 1 or None (got {max_episode_steps!r})")
         check_observation(observation)
+        render.check_render_mode(render_mode)
         self.registry = registry or get_registry()
         self.resolved = resolve_config(config, scenario_overrides(scenario, overrides), self.registry)
         self.num_envs, self.observation = num_envs, observation
         self.metadata = {**self.metadata, "autoreset_mode": MODES[autoreset]}
+        self.render_mode = render_mode
+        self.window = render.Window() if render_mode == "human" else None
         self._build(self.resolved.run.seed)
+        budget = self.comps[0].world.max_steps
+        self.budget = budget if max_episode_steps is None else min(budget, max_episode_steps)
         self.single_action_space, self.single_observation_space = env_spaces(self.comps[0], observation)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -135,6 +188,7 @@ class OpnavVectorEnv(VectorEnv):
         self.episodes = [0] * self.num_envs  # each robot's episodes begun: its world's rounds
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
         self.ended = np.zeros(self.num_envs, dtype=bool)  # next-step autoreset: reset at the next step
+        self.trails: list[list[tuple[float, float]]] = [[] for _ in range(self.num_envs)]  # when rendering
 
     @property
     def lockstep(self) -> bool:
@@ -168,13 +222,15 @@ class OpnavVectorEnv(VectorEnv):
         if seed is not None:
             if not isinstance(seed, int):
                 raise ValueError("reset(seed=...) takes one root seed; robot i gets seed + i")
-            self.close_extras()
+            self._close_worlds()
             self._build(seed)
         ids = np.arange(self.num_envs)
         self._lane = self._begin(ids, deployment).take(ids)  # a copy: written in place as the robots move
         self.steps[:] = 0
         self.ended[:] = False
-        return self._observe(), {}
+        self._trace(ids[:0], ids)
+        self._show()
+        return self._observe(), robot_infos(self._lane.poses)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         self._check_open("step")
@@ -198,24 +254,73 @@ class OpnavVectorEnv(VectorEnv):
             self.steps[live] += 1
             rewards[live] = values
             terminated[live] = moves.reached
-            truncated[live] = ~moves.reached & (self.steps[live] >= self.comps[0].world.max_steps)
+            truncated[live] = ~moves.reached & (self.steps[live] >= self.budget)
             collided[live], success[live] = moves.collided, moves.reached
-        obs = self._observe()
+        stepped = ~self.ended
+        self._trace(live, restart)
         done = terminated | truncated
-        infos: dict[str, Any] = {"is_success": success, "collided": collided}
         if self.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP and done.any():
-            ended = np.flatnonzero(done)
-            final = np.full(n, None, dtype=object)
-            for i in ended.tolist():
-                final[i] = obs[i]
-            infos["final_obs"] = final
-            infos["_final_obs"] = done.copy()
-            self._put(self._begin(ended))
-            self.steps[ended] = 0
-            obs = self._observe()
+            infos = self._reset_ended(done, stepped, collided, success)
         else:
+            infos = robot_infos(self._lane.poses, None, stepped, collided, success)
             self.ended = done
+        self._show()
+        obs = self._observe()
         return obs, rewards, terminated, truncated, infos
+
+    def _reset_ended(
+        self, done: np.ndarray, stepped: np.ndarray, collided: np.ndarray, success: np.ndarray
+    ) -> dict[str, Any]:
+        """Same-step autoreset: the robots `done` begin again now; the infos `SyncVectorEnv`
+        gives then, their last observations and step infos under `final_obs` and `final_info`."""
+        ended = np.flatnonzero(done)
+        final = np.full(self.num_envs, None, dtype=object)
+        for i, row in zip(ended.tolist(), self._observe()[ended], strict=True):
+            final[i] = plain(row)  # a state as the single env gives it, an int
+        final_info = robot_infos(self._lane.poses, done, done, collided, success)
+        self._put(self._begin(ended))
+        self.steps[ended] = 0
+        self._trace(ended[:0], ended)
+        infos = robot_infos(self._lane.poses, None, stepped & ~done, collided, success)
+        return infos | {
+            "final_obs": final,
+            "_final_obs": done.copy(),
+            "final_info": final_info,
+            "_final_info": done.copy(),
+        }
+
+    def _trace(self, moved: np.ndarray, begun: np.ndarray) -> None:
+        """When rendering: the robots `begun` start a new trail, those `moved` extend theirs."""
+        if self.render_mode is None:
+            return
+        p = self._lane.poses
+        for i in begun.tolist():
+            self.trails[i] = []
+        for i in (*moved.tolist(), *begun.tolist()):
+            self.trails[i].append((float(p.x[i]), float(p.y[i])))
+
+    def frame(self, i: int) -> np.ndarray:
+        """Robot i's frame now (`opnav.gym.render.frame`), whatever the render mode."""
+        if self._lane is None:
+            raise RuntimeError("opnav vector env: render() before reset()")
+        p, c = self._lane.poses, self.comps[i]
+        pose = Pose(float(p.x[i]), float(p.y[i]), float(p.heading[i]))
+        angles = getattr(c.sensor, "angles", ())
+        return render.frame(c.world, pose, self.trails[i], self._lane.percept.ranges[i].tolist(), angles)
+
+    def _frames(self) -> tuple[np.ndarray, ...]:
+        return tuple(self.frame(i) for i in range(self.num_envs))
+
+    def _show(self) -> None:
+        if self.window is not None:
+            self.window.show(render.tile(self._frames()))
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """`"rgb_array"`: every robot's frame, as `SyncVectorEnv.render` gives its envs';
+        `"human"` draws in `step` and `reset` and returns None; None without a mode."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self._frames()
 
     def _put(self, lane: Lane) -> None:
         """The robots of `lane` as it says, into every robot's lane."""
@@ -237,6 +342,11 @@ class OpnavVectorEnv(VectorEnv):
         if self.closed:
             raise RuntimeError(f"opnav vector env: {call}() after close()")
 
-    def close_extras(self, **kwargs: Any) -> None:
+    def _close_worlds(self) -> None:
         for c in getattr(self, "comps", ()):
             c.world.close()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if getattr(self, "window", None) is not None:
+            self.window.close()
+        self._close_worlds()

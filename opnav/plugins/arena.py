@@ -25,7 +25,7 @@ from opnav.core import compiled
 from opnav.core.batched import BatchedRayCasting, BatchedWorld, Moves, Poses
 from opnav.core.errors import WorldError
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import BuildContext, RayCasting, World
+from opnav.core.interfaces import ROUND_BUDGET, BuildContext, RayCasting, World
 from opnav.core.specs import ComponentConfig, WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
 from opnav.geometry import clearance
@@ -81,7 +81,9 @@ class RobotConfig(ComponentConfig):
         description="turn of each action in degrees, positive = left (Sec. III-B: a1..a5)",
     )
     goal_radius: float = Field(0.3, gt=0, description="the goal is reached when the robot centre is this close (m)")
-    max_steps: int = Field(1000, ge=1, le=100_000_000, description="round budget in steps (see docs/paper-mapping.md)")
+    max_steps: int = Field(
+        ROUND_BUDGET, ge=1, le=100_000_000, description="round budget in steps (see docs/paper-mapping.md)"
+    )
 
 
 class ArenaConfig(RobotConfig):

@@ -237,3 +237,17 @@ def test_one_line_make_in_a_fresh_process() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "progress (19,)"
+
+
+def test_the_specs_hold_the_worlds_budget_and_time_limit_truncates_with_the_env(registry: Registry) -> None:
+    from opnav.gym import BUDGET, scenario_id
+    from opnav.maps.scenario import shipped_scenarios
+
+    assert {gymnasium.spec(scenario_id(name)).max_episode_steps for name in [*shipped_scenarios()]} == {BUDGET}
+    env = gymnasium.make("opnav.gym:opnav/Open-v0", config="oc-nav", registry=registry)
+    assert isinstance(env, gymnasium.wrappers.TimeLimit)
+    assert env._max_episode_steps == env.unwrapped.components.world.max_steps == BUDGET == 1000
+    env.reset(seed=0)
+    ends = [env.step(0)[2:4] for _ in range(BUDGET)]  # the hardest turn: circling near the start
+    assert ends == [(False, False)] * (BUDGET - 1) + [(False, True)]
+    assert env.unwrapped._steps == BUDGET  # the env's own truncation, in the step TimeLimit's came

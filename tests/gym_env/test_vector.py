@@ -1,6 +1,7 @@
-"""The vector env: the same numbers as Gymnasium's SyncVectorEnv over OpnavEnv (in lockstep
-and one by one), Gymnasium's space and observation checks, both autoreset modes,
-`gymnasium.make_vec`, and Stable-Baselines3 PPO trained through the SB3 adapter."""
+"""The vector env: the same numbers and infos as Gymnasium's SyncVectorEnv over OpnavEnv (in
+lockstep and one by one, in both autoreset modes), Gymnasium's space and observation checks,
+`gymnasium.make_vec` and its step budget, the SB3 adapter against SB3's DummyVecEnv, and
+Stable-Baselines3 PPO trained through it."""
 
 from __future__ import annotations
 
@@ -25,35 +26,48 @@ from opnav.testing.rig import registry_with  # noqa: E402
 OPEN = ("world.scenario=open", "world.max_steps=40")  # short rounds: every robot ends several
 
 
-def pair(registry: Registry, n: int, *overrides: str, observation: str = "percept", config="oc-nav"):
+def pair(
+    registry: Registry,
+    n: int,
+    *overrides: str,
+    observation: str = "percept",
+    config="oc-nav",
+    autoreset: str = "next-step",
+):
     """The vector env and Gymnasium's SyncVectorEnv over the same robots."""
     ov = (*OPEN, *overrides)
-    vector = OpnavVectorEnv(n, config, ov, observation=observation, registry=registry)
+    vector = OpnavVectorEnv(n, config, ov, observation=observation, registry=registry, autoreset=autoreset)
     sync = gymnasium.vector.SyncVectorEnv(
-        [lambda: OpnavEnv(config, ov, observation=observation, registry=registry) for _ in range(n)]
+        [lambda: OpnavEnv(config, ov, observation=observation, registry=registry) for _ in range(n)],
+        autoreset_mode=vector.metadata["autoreset_mode"],
     )
     return vector, sync
 
 
 def assert_same_run(vector, sync, seed: int, steps: int) -> int:
-    """Step both with the same random actions; returns how many episodes ended."""
-    assert data_equivalence(vector.reset(seed=seed)[0], sync.reset(seed=seed)[0])
+    """Step both with the same random actions, the infos included (keys, masks, dtypes);
+    returns how many episodes ended."""
+    got, want = vector.reset(seed=seed), sync.reset(seed=seed)
+    assert data_equivalence(got, want, exact=True) and got[1]["pose"].dtype == object
     rng = np.random.default_rng(seed)
     ended = 0
     for _ in range(steps):
         actions = rng.integers(0, 5, vector.num_envs)
         got, want = vector.step(actions), sync.step(actions)
-        for a, b in zip(got[:4], want[:4], strict=True):
+        for a, b in zip(got, want, strict=True):
             assert data_equivalence(a, b, exact=True)
-        assert got[4]["is_success"].tolist() == want[4].get("is_success", np.zeros(vector.num_envs, bool)).tolist()
+        assert {k: v.dtype for k, v in got[4].items() if k.startswith("_") or k in ("collided", "is_success")} == {
+            k: v.dtype for k, v in want[4].items() if k.startswith("_") or k in ("collided", "is_success")
+        }
         check_obs(got[0], vector.observation_space, "step")
         ended += int((got[2] | got[3]).sum())
     return ended
 
 
 @pytest.mark.parametrize("observation", ["percept", "state"])
-def test_lockstep_equals_sync_vector_env(registry: Registry, observation: str) -> None:
-    vector, sync = pair(registry, 4, observation=observation)
+@pytest.mark.parametrize("autoreset", ["next-step", "same-step"])
+def test_lockstep_equals_sync_vector_env(registry: Registry, observation: str, autoreset: str) -> None:
+    vector, sync = pair(registry, 4, observation=observation, autoreset=autoreset)
     assert vector.lockstep
     assert assert_same_run(vector, sync, seed=3, steps=150) >= 8  # autoreset crossed many times
 
@@ -109,7 +123,57 @@ def test_make_vec_builds_it_from_the_registered_ids() -> None:
     assert isinstance(envs, OpnavVectorEnv) and envs.lockstep and envs.num_envs == 3
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (3, 19)
+    assert envs.budget == envs.comps[0].world.max_steps == gymnasium.spec("opnav/Open-v0").max_episode_steps
     envs.close()
+
+
+def test_a_time_limits_budget_truncates_the_robots_as_time_limit_does(registry: Registry) -> None:
+    """`max_episode_steps` (make_vec passes the spec's) is TimeLimit's budget over the world's."""
+    vector = OpnavVectorEnv(2, "oc-nav", OPEN, registry=registry, max_episode_steps=7)
+    sync = gymnasium.vector.SyncVectorEnv(
+        [lambda: gymnasium.wrappers.TimeLimit(OpnavEnv("oc-nav", OPEN, registry=registry), 7) for _ in range(2)]
+    )
+    assert vector.budget == 7
+    assert assert_same_run(vector, sync, seed=0, steps=30) >= 6
+    with pytest.raises(ValueError, match="max_episode_steps must be an integer >= 1 or None"):
+        OpnavVectorEnv(2, registry=registry, max_episode_steps=0)
+
+
+def test_the_sb3_adapter_answers_as_dummy_vec_env(registry: Registry) -> None:
+    """Steps, dones, infos (`pose`, `collided`, `is_success`, `TimeLimit.truncated`,
+    `terminal_observation`), `reset_infos`, `get_attr`, `set_attr`, `env_method` and
+    `get_images`, as SB3's DummyVecEnv over OpnavEnvs seeded the same way gives them."""
+    pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from opnav.gym.sb3 import OpnavVecEnv
+
+    ov, n = (*OPEN[:1], "world.max_steps=25"), 3
+    ours = OpnavVecEnv(n, config="oc-nav", overrides=ov, registry=registry, render_mode="rgb_array")
+    dummy = DummyVecEnv([lambda: OpnavEnv("oc-nav", ov, registry=registry, render_mode="rgb_array") for _ in range(n)])
+    ours.seed(5)
+    dummy.seed(5)
+    assert data_equivalence(ours.reset(), dummy.reset())
+    assert data_equivalence(ours.reset_infos, dummy.reset_infos, exact=True)
+    rng, ended = np.random.default_rng(5), 0
+    for _ in range(80):
+        actions = rng.integers(0, 5, n)
+        got, want = ours.step(actions), dummy.step(actions)
+        assert all(data_equivalence(a, b, exact=True) for a, b in zip(got, want, strict=True))
+        assert data_equivalence(ours.reset_infos, dummy.reset_infos, exact=True)
+        ended += int(got[2].sum())
+    assert ended >= 6
+    for name in ("observation_space", "action_space", "render_mode", "metadata"):
+        assert ours.get_attr(name) == dummy.get_attr(name)
+    assert ours.get_attr("observation_space", [1]) == [dummy.observation_space]  # one robot's space, not (N, 19)
+    assert [r.run for r in ours.get_attr("resolved")] == [r.run for r in dummy.get_attr("resolved")]
+    ours.set_attr("note", 1, [0])
+    assert ours.get_attr("note", 0) == [1]
+    with pytest.raises(AttributeError):
+        ours.get_attr("note", 1)
+    for frames in ((ours.get_images(), dummy.get_images()), (ours.env_method("render"), dummy.env_method("render"))):
+        assert all(np.array_equal(a, b) for a, b in zip(*frames, strict=True))
+    assert np.array_equal(ours.render(), dummy.render())  # SB3's tiling of get_images
 
 
 def test_bad_arguments_are_named(registry: Registry) -> None:
