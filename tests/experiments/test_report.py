@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import math
+import re
 import shutil
 import subprocess
 import sys
@@ -16,12 +18,16 @@ from test_sweep import write_sweep
 from opnav.cli import cli
 from opnav.core import config as cfg
 from opnav.core.runner import execute
+from opnav.experiments.sweep.aggregate import METRIC, mean_ci, read_manifest, read_summary
 from opnav.experiments.sweep.backends import SerialBackend
 from opnav.experiments.sweep.design import load_plan
 from opnav.experiments.sweep.engine import run_sweep
 
 pytest.importorskip("matplotlib", reason="matplotlib is not installed (the `report` extra)")
 
+from matplotlib.ticker import MaxNLocator
+
+from opnav.experiments.report import figures
 from opnav.experiments.report.build import build_report
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -73,6 +79,128 @@ def parse(html_path: Path) -> tuple[Page, dict]:
     page = Page()
     page.feed(html_path.read_text())
     return page, json.loads("".join(page.data))
+
+
+class Tables(HTMLParser):
+    """Every table's rows of cell texts."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tables: list[list[list[str]]] = []
+        self._in_cell = False
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        if tag == "table":
+            self.tables.append([])
+        elif tag == "tr":
+            self.tables[-1].append([])
+        elif tag in ("td", "th"):
+            self.tables[-1][-1].append("")
+            self._in_cell = True
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag in ("td", "th"):
+            self._in_cell = False
+
+    def handle_data(self, data: str) -> None:
+        if self._in_cell:
+            self.tables[-1][-1][-1] += data
+
+
+NUMBER = r"-?[0-9.]+(?:e[+-]?[0-9]+)?"
+CELL = re.compile(rf"({NUMBER})(?: ±({NUMBER})| \[({NUMBER}), ({NUMBER})\])?(?: n=\d+)?")
+
+
+def cell_intervals(html: str, labels: dict[str, str]) -> list[tuple[str, float, float]]:
+    """The aggregate table's intervals as shown: (metric key, low, high) of every cell with one."""
+    parser = Tables()
+    parser.feed(html)
+    head, *rows = parser.tables[0]
+    keys = {label: key for key, label in labels.items()}
+    out = []
+    for row in rows:
+        for label, text in zip(head[2:], row[2:], strict=True):
+            match = CELL.fullmatch(text.strip())
+            assert text == "-" or match, text
+            if match and match[2]:
+                mean, half = float(match[1]), float(match[2])
+                out.append((keys[label], mean - half, mean + half))
+            elif match and match[3]:
+                out.append((keys[label], float(match[3]), float(match[4])))
+    return out
+
+
+def assert_in_bounds(key: str, low: float, high: float, slack: float = 0.0) -> None:
+    """`low`..`high` inside metric `key`'s range (`slack`: the table's rounding)."""
+    m = METRIC[key]
+    assert low <= high, (key, low, high)
+    assert m.low is None or low >= m.low - slack, (key, low, high)
+    assert m.high is None or high <= m.high + slack, (key, low, high)
+
+
+def assert_every_interval_in_bounds(html: str, agg: dict) -> int:
+    """Every interval of the page's data and of its table inside its quantity's range;
+    returns how many the table shows."""
+    for p in agg["points"]:
+        for key, stat in p["metrics"].items():
+            if stat["ci_low"] is not None:
+                assert_in_bounds(key, stat["ci_low"], stat["ci_high"])
+                assert stat["ci_low"] <= stat["mean"] <= stat["ci_high"]
+    shown = cell_intervals(html, agg["metrics"])
+    for key, low, high in shown:
+        assert_in_bounds(key, low, high, slack=0.005 * max(1.0, abs(high)))
+    return len(shown)
+
+
+def test_a_two_seed_sweeps_intervals_stay_in_each_quantitys_range(sweep_dir, registry, tmp_path):
+    """With 2 seeds (t = 12.7) the t interval left the quantities' ranges: collisions and wall
+    times below 0. Each interval is now clipped to its range (Wilson's for success rates),
+    in the aggregate and in the table, where a clipped one reads `mean [low, high]`."""
+    html = build_report(sweep_dir, registry, out=tmp_path / "rep", animate=False)[-1]
+    _, data = parse(html)
+    agg = data["aggregate"]
+    assert len(agg["seeds"]) == 2
+    assert assert_every_interval_in_bounds(html.read_text(), agg) >= 8
+    manifest = read_manifest(sweep_dir)
+    left = set()
+    for point in manifest["points"]:
+        summaries = [read_summary(sweep_dir / "runs" / r["id"]) for r in point["runs"]]
+        for key, m in METRIC.items():
+            raw = mean_ci([m.read(s) for s in summaries])
+            if raw.ci_low is not None and m.low is not None and raw.ci_low < m.low:
+                left.add(key)
+    assert {"wall_s", "train_collisions"} <= left  # what the t interval alone gave
+
+
+def test_an_all_zero_panel_spans_0_to_1_and_counts_get_whole_ticks(sweep_dir):
+    from opnav.experiments.sweep.aggregate import aggregate
+
+    agg = aggregate(sweep_dir)
+    for p in agg["points"]:
+        p["metrics"]["spl"] = {"n": 2, "mean": 0.0, "sd": 0.0, "ci_low": 0.0, "ci_high": 0.0}
+    fig = figures.ablation_figure(agg)
+    panels = {ax.get_title(): ax for ax in fig.axes if ax.get_visible()}
+    assert panels[agg["metrics"]["spl"]].get_xlim() == (0.0, 1.0)  # was -0.055..0.055
+    assert panels[agg["metrics"]["train_success"]].get_xlim() == (0.0, 1.0)
+    for key in ("train_collisions", "wall_s"):
+        assert panels[agg["metrics"][key]].get_xlim()[0] == 0.0
+    assert list(panels[agg["metrics"]["length_ratio"]].get_xticks()) == []  # no run has it: no axis
+    assert isinstance(panels[agg["metrics"]["train_collisions"]].xaxis.get_major_locator(), MaxNLocator)
+
+    def run(steps: tuple[int, int], entropy: float) -> list[dict]:
+        return [
+            {"phase": "train", "episode": r, "steps": s, "entropy": entropy, "reached": False}
+            for r, s in zip((1, 2), steps, strict=True)
+        ]
+
+    runs = [run((2, 30), 0.1), run((40, 1), 0.0)]
+    fig = figures.curves_figure({"base": runs}, {"base": {"steps": 40.0, "entropy": math.log2(5)}})
+    for ax, top in zip(fig.axes, (40.0, math.log2(5)), strict=True):
+        (band,) = ax.collections
+        ys = band.get_paths()[0].vertices[:, 1]
+        assert ys.min() >= 0.0 and ys.max() <= top + 1e-9  # the t band went from -220 to 262 steps
+        ticks = [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
+        assert ticks and all(float(t).is_integer() for t in ticks)  # rounds 1 and 2, no 1.5
 
 
 def test_run_report_draws_every_figure_into_one_self_contained_page(run_dir, registry):
@@ -139,6 +267,19 @@ def read_netlog(path: Path) -> dict:
         return json.loads(text.rstrip(",") + "]}")
 
 
+def dump_dom(page: Path, tmp: Path) -> str:
+    """The page's DOM as headless Chromium laid it out."""
+    done = subprocess.run(
+        [
+            CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+            "--host-resolver-rules=MAP * ~NOTFOUND", f"--user-data-dir={tmp / 'dom-profile'}",
+            "--virtual-time-budget=3000", "--dump-dom", page.as_uri(),
+        ],
+        check=True, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    return done.stdout
+
+
 def browse(page: Path, tmp: Path) -> tuple[Path, list[str], list[str]]:
     """Load `page` in headless Chromium: its screenshot, its console messages and every URL the
     page asked the network for (from Chromium's own net log), besides file: and data: URLs."""
@@ -181,6 +322,23 @@ def test_headless_chromium_renders_each_report_page(which, run_dir, sweep_dir, r
         assert im.size == (1200, 900)
         # A blank or error page is (almost) one colour; the report has text, tables and figures.
         assert len(im.convert("RGB").getcolors(maxcolors=1 << 20) or ()) > 50
+
+
+@pytest.mark.slow
+@needs_chromium
+def test_headless_chromium_shows_a_two_seed_sweep_report_with_every_interval_in_its_bounds(
+    sweep_dir, registry, tmp_path
+):
+    html = build_report(sweep_dir, registry, out=tmp_path / "rep", animate=False)[-1]
+    _, data = parse(html)
+    assert len(data["aggregate"]["seeds"]) == 2
+    shot, console, requests = browse(html, tmp_path)
+    assert console == [] and requests == []
+    from PIL import Image
+
+    with Image.open(shot) as im:
+        assert im.size == (1200, 900) and len(im.convert("RGB").getcolors(maxcolors=1 << 20) or ()) > 50
+    assert assert_every_interval_in_bounds(dump_dom(html, tmp_path), data["aggregate"]) >= 8
 
 
 @pytest.mark.slow

@@ -44,10 +44,32 @@ def test_mean_and_interval():
     assert mean_ci([]).mean is None and mean_ci([None]).n == 0
 
 
+def test_intervals_are_clipped_to_each_quantitys_range():
+    """2 seeds: t(0.975, 1) = 12.7, so the t interval of 3 and 40 collisions ran from -214."""
+    from opnav.experiments.sweep.aggregate import METRIC, bounded
+
+    raw = mean_ci([3.0, 40.0])
+    assert raw.ci_low == pytest.approx(-213.565, abs=1e-3)
+    clipped = bounded(raw, 0.0)
+    assert (clipped.n, clipped.mean, clipped.sd, clipped.ci_low, clipped.ci_high) == (
+        2, 21.5, raw.sd, 0.0, raw.ci_high
+    )  # fmt: skip
+    assert bounded(mean_ci([0.2, 0.9]), 0.0, 1.0).ci_high == 1.0 and bounded(mean_ci([2.0]), 0.0) == mean_ci([2.0])
+    summaries = [{"training": {"collisions": 3, "rounds_to_converge": 1}, "wall_s": 0.01},
+                 {"training": {"collisions": 40, "rounds_to_converge": 9}, "wall_s": 0.2}]  # fmt: skip
+    for key, low in (("train_collisions", 0.0), ("rounds_to_converge", 1.0), ("wall_s", 0.0)):
+        stat = METRIC[key].stat(summaries)
+        assert stat.ci_low == low and stat.ci_low <= stat.mean <= stat.ci_high
+    assert METRIC["spl"].high == 1.0 and METRIC["train_collisions"].integer
+
+
 def test_format_stat_shows_the_half_width_and_a_short_count():
     assert format_stat({"n": 3, "mean": 0.5, "ci_low": 0.25, "ci_high": 0.75}, 3) == "0.5 ±0.25"
     assert format_stat({"n": 1, "mean": 1234.4, "ci_low": None, "ci_high": None}, 4) == "1234 n=1"
     assert format_stat({"n": 0, "mean": None, "ci_low": None, "ci_high": None}, 4) == "-"
+    # an interval clipped to its range (or Wilson's) is not centred: a ± would reach past the bound
+    assert format_stat({"n": 2, "mean": 21.5, "ci_low": 0.0, "ci_high": 256.56}, 2) == "21.5 [0, 257]"
+    assert format_stat({"n": 2, "mean": 1.0, "ci_low": 0.342, "ci_high": 1.0}, 3) == "1 [0.34, 1] n=2"
 
 
 def _summary(success_rate: float, reached: bool, ratio: float | None) -> dict:

@@ -8,6 +8,7 @@ Every file is written atomically; `report.html` embeds all of it and loads nothi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,7 +73,7 @@ def build_report(
     path = Path(path)
     out_dir = Path(out) if out else path / "report"
     if (path / "sweep.json").is_file():
-        files, html = _sweep(path)
+        files, html = _sweep(path, registry)
     elif (path / "episodes.jsonl").is_file():
         files, html = _run(path, registry, animate)
     elif not path.exists():
@@ -150,21 +151,33 @@ def _run(path: Path, registry: Registry, animate: bool) -> tuple[dict[str, bytes
     return files, render(f"opnav run {path.name}", str(path), sections, data)
 
 
-def _sweep(path: Path) -> tuple[dict[str, bytes], str]:
+def round_ceilings(config: dict[str, Any], registry: Registry) -> dict[str, float]:
+    """The most a training round of `config` can record: its world's step budget and, for the
+    entropy of a choice among its actions, log2 of their number; {} when the world cannot
+    be rebuilt."""
+    world, _ = rebuild_world(config, registry)
+    if world is None:
+        return {}
+    try:
+        return {"steps": float(world.max_steps), "entropy": math.log2(world.n_actions)}
+    finally:
+        world.close()
+
+
+def _sweep(path: Path, registry: Registry) -> tuple[dict[str, bytes], str]:
     manifest = read_manifest(path)
     agg = aggregate(path)
     if agg.get("damaged"):
         more = f" (and {len(agg['damaged']) - 1} more)" if len(agg["damaged"]) > 1 else ""
         raise DamagedFileError(f"{agg['damaged'][0]}{more}; run the sweep again to repair it")
     curves: dict[str, list[list[dict[str, Any]]]] = {}
+    ceilings: dict[str, dict[str, float]] = {}
     for point in manifest["points"]:
-        runs = []
-        for r in point["runs"]:
-            run_dir = path / "runs" / r["id"]
-            if read_summary(run_dir) is not None:
-                runs.append(load_run(run_dir).episodes)
-        curves[point["label"]] = runs
-    files = {"ablation.png": figures.ablation_bars(agg), "curves.png": figures.learning_curves(curves)}
+        runs = [load_run(d) for r in point["runs"] if read_summary(d := path / "runs" / r["id"]) is not None]
+        curves[point["label"]] = [run.episodes for run in runs]
+        if runs:  # the point's runs differ in their seed only
+            ceilings[point["label"]] = round_ceilings(runs[0].config, registry)
+    files = {"ablation.png": figures.ablation_bars(agg), "curves.png": figures.learning_curves(curves, ceilings)}
     head = ["point", "runs", *agg["metrics"].values()]
     rows = [
         [
@@ -177,8 +190,10 @@ def _sweep(path: Path) -> tuple[dict[str, bytes], str]:
     seeds = ", ".join(map(str, agg["seeds"]))
     notes = [
         (
-            f"Design {agg['design']}, seeds {seeds}. Each cell: mean ± half-width of the 95% t interval "
-            "over seeds; n= when fewer runs have the metric."
+            f"Design {agg['design']}, seeds {seeds}. Each cell: the mean over seeds and its 95% interval, "
+            "Student's t clipped to the quantity's range (counts, rounds and times are not negative) or, for "
+            "success rates, Wilson's: mean ± half-width, or mean [low, high] where the interval is not centred "
+            "on the mean; n= when fewer runs have the metric."
         )
     ]
     notes += [f"{p['label']} is also {', '.join(p['same_as'])}." for p in agg["points"] if p["same_as"]]

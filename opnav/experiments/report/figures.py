@@ -19,9 +19,10 @@ from matplotlib.animation import PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from opnav.core.interfaces import World
-from opnav.experiments.sweep.aggregate import mean_ci
+from opnav.experiments.sweep.aggregate import METRIC, Stat, bounded, mean_ci
 
 Trajectory = Sequence[Sequence[float]]
 
@@ -45,6 +46,17 @@ def _png(fig: Figure) -> bytes:
 
 def _train(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return [e for e in episodes if e["phase"] == "train"]
+
+
+def _round_stat(values: Sequence[float], high: float | None = None) -> Stat:
+    """Mean and 95% interval over seeds of a per-round quantity (steps, entropy, collisions),
+    none of which is negative: the interval is clipped to [0, high] (`bounded`)."""
+    return bounded(mean_ci(values), 0.0, high)
+
+
+def _integer_ticks(axis: Any) -> None:
+    """Ticks on whole numbers only (training rounds, counts): no round 2.5."""
+    axis.set_major_locator(MaxNLocator(integer=True))
 
 
 # ---------------------------------------------------------------- one run
@@ -75,6 +87,8 @@ def steps_per_round(episodes: Sequence[dict[str, Any]], max_steps: int | None) -
     ax_coll.bar(x, [e["collisions"] for e in train], color="tab:red")
     ax_coll.set_ylabel("collisions")
     ax_coll.set_xlabel("training round")
+    _integer_ticks(ax_coll.xaxis)
+    _integer_ticks(ax_coll.yaxis)
     return _png(fig)
 
 
@@ -92,6 +106,7 @@ def entropy_per_round(episodes: Sequence[dict[str, Any]], n_actions: int | None)
     if n_actions:
         ax.axhline(math.log2(n_actions), color="0.6", ls=":", label=f"maximum, log2({n_actions})")
     ax.set_xlabel("training round")
+    _integer_ticks(ax.xaxis)
     ax.set_ylabel("entropy (bits)")
     ax.set_title("entropy per round")
     ax.legend(fontsize="small")
@@ -170,7 +185,16 @@ def animation(traj: Trajectory, world: World | None, robot_radius: float, frames
 
 
 def ablation_bars(agg: dict[str, Any]) -> bytes:
-    """One panel per metric: each point's mean with its 95% interval; the base in orange."""
+    """`ablation_figure` as PNG."""
+    return _png(ablation_figure(agg))
+
+
+def ablation_figure(agg: dict[str, Any]) -> Figure:
+    """One panel per metric: each point's mean with its 95% interval; the base in orange.
+    A panel's axis spans its metric's range (rates and SPL: 0 to 1) or starts at its lower
+    bound (0 for counts and times, 1 for rounds); counts and rounds get whole-number ticks, a
+    panel whose values are all 0 spans 0 to 1 (not matplotlib's +-0.05 around nothing), and
+    one no run has, no ticks."""
     metrics = agg["metrics"]
     points = agg["points"]
     cols = 4
@@ -188,6 +212,7 @@ def ablation_bars(agg: dict[str, Any]) -> bytes:
         ax.barh(y, means, xerr=[lo, hi], color=colors, capsize=3, ecolor="k")
         if all(s["mean"] is None for s in stats):
             ax.text(0.5, 0.5, "no run has this metric", transform=ax.transAxes, ha="center", color="0.4")
+        _bound_axis(ax, METRIC.get(key), stats)
         ax.set_title(title, fontsize="small")
         ax.tick_params(labelsize="small")
     for ax in axes[len(metrics) :]:
@@ -195,36 +220,59 @@ def ablation_bars(agg: dict[str, Any]) -> bytes:
     for ax in axes[::cols]:
         ax.set_yticks(y, labels)
     axes[0].invert_yaxis()
-    return _png(fig)
+    return fig
 
 
-def learning_curves(curves: dict[str, list[list[dict[str, Any]]]]) -> bytes:
-    """Steps and entropy per training round, mean over seeds with a 95% band, one line per point."""
+def _bound_axis(ax: Any, metric: Any, stats: Sequence[dict[str, Any]]) -> None:
+    """A panel's value axis within its metric's range (`ablation_bars`)."""
+    ends = [v for s in stats for v in (s["mean"], s["ci_low"], s["ci_high"]) if v is not None]
+    if not ends:  # no run has it: no axis either
+        ax.set_xticks([])
+        return
+    if metric is None or metric.low is None:
+        return
+    if metric.high is not None:  # rates and SPL: the whole range
+        ax.set_xlim(metric.low, metric.high)
+    else:  # every value at the bound (all 0): a unit span, not +-0.05 around nothing
+        ax.set_xlim(metric.low, max(ends) * 1.05 if max(ends) > metric.low else metric.low + 1.0)
+    if metric.integer:
+        _integer_ticks(ax.xaxis)
+
+
+def learning_curves(
+    curves: dict[str, list[list[dict[str, Any]]]], ceilings: dict[str, dict[str, float]] | None = None
+) -> bytes:
+    """`curves_figure` as PNG."""
+    return _png(curves_figure(curves, ceilings))
+
+
+def curves_figure(
+    curves: dict[str, list[list[dict[str, Any]]]], ceilings: dict[str, dict[str, float]] | None = None
+) -> Figure:
+    """Steps and entropy per training round, mean over seeds with a 95% band, one line per
+    point; a band is clipped to [0, the point's ceiling] (`ceilings[label]`: its world's
+    `max_steps` and log2 of its number of actions, where known); whole-number round ticks."""
     fig = _figure(11, 4)
     ax_steps, ax_h = fig.subplots(1, 2)
     for label, runs in curves.items():
         for ax, key in ((ax_steps, "steps"), (ax_h, "entropy")):
-            by_round: dict[int, list[float]] = {}
-            for episodes in runs:
-                for e in _train(episodes):
-                    if e.get(key) is not None:
-                        by_round.setdefault(e["episode"], []).append(e[key])
-            if not by_round:
+            x, stats = _by_round(runs, key, high=(ceilings or {}).get(label, {}).get(key))
+            if not x:
                 continue
-            x = sorted(by_round)
-            stats = [mean_ci(by_round[r]) for r in x]
             (line,) = ax.plot(x, [s.mean for s in stats], label=label, lw=1.2)
-            band = [(s.ci_low, s.ci_high) for s in stats]
-            if all(b[0] is not None for b in band):
-                ax.fill_between(x, [b[0] for b in band], [b[1] for b in band], color=line.get_color(), alpha=0.15)
+            if all(s.ci_low is not None for s in stats):
+                lows, highs = [s.ci_low for s in stats], [s.ci_high for s in stats]
+                ax.fill_between(x, lows, highs, color=line.get_color(), alpha=0.15)
     ax_steps.set_title("steps per round (mean, 95% CI)")
     ax_steps.set_xlabel("training round")
     ax_steps.set_ylabel("steps")
     ax_h.set_title("entropy per round (mean, 95% CI)")
     ax_h.set_xlabel("training round")
     ax_h.set_ylabel("entropy (bits)")
+    for ax in (ax_steps, ax_h):
+        _integer_ticks(ax.xaxis)
     ax_steps.legend(fontsize="x-small")
-    return _png(fig)
+    return fig
 
 
 # ---------------------------------------------------------------- over seeds (opnav reproduce)
@@ -245,19 +293,22 @@ def band_per_round(curves: dict[str, list[list[dict[str, Any]]]], key: str, titl
             )
     ax.set_title(title)
     ax.set_xlabel("training round")
+    _integer_ticks(ax.xaxis)
     ax.set_ylabel(ylabel)
     ax.legend(fontsize="small")
     return _png(fig)
 
 
-def _by_round(runs: list[list[dict[str, Any]]], key: str, only_reached: bool = False) -> tuple[list[int], list[Any]]:
+def _by_round(
+    runs: list[list[dict[str, Any]]], key: str, only_reached: bool = False, high: float | None = None
+) -> tuple[list[int], list[Any]]:
     by_round: dict[int, list[float]] = {}
     for episodes in runs:
         for e in _train(episodes):
             if e.get(key) is not None and (e["reached"] or not only_reached):
                 by_round.setdefault(e["episode"], []).append(e[key])
     x = sorted(by_round)
-    return x, [mean_ci(by_round[r]) for r in x]
+    return x, [_round_stat(by_round[r], high) for r in x]
 
 
 def ending_steps(curves: dict[str, list[list[dict[str, Any]]]]) -> bytes:
@@ -275,6 +326,7 @@ def ending_steps(curves: dict[str, list[list[dict[str, Any]]]]) -> bytes:
         ax.plot(x, [s.mean for s in stats], color=color, lw=1.4, label=f"{label} ({len(pts)} successful rounds)")
     ax.set_title("ending step of successful rounds")
     ax.set_xlabel("training round")
+    _integer_ticks(ax.xaxis)
     ax.set_ylabel("steps to the goal")
     ax.legend(fontsize="small")
     return _png(fig)

@@ -1,10 +1,12 @@
 """Per design point, over seeds: mean and 95% confidence interval of each sweep metric.
 
 The interval is mean +- t(0.975, n-1) * sd / sqrt(n), Student's t with the sample standard
-deviation, and for the success rates Wilson's score interval (`proportion_ci`), which stays
-inside [0, 1]; one seed gives a mean and no interval. A metric a run does not have (the path
-ratio of a failed greedy episode, the convergence round of a run that never converged) is
-left out of that metric's mean, and `n` says how many runs it is over.
+deviation, clipped to the quantity's range (`bounded`: counts, rounds and times are not
+negative, SPL lies in [0, 1]), and for the success rates Wilson's score interval
+(`proportion_ci`), which stays inside [0, 1]; one seed gives a mean and no interval. A
+metric a run does not have (the path ratio of a failed greedy episode, the convergence round
+of a run that never converged) is left out of that metric's mean, and `n` says how many runs
+it is over.
 """
 
 from __future__ import annotations
@@ -74,6 +76,18 @@ def mean_ci(values: Sequence[float | None]) -> Stat:
     return Stat(n, mean, sd, mean - half, mean + half)
 
 
+def bounded(stat: Stat, low: float | None, high: float | None = None) -> Stat:
+    """`stat` with its interval clipped to the quantity's range [low, high] (None: no bound).
+    With few seeds the t interval leaves it (2 seeds: t = 12.7, so collisions of 3 and 40
+    gave -214 to 257); the range holds every value, so the clipped interval loses none of
+    its coverage and still holds the mean."""
+    if stat.ci_low is None or stat.ci_high is None:
+        return stat
+    lo = stat.ci_low if low is None else max(float(low), stat.ci_low)
+    hi = stat.ci_high if high is None else min(float(high), stat.ci_high)
+    return Stat(stat.n, stat.mean, stat.sd, lo, hi)
+
+
 def proportion_ci(values: Sequence[float | None]) -> Stat:
     """`mean_ci` of values in [0, 1] with the Wilson interval of their mean over the `n` runs
     in place of the t interval, which left [0, 1] (-0.075 to 1.075 for 7 of 8 seeds). For
@@ -99,17 +113,21 @@ def wilson(successes: float, n: int, z: float = 1.959964) -> tuple[float, float]
 
 @dataclass(frozen=True)
 class Metric:
-    """A number read from a run's summary.json at `path`."""
+    """A number read from a run's summary.json at `path`, within `low`..`high` (None: no
+    bound); `integer` when it counts (collisions, rounds)."""
 
     key: str
     label: str
     short: str
     path: tuple[str, ...]
     proportion: bool = False  # a value in [0, 1]: its interval is `proportion_ci`'s
+    low: float | None = 0.0
+    high: float | None = None
+    integer: bool = False
 
     def stat(self, summaries: Sequence[dict[str, Any]]) -> Stat:
         values = [self.read(s) for s in summaries]
-        return proportion_ci(values) if self.proportion else mean_ci(values)
+        return proportion_ci(values) if self.proportion else bounded(mean_ci(values), self.low, self.high)
 
     def read(self, summary: dict[str, Any]) -> float | None:
         node: Any = summary
@@ -120,22 +138,34 @@ class Metric:
 
 #: what a sweep compares; names and definitions in docs/metrics.md.
 METRICS: tuple[Metric, ...] = (
-    Metric("train_success", "training success rate", "train ok", ("training", "success_rate"), proportion=True),
-    Metric("greedy_success", "greedy success rate", "greedy ok", ("evaluation", "success"), proportion=True),
-    Metric("length_ratio", "path-length ratio (greedy)", "len ratio", ("evaluation", "length_ratio")),
-    Metric("spl", "SPL (greedy)", "SPL", ("evaluation", "spl")),
     Metric(
-        "rounds_to_converge", "rounds to converge (max |dQ| < epsilon)", "conv dQ", ("training", "rounds_to_converge")
+        "train_success", "training success rate", "train ok", ("training", "success_rate"), proportion=True, high=1.0
+    ),
+    Metric("greedy_success", "greedy success rate", "greedy ok", ("evaluation", "success"), proportion=True, high=1.0),
+    Metric("length_ratio", "path-length ratio (greedy)", "len ratio", ("evaluation", "length_ratio")),
+    Metric("spl", "SPL (greedy)", "SPL", ("evaluation", "spl"), high=1.0),
+    Metric(
+        "rounds_to_converge",
+        "rounds to converge (max |dQ| < epsilon)",
+        "conv dQ",
+        ("training", "rounds_to_converge"),
+        low=1.0,
+        integer=True,
     ),
     Metric(
         "rounds_to_converge_success",
         "rounds to converge (success from then on)",
         "conv ok",
         ("training", "rounds_to_converge_success"),
+        low=1.0,
+        integer=True,
     ),
-    Metric("train_collisions", "collisions during training", "collisions", ("training", "collisions")),
+    Metric("train_collisions", "collisions during training", "collisions", ("training", "collisions"), integer=True),
     Metric("wall_s", "wall time (s)", "wall s", ("wall_s",)),
 )
+
+#: key -> Metric.
+METRIC = {m.key: m for m in METRICS}
 
 
 _RUN_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
@@ -252,13 +282,17 @@ def _num(x: float, digits: int = 3) -> str:
 
 
 def format_stat(stat: dict[str, Any], finished: int) -> str:
-    """`mean ±half-width` (so a narrow column wraps at the ±), with the count when some finished
-    runs lack the metric."""
+    """`mean ±half-width` (so a narrow column wraps at the ±), or `mean [low, high]` for an
+    interval not centred on the mean (Wilson's, one clipped to its range: a ± would reach
+    past the bound), with the count when some finished runs lack the metric."""
     if stat["mean"] is None:
         return "-"
-    text = _num(stat["mean"])
-    if stat["ci_high"] is not None:
-        text += f" ±{_num((stat['ci_high'] - stat['ci_low']) / 2, 2)}"
+    mean, low, high = stat["mean"], stat["ci_low"], stat["ci_high"]
+    text = _num(mean)
+    if low is not None and high is not None:
+        half = (high - low) / 2
+        centred = math.isclose(mean - low, high - mean, rel_tol=1e-6, abs_tol=1e-12)
+        text += f" ±{_num(half, 2)}" if centred else f" [{_num(low, 2)}, {_num(high, 2)}]"
     if stat["n"] < finished:
         text += f" n={stat['n']}"
     return text
