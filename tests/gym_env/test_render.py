@@ -161,3 +161,35 @@ def test_human_mode_without_pygame_or_a_display_is_one_line(registry: Registry, 
         OpnavEnv(None, OPEN, registry=registry, render_mode="human")
     with pytest.raises(RuntimeError, match=message):
         OpnavVectorEnv(2, None, OPEN, registry=registry, render_mode="human")
+
+
+def test_human_mode_draws_every_step_in_one_window(registry: Registry, monkeypatch) -> None:
+    """With a display (here pygame's, stood in for: it is not installed), `"human"` shows
+    a frame at each reset and step, the vector env's tiled, and `render()` returns None."""
+    shown: list[tuple[int, int]] = []
+
+    class Screen:
+        def blit(self, surface, at):
+            shown.append(surface.shape[:2])
+
+    fake = types.SimpleNamespace(
+        init=lambda: None,
+        event=types.SimpleNamespace(pump=lambda: None),
+        surfarray=types.SimpleNamespace(make_surface=lambda a: a),
+        time=types.SimpleNamespace(Clock=lambda: types.SimpleNamespace(tick=lambda fps: None)),
+        display=types.SimpleNamespace(
+            set_caption=lambda c: None, set_mode=lambda size: Screen(), flip=lambda: None, quit=lambda: None
+        ),
+    )
+    monkeypatch.setitem(sys.modules, "pygame", fake)
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = OpnavEnv(None, OPEN, registry=registry, render_mode="human")
+    env.reset(seed=0)
+    env.step(2)
+    assert env.render() is None and shown == [(400, 400)] * 2  # pygame's surfaces are (width, height)
+    env.close()
+    vector = OpnavVectorEnv(3, None, OPEN, registry=registry, render_mode="human")
+    vector.reset(seed=0)
+    vector.step([2, 2, 2])
+    assert vector.render() is None and shown[2:] == [(800, 800)] * 2  # three frames tiled 2 x 2
+    vector.close()
