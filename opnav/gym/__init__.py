@@ -13,7 +13,11 @@ as in a run) and the evaluator; the learning core and the selectors are the agen
   [0, the arena's diagonal] m) and the sine and cosine of the target bearing;
   `observation="state"`: `Discrete(n_states)`, the state editor's index (Table I);
 - reward: the evaluator's V for each transition (eq. 2-6 for `paper`);
-- `terminated` when the goal is reached, `truncated` after `world.max_steps` steps;
+- `terminated` when the goal is reached, `truncated` after `world.max_steps` steps (the
+  registered specs' `max_episode_steps` is its default, `BUDGET`, so `gymnasium.make`'s
+  `TimeLimit` truncates in the same step);
+- `render_mode="rgb_array"`: `render()` is a frame of the arena, robot, beams, goal and
+  trail (`opnav.gym.render`); `"human"` shows the frames in a pygame window;
 - `reset(seed=s)` rebuilds the components from root seed s (the run's `seed` until then),
   so every slot's random stream restarts as in a run with that seed;
 - each `reset()` begins a training round of the world, as in a run (`World.begin_round`:
