@@ -281,3 +281,18 @@ def test_a_nan_in_a_runs_config_toml_is_a_damaged_file(tmp_path) -> None:
     path.write_text('seed = 3\n[evaluator]\nname = "paper"\nbeta3 = nan\nturns = [1.0, inf]\n')
     with pytest.raises(DamagedFileError, match=r"config.toml: damaged: evaluator.beta3 is not a finite number"):
         read_toml(path)
+
+
+def test_an_error_in_a_config_file_given_to_compare_names_the_file(tmp_path, box_world):
+    """Found (a run's config.toml edited, then given to `opnav compare`): `reed = 3` gave
+    `error: reed: unknown key` without the file, and a missing world file named by the
+    config gave the world file alone; `opnav run` names the config file in both."""
+    config = tmp_path / "c.toml"
+    config.write_text(f'reed = 3\n[world]\nname = "arena"\nscenario = "{box_world}"\nmax_steps = 5\n')
+    out = str(tmp_path / "o")
+    one_line(invoke("compare", "paper", str(config), "--out", out), 2, f"config file {config}: reed: unknown key")
+    missing = tmp_path / "wor]d.toml"
+    config.write_text(f'[world]\nname = "arena"\nscenario = "{missing}"\nmax_steps = 5\n')
+    line = one_line(invoke("compare", str(config), "--out", out), 2)
+    assert line == f"error: config file {config}: world.scenario: world file {missing}: not found", line
+    assert not (tmp_path / "o").exists()

@@ -36,22 +36,21 @@ def compare(configs: tuple[str, ...], seed: int, overrides: tuple[str, ...], out
 
     console = make_console()
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    resolved = {
-        name: cfg.resolve(
-            cfg.compose(
-                cfg.load_config(name), None, overrides, seed=seed, out=out, name=f"{stamp}-{Path(name).stem}-s{seed}"
-            ),
-            registry,
-        )
-        for name in configs
-    }
+    resolved, blamed = {}, {}
+    for name in configs:  # an error about a value a config file set names the file, as `opnav run`'s
+        source = cfg.config_path(name)
+        file_data = cfg.load_toml(source)
+        data = cfg.compose(file_data, None, overrides, seed=seed, out=out, name=f"{stamp}-{Path(name).stem}-s{seed}")
+        resolved[name] = cfg.resolve_file(data, registry, source, file_data)
+        blamed[name] = (source, file_data, data)
     table = Table(title=f"deployed policy, seed {seed}", title_justify="left")
     for column in ("configuration", "rounds", "deployed", "reached", "collisions", "path / optimal", "SPL", "train s"):
         table.add_column(column)
     results = {}
     for name, run in resolved.items():
         console.print(f"[bold]{name}[/]: {run.run.procedure.episodes} rounds ...")
-        result = execute(run, registry)
+        with cfg.blamed(*blamed[name]):
+            result = execute(run, registry)
         results[name] = result
         ev, proc = result.summary["evaluation"], run.run.procedure
         ratio = "-" if ev["length_ratio"] is None else f"{ev['length_ratio']:.2f}"

@@ -88,14 +88,14 @@ def run(
     source = cfg.config_path(config_file) if config_file else None
     with plugin_failures(registry):  # an option validator's
         resolved = cfg.resolve_file(data, registry, source, file_data)
-    try:
-        with plugin_failures(registry, [entry for entry, _ in resolved.components.values()]):
-            say = RichReporter(quiet=quiet).console.print
-            results = execute_runs(
-                resolved, registry, seeds, mode=batch, reporter=lambda: RichReporter(quiet=quiet), say=say
-            )
-    except ConfigError as exc:  # the world file a config file names: name the config file too
-        raise ConfigError(cfg.blame_file(str(exc), source, file_data, data)) from None
+    with (
+        cfg.blamed(source, file_data, data),
+        plugin_failures(registry, [entry for entry, _ in resolved.components.values()]),
+    ):
+        say = RichReporter(quiet=quiet).console.print
+        results = execute_runs(
+            resolved, registry, seeds, mode=batch, reporter=lambda: RichReporter(quiet=quiet), say=say
+        )
     if not all(result.summary["complete"] for result in results):
         sys.exit(1)
 

@@ -9,10 +9,12 @@ file, then command-line flags; every error is one line naming the dotted field.
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import math
 import os
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -319,8 +321,16 @@ def resolve(data: dict[str, Any], registry: Registry) -> Resolved:
 def resolve_file(data: dict[str, Any], registry: Registry, source: str | Path | None, file_data: Any) -> Resolved:
     """`resolve`, with an error about a key whose value came from the config file `source`
     (no flag replaced it) prefixed `config file SOURCE: `, so that the line names the file."""
-    try:
+    with blamed(source, file_data, data):
         return resolve(data, registry)
+
+
+@contextlib.contextmanager
+def blamed(source: str | Path | None, file_data: Any, data: dict[str, Any]) -> Iterator[None]:
+    """Run the block; a ConfigError about a key the config file `source` set (a world file
+    it names that is not there, met as the run starts) names the file too (`blame_file`)."""
+    try:
+        yield
     except ConfigError as exc:
         raise ConfigError(blame_file(str(exc), source, file_data, data)) from None
 
