@@ -247,3 +247,40 @@ def test_a_lockstep_run_whose_third_run_directory_cannot_be_made_leaves_none(tmp
     r = CliRunner().invoke(cli, ["run", "--name", "x", *args])
     assert r.exit_code == 1 and r.stderr.strip().startswith("error: output directory "), r.output
     assert made == ["x-s0", "x-s1", "x-s2"] and list((tmp_path / "out").iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "how",
+    [[], ["--seeds", "0-1", "--batch", "lockstep"], ["--robots", "2"]],
+    ids=["one run", "lockstep", "a fleet of robots"],
+)
+def test_a_round_whose_line_the_full_disk_refused_is_not_counted(tmp_path, monkeypatch, how):
+    """Found by the process-fault fuzz (tests/test_fuzz.py): after a full disk refused round
+    553's line, summary.json counted 553 rounds and episodes.jsonl held 552. The summary
+    counts the rounds written, one run, seeds in lockstep or a fleet of robots."""
+    import errno
+
+    from click.testing import CliRunner
+
+    from opnav.cli import cli
+    from opnav.core import records
+
+    real_append = records.append_line
+    lines = {"written": 0}
+
+    def third_refused(path, line):
+        if "--seeds" not in how or path.parent.name == "x-s1":  # the run's, or the second seed's
+            lines["written"] += 1
+            if lines["written"] == 3:
+                raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real_append(path, line)
+
+    monkeypatch.setattr(records, "append_line", third_refused)
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    args = ["--episodes", "5", "-q", "-o", "world.max_steps=20", "--out", str(tmp_path), "--name", "x", *how]
+    r = CliRunner().invoke(cli, ["run", *args])
+    assert r.exit_code == 1 and "disk full" in r.stderr, r.output
+    for run in (p for p in tmp_path.iterdir() if p.is_dir()):
+        summary, episodes = records.read_summary(run), records.read_episodes(run / "episodes.jsonl")
+        assert summary["complete"] is False, run
+        assert records.episode_count_problem(run, summary, episodes) is None, run

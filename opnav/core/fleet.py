@@ -284,10 +284,10 @@ def train_fleet(
     t0 = time.perf_counter()
 
     def finished(stats: EpisodeStats, trajectory: list, key: str) -> None:
+        for r in reporters:  # first: a round whose line a full disk refused is not counted
+            r.episode(stats)
         episodes.append(stats)
         trajectories[key] = trajectory
-        for r in reporters:
-            r.episode(stats)
         hook.opnav_episode_end(run=context, stats=stats)
 
     try:

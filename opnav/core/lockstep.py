@@ -274,10 +274,10 @@ def train_runs(
     t0 = time.perf_counter()
 
     def finished(k: int, ep: Episode[np.ndarray], key: str) -> None:
+        for r in started[k]:  # first: a round whose line a full disk refused is not counted
+            r.episode(ep.stats)
         episodes[k].append(ep.stats)
         trajectories[k][key] = ep.trajectory
-        for r in started[k]:
-            r.episode(ep.stats)
         hook.opnav_episode_end(run=contexts[k], stats=ep.stats)
 
     try:

@@ -260,10 +260,10 @@ def train(
     t0 = time.perf_counter()
 
     def finished(ep: Episode[list[tuple[float, float, float]]], key: str) -> None:
+        for r in reporters:  # first: a round whose line a full disk refused is not counted
+            r.episode(ep.stats)
         episodes.append(ep.stats)
         trajectories[key] = ep.trajectory
-        for r in reporters:
-            r.episode(ep.stats)
         hook.opnav_episode_end(run=context, stats=ep.stats)
 
     raised = True
