@@ -381,3 +381,77 @@ def test_a_signal_to_a_lockstep_run_leaves_every_seeds_summary(tmp_path, gate, s
         trained = [e for e in records.read_episodes(run / "episodes.jsonl") if e["phase"] == "train"]
         assert summary["episodes"] == len(trained) == (1 if training else 3), name
         assert (run / "checkpoint.npz").is_file() and not list(run.glob(".*.tmp")), name
+
+
+@pytest.mark.parametrize(
+    "how",
+    [[], ["--seeds", "0-1", "--batch", "lockstep"], ["--robots", "2"]],
+    ids=["one run", "lockstep", "a fleet of robots"],
+)
+def test_ctrl_c_just_after_a_rounds_line_is_written_keeps_and_counts_it(tmp_path, monkeypatch, how):
+    """Found by the process-fault fuzz (tests/test_fuzz.py): SIGTERM as round 39's line was
+    flushed (its `fsync`) cut the whole line away again, a round reported finished then
+    lost. A signal while a round is written and counted now takes effect once it is both:
+    the line stays and the summary counts it, one run, seeds in lockstep or a fleet."""
+    from click.testing import CliRunner
+
+    from opnav.cli import cli
+    from opnav.core import records
+
+    real_fsync = os.fsync
+    flushed = {"lines": 0}
+
+    def fsync(fd):
+        real_fsync(fd)
+        if os.readlink(f"/proc/self/fd/{fd}").endswith("episodes.jsonl"):
+            flushed["lines"] += 1
+            if flushed["lines"] == 3:
+                os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C lands here, the line whole
+
+    monkeypatch.setattr(records.os, "fsync", fsync)
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    args = ["--episodes", "5", "-q", "-o", "world.max_steps=20", "--out", str(tmp_path), "--name", "x", *how]
+    r = CliRunner().invoke(cli, ["run", *args])
+    assert r.exit_code == 130 and r.stderr.strip() == "interrupted", r.output
+    lines = 0
+    for run in (p for p in tmp_path.iterdir() if p.is_dir()):
+        summary, episodes = records.read_summary(run), records.read_episodes(run / "episodes.jsonl")
+        assert summary["complete"] is False, run
+        assert records.episode_count_problem(run, summary, episodes) is None, run
+        lines += len(episodes)
+    assert lines == 3
+
+
+@pytest.mark.parametrize(
+    "how",
+    [[], ["--seeds", "0-1", "--batch", "lockstep"], ["--robots", "2"]],
+    ids=["one run", "lockstep", "a fleet of robots"],
+)
+def test_ctrl_c_as_a_run_directory_is_begun_still_leaves_its_summary(tmp_path, monkeypatch, how):
+    """Found by the process-fault fuzz: SIGTERM 13 ms after the first config.toml (the run
+    directories' first files being written) left a seed's directory without a summary and
+    one with its held-back summary space. Every run directory made now gets its summary."""
+    from click.testing import CliRunner
+
+    from opnav.cli import cli
+    from opnav.core import records
+
+    real_reserve = records.reserve
+
+    def reserve(path, size):
+        held = real_reserve(path, size)
+        if path.parent.name in ("x", "x-s0"):
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C lands as the first run directory is begun
+        return held
+
+    monkeypatch.setattr(records, "reserve", reserve)
+    monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
+    args = ["--episodes", "5", "-q", "-o", "world.max_steps=20", "--out", str(tmp_path), "--name", "x", *how]
+    r = CliRunner().invoke(cli, ["run", *args])
+    assert r.exit_code == 130 and r.stderr.strip() == "interrupted", r.output
+    runs = [p for p in tmp_path.iterdir() if p.is_dir()]
+    assert len(runs) == (2 if "--seeds" in how else 1)
+    for run in runs:
+        summary = records.read_summary(run)
+        assert summary is not None and summary["complete"] is False and summary["episodes"] == 0, run
+        assert not list(run.glob(".*.tmp")), run

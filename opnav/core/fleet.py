@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from opnav.core import records
+from opnav.core import interrupts, records
 from opnav.core.config import ProcedureConfig, Resolved
 from opnav.core.entries import Registry
 from opnav.core.episode import Stepper, end_round
@@ -55,6 +55,7 @@ from opnav.core.runner import (
     end_run,
     execute,
     optimal_length,
+    start_reporters,
 )
 from opnav.core.types import EpisodeStats
 
@@ -276,21 +277,22 @@ def train_fleet(
     hook = registry.pm.hook
     context = RunContext(resolved, comps[0], run_dir)
     hook.opnav_run_start(run=context)
-    for r in reporters:
-        r.start(resolved, run_dir)
+    started: list[list[Reporter]] = [[]]
     episodes: list[EpisodeStats] = []
     trajectories: dict[str, list] = {}
     complete, raised = False, True
     t0 = time.perf_counter()
 
     def finished(stats: EpisodeStats, trajectory: list, key: str) -> None:
-        for r in reporters:  # first: a round whose line a full disk refused is not counted
-            r.episode(stats)
-        episodes.append(stats)
-        trajectories[key] = trajectory
+        with interrupts.held():  # written and counted together; a line a full disk refused is not counted
+            for r in reporters:
+                r.episode(stats)
+            episodes.append(stats)
+            trajectories[key] = trajectory
         hook.opnav_episode_end(run=context, stats=stats)
 
     try:
+        start_reporters([context], [reporters], started)
         for i in range(1, proc.episodes + 1):
             for comp in comps:
                 comp.world.begin_round(i, proc.episodes)
@@ -308,7 +310,7 @@ def train_fleet(
         complete, raised = True, False
     finally:
         wall = time.perf_counter() - t0
-        receivers = [[r.end for r in reporters]]
+        receivers = [[r.end for r in started[0]]]
         try:
             run = (context, episodes, trajectories)
             (outcome,) = end_run([run], hook, [optimal], wall, complete, receivers, raised)

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from pydantic import ValidationError
 
-from opnav.core import compiled, records
+from opnav.core import compiled, interrupts, records
 from opnav.core.batchable import batched_form
 from opnav.core.batched import (
     BatchedSelector,
@@ -56,6 +56,7 @@ from opnav.core.runner import (
     end_run,
     execute,
     optimal_length,
+    start_reporters,
 )
 from opnav.core.types import EpisodeStats
 
@@ -274,14 +275,15 @@ def train_runs(
     t0 = time.perf_counter()
 
     def finished(k: int, ep: Episode[np.ndarray], key: str) -> None:
-        for r in started[k]:  # first: a round whose line a full disk refused is not counted
-            r.episode(ep.stats)
-        episodes[k].append(ep.stats)
-        trajectories[k][key] = ep.trajectory
+        with interrupts.held():  # written and counted together; a line a full disk refused is not counted
+            for r in started[k]:
+                r.episode(ep.stats)
+            episodes[k].append(ep.stats)
+            trajectories[k][key] = ep.trajectory
         hook.opnav_episode_end(run=contexts[k], stats=ep.stats)
 
     try:
-        _start(contexts, reporters or [()] * len(runs), started)
+        start_reporters(contexts, reporters or [()] * len(runs), started)
         robots = np.arange(len(runs))
         for i in range(1, proc.episodes + 1):
             _begin(worlds, robots, i, proc.episodes)
@@ -322,17 +324,6 @@ def _run_dirs(runs: Sequence[Resolved], make: Callable[[Resolved], Path] | None)
                 run_dir.rmdir()
         raise
     return made
-
-
-def _start(
-    contexts: Sequence[RunContext], reporters: Sequence[Sequence[Reporter]], started: list[list[Reporter]]
-) -> None:
-    """Start each run's reporters, each noted in `started` once started: those, and only
-    those, see the run's end (a writer whose start met a full disk has nothing to end)."""
-    for context, own, begun in zip(contexts, reporters, started, strict=True):
-        for r in own:
-            r.start(context.resolved, context.run_dir)
-            begun.append(r)
 
 
 def _deployed(rounds: Rounds, proc: ProcedureConfig, index: list[int]) -> Iterator[Episode[np.ndarray]]:

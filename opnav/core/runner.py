@@ -17,7 +17,7 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from opnav.core import records
+from opnav.core import interrupts, records
 from opnav.core.config import ProcedureConfig, Resolved
 from opnav.core.entries import Registry
 from opnav.core.episode import Stepper
@@ -251,8 +251,7 @@ def train(
     hook = registry.pm.hook
     context = RunContext(resolved, comp, run_dir)
     hook.opnav_run_start(run=context)
-    for r in reporters:
-        r.start(resolved, run_dir)
+    started: list[list[Reporter]] = [[]]
     episodes: list[EpisodeStats] = []
     trajectories: dict[str, list[tuple[float, float, float]]] = {}
     watch: dict[str, Any] = {"stuck_window": proc.stuck_window, "stuck_radius": proc.stuck_radius}
@@ -260,14 +259,16 @@ def train(
     t0 = time.perf_counter()
 
     def finished(ep: Episode[list[tuple[float, float, float]]], key: str) -> None:
-        for r in reporters:  # first: a round whose line a full disk refused is not counted
-            r.episode(ep.stats)
-        episodes.append(ep.stats)
-        trajectories[key] = ep.trajectory
+        with interrupts.held():  # written and counted together; a line a full disk refused is not counted
+            for r in reporters:
+                r.episode(ep.stats)
+            episodes.append(ep.stats)
+            trajectories[key] = ep.trajectory
         hook.opnav_episode_end(run=context, stats=ep.stats)
 
     raised = True
     try:
+        start_reporters([context], [reporters], started)
         for i in range(1, rounds + 1):
             comp.world.begin_round(i, rounds)
             ep = run_episode(comp, i, learn=True, **watch)
@@ -281,9 +282,23 @@ def train(
         raised = False
     finally:
         wall = time.perf_counter() - t0
-        receivers = [[r.end for r in reporters]]
+        receivers = [[r.end for r in started[0]]]
         (outcome,) = end_run([(context, episodes, trajectories)], hook, [optimal], wall, complete, receivers, raised)
     return outcome
+
+
+def start_reporters(
+    contexts: Sequence[RunContext], reporters: Sequence[Sequence[Reporter]], started: list[list[Reporter]]
+) -> None:
+    """Start each run's reporters, each noted in `started` once started: those, and only
+    those, see the run's end (a writer whose start met a full disk has nothing to end).
+    Ctrl-C or SIGTERM meanwhile comes once every one has started, so that each run
+    directory made gets its summary (found: none, and its held-back space left behind)."""
+    with interrupts.held():
+        for context, own, begun in zip(contexts, reporters, started, strict=True):
+            for r in own:
+                r.start(context.resolved, context.run_dir)
+                begun.append(r)
 
 
 def end_run(
