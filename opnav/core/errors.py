@@ -76,6 +76,15 @@ def describe_os_error(exc: OSError) -> str:
     return f"{exc.filename}: {reason}" if exc.filename else reason
 
 
+def one_line(exc: BaseException) -> str:
+    """`Type: first line of the message` (a plugin's failure, a sweep's failed run); an
+    `OSError` as `Type: FILE: what is wrong`, never `[Errno N]`."""
+    if isinstance(exc, OSError):
+        return f"{type(exc).__name__}: {describe_os_error(exc)}"
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}".rstrip(": ")
+
+
 def not_a_file(path: str | os.PathLike[str]) -> str | None:
     """Why `path` cannot be read as a file ("not found", "is a directory, not a file"), or
     None when it is a file."""

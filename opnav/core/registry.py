@@ -27,7 +27,7 @@ import pluggy
 
 from opnav.core import hookspecs
 from opnav.core.entries import Entry, Registry
-from opnav.core.errors import ConfigError, InterfaceError, OpnavError, PluginError
+from opnav.core.errors import ConfigError, InterfaceError, OpnavError, PluginError, one_line
 from opnav.core.kinds import KINDS
 
 if TYPE_CHECKING:  # the specs import pydantic: only listing or building components needs them
@@ -133,7 +133,7 @@ def _load_entry_points(plugins: Plugins, strict: bool) -> None:
             _problem(
                 plugins.problems,
                 strict,
-                f"plugin '{ep.name}' ({dist}) skipped: {type(exc).__name__}: {_first_line(exc)}",
+                f"plugin '{ep.name}' ({dist}) skipped: {one_line(exc)}",
             )
             continue
         plugins.distributions[ep.name] = f"{dist}=={ep.dist.version if ep.dist else '?'}"
@@ -205,7 +205,7 @@ def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, E
                 _problem(
                     plugins.problems,
                     strict,
-                    f"plugin '{plugin}' skipped in {hook}: {type(exc).__name__}: {_first_line(exc)}",
+                    f"plugin '{plugin}' skipped in {hook}: {one_line(exc)}",
                 )
                 continue
             for spec in specs:
@@ -273,7 +273,7 @@ def register_commands(cli: Any) -> None:
             _problem(
                 problems,
                 strict,
-                f"plugin '{plugin}' skipped in opnav_register_commands: {type(exc).__name__}: {_first_line(exc)}",
+                f"plugin '{plugin}' skipped in opnav_register_commands: {one_line(exc)}",
             )
         for name in [n for n, command in before.items() if cli.commands.get(n) is not command]:
             cli.commands[name] = before[name]
@@ -321,11 +321,6 @@ def _problem(problems: list[str], strict: bool, message: str) -> None:
     problems.append(message)
 
 
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else ""
-
-
 def _version(dist: str) -> str:
     try:
         return md.version(dist)
@@ -370,7 +365,7 @@ def plugin_failure(exc: BaseException, registry: Registry, suspects: Sequence[En
     if culprit is None:
         third_party = {(e.plugin, e.distribution) for e in suspects if not e.distribution.startswith("opnav==")}
         culprit = third_party.pop() if len(third_party) == 1 else None
-    what = f"{type(exc).__name__}: {_first_line(exc)}".rstrip(": ")
+    what = one_line(exc)
     if culprit is None:
         return PluginError(f"{what} (opnav --debug shows the traceback)")
     return PluginError(f"plugin '{culprit[0]}' ({culprit[1]}) failed: {what}")

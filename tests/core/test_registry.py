@@ -217,3 +217,14 @@ def test_a_plugin_calling_sys_exit_at_import_is_one_warning_and_the_cli_works(pl
     assert [x for x in r.stderr.splitlines() if "exiter" in x] == [
         "opnav: warning: plugin 'exiter' (exiter) skipped: SystemExit: 3"
     ]
+
+
+def test_a_plugin_failing_to_open_a_file_at_import_is_a_warning_naming_the_file(plugin_dir):
+    """Found: the warning gave the raw `[Errno 2] No such file or directory: '...'`; it is
+    the file and what is wrong, as every opnav error (and a sweep's failed run) says it."""
+    _dist(plugin_dir, "opener", "opener_mod", "open('/nonexistent/opnav-data.bin')\n")
+    r = _cli(plugin_dir, "components", "world")
+    assert r.returncode == 0, r.stderr
+    assert [x for x in r.stderr.splitlines() if "opener" in x] == [
+        "opnav: warning: plugin 'opener' (opener) skipped: FileNotFoundError: /nonexistent/opnav-data.bin: not found"
+    ]

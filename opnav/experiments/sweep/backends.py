@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from opnav.core.errors import ConfigError, describe_os_error
+from opnav.core.errors import ConfigError, one_line
 from opnav.core.types import EpisodeStats
 
 if TYPE_CHECKING:
@@ -89,14 +89,6 @@ class Listener(Protocol):
     def failed(self, task: Task, message: str) -> None: ...
 
     def retry(self, task: Task, message: str) -> None: ...
-
-
-def one_line(exc: BaseException) -> str:
-    """`Type: first line of the message`; an `OSError` as `FILE: what is wrong`, never `[Errno N]`."""
-    if isinstance(exc, OSError):
-        return f"{type(exc).__name__}: {describe_os_error(exc)}"
-    text = str(exc).strip()
-    return f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}".rstrip(": ")
 
 
 class Backend(ABC):
