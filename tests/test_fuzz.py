@@ -654,6 +654,12 @@ def _manifest_runs(sweep_dir: Path) -> set[str]:
     return {run["id"] for point in manifest["points"] for run in point["runs"]}
 
 
+def _identity(run: Path) -> dict[str, Any]:
+    from opnav.core import records
+
+    return {k: v for k, v in records.read_toml(run / "config.toml")[1].items() if k not in ("out", "name")}
+
+
 def _resumed_whole(base: Path, edited_world: bool) -> Callable[[Path, Any, str], None]:
     """After a resume that exits 0: every run of the manifest is finished, its config is its
     run's (a swapped or edited run was rerun); an edited world file gave every run a new id."""
@@ -667,8 +673,8 @@ def _resumed_whole(base: Path, edited_world: bool) -> Callable[[Path, Any, str],
         for run_id in ids:
             run = root / "sw" / "runs" / run_id
             assert records.run_problem(run) is None, said + f"\n{run_id}: {records.run_problem(run)}"
-            if run_id in before:
-                assert (run / "config.toml").read_bytes() == (base / "sw/runs" / run_id / "config.toml").read_bytes()
+            if run_id in before:  # the run's config, but for its out and name (its folder says them)
+                assert _identity(run) == _identity(base / "sw/runs" / run_id), said + f"\n{run_id}: another config"
         changed = (root / "world.toml").read_bytes() != (base / "world.toml").read_bytes()
         assert not (edited_world and changed and ids & before), said + "\nan edited world file kept its run ids"
 
