@@ -276,8 +276,9 @@ def check_summary(summary: Any, path: Path) -> dict[str, Any]:
         raise damaged("'training' must be an object")
     if not isinstance(summary.get("evaluation", {}), (dict, type(None))):
         raise damaged("'evaluation' must be an object or null")
-    if "wall_s" not in summary:
-        raise damaged("'wall_s' is missing")
+    for key in ("wall_s", "episodes"):  # found by tests/test_fuzz.py: no "episodes" was a KeyError
+        if key not in summary:
+            raise damaged(f"'{key}' is missing")
     for keys, (nullable, flag) in SUMMARY_FIELDS.items():
         node: Any = summary
         for key in keys:

@@ -63,6 +63,8 @@ SUMMARY_DAMAGE = {
     "list metric": lambda text: text.replace('"spl": ', '"spl": [1], "x": '),
     "complete not bool": lambda text: text.replace('"complete": true', '"complete": "yes"'),
     "no training": lambda text: json.dumps({"complete": True, "wall_s": 1.0}),
+    # found by tests/test_fuzz.py (a flipped byte: "episodzs"): KeyError from `opnav sweep`
+    "no episodes": lambda text: text.replace('"episodes": ', '"episodzs": '),
 }
 
 
