@@ -54,6 +54,7 @@ def _summary(success_rate: float, reached: bool, ratio: float | None) -> dict:
     return {
         "complete": True,
         "wall_s": 1.5,
+        "episodes": 10,
         "training": {
             "success_rate": success_rate,
             "collisions": 4,
