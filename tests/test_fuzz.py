@@ -409,7 +409,24 @@ def test_fuzz_sweep(base, data):
     # aggregates rewritten; nothing else may change.
     parts = target.split("/")
     allowed = ("sw/aggregate.csv", "sw/aggregate.json", "/".join(parts[:3]) if parts[1] == "runs" else "sw/runs")
-    check(base, target, ["sweep", "sweep.toml", "--out", "sw", "--backend", "serial", "-q"], data, allowed)
+    args = ["sweep", "sweep.toml", "--out", "sw", "--backend", "serial", "-q"]
+    if target != "sw/sweep.json":
+        check(base, target, args, data, allowed)
+        return
+    # sweep.json with a run id or an input digest changed is the same sweep of edited
+    # inputs (row 84): resumed, the manifest is rewritten as it is; refused, left as it was.
+    damaged: list[bytes] = []
+
+    def spoil(data, root: Path, target: str) -> str:
+        how = damage_one(data, root, target)
+        damaged.append((root / target).read_bytes())
+        return how
+
+    def then(root: Path, r, said: str) -> None:
+        now = (root / target).read_bytes()
+        assert now == ((base / target).read_bytes() if r.exit_code == 0 else damaged[0]), said + "\nsweep.json"
+
+    check(base, target, args, data, (*allowed, target), spoil=spoil, then=then)
 
 
 @REPORT_FUZZ
