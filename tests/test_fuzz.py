@@ -17,9 +17,19 @@ in-process with click's CliRunner. It asserts what docs/reliability.md promises:
   the sweep legitimately rewrites);
 - no hang: every invocation is bounded by a SIGALRM deadline.
 
-Default mode is bounded (derandomized, a few examples per command: a few seconds each);
-`OPNAV_FUZZ=full` runs at least 500 fuzzed inputs per command (random, not derandomized);
-`OPNAV_FUZZ_EXAMPLES=N` sets the count.
+The same promises hold for seeds in lockstep with `--seeds` a few seeds or a text it
+refuses, for `-o` values nested past every bound, and for a run's records swapped with
+another run's or edited (a byte, a line, a value) under eval, report, compare and a resumed
+sweep, which must leave every run of its manifest finished with its own config.
+
+The process faults (the last section) hit real `opnav run --seeds 0-1` processes, one by
+one and in lockstep, with kill -9, SIGTERM and a full disk (a real tmpfs), and check that no
+round reported finished is lost.
+
+Default mode is bounded (derandomized, a few examples per command: a few seconds each; each
+fault at one fixed moment, held there by the gate plugin); `OPNAV_FUZZ=full` runs at least
+500 fuzzed inputs per command (random, not derandomized) and 20 random moments per mode and
+fault; `OPNAV_FUZZ_EXAMPLES=N` and `OPNAV_FUZZ_FAULTS=N` set the counts.
 """
 
 from __future__ import annotations
