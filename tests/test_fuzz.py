@@ -73,8 +73,19 @@ FUZZ = settings(
     deadline=None,  # the per-invocation SIGALRM guard below bounds the time instead
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
 )
-REPORT_FUZZ = settings(FUZZ, max_examples=EXAMPLES if FULL or "OPNAV_FUZZ_EXAMPLES" in os.environ else 4)
-"""A report that draws its figures takes seconds: fewer examples in default mode."""
+
+
+def few(count: int) -> settings:
+    """FUZZ with `count` examples in default mode (each one trains, or draws a report's
+    figures: seconds each); the full count otherwise."""
+    full = FULL or "OPNAV_FUZZ_EXAMPLES" in os.environ
+    return settings(
+        FUZZ,
+        max_examples=EXAMPLES if full else count,
+        suppress_health_check=[*FUZZ.suppress_health_check, HealthCheck.filter_too_much],
+    )
+
+
 ENV = {"OPNAV_LOAD_PLUGINS": ""}
 FRESH = "fresh-out"
 
@@ -439,7 +450,7 @@ def test_fuzz_sweep(base, data):
     check(base, target, args, data, (*allowed, target), spoil=spoil, then=then)
 
 
-@REPORT_FUZZ
+@few(4)
 @given(data=st.data())
 def test_fuzz_report(base, data):
     run_files = sorted(p.relative_to(base).as_posix() for p in (base / "run").iterdir() if p.is_file())
@@ -530,16 +541,6 @@ def test_fuzz_seed_ranges(text):
 
 
 # --------------------------------------------------------------------------- lockstep, nesting
-
-
-def few(count: int) -> settings:
-    """FUZZ with `count` examples in default mode (each one trains): the full count otherwise."""
-    full = FULL or "OPNAV_FUZZ_EXAMPLES" in os.environ
-    return settings(
-        FUZZ,
-        max_examples=EXAMPLES if full else count,
-        suppress_health_check=[*FUZZ.suppress_health_check, HealthCheck.filter_too_much],
-    )
 
 
 @st.composite
