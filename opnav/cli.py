@@ -21,6 +21,7 @@ import io
 import os
 import signal
 import sys
+import threading
 from typing import Any, NoReturn
 
 import click
@@ -32,15 +33,45 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread so that a run or sweep stops as after Ctrl-C."""
 
 
+def _in_finalizer(frame: Any) -> bool:
+    """Whether `frame` runs inside a `__del__`, where Python prints an exception raised
+    (`Exception ignored in ...`, a traceback) and drops it."""
+    while frame is not None:
+        if frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _again_later(signum: int) -> None:
+    """The signal sent to this process again in 10 ms, from a thread (sent from the handler
+    itself, it would run the handler again at once, inside the same finalizer)."""
+    timer = threading.Timer(0.01, os.kill, (os.getpid(), signum))
+    timer.daemon = True
+    timer.start()
+
+
 def _on_sigterm(signum: int, frame: Any) -> None:
+    if _in_finalizer(frame):  # found: a SIGTERM dropped in llvmlite's __del__, the run went on
+        _again_later(signum)
+        return
     # Once: a second SIGTERM during the clean-up ends the process the default way.
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     raise Terminated()
 
 
-def handle_sigterm() -> None:
-    """Make SIGTERM behave as Ctrl-C (KeyboardInterrupt) in this process."""
+def _on_sigint(signum: int, frame: Any) -> None:
+    if _in_finalizer(frame):
+        _again_later(signum)
+        return
+    raise KeyboardInterrupt
+
+
+def handle_signals() -> None:
+    """Make SIGTERM behave as Ctrl-C (KeyboardInterrupt) in this process, and neither be
+    lost in a finalizer: each waits until the finalizer it interrupted has ended."""
     signal.signal(signal.SIGTERM, _on_sigterm)
+    signal.signal(signal.SIGINT, _on_sigint)
 
 
 class OpnavGroup(click.Group):
@@ -198,7 +229,7 @@ def cli(debug: bool) -> None:
 
 
 def main() -> None:
-    handle_sigterm()
+    handle_signals()
     cli(prog_name="opnav")
 
 

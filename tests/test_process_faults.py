@@ -455,3 +455,33 @@ def test_ctrl_c_as_a_run_directory_is_begun_still_leaves_its_summary(tmp_path, m
         summary = records.read_summary(run)
         assert summary is not None and summary["complete"] is False and summary["episodes"] == 0, run
         assert not list(run.glob(".*.tmp")), run
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_during_a_finalizer_still_stops_the_command(sig):
+    """Found by the process-fault fuzz: SIGTERM while a finalizer ran (llvmlite's
+    `ObjectRef.__del__`, collected mid-run) raised `Terminated` inside `__del__`, where Python
+    prints `Exception ignored in ...` and a traceback and drops it: the run went on and
+    exited 0. The handlers wait for the finalizer to end, then stop the command."""
+    from opnav import cli
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    ran = []
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), sig)
+            ran.extend(range(100))  # the handler runs here, inside __del__
+            ran.append("finished")
+
+    try:
+        cli.handle_signals()
+        with pytest.raises(cli.Terminated if sig == signal.SIGTERM else KeyboardInterrupt):
+            Finalized()  # collected at once
+            deadline = time.monotonic() + 30  # against a hang only: the signal comes again soon
+            while time.monotonic() < deadline:
+                time.sleep(0.001)
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+    assert ran[-1] == "finished", "the finalizer ran to its end, and the command stopped after it"
