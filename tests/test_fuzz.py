@@ -244,9 +244,9 @@ def damage(draw, name: str, data: bytes) -> tuple[str, bytes]:
 
 
 def nested(draw, syntax: str) -> tuple[str, bytes]:
-    """A value nested `DEPTHS` deep in `syntax` ("toml", "json", "yaml"): lists, tables
+    """A value nested `DEPTHS` deep, or any depth between, in `syntax` ("toml", "json", "yaml"): lists, tables
     (inline, or JSON objects, YAML flow maps) or both in turn; how it is nested."""
-    depth = draw(st.sampled_from(DEPTHS))
+    depth = draw(st.one_of(st.sampled_from(DEPTHS), st.integers(DEPTHS[0], DEPTHS[-1])))
     shape = draw(st.sampled_from(["lists", "tables", "lists and tables"]))
     table = {"toml": (b"{a = ", b"}"), "json": (b'{"a": ', b"}"), "yaml": (b"{a: ", b"}")}[syntax]
     opens, closes = {
