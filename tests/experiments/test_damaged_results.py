@@ -136,6 +136,19 @@ def test_a_damaged_sweep_json_is_one_line_naming_it_and_left_alone(sweep, text):
         assert manifest.read_bytes() == text.encode("latin-1")
 
 
+def test_a_run_id_too_long_for_a_folder_name_is_a_damaged_sweep_json(sweep):
+    """Found by tests/test_fuzz.py (a digit of a run id in sweep.json made 400 long): `opnav
+    report` said `RUN/summary.json: cannot read (file name too long)`, not naming sweep.json.
+    A run id names a folder: at most 255 characters."""
+    _, out = sweep
+    manifest = out / "sweep.json"
+    text = manifest.read_text()
+    run_id = json.loads(text)["points"][0]["runs"][0]["id"]
+    manifest.write_text(text.replace(run_id, run_id + "9" * 400, 1))
+    line = one_line_naming(_invoke("report", str(out), "--out", str(out.parent / "report")), manifest)
+    assert "damaged: points[0].runs[0] needs an 'id' naming a run directory" in line
+
+
 def test_another_sweep_into_the_same_out_is_refused(sweep, tmp_path):
     path, out = sweep
     before = (out / "sweep.json").read_bytes()

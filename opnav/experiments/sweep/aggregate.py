@@ -138,7 +138,8 @@ METRICS: tuple[Metric, ...] = (
 )
 
 
-_RUN_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
+_RUN_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,254}")
+"""A run id names its folder: at most 255 characters (found: 416, `file name too long`)."""
 
 
 def read_manifest(sweep_dir: Path) -> dict[str, Any]:
