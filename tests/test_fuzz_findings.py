@@ -296,3 +296,16 @@ def test_an_error_in_a_config_file_given_to_compare_names_the_file(tmp_path, box
     line = one_line(invoke("compare", str(config), "--out", out), 2)
     assert line == f"error: config file {config}: world.scenario: world file {missing}: not found", line
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("key", ["episode", "phase", "steps", "collisions", "reached"])
+def test_a_field_missing_from_episodes_jsonl_is_named_by_report(tmp_path, box_world, key):
+    """Found (a flipped byte: `"Jeached"`): KeyError from `opnav report`, a traceback. The
+    fields every round's record has, which the report reads, are required."""
+    out = tiny_run(tmp_path, box_world, episodes=2)
+    episodes = out / "r" / "episodes.jsonl"
+    lines = episodes.read_text().splitlines()
+    lines[0] = lines[0].replace(f'"{key}": ', f'"{key}x": ', 1)
+    episodes.write_text("\n".join(lines) + "\n")
+    r = invoke("report", str(out / "r"), "--out", str(tmp_path / "rep"), "--no-animation")
+    one_line(r, 1, f"{episodes}:1: damaged: '{key}' is missing")

@@ -237,7 +237,7 @@ from pathlib import Path
 from opnav.core import records
 path = Path(sys.argv[1])
 for n in (1, 2):
-    records.append_line(path, '{"episode": %d, "steps": 10}' % n)
+    records.append_line(path, '{"episode": %d, "phase": "train", "steps": 10, "collisions": 0, "reached": false}' % n)
 fd = os.open(path, os.O_WRONLY | os.O_APPEND)
 os.write(fd, b'{"episode": 3, "st')  # the first bytes of the third line, then the kill
 os.kill(os.getpid(), signal.SIGKILL)

@@ -324,7 +324,15 @@ _EPISODE_NUMBERS = frozenset(
 _EPISODE_FLAGS = frozenset({"reached", "stuck"})
 
 
+_EPISODE_REQUIRED = ("episode", "phase", "steps", "collisions", "reached")
+"""Fields every round's record has (`EpisodeStats.as_record`) and its readers index: found by
+tests/test_fuzz.py, a flipped byte (`"Jeached"`) gave KeyError from `opnav report`."""
+
+
 def _episode_problem(record: dict[str, Any]) -> str | None:
+    missing = next((key for key in _EPISODE_REQUIRED if key not in record), None)
+    if missing is not None:
+        return f"'{missing}' is missing"
     for key, value in record.items():
         if key in _EPISODE_NUMBERS and not _number(value):
             return f"'{key}' must be a number (got {json.dumps(value)[:40]})"
