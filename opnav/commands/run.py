@@ -85,14 +85,14 @@ def run(
         resolved = cfg.resolve_file(data, registry, source, file_data)
     if source is not None and resolved.run.name is None:  # named after the configuration, as by compare
         resolved = _named_after(resolved, source.stem, per_seed=seeds is not None)
-    try:
-        with plugin_failures(registry, [entry for entry, _ in resolved.components.values()]):
-            say = RichReporter(quiet=quiet).console.print
-            results = execute_runs(
-                resolved, registry, seeds, mode=batch, reporter=lambda: RichReporter(quiet=quiet), say=say
-            )
-    except ConfigError as exc:  # the world file a config file names: name the config file too
-        raise ConfigError(cfg.blame_file(str(exc), source, file_data, data)) from None
+    with (
+        cfg.blamed(source, file_data, data),
+        plugin_failures(registry, [entry for entry, _ in resolved.components.values()]),
+    ):
+        say = RichReporter(quiet=quiet).console.print
+        results = execute_runs(
+            resolved, registry, seeds, mode=batch, reporter=lambda: RichReporter(quiet=quiet), say=say
+        )
     if not all(result.summary["complete"] for result in results):
         sys.exit(1)
 

@@ -276,8 +276,9 @@ def check_summary(summary: Any, path: Path) -> dict[str, Any]:
         raise damaged("'training' must be an object")
     if not isinstance(summary.get("evaluation", {}), (dict, type(None))):
         raise damaged("'evaluation' must be an object or null")
-    if "wall_s" not in summary:
-        raise damaged("'wall_s' is missing")
+    for key in ("wall_s", "episodes"):  # found by tests/test_fuzz.py: no "episodes" was a KeyError
+        if key not in summary:
+            raise damaged(f"'{key}' is missing")
     for keys, (nullable, flag) in SUMMARY_FIELDS.items():
         node: Any = summary
         for key in keys:
@@ -323,7 +324,15 @@ _EPISODE_NUMBERS = frozenset(
 _EPISODE_FLAGS = frozenset({"reached", "stuck"})
 
 
+_EPISODE_REQUIRED = ("episode", "phase", "steps", "collisions", "reached")
+"""Fields every round's record has (`EpisodeStats.as_record`) and its readers index: found by
+tests/test_fuzz.py, a flipped byte (`"Jeached"`) gave KeyError from `opnav report`."""
+
+
 def _episode_problem(record: dict[str, Any]) -> str | None:
+    missing = next((key for key in _EPISODE_REQUIRED if key not in record), None)
+    if missing is not None:
+        return f"'{missing}' is missing"
     for key, value in record.items():
         if key in _EPISODE_NUMBERS and not _number(value):
             return f"'{key}' must be a number (got {json.dumps(value)[:40]})"

@@ -233,3 +233,14 @@ def test_opnav_plugins_names_a_plugin_whose_import_is_slow_with_its_time(plugin_
     print_plugins(reg, Console(file=out, width=300))
     (line,) = [line for line in out.getvalue().splitlines() if "heavyplug" in line and "slow import" in line]
     assert f"plugin 'heavyplug' took {reg.import_s['heavyplug']:.1f} s to import, which every opnav" in line
+
+
+def test_a_plugin_failing_to_open_a_file_at_import_is_a_warning_naming_the_file(plugin_dir):
+    """Found: the warning gave the raw `[Errno 2] No such file or directory: '...'`; it is
+    the file and what is wrong, as every opnav error (and a sweep's failed run) says it."""
+    _dist(plugin_dir, "opener", "opener_mod", "open('/nonexistent/opnav-data.bin')\n")
+    r = _cli(plugin_dir, "components", "world")
+    assert r.returncode == 0, r.stderr
+    assert [x for x in r.stderr.splitlines() if "opener" in x] == [
+        "opnav: warning: plugin 'opener' (opener) skipped: FileNotFoundError: /nonexistent/opnav-data.bin: not found"
+    ]

@@ -168,7 +168,8 @@ METRICS: tuple[Metric, ...] = (
 METRIC = {m.key: m for m in METRICS}
 
 
-_RUN_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
+_RUN_ID = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,254}")
+"""A run id names its folder: at most 255 characters (found: 416, `file name too long`)."""
 
 
 def read_manifest(sweep_dir: Path) -> dict[str, Any]:
