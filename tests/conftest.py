@@ -101,3 +101,35 @@ class Gate:
 @pytest.fixture
 def gate(tmp_path: Path) -> Gate:
     return Gate(tmp_path / "gate")
+
+
+@pytest.fixture
+def disk_fills(monkeypatch):
+    """`disk_fills(counts)`: the disk fills in the middle of the nth line appended to a file
+    that `counts(path)` counts (True for the lines to count), n = `at` (default 3): half the
+    line is written, then ENOSPC; every other write goes through."""
+    import errno
+
+    from opnav.core import records
+
+    real_append, real_write = records.append_line, os.write
+
+    def half_then_full(fd, data):
+        real_write(fd, bytes(data[: len(data) // 2]))
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def fill(counts, at: int = 3) -> None:
+        seen = {"lines": 0}
+
+        def failing(path, line):
+            seen["lines"] += bool(counts(path))
+            if seen["lines"] == at:
+                monkeypatch.setattr(os, "write", half_then_full)
+            try:
+                return real_append(path, line)
+            finally:
+                monkeypatch.setattr(os, "write", real_write)
+
+        monkeypatch.setattr(records, "append_line", failing)
+
+    return fill

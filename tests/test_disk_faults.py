@@ -72,19 +72,18 @@ def small_tmpfs(tmp_path):
     yield from _tmpfs(tmp_path, "256k")
 
 
-@pytest.mark.slow
-def test_a_really_full_disk_leaves_a_summary_and_names_the_file(tiny_tmpfs):
-    proc = subprocess.run(
-        [*RUN, "--out", str(tiny_tmpfs), "--episodes", "2000", "-o", "world.max_steps=100"],
-        env=ENV,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+def _disk_full_line(out, *args: str) -> str:
+    """`opnav run --out OUT ARGS` onto a disk that fills: exit 1 and one error line saying so."""
+    proc = subprocess.run([*RUN, "--out", str(out), *args], env=ENV, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "disk full" in lines[0], proc.stderr
-    assert str(tiny_tmpfs / "r") in lines[0]
+    return lines[0]
+
+
+@pytest.mark.slow
+def test_a_really_full_disk_leaves_a_summary_and_names_the_file(tiny_tmpfs):
+    assert str(tiny_tmpfs / "r") in _disk_full_line(tiny_tmpfs, "--episodes", "2000", "-o", "world.max_steps=100")
     summary = json.loads((tiny_tmpfs / "r" / "summary.json").read_text())
     assert summary["complete"] is False
     assert not list((tiny_tmpfs / "r").glob(".*.tmp"))
@@ -111,17 +110,8 @@ def test_a_really_full_disk_in_lockstep_leaves_every_seeds_summary_and_names_the
     from opnav.core import records
 
     seeds = ["--seeds", "0-3", "--batch", "lockstep"]
-    proc = subprocess.run(
-        [*RUN, "--out", str(small_tmpfs), *seeds, "--episodes", "2000", "-o", "world.max_steps=10"],
-        env=ENV,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 1, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and "disk full" in lines[0], proc.stderr
-    assert str(small_tmpfs / "r-s") in lines[0]
+    line = _disk_full_line(small_tmpfs, *seeds, "--episodes", "2000", "-o", "world.max_steps=10")
+    assert str(small_tmpfs / "r-s") in line
     for seed in range(4):
         run = small_tmpfs / f"r-s{seed}"
         assert json.loads((run / "summary.json").read_text())["complete"] is False, run
@@ -130,35 +120,17 @@ def test_a_really_full_disk_in_lockstep_leaves_every_seeds_summary_and_names_the
     assert not list(small_tmpfs.glob(".*.tmp"))
 
 
-def test_a_full_disk_mid_lockstep_run_names_the_seeds_file_and_keeps_every_summary(tmp_path, monkeypatch):
+def test_a_full_disk_mid_lockstep_run_names_the_seeds_file_and_keeps_every_summary(tmp_path, monkeypatch, disk_fills):
     """The disk fills in the middle of seed 2's third line of episodes.jsonl, four seeds in
     lockstep: as a single run, the half line is cut away, the file is named, and every seed
     keeps its finished lines and an incomplete summary. Found: seed 2 kept no summary and its
     held-back summary space stayed, a temporary, as the seeds were written only at the end."""
-    import errno
-
     from click.testing import CliRunner
 
     from opnav.cli import cli
     from opnav.core import records
 
-    real_append, real_write = records.append_line, os.write
-    calls = {"episodes": 0}
-
-    def half_then_full(fd, data):
-        real_write(fd, bytes(data[: len(data) // 2]))
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    def failing(path, line):
-        calls["episodes"] += path.parent.name == "x-s2"
-        if calls["episodes"] == 3:
-            monkeypatch.setattr(os, "write", half_then_full)
-        try:
-            return real_append(path, line)
-        finally:
-            monkeypatch.setattr(os, "write", real_write)
-
-    monkeypatch.setattr(records, "append_line", failing)
+    disk_fills(lambda path: path.parent.name == "x-s2")
     monkeypatch.setenv("OPNAV_LOAD_PLUGINS", "")
     args = ["--seeds", "0-3", "--batch", "lockstep", "--episodes", "5", "-q", "-o", "world.max_steps=30"]
     r = CliRunner().invoke(cli, ["run", "--out", str(tmp_path), "--name", "x", *args])

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import errno
 import json
 import math
-import os
 import re
 
 import numpy as np
@@ -55,26 +53,10 @@ def test_a_robot_too_large_for_every_passage_is_refused_before_training(tmp_path
     assert ok.exit_code == 0, ok.output
 
 
-def test_a_full_disk_mid_run_is_one_line_and_keeps_what_was_written(tmp_path, monkeypatch):
+def test_a_full_disk_mid_run_is_one_line_and_keeps_what_was_written(tmp_path, disk_fills):
     """The disk fills in the middle of the third line of episodes.jsonl: the half line is
     cut away again, the two finished lines stand, the summary says incomplete."""
-    real_append, real_write = records.append_line, os.write
-    calls = {"episodes": 0}
-
-    def half_then_full(fd, data):
-        real_write(fd, bytes(data[: len(data) // 2]))
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    def failing(path, line):
-        calls["episodes"] += path.name == "episodes.jsonl"
-        if calls["episodes"] == 3:
-            monkeypatch.setattr(os, "write", half_then_full)
-        try:
-            return real_append(path, line)
-        finally:
-            monkeypatch.setattr(os, "write", real_write)
-
-    monkeypatch.setattr(records, "append_line", failing)
+    disk_fills(lambda path: path.name == "episodes.jsonl")
     r = CliRunner().invoke(
         cli, ["run", "--out", str(tmp_path), "--name", "full", "--episodes", "5", "-q", "-o", "world.max_steps=30"]
     )
