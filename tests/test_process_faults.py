@@ -316,6 +316,16 @@ def start_lockstep(out: Path, gate, seeds: str, at: str = "episode") -> subproce
     return proc
 
 
+@pytest.fixture
+def ctrl_c_raises():
+    """Ctrl-C raises KeyboardInterrupt in this process, as in a terminal, even where the
+    tests run with SIGINT ignored (a background job, which Python keeps ignoring); the
+    handler the tests had is put back after."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 def _default_sigint() -> None:
     """Ctrl-C raises KeyboardInterrupt in the child even where the tests run with SIGINT
     ignored (a background job), which Python would otherwise keep ignoring."""
@@ -388,7 +398,7 @@ def test_a_signal_to_a_lockstep_run_leaves_every_seeds_summary(tmp_path, gate, s
     [[], ["--seeds", "0-1", "--batch", "lockstep"], ["--robots", "2"]],
     ids=["one run", "lockstep", "a fleet of robots"],
 )
-def test_ctrl_c_just_after_a_rounds_line_is_written_keeps_and_counts_it(tmp_path, monkeypatch, how):
+def test_ctrl_c_just_after_a_rounds_line_is_written_keeps_and_counts_it(tmp_path, monkeypatch, how, ctrl_c_raises):
     """Found by the process-fault fuzz (tests/test_fuzz.py): SIGTERM as round 39's line was
     flushed (its `fsync`) cut the whole line away again, a round reported finished then
     lost. A signal while a round is written and counted now takes effect once it is both:
@@ -427,7 +437,7 @@ def test_ctrl_c_just_after_a_rounds_line_is_written_keeps_and_counts_it(tmp_path
     [[], ["--seeds", "0-1", "--batch", "lockstep"], ["--robots", "2"]],
     ids=["one run", "lockstep", "a fleet of robots"],
 )
-def test_ctrl_c_as_a_run_directory_is_begun_still_leaves_its_summary(tmp_path, monkeypatch, how):
+def test_ctrl_c_as_a_run_directory_is_begun_still_leaves_its_summary(tmp_path, monkeypatch, how, ctrl_c_raises):
     """Found by the process-fault fuzz: SIGTERM 13 ms after the first config.toml (the run
     directories' first files being written) left a seed's directory without a summary and
     one with its held-back summary space. Every run directory made now gets its summary."""
