@@ -169,7 +169,9 @@ def test_a_two_seed_sweeps_intervals_stay_in_each_quantitys_range(sweep_dir, reg
             raw = mean_ci([m.read(s) for s in summaries])
             if raw.ci_low is not None and m.low is not None and raw.ci_low < m.low:
                 left.add(key)
-    assert {"wall_s", "train_collisions"} <= left  # what the t interval alone gave
+    # what the t interval alone gave: collisions are the seeded runs' own, so this holds on
+    # every machine (wall times leave the range only when the two runs' times differ enough)
+    assert "train_collisions" in left
 
 
 def test_an_all_zero_panel_spans_0_to_1_and_counts_get_whole_ticks(sweep_dir):
