@@ -7,7 +7,6 @@ import os
 import resource
 import subprocess
 import sys
-import uuid
 
 import pytest
 
@@ -44,32 +43,17 @@ def test_a_checkpoint_too_large_to_write_still_leaves_the_summary(tmp_path):
     assert not list((out / "r").glob(".*.tmp"))
 
 
-def _tmpfs(tmp_path, size: str):
-    """A real tmpfs of `size` (needs root and mount; skipped otherwise)."""
-    if not sys.platform.startswith("linux") or os.geteuid() != 0:
-        pytest.skip("mounting a tmpfs needs root on Linux")
-    mnt = tmp_path / f"tmpfs-{uuid.uuid4().hex[:6]}"
-    mnt.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True)
-    if made.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs: {made.stderr.decode().strip()}")
-    try:
-        yield mnt
-    finally:
-        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
-
-
 @pytest.fixture
-def tiny_tmpfs(tmp_path):
+def tiny_tmpfs(tmpfs):
     """A real 100 KB tmpfs."""
-    yield from _tmpfs(tmp_path, "100k")
+    return tmpfs("100k")
 
 
 @pytest.fixture
-def small_tmpfs(tmp_path):
+def small_tmpfs(tmpfs):
     """A real 256 KB tmpfs: room for the start of four runs (their config, versions and
     held-back summary space), and a few hundred rounds."""
-    yield from _tmpfs(tmp_path, "256k")
+    return tmpfs("256k")
 
 
 def _disk_full_line(out, *args: str) -> str:

@@ -854,32 +854,11 @@ def fault_at_the_gate(out: Path, world: Path, batch: str, fault: str, gate) -> F
     return proc.returncode, err, seen, f"held at seed {seeds}'s {at}"
 
 
-@pytest.fixture
-def disk(tmp_path):
-    """`disk(size)`: a real tmpfs of `size` bytes (needs root and mount; skipped otherwise)."""
-    mounted: list[Path] = []
-
-    def mount(size: int) -> Path:
-        if not sys.platform.startswith("linux") or os.geteuid() != 0:
-            pytest.skip("mounting a tmpfs needs root on Linux")
-        mnt = tmp_path / f"tmpfs-{len(mounted)}"
-        mnt.mkdir()
-        made = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True)
-        if made.returncode != 0:
-            pytest.skip(f"cannot mount a tmpfs: {made.stderr.decode().strip()}")
-        mounted.append(mnt)
-        return mnt
-
-    yield mount
-    for mnt in mounted:
-        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="signals a real opnav process")
 @pytest.mark.parametrize("batch", BATCHES)
 @pytest.mark.parametrize("fault", FAULTS)
-def test_fuzz_process_faults_lose_no_finished_round(tmp_path, box_world, gate, disk, fault, batch):
+def test_fuzz_process_faults_lose_no_finished_round(tmp_path, box_world, gate, tmpfs, fault, batch):
     """`kill -9`, SIGTERM and a full disk hitting `opnav run --seeds 0-1`, one by one and in
     lockstep. Default mode: one fixed moment each (held there by the gate; the disk's size,
     which fills at the same round every time); `OPNAV_FUZZ=full`: FAULT_MOMENTS random
@@ -891,7 +870,7 @@ def test_fuzz_process_faults_lose_no_finished_round(tmp_path, box_world, gate, d
         said = f"{fault}, {batch}, moment {moment} of random seed {rng_seed}"
         if fault == "disk full":
             size = rng.randrange(64 * 1024, 512 * 1024) if FULL else 200 * 1024
-            out = disk(size) / "out"
+            out = tmpfs(size) / "out"
             rc, err, seen, _ = fault_at_random(out, box_world, batch, fault, rng)
             check_kept(out, seen, fault, rc, err, f"{said}, a disk of {size} bytes")
             continue
