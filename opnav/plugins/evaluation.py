@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, Self
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -133,7 +133,7 @@ class _SameOptions(BatchedEvaluator):
 
     LOOP = 0
 
-    def __init__(self, members: Sequence[PaperEvaluator | ProgressEvaluator]) -> None:
+    def __init__(self, members: Sequence[Any]) -> None:
         super().__init__(members)
         self.c = members[0].c
 
@@ -144,7 +144,7 @@ class _SameOptions(BatchedEvaluator):
         return out
 
     @classmethod
-    def of(cls, owner: type, members: Sequence[PaperEvaluator | ProgressEvaluator]) -> _SameOptions | None:
+    def of(cls, owner: type, members: Sequence[Any]) -> Self | None:
         if len({m.c for m in members}) != 1 or any(type(m) is not owner for m in members):
             return None
         return cls(members)
@@ -216,11 +216,12 @@ class BatchedProgressEvaluator(_SameOptions):
     LOOP = 1
 
 
-def route_value(phi_before: float, phi_after: float, d_obs: float, collided: bool, reached: bool, options) -> float:
+def route_value(phi_before: float, phi_after: float, after, collided: bool, reached: bool, options) -> float:
     """`route`'s V: `progress_value` with the route's remaining length `phi` (m) for the
-    target distance; `options` are (k, goal_reward, d_min, punishment)."""
+    target distance; `after` is the new percept's (d_l, d_f, d_r); `options` are (k,
+    goal_reward, d_min, punishment)."""
     k, goal_reward, d_min, punishment = options
-    if collided or d_obs <= d_min:
+    if collided or obstacle_distance(after[0], after[1], after[2], False) <= d_min:
         return punishment
     return k * (phi_before - phi_after) + (goal_reward if reached else 0.0)
 
@@ -256,20 +257,18 @@ class RouteEvaluator(Evaluator):
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
         x, y, heading = result.pose
         phi = self.remaining(x - result.moved * math.cos(heading), y - result.moved * math.sin(heading))
-        return route_value(
-            phi, self.remaining(x, y), after.obstacle_distance, result.collided, result.reached, self.options
-        )
+        return route_value(phi, self.remaining(x, y), after, result.collided, result.reached, self.options)
 
     @classmethod
     def batched(cls, members: Sequence[RouteEvaluator]) -> BatchedRouteEvaluator | None:
-        if len({m.c for m in members}) != 1 or any(type(m) is not cls for m in members):
-            return None
-        return BatchedRouteEvaluator(members)
+        return BatchedRouteEvaluator.of(RouteEvaluator, members)
 
 
-class BatchedRouteEvaluator(BatchedEvaluator):
+class BatchedRouteEvaluator(_SameOptions):
     """`RouteEvaluator.evaluate` for many robots, each on its member's route: the routes packed
     end to end (again whenever a member takes up a new one), one compiled loop over robots."""
+
+    LOOP = 2
 
     def __init__(self, members: Sequence[RouteEvaluator]) -> None:
         super().__init__(members)
@@ -287,23 +286,23 @@ class BatchedRouteEvaluator(BatchedEvaluator):
     def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
         self._pack()
         out = np.empty(len(ids))
-        d_obs = np.minimum(np.minimum(after.left, after.front), after.right)
+        groups = np.stack([after.left, after.front, after.right], 1)
         m = moves
-        _kernels.loops()[2](
-            self.xs, self.ys, self.rest, self.at, ids, m.x, m.y, m.heading, m.moved, d_obs, m.collided, m.reached,
+        _kernels.loops()[self.LOOP](
+            self.xs, self.ys, self.rest, self.at, ids, m.x, m.y, m.heading, m.moved, groups, m.collided, m.reached,
             self.members[0].options, out,
         )  # fmt: skip
         return out
 
 
-def _route_loop(xs, ys, rest, at, ids, x, y, heading, moved, d_obs, collided, reached, options, out):
+def _route_loop(xs, ys, rest, at, ids, x, y, heading, moved, after, collided, reached, options, out):
     # RouteEvaluator.evaluate for each robot, on robot ids[i]'s route: vertices at[k] .. at[k + 1] - 1.
     for i in range(out.shape[0]):
         lo, hi = at[ids[i]], at[ids[i] + 1]
         bx, by = x[i] - moved[i] * math.cos(heading[i]), y[i] - moved[i] * math.sin(heading[i])
         phi = remaining_along(xs, ys, rest, lo, hi, bx, by)
         phi_after = remaining_along(xs, ys, rest, lo, hi, x[i], y[i])
-        out[i] = route_value(phi, phi_after, d_obs[i], collided[i], reached[i], options)
+        out[i] = route_value(phi, phi_after, after[i], collided[i], reached[i], options)
 
 
 #: (_paper_loop, _progress_loop, _route_loop), compiled or as Python.
