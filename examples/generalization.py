@@ -14,6 +14,8 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
 - `actor-critic`: examples/generalize-ac-grids.toml (one network fed by 64 robots, each round
   on fresh 32 x 32 m cells, maze and rooms layouts, rewarded along the oracle's route), deployed
   by its config's selector; `actor-critic-sampled`: the same runs deployed by `sample`;
+  `actor-critic-escape`: the same runs deployed by `sample-escape` (the policy at T = 0.5, and
+  a straight run out of any loop that confines the robot);
 - `planner`: the map-aware reference (the oracle's route followed by pure pursuit), given
   the map and the pose as no other method is: in the tables, and left out of the target;
 - `ppo`: Stable-Baselines3 PPO (default settings, `n_steps` = 512 on 4 robots: SB3's 2048
@@ -102,6 +104,7 @@ METHODS = (
     Method("neural-q", "learned", config="examples/generalize-neural.toml"),
     Method("actor-critic", "learned", config=GRIDS),
     Method("actor-critic-sampled", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample"),
+    Method("actor-critic-escape", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample-escape"),
     Method("ppo", "ppo"),
     Method("apf", "hand", learner="apf", seeded=False),
     Method("apf-escape", "hand", learner="apf-escape"),

@@ -1,4 +1,5 @@
-"""Action selectors `greedy`, `greedy-unblocked`, `epsilon-greedy`, `random` and `sample`.
+"""Action selectors `greedy`, `greedy-unblocked`, `epsilon-greedy`, `random`, `sample` and
+`sample-escape`.
 
 `greedy` takes the best action (ties broken at random) and is the default deployed policy;
 `greedy-unblocked` (not the paper's) is greedy that never repeats a move already blocked
@@ -7,12 +8,16 @@ the percept and so the state unchanged, and plain greedy repeats it for ever;
 `epsilon-greedy` explores uniformly with probability epsilon, which decays geometrically
 to a floor; `random` ignores the values (the "better than random" baseline); `sample` (not
 the paper's) draws from eq. 9 at T = 1, never annealed: the values are a policy's logits
-(the `actor-critic` core's) and the draw is that policy's.
+(the `actor-critic` core's) and the draw is that policy's; `sample-escape` (not the paper's)
+is `sample` with a stuck-recovery rule for deployment: once the robot is confined (the stuck
+watch's test over a shorter window) it runs straight, turning one way at each blocked move,
+for a set number of steps, then hands back to the policy.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -21,6 +26,7 @@ from pydantic import Field
 from opnav.core.batched import BatchedSelector, Uniforms
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, SelectorContext
+from opnav.core.runner import confined
 from opnav.core.specs import ComponentConfig, NoOptions, SelectorSpec
 from opnav.core.types import Pose, StepResult
 from opnav.plugins.boltzmann import BatchedBoltzmann, Boltzmann, BoltzmannConfig, draw, draw_rows
@@ -220,6 +226,65 @@ class Sample(Boltzmann):
         return BatchedBoltzmann(members) if cls is Sample else None
 
 
+class EscapeConfig(ComponentConfig):
+    window: int = Field(
+        50, ge=2, description="confined: the last `window` positions lie within `radius` of their centroid"
+    )
+    radius: float = Field(0.5, gt=0, description="... of their centroid (m)")
+    escape_steps: int = Field(60, ge=1, description="steps of the straight run taken once confined")
+    temperature: float = Field(0.5, gt=0, description="eq. 9's T of the draws between escapes (1: the policy's own)")
+
+
+class SampleEscape(Sample):
+    """`Sample` with a stuck-recovery rule: a reactive policy's loops (circling in a room,
+    dithering at a dead end) are broken by a run it would not take.
+
+    Every 10 steps, once `window` positions are known, the selector asks the stuck watch's
+    test (`opnav.core.runner.confined`) of them. Confined, it takes `escape_steps` actions of
+    its own: the straightest move, and the widest turn to one side (drawn once per escape)
+    after each blocked one; then the positions are forgotten and eq. 9 at T = 1 draws again.
+    The runner's stuck watch (`procedure.stuck_window`) still ends an episode that stays put.
+    """
+
+    def __init__(self, config: EscapeConfig, turns: tuple[float, ...], rng: np.random.Generator) -> None:
+        super().__init__(rng)
+        self.t0 = self.temperature = config.temperature
+        self.window, self.radius, self.escape_steps = config.window, config.radius, config.escape_steps
+        straightest = min(abs(t) for t in turns)
+        self.straight = next(a for a, t in enumerate(turns) if abs(t) == straightest)
+        widest = max(abs(t) for t in turns)
+        self.sides = [a for a, t in enumerate(turns) if abs(t) == widest] or [self.straight]
+        self.escapes = 0  # escapes taken over the selector's life
+        self.begin_episode()
+
+    def begin_episode(self) -> None:
+        self.positions: deque[tuple[float, float]] = deque(maxlen=self.window)
+        self.left = 0  # steps of the current escape still to take
+        self.side = self.straight
+        self.collided = False
+        self.steps = 0
+
+    def after_step(self, action: int, result: StepResult) -> None:
+        self.positions.append((result.pose.x, result.pose.y))
+        self.collided = result.collided
+        self.steps += 1
+
+    def select(self, values: np.ndarray) -> int:
+        watch = not self.left and self.steps % 10 == 0 and len(self.positions) == self.window
+        if watch and confined(list(self.positions), self.window, self.radius):
+            self.left, self.escapes = self.escape_steps, self.escapes + 1
+            self.side = self.sides[int(self.rng.integers(len(self.sides)))]
+        if not self.left:
+            return super().select(values)
+        self.left -= 1
+        if not self.left:
+            self.positions.clear()
+        return self.side if self.collided else self.straight
+
+    def report(self) -> dict[str, float]:
+        return {**super().report(), "escapes": self.escapes}
+
+
 def build_greedy(config: NoOptions, context: SelectorContext) -> Greedy:
     return Greedy(context.rng)
 
@@ -238,6 +303,10 @@ def build_random(config: NoOptions, context: SelectorContext) -> Uniform:
 
 def build_sample(config: NoOptions, context: SelectorContext) -> Sample:
     return Sample(context.rng)
+
+
+def build_sample_escape(config: EscapeConfig, context: SelectorContext) -> SampleEscape:
+    return SampleEscape(config, context.turns, context.rng)
 
 
 @hookimpl
@@ -269,5 +338,11 @@ def opnav_register_selectors():
             factory=build_sample,
             config=NoOptions,
             summary="not the paper's: softmax of the values at T = 1, no annealing (a policy's logits)",
+        ),
+        SelectorSpec(
+            name="sample-escape",
+            factory=build_sample_escape,
+            config=EscapeConfig,
+            summary="not the paper's: sample, and a straight run out of any loop that confines the robot (deployment)",
         ),
     ]

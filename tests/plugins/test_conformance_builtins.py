@@ -182,6 +182,10 @@ class TestSample(SelectorConformance):
     component = "sample"
 
 
+class TestSampleEscape(SelectorConformance):
+    component = "sample-escape"
+
+
 def _conformance_classes() -> list[type[Conformance]]:
     return [
         c
