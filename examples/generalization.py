@@ -13,9 +13,9 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
 - `neural-q`: examples/generalize-neural.toml (neural-q's named configuration on that world);
 - `actor-critic`: examples/generalize-ac-grids.toml (one network fed by 64 robots, each round
   on fresh 32 x 32 m cells, maze and rooms layouts, rewarded along the oracle's route), deployed
-  by its config's selector; `actor-critic-sampled`: the same runs deployed by `sample`;
-  `actor-critic-escape`: the same runs deployed by `sample-escape` (the policy at T = 0.5, and
-  a straight run out of any loop that confines the robot);
+  by `greedy-unblocked`; `actor-critic-sampled`: the same runs deployed by `sample`;
+  `actor-critic-escape`: the same runs deployed by the config's `sample-escape` (the policy at
+  T = 0.5, and a straight run out of any loop that confines the robot);
 - `planner`: the map-aware reference (the oracle's route followed by pure pursuit), given
   the map and the pose as no other method is: in the tables, and left out of the target;
 - `ppo`: Stable-Baselines3 PPO (default settings, `n_steps` = 512 on 4 robots: SB3's 2048
@@ -44,6 +44,7 @@ import multiprocessing
 import os
 import shutil
 import time
+import zlib
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -102,7 +103,7 @@ GRIDS = "examples/generalize-ac-grids.toml"
 METHODS = (
     Method("oc-nav", "learned"),
     Method("neural-q", "learned", config="examples/generalize-neural.toml"),
-    Method("actor-critic", "learned", config=GRIDS),
+    Method("actor-critic", "learned", config=GRIDS, deploy="greedy-unblocked"),
     Method("actor-critic-sampled", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample"),
     Method("actor-critic-escape", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample-escape"),
     Method("ppo", "ppo"),
@@ -114,7 +115,7 @@ METHODS = (
 )
 BY_NAME = {m.name: m for m in METHODS}
 #: the learned methods of opnav the target is about (PPO is the outside reference).
-OPNAV_LEARNED = ("oc-nav", "neural-q", "actor-critic", "actor-critic-sampled")
+OPNAV_LEARNED = ("oc-nav", "neural-q", "actor-critic", "actor-critic-sampled", "actor-critic-escape")
 
 
 # ---------------------------------------------------------------- training
@@ -362,8 +363,9 @@ def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str,
     """Per method (its reports: one per seed), per group and overall: `summarize`. Also, for
     each learned opnav method against each hand-written controller, the paired bootstrap
     interval of the difference in mean SPL (the same task draws for both), and each method's
-    mean of its groups' mean SPLs (`world_means`: every world weighs the same)."""
-    rng = np.random.default_rng(seed)
+    mean of its groups' mean SPLs (`world_means`: every world weighs the same). Each row and
+    each difference draws from its own stream (`stream`), so adding a method changes no other
+    method's intervals."""
     per_method = {name: outcomes(rs) for name, rs in reports.items()}
     groups = sorted({g for tasks in per_method.values() for g, _ in tasks}, key=_group_order)
     rows: dict[str, dict[str, Any]] = {}
@@ -373,16 +375,14 @@ def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str,
             keys = sorted(k for k in tasks if group in ("overall", k[0]))
             if keys:
                 eps = [e for k in keys for e in tasks[k]]
-                rows[name][group] = summarize(eps, spl_matrix(tasks, keys), rng)
+                rows[name][group] = summarize(eps, spl_matrix(tasks, keys), stream(seed, name, group))
     differences = {}
     for learned in (n for n in OPNAV_LEARNED if n in per_method):
         for hand in (m.name for m in METHODS if competing(m) and m.name in per_method):
             keys = sorted(set(per_method[learned]) & set(per_method[hand]))
             a, b = spl_matrix(per_method[learned], keys), spl_matrix(per_method[hand], keys)
-            state = rng.bit_generator.state
-            da = bootstrap_means(a, rng)
-            rng.bit_generator.state = state  # the same task draws for both
-            db = bootstrap_means(b, rng)
+            da = bootstrap_means(a, stream(seed, learned, hand))
+            db = bootstrap_means(b, stream(seed, learned, hand))  # the same task draws for both
             differences[f"{learned} - {hand}"] = {
                 "tasks": len(keys),
                 "spl_difference": round(float(a.mean() - b.mean()), 4),
@@ -390,6 +390,11 @@ def tables(reports: dict[str, list[dict[str, Any]]], seed: int = 0) -> dict[str,
             }
     world_means = {name: round(float(np.mean([r[g]["spl"] for g in groups if g in r])), 4) for name, r in rows.items()}
     return {"groups": [*groups, "overall"], "rows": rows, "differences": differences, "world_means": world_means}
+
+
+def stream(seed: int, *names: str) -> np.random.Generator:
+    """The bootstrap's random stream for `names` (a method and a group, or two methods)."""
+    return np.random.default_rng([seed, *(zlib.crc32(n.encode()) for n in names)])
 
 
 def competing(method: Method) -> bool:
