@@ -22,7 +22,8 @@ import os
 import signal
 import sys
 import threading
-from typing import Any, NoReturn
+from collections.abc import Callable
+from typing import Any, ClassVar, NoReturn
 
 import click
 
@@ -75,16 +76,20 @@ def handle_signals() -> None:
 
 
 class OpnavGroup(click.Group):
-    """Adds plugin commands on first use, and ends every error in one line (the module docstring)."""
+    """Adds plugin commands on first use, and ends every error in one line (the module docstring).
+
+    A command of a plugin the plugin cache describes is a placeholder with its help until it
+    is invoked, which imports the plugin (`opnav.core.registry.register_commands`)."""
 
     _plugins_loaded = False
+    _deferred: ClassVar[dict[str, Callable[[], None]]] = {}  # placeholder's name -> what adds the real command
 
     def _load_plugin_commands(self) -> None:
         if not self._plugins_loaded:
             type(self)._plugins_loaded = True
             from opnav.core.registry import register_commands
 
-            register_commands(self)
+            type(self)._deferred = register_commands(self)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         self._guarded(self._load_plugin_commands)
@@ -100,6 +105,9 @@ class OpnavGroup(click.Group):
         if not name.startswith("-") and not ctx.resilient_parsing and self.get_command(ctx, name) is None:
             close = difflib.get_close_matches(name, self.list_commands(ctx), n=1)
             ctx.fail(f"no such command '{name}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+        load = self._deferred.pop(name, None)
+        if load is not None:
+            self._guarded(load)
         return super().resolve_command(ctx, args)
 
     def invoke(self, ctx: click.Context) -> Any:

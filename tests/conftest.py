@@ -20,6 +20,15 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data"
 
 
+@pytest.fixture(autouse=True)
+def plugin_cache(tmp_path_factory, monkeypatch) -> Path:
+    """Each test's own plugin cache (the user's is left alone): tests install plugins of the
+    same name and version with other code."""
+    folder = tmp_path_factory.mktemp("plugin-cache")
+    monkeypatch.setenv("OPNAV_CACHE_DIR", str(folder))
+    return folder
+
+
 @pytest.fixture(scope="session")
 def movingai() -> Path:
     """Three MovingAI benchmark maps with their published optimal lengths, shipped in

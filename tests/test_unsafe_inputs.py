@@ -153,7 +153,7 @@ def _dist(root: Path, name: str, source: str) -> None:
 
 
 def _opnav(root: Path, *args: str, **env: str) -> subprocess.CompletedProcess:
-    clean = {k: v for k, v in os.environ.items() if not k.startswith("OPNAV_")}
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("OPNAV_") or k == "OPNAV_CACHE_DIR"}
     clean["PYTHONPATH"] = os.pathsep.join([str(root), str(Path(opnav.__file__).parents[1])])
     return subprocess.run(
         [sys.executable, "-m", "opnav", *args], env={**clean, **env}, capture_output=True, text=True, timeout=60

@@ -107,24 +107,17 @@ def components_data(registry: Registry, kind: str | None) -> list[dict[str, Any]
     out = []
     for k in [kind_named(kind).name] if kind else list(KINDS):
         for name in registry.names(k):
-            entry = registry.get(k, name)
-            spec = entry.spec
-            options = {
-                option: {
-                    "type": _type_name(field.annotation),
-                    "default": _jsonable(field.get_default(call_default_factory=True)),
-                    "description": field.description or "",
-                }
-                for option, field in spec.config.model_fields.items()
-            }
+            plugin, distribution = registry.provider(k, name)
+            about = registry.describe(k, name)
+            options = {o: {f: v for f, v in about["options"][o].items() if f != "shown"} for o in about["options"]}
             out.append(
                 {
                     "kind": k,
                     "name": name,
-                    "aliases": list(spec.aliases),
-                    "plugin": entry.plugin,
-                    "distribution": entry.distribution,
-                    "summary": spec.summary,
+                    "aliases": about["aliases"],
+                    "plugin": plugin,
+                    "distribution": distribution,
+                    "summary": about["summary"],
                     "options": options,
                 }
             )
@@ -147,25 +140,15 @@ def plugins_data(registry: Registry) -> dict[str, Any]:
 
 def slow_imports(registry: Registry) -> list[str]:
     """One line per installed plugin whose import took more than `SLOW_IMPORT_S` (its time),
-    which every `opnav` command pays."""
+    which every `opnav` command using one of its components or commands pays."""
     from opnav.core.registry import SLOW_IMPORT_S
 
     return [
-        f"plugin '{name}' took {numbers.seconds(s)} to import, which every opnav command pays: import numpy, "
-        "pydantic and the like inside the hook and the factory (docs/plugins/tutorial.md, Part 1, step 3)"
+        f"plugin '{name}' took {numbers.seconds(s)} to import, which every opnav command using it pays: import "
+        "numpy, pydantic and the like inside the hook and the factory (docs/plugins/tutorial.md, Part 1, step 3)"
         for name, s in sorted(registry.import_s.items())
         if s > SLOW_IMPORT_S
     ]
-
-
-def _type_name(annotation: Any) -> str:
-    return getattr(annotation, "__name__", None) or str(annotation).replace("typing.", "")
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, (str, int, float, bool, type(None))):
-        return value
-    return list(value) if isinstance(value, (tuple, list)) else repr(value)
 
 
 def print_components(registry: Registry, kind: str | None, verbose: bool, console: Console | None = None) -> None:
@@ -177,19 +160,19 @@ def print_components(registry: Registry, kind: str | None, verbose: bool, consol
         for col in ("summary", "options"):
             table.add_column(col, overflow="fold")
         for name in registry.names(k):
-            entry = registry.get(k, name)
-            spec = entry.spec
-            cells = (name, ", ".join(spec.aliases), entry.plugin, spec.summary, _options(spec.config, verbose))
+            about = registry.describe(k, name)
+            plugin = registry.provider(k, name)[0]
+            cells = (name, ", ".join(about["aliases"]), plugin, about["summary"], _options(about["options"], verbose))
             table.add_row(*map(escape, cells))
         console.print(table)
 
 
-def _options(model, verbose: bool) -> str:
+def _options(options: dict[str, dict[str, Any]], verbose: bool) -> str:
     lines = []
-    for name, field in model.model_fields.items():
-        line = f"{name}: {_type_name(field.annotation)} = {field.get_default(call_default_factory=True)!r}"
-        if verbose and field.description:
-            line += f"  - {field.description}"
+    for name, option in options.items():
+        line = f"{name}: {option['type']} = {option['shown']}"
+        if verbose and option["description"]:
+            line += f"  - {option['description']}"
         lines.append(line)
     return "\n".join(lines) or "-"
 

@@ -13,18 +13,20 @@ from opnav.core.hookspecs import hookimpl
 @click.command("plugins")
 @json_option
 def plugins(as_json: bool) -> None:
-    """List loaded plugins: distribution, version, import time and the hooks each implements.
+    """List the plugins, each imported: distribution, version, import time and the hooks each implements.
 
     An installed plugin whose import is slow is named below the table with its time: every
-    opnav command imports every plugin, so every command pays it.
+    opnav command that uses one of its components or commands pays it.
     """
     from opnav.commands.console import plugins_data, print_plugins
     from opnav.core.registry import get_registry
 
+    registry = get_registry()
+    registry.load()  # the plugin cache's, whose components were only listed
     if as_json:
-        click.echo(json.dumps(plugins_data(get_registry()), indent=1))
+        click.echo(json.dumps(plugins_data(registry), indent=1))
     else:
-        print_plugins(get_registry())
+        print_plugins(registry)
 
 
 @hookimpl

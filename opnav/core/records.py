@@ -29,37 +29,8 @@ from opnav.core.errors import DamagedFileError, OpnavError, os_reason
 from opnav.core.nesting import NestingError, parse_bounded
 from opnav.core.temporaries import glob_escape as glob_escape
 from opnav.core.temporaries import remove_dead_temporaries as remove_dead_temporaries
-from opnav.core.temporaries import remove_stale_temporaries, writer_tag
-
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
-
-def write_atomic(path: Path, data: bytes | str) -> None:
-    """Write `data` to `path` via a temporary file and `os.replace`.
-
-    A failure (a full disk, a file-size limit) raises an `OSError` whose `filename` is
-    `path`, so the one-line message names the file; the old file, if any, stands. Temporary
-    files a killed writer left beside `path` are removed once the new file is in place.
-    """
-    path = Path(path)
-    payload = data.encode() if isinstance(data, str) else data
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{writer_tag()}.", suffix=".tmp")
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; a result file is as readable as any other
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(payload)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        if isinstance(exc, OSError) and exc.filename in (None, tmp):
-            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
-        raise
-    remove_stale_temporaries(path, keep=tmp)
+from opnav.core.temporaries import write_atomic as write_atomic
+from opnav.core.temporaries import writer_tag
 
 
 def append_line(path: Path, line: str) -> None:

@@ -6,28 +6,36 @@ is reported in one line and skipped (``strict=True`` or ``OPNAV_STRICT_PLUGINS=1
 fatal). ``OPNAV_LOAD_PLUGINS=''`` loads built-ins only; ``OPNAV_LOAD_PLUGINS=a,b`` only
 those entry points; ``OPNAV_DISABLE_PLUGINS=a,b`` blocks some (by entry-point or
 distribution name).
+
+A third-party plugin is imported only when a command uses it: what each entry point
+registers (its commands, its components with their options) is kept between commands in
+the plugin cache (`opnav.core.plugincache`), so listing the commands (`opnav --help`) or
+the components imports none, and building a component, or invoking a command, imports its
+plugin then (`Registry.get`, `register_commands`). A plugin with run hooks (`opnav_run_start`...)
+takes part in every run: the registry imports it at once.
 """
 
 from __future__ import annotations
 
 import contextlib
 import importlib
-import importlib.metadata as md
 import math
 import os
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import partial
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import pluggy
 
-from opnav.core import hookspecs
-from opnav.core.entries import Entry, Registry
+import opnav
+from opnav.core import hookspecs, plugincache
+from opnav.core.entries import Entry, Listed, Registry
 from opnav.core.errors import ConfigError, InterfaceError, OpnavError, PluginError, one_line
 from opnav.core.kinds import KINDS
 
@@ -83,6 +91,10 @@ class Plugins:
     trusted: frozenset[str]
     problems: list[str]
     import_s: dict[str, float] = field(default_factory=dict)  # entry point's plugin name -> seconds (`_import`)
+    cache: plugincache.Cache | None = None  # what the cache knows of the installed entry points
+    points: dict[str, plugincache.EntryPoint] = field(default_factory=dict)  # the entry points imported
+    deferred: dict[str, plugincache.EntryPoint] = field(default_factory=dict)  # those left for later
+    failed: set[str] = field(default_factory=set)  # entry points skipped for a problem: never cached
 
 
 def _split_env(var: str) -> list[str] | None:
@@ -98,13 +110,15 @@ def load_plugins(
     strict: bool = False,
     extra_plugins: Sequence[object] = (),
     builtins: Sequence[str] = BUILTINS,
+    defer: Callable[[plugincache.Record], bool] | None = None,
 ) -> Plugins:
     """Register opnav's own plugins (`builtins`), then `extra_plugins` (objects with hook
     implementations, trusted: for tests and programs that compose opnav in-process), then
-    each entry point of the ``opnav`` group, one at a time."""
+    each entry point of the ``opnav`` group, one at a time, but those whose cached record
+    `defer` accepts (they are `Plugins.deferred`)."""
     pm = pluggy.PluginManager("opnav")
     pm.add_hookspecs(hookspecs)
-    version = f"opnav=={_version('opnav')}"
+    version = f"opnav=={opnav.__version__}"  # not `importlib.metadata`'s: reading it costs `opnav --help` 50 ms
     dists: dict[str, str] = {}
     for module in builtins:
         pm.register(importlib.import_module(module), name=module)
@@ -115,37 +129,61 @@ def load_plugins(
     pm.check_pending()
     plugins = Plugins(pm, dists, frozenset(dists), [])
     if load_entry_points:
-        _load_entry_points(plugins, strict)
+        _load_entry_points(plugins, strict, defer)
     return plugins
 
 
-def _load_entry_points(plugins: Plugins, strict: bool) -> None:
-    pm = plugins.pm
+def _load_entry_points(plugins: Plugins, strict: bool, defer: Callable[[plugincache.Record], bool] | None) -> None:
     only = _split_env("OPNAV_LOAD_PLUGINS")
     blocked = set(_split_env("OPNAV_DISABLE_PLUGINS") or ())
-    limit = plugin_timeout()
-    for ep in md.entry_points(group=ENTRY_POINT_GROUP):
-        dist = ep.dist.name if ep.dist is not None else "?"
-        if (only is not None and ep.name not in only) or ep.name in blocked or dist in blocked:
+    if only == []:
+        return
+    plugins.cache = plugincache.read(ENTRY_POINT_GROUP)
+    for ep in plugins.cache.entry_points:
+        if (only is not None and ep.name not in only) or ep.name in blocked or ep.dist in blocked:
             continue
-        try:
-            pm.register(_import(ep, limit), name=ep.name)
-            pm.check_pending()
-        except (Exception, SystemExit) as exc:  # a broken third-party plugin must not take the CLI down
-            if pm.has_plugin(ep.name):
-                pm.unregister(name=ep.name)
-            _problem(
-                plugins.problems,
-                strict,
-                f"plugin '{ep.name}' ({dist}) skipped: {one_line(exc)}",
-            )
-            continue
-        plugins.distributions[ep.name] = f"{dist}=={ep.dist.version if ep.dist else '?'}"
-        plugins.import_s[ep.name] = _IMPORT_S.get(ep.value, 0.0)
+        record = plugins.cache.records.get(ep.name)
+        if defer is not None and record is not None and defer(record):
+            plugins.deferred[ep.name] = ep
+            plugins.distributions[ep.name] = ep.distribution
+        else:
+            _register(plugins, ep, strict)
+
+
+def _register(plugins: Plugins, ep: plugincache.EntryPoint, strict: bool) -> bool:
+    """Import the entry point `ep` and register it; a failure is reported in one line and skipped."""
+    pm = plugins.pm
+    try:
+        pm.register(_import(ep, plugin_timeout()), name=ep.name)
+        pm.check_pending()
+    except (Exception, SystemExit) as exc:  # a broken third-party plugin must not take the CLI down
+        if pm.has_plugin(ep.name):
+            pm.unregister(name=ep.name)
+        plugins.failed.add(ep.name)
+        _problem(plugins.problems, strict, f"plugin '{ep.name}' ({ep.dist}) skipped: {one_line(exc)}")
+        return False
+    plugins.distributions[ep.name] = ep.distribution
+    plugins.import_s[ep.name] = _IMPORT_S.get(ep.value, 0.0)
+    plugins.points[ep.name] = ep
+    return True
+
+
+def _learn(plugins: Plugins, name: str, **known: list[dict[str, Any]]) -> bool:
+    """Keep in the cache's record of the imported entry point `name` what it registers
+    (`commands=`, `components=`), unless it met a problem; whether anything was new."""
+    if plugins.cache is None or name in plugins.failed or name not in plugins.points:
+        return False
+    hooks = sorted(h.name for h in plugins.pm.get_hookcallers(plugins.pm.get_plugin(name)) or ())
+    record = plugins.cache.records.setdefault(name, plugincache.Record(hooks, plugins.import_s.get(name, 0.0)))
+    new = {what: value for what, value in known.items() if getattr(record, what) is None}
+    for what, value in new.items():
+        setattr(record, what, value)
+    return bool(new)
 
 
 #: an entry point whose import takes longer is named by `opnav plugins` with its time: every
-#: `opnav` command imports every plugin (to list its commands, `opnav --help` too), so each pays it.
+#: command that uses one of its components or commands pays it (and any command, while the
+#: plugin cache is not written).
 SLOW_IMPORT_S = 0.1
 
 #: entry point value -> seconds its first import in this process took; a later load of the
@@ -169,7 +207,7 @@ def plugin_timeout() -> float:
     return limit
 
 
-def _import(ep: md.EntryPoint, limit: float) -> object:
+def _import(ep: plugincache.EntryPoint, limit: float) -> object:
     """`ep.load()` with what it prints sent to stderr (found: a plugin printing at import
     corrupted `--json` output), in a thread given `OPNAV_PLUGIN_TIMEOUT` seconds: a plugin
     still importing then is skipped (its thread is left behind, a daemon that exit ends)."""
@@ -179,7 +217,11 @@ def _import(ep: md.EntryPoint, limit: float) -> object:
     def load() -> None:
         try:
             t0 = time.perf_counter()
-            done.append(ep.load())
+            module, _, attr = ep.value.partition(":")
+            found: Any = importlib.import_module(module.strip())
+            for part in filter(None, attr.strip().split(".")):
+                found = getattr(found, part)
+            done.append(found)
             _IMPORT_S.setdefault(ep.value, time.perf_counter() - t0)
         except BaseException as exc:  # handed to the caller's one-line report
             failed.append(exc)
@@ -195,20 +237,25 @@ def _import(ep: md.EntryPoint, limit: float) -> object:
     return done[0]
 
 
-def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, Entry]], dict[str, dict[str, str]]]:
-    """kind -> name -> Entry and kind -> alias -> name, from every registration hook.
+def collect_specs(
+    plugins: Plugins, strict: bool, only: str | None = None, into: Registry | None = None
+) -> tuple[dict[str, dict[str, Entry]], dict[str, dict[str, str]]]:
+    """kind -> name -> Entry and kind -> alias -> name, from every registration hook (of the
+    plugin `only`, when given, added to the tables of `into`).
 
     Each implementation is called alone, so one plugin raising does not hide the others;
     a name registered twice names both providers.
     """
     from opnav.core.specs import spec_class
 
-    entries: dict[str, dict[str, Entry]] = {k: {} for k in KINDS}
-    aliases: dict[str, dict[str, str]] = {k: {} for k in KINDS}
+    entries = into.entries if into else {k: {} for k in KINDS}
+    aliases = into.aliases if into else {k: {} for k in KINDS}
     for kind, row in KINDS.items():
         hook, spec_cls = row.hook, spec_class(kind)
         for impl in getattr(plugins.pm.hook, hook).get_hookimpls():  # in registration order: built-ins first
             plugin = impl.plugin_name
+            if only is not None and plugin != only:
+                continue
             trusted = plugin in plugins.trusted
             try:
                 specs = list(impl.function() or ())
@@ -218,6 +265,7 @@ def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, E
             except (Exception, SystemExit) as exc:
                 if trusted:
                     raise
+                plugins.failed.add(plugin)
                 _problem(
                     plugins.problems,
                     strict,
@@ -230,6 +278,7 @@ def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, E
                     message = f"{row.label} '{clash[0]}' is registered twice: by '{clash[1]}' and by '{plugin}'"
                     if trusted:
                         raise PluginError(message)
+                    plugins.failed.add(plugin)
                     _problem(plugins.problems, strict, f"{message}; the second is ignored")
                     continue
                 entries[kind][spec.name] = Entry(spec, plugin, plugins.distributions.get(plugin, "?"))
@@ -237,14 +286,52 @@ def collect_specs(plugins: Plugins, strict: bool) -> tuple[dict[str, dict[str, E
     return entries, aliases
 
 
+def _listable(record: plugincache.Record) -> bool:
+    """Whether the registry may list an entry point's components from its record, leaving the
+    import for later: they are known, and it has no run hook (which every run calls)."""
+    return record.components is not None and all(h.startswith("opnav_register_") for h in record.hooks)
+
+
 def build_registry(
     *, load_entry_points: bool = True, strict: bool | None = None, extra_plugins: Sequence[object] = ()
 ) -> Registry:
-    """Load the plugins and collect their specs into a Registry."""
+    """Load the plugins and collect their specs into a Registry; the components of the entry
+    points the cache describes are listed, their plugins imported when one is looked up."""
+    from opnav.core.specs import describe
+
     strict = strict_from_env() if strict is None else strict
-    plugins = load_plugins(load_entry_points=load_entry_points, strict=strict, extra_plugins=extra_plugins)
+    plugins = load_plugins(
+        load_entry_points=load_entry_points, strict=strict, extra_plugins=extra_plugins, defer=_listable
+    )
     entries, aliases = collect_specs(plugins, strict)
-    return Registry(plugins.pm, entries, aliases, plugins.distributions, plugins.problems, plugins.import_s)
+    importer = partial(_import_pending, plugins, strict)
+    registry = Registry(
+        plugins.pm, entries, aliases, plugins.distributions, plugins.problems, plugins.import_s, importer=importer
+    )
+    for name, ep in plugins.deferred.items():
+        registry.pending.add(name)
+        for about in (plugins.cache.records[name].components or []) if plugins.cache else []:
+            kind, names = about["kind"], (about["name"], *about["aliases"])
+            if kind not in entries or any(n in entries[kind] or n in aliases[kind] for n in names):
+                registry.load(name)  # a clash: reported by the import, as without the cache
+                break
+            registry.listed.setdefault(kind, {})[about["name"]] = Listed(name, ep.distribution, about)
+            aliases[kind].update({a: about["name"] for a in about["aliases"]})
+    learnt = [
+        _learn(plugins, name, components=[{"kind": k, "name": n, **describe(e.spec)} for k, n, e in own])
+        for name in plugins.points
+        for own in [[(k, n, e) for k, table in entries.items() for n, e in table.items() if e.plugin == name]]
+    ]
+    if any(learnt) and plugins.cache is not None:
+        plugincache.write(plugins.cache)
+    return registry
+
+
+def _import_pending(plugins: Plugins, strict: bool, registry: Registry, name: str) -> None:
+    """Import the deferred entry point `name` into `registry` (`Registry.load`)."""
+    if _register(plugins, plugins.deferred.pop(name), strict):
+        collect_specs(plugins, strict, only=name, into=registry)
+    warn(plugins.problems)
 
 
 _REGISTRY: Registry | None = None
@@ -259,52 +346,95 @@ def get_registry() -> Registry:
     return _REGISTRY
 
 
-def command_plugin_manager() -> pluggy.PluginManager:
-    """A plugin manager holding only what may add commands: opnav's commands and the
-    third-party plugins. Cheap: the component plugins (numpy, pymunk...) are not imported."""
-    plugins = load_plugins(strict=strict_from_env(), builtins=BUILTIN_COMMANDS)
+def command_plugins() -> Plugins:
+    """What may add commands: opnav's commands, and the third-party plugins whose commands the
+    cache does not know (the others are deferred). Cheap: the component plugins (numpy,
+    pymunk...) are not imported."""
+    plugins = load_plugins(strict=strict_from_env(), builtins=BUILTIN_COMMANDS, defer=lambda r: r.commands is not None)
     warn(plugins.problems)
-    return plugins.pm
+    return plugins
 
 
-def register_commands(cli: Any) -> None:
+def register_commands(cli: Any) -> dict[str, Callable[[], None]]:
     """Call every plugin's `opnav_register_commands(cli)`, each alone, what it prints sent to stderr.
 
     A third-party implementation that raises (or calls `sys.exit`) is reported in one line
     and skipped, so every other command still works; one that replaces a command already
     there (`run`) is undone and reported; opnav's own propagate. Under
     `OPNAV_STRICT_PLUGINS=1` the failure is fatal.
+
+    A deferred plugin's commands are added as placeholders with their cached help (what
+    `opnav --help` shows); returned is, per placeholder, what imports the plugin and adds
+    its real commands, for the command line to call when one is invoked.
     """
+    import click
+
     strict = strict_from_env()
-    for impl in command_plugin_manager().hook.opnav_register_commands.get_hookimpls():
-        plugin = impl.plugin_name
-        before = dict(cli.commands)
-        problems: list[str] = []
-        try:
-            with contextlib.redirect_stdout(sys.stderr):
-                impl.function(cli=cli)
-        except (Exception, SystemExit) as exc:
-            if plugin.startswith("opnav."):
-                raise
-            _problem(
-                problems,
-                strict,
-                f"plugin '{plugin}' skipped in opnav_register_commands: {one_line(exc)}",
-            )
-        for name in [n for n, command in before.items() if cli.commands.get(n) is not command]:
-            cli.commands[name] = before[name]
-            _problem(
-                problems,
-                strict,
-                f"plugin '{plugin}' ({_dist_of(plugin)}) may not replace the command '{name}': ignored",
-            )
-        warn(problems)
+    plugins = command_plugins()
+    learnt = [
+        _add_commands(cli, plugins, impl, strict) for impl in plugins.pm.hook.opnav_register_commands.get_hookimpls()
+    ]
+    learnt += [_learn(plugins, name, commands=[]) for name in plugins.points]  # those without commands
+    if any(learnt) and plugins.cache is not None:
+        plugincache.write(plugins.cache)
+    loaders: dict[str, Callable[[], None]] = {}
+    for name, ep in plugins.deferred.items():
+        placeholders: list[str] = []
+        load = partial(_import_commands, cli, plugins, name, placeholders, strict)
+        for command in (plugins.cache.records[name].commands or []) if plugins.cache else []:
+            if command["name"] in cli.commands:
+                warn([f"plugin '{name}' ({ep.dist}) may not replace the command '{command['name']}': ignored"])
+                continue
+            cli.add_command(click.Command(**command))
+            placeholders.append(command["name"])
+            loaders[command["name"]] = load
+    return loaders
 
 
-def _dist_of(plugin: str) -> str:
-    """The distribution of the entry point named `plugin` (what a user uninstalls)."""
-    ep = next(iter(md.entry_points(group=ENTRY_POINT_GROUP, name=plugin)), None)
-    return ep.dist.name if ep is not None and ep.dist is not None else "?"
+def _add_commands(cli: Any, plugins: Plugins, impl: Any, strict: bool) -> bool:
+    """Call one plugin's `opnav_register_commands(cli)` (`register_commands`); what a
+    third-party plugin added, without a problem, is kept in the cache (whether it was new)."""
+    plugin = impl.plugin_name
+    before = dict(cli.commands)
+    problems: list[str] = []
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            impl.function(cli=cli)
+    except (Exception, SystemExit) as exc:
+        if plugin.startswith("opnav."):
+            raise
+        _problem(
+            problems,
+            strict,
+            f"plugin '{plugin}' skipped in opnav_register_commands: {one_line(exc)}",
+        )
+    for name in [n for n, command in before.items() if cli.commands.get(n) is not command]:
+        cli.commands[name] = before[name]
+        _problem(
+            problems,
+            strict,
+            f"plugin '{plugin}' ({plugins.distributions.get(plugin, '?').partition('==')[0]}) may not replace the "
+            f"command '{name}': ignored",
+        )
+    warn(problems)
+    if problems:
+        plugins.failed.add(plugin)
+    added = [c for n, c in cli.commands.items() if n not in before]
+    about = [{"name": c.name, "help": c.help, "short_help": c.short_help, "hidden": c.hidden} for c in added]
+    return _learn(plugins, plugin, commands=about)
+
+
+def _import_commands(cli: Any, plugins: Plugins, name: str, placeholders: list[str], strict: bool) -> None:
+    """Import the deferred entry point `name` and add its real commands in place of its placeholders."""
+    if name not in plugins.deferred:
+        return
+    for command in placeholders:
+        cli.commands.pop(command, None)
+    if _register(plugins, plugins.deferred.pop(name), strict):
+        for impl in plugins.pm.hook.opnav_register_commands.get_hookimpls():
+            if impl.plugin_name == name:
+                _add_commands(cli, plugins, impl, strict)
+    warn(plugins.problems)
 
 
 def strict_from_env() -> bool:
@@ -335,13 +465,6 @@ def _problem(problems: list[str], strict: bool, message: str) -> None:
     if strict:
         raise PluginError(message.replace(" skipped", " failed to load", 1))
     problems.append(message)
-
-
-def _version(dist: str) -> str:
-    try:
-        return md.version(dist)
-    except md.PackageNotFoundError:
-        return "unknown"
 
 
 @contextmanager

@@ -89,6 +89,28 @@ class LearnerSpec(ComponentSpec):
     selector: str | None = None
 
 
+def describe(spec: ComponentSpec) -> dict[str, Any]:
+    """What `opnav components` shows of a component, as JSON data (the plugin cache keeps it):
+    its aliases, summary and each option's type, default (as JSON and as Python writes it)
+    and description."""
+    options = {}
+    for option, field in spec.config.model_fields.items():
+        default = field.get_default(call_default_factory=True)
+        options[option] = {
+            "type": getattr(field.annotation, "__name__", None) or str(field.annotation).replace("typing.", ""),
+            "default": _jsonable(default),
+            "shown": repr(default),
+            "description": field.description or "",
+        }
+    return {"aliases": list(spec.aliases), "summary": spec.summary, "options": options}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, (str, int, float, bool, type(None))):
+        return value
+    return list(value) if isinstance(value, (tuple, list)) else repr(value)
+
+
 #: the spec classes that add fields of their own; every other kind's is derived from its row.
 _OWN: dict[str, type[ComponentSpec]] = {cls.kind: cls for cls in (EvaluatorSpec, LearnerSpec)}
 

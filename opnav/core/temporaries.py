@@ -1,7 +1,8 @@
 """Temporary files beside a result file: whose they are, and which a killed writer left.
 
-`records.write_atomic` writes `.NAME.HOST-PID.XXXX.tmp` beside its target and renames it
-over the target; a writer killed with -9 leaves it behind. These tell a dead writer's file
+`write_atomic` writes `.NAME.HOST-PID.XXXX.tmp` beside its target and renames it over
+the target (here, not in `records`, so that the plugin cache writes without numpy); a
+writer killed with -9 leaves it behind. These tell a dead writer's file
 from a live one's, and lock a folder against a second writer of the same results.
 """
 
@@ -11,6 +12,7 @@ import contextlib
 import os
 import re
 import socket
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -116,3 +118,34 @@ def folder_lock(folder: Path, what: str) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
+
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def write_atomic(path: Path, data: bytes | str) -> None:
+    """Write `data` to `path` via a temporary file and `os.replace`.
+
+    A failure (a full disk, a file-size limit) raises an `OSError` whose `filename` is
+    `path`, so the one-line message names the file; the old file, if any, stands. Temporary
+    files a killed writer left beside `path` are removed once the new file is in place.
+    """
+    path = Path(path)
+    payload = data.encode() if isinstance(data, str) else data
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{writer_tag()}.", suffix=".tmp")
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; a result file is as readable as any other
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(payload)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.filename in (None, tmp):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        raise
+    remove_stale_temporaries(path, keep=tmp)

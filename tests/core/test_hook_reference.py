@@ -150,7 +150,8 @@ class Commands:
 
 @exercises("opnav_register_commands")
 def test_register_commands_adds_a_subcommand(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(core_registry, "command_plugin_manager", lambda: registry_with(Commands()).pm)
+    plugins = core_registry.load_plugins(load_entry_points=False, extra_plugins=[Commands()])
+    monkeypatch.setattr(core_registry, "command_plugins", lambda: plugins)
     monkeypatch.setattr(OpnavGroup, "_plugins_loaded", False)
     monkeypatch.setattr(cli, "commands", dict(cli.commands))
     result = CliRunner().invoke(cli, ["hello"])

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import io
+import json
 import os
 import subprocess
 import sys
@@ -183,7 +184,7 @@ def test_strict_errors_say_failed_to_load(plugin_dir):
 
 
 def _cli(plugin_dir: Path, *args: str) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("OPNAV_")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OPNAV_") or k == "OPNAV_CACHE_DIR"}
     env["PYTHONPATH"] = os.pathsep.join([str(plugin_dir), str(Path(opnav.__file__).parents[1])])
     return subprocess.run(
         [sys.executable, "-m", "opnav", *args], env=env, capture_output=True, text=True, timeout=60, check=False
@@ -244,3 +245,130 @@ def test_a_plugin_failing_to_open_a_file_at_import_is_a_warning_naming_the_file(
     assert [x for x in r.stderr.splitlines() if "opener" in x] == [
         "opnav: warning: plugin 'opener' (opener) skipped: FileNotFoundError: /nonexistent/opnav-data.bin: not found"
     ]
+
+
+# ---------------------------------------------------------------- the plugin cache
+
+#: a plugin that says when it is imported (a line in $MARKS) and registers a selector with
+#: options and a command.
+COUNTED = """
+import os
+with open(os.environ["MARKS"], "a") as marks:
+    marks.write("imported\\n")
+
+import click
+from opnav.plugin import hookimpl
+
+
+@click.command("hello")
+@click.option("--name", default="you", help="Who to greet.")
+def hello(name):
+    \"\"\"Say hello from a plugin.\"\"\"
+    click.echo(f"hello {name}")
+
+
+@hookimpl
+def opnav_register_commands(cli):
+    cli.add_command(hello)
+
+
+@hookimpl
+def opnav_register_selectors():
+    from pydantic import Field
+
+    from opnav.plugin import ComponentConfig, SelectorSpec
+    from opnav.plugins.selectors import Greedy
+
+    class Options(ComponentConfig):
+        ties: str = Field("first", description="which of equal values wins")
+        weights: tuple[float, ...] = (0.5, 0.25)
+
+    return [
+        SelectorSpec(
+            name="counted", aliases=("tally",), factory=lambda c, ctx: Greedy(ctx.rng), config=Options, summary="greedy"
+        )
+    ]
+"""
+
+
+@pytest.fixture
+def counted(plugin_dir, monkeypatch):
+    """The COUNTED plugin installed, not imported yet; gives how many times it has been imported so far."""
+    marks = plugin_dir / "marks"
+    marks.touch()
+    monkeypatch.setenv("MARKS", str(marks))
+    _dist(plugin_dir, "counted", "counted_mod", COUNTED)
+    sys.modules.pop("counted_mod", None)
+    yield lambda: len(marks.read_text().splitlines())
+    sys.modules.pop("counted_mod", None)
+
+
+def test_help_lists_a_cached_plugin_command_without_importing_the_plugin(plugin_dir, counted):
+    first, second = _cli(plugin_dir, "--help"), _cli(plugin_dir, "--help")
+    assert counted() == 1  # the first learnt what the plugin registers; the second read it
+    assert first.stdout == second.stdout and "hello " in second.stdout and "Say hello from a plugin." in second.stdout
+    assert "--name" in _cli(plugin_dir, "hello", "--help").stdout and counted() == 2  # its own help imports it
+    r = _cli(plugin_dir, "hello", "--name", "cache")
+    assert (r.returncode, r.stdout, counted()) == (0, "hello cache\n", 3)
+    assert "hello" not in _cli(plugin_dir, "run", "--help").stdout and counted() == 3
+
+
+def test_components_lists_the_same_options_from_the_cache_without_importing(plugin_dir, counted, monkeypatch):
+    cold = _cli(plugin_dir, "components", "selector", "--json")
+    warm = _cli(plugin_dir, "components", "selector", "--json")
+    assert counted() == 1 and warm.returncode == 0, warm.stderr
+    monkeypatch.setenv("OPNAV_CACHE_DIR", "")  # no cache at all
+    uncached = _cli(plugin_dir, "components", "selector", "--json")
+    assert cold.stdout == warm.stdout == uncached.stdout and counted() == 2
+    (listed,) = [c for c in json.loads(warm.stdout) if c["name"] == "counted"]
+    assert listed["aliases"] == ["tally"] and listed["plugin"] == "counted"
+    assert listed["options"]["weights"] == {"type": "tuple", "default": [0.5, 0.25], "description": ""}
+    monkeypatch.undo()
+
+
+def test_a_listed_component_imports_its_plugin_when_it_is_built(plugin_dir, counted):
+    build_registry()
+    sys.modules.pop("counted_mod")
+    reg = build_registry()
+    assert counted() == 1 and "counted" in reg.names("selector") and "counted_mod" not in sys.modules
+    assert reg.describe("selector", "counted")["options"]["ties"]["shown"] == "'first'"
+    assert reg.get("selector", "tally").spec.name == "counted" and counted() == 2 and "counted_mod" in sys.modules
+    assert reg.get("selector", "counted").plugin == "counted"
+
+
+def test_the_cache_is_rewritten_when_the_distributions_change(plugin_dir, counted):
+    build_registry()
+    sys.modules.pop("counted_mod")
+    _dist(plugin_dir, "goodplug", "goodplug_mod", GOOD)  # another distribution installed
+    reg = build_registry()
+    assert counted() == 2 and "first-best" in reg.names("selector") and "counted" in reg.names("selector")
+    sys.modules.pop("counted_mod")
+    assert "counted" in build_registry().names("selector") and counted() == 2
+
+
+@pytest.mark.parametrize("damage", ["{not json", '{"key": 3}', "[]", "\0\0\0"])
+def test_a_damaged_cache_is_ignored_and_rewritten(plugin_dir, counted, plugin_cache, damage):
+    assert _cli(plugin_dir, "--help").returncode == 0
+    (plugin_cache / "plugins.json").write_text(damage)
+    r = _cli(plugin_dir, "--help")
+    assert (r.returncode, r.stderr) == (0, "") and "hello " in r.stdout and counted() == 2
+    assert json.loads((plugin_cache / "plugins.json").read_text())["records"]["counted"]["commands"]
+
+
+def test_an_unwritable_cache_is_no_error(plugin_dir, counted, monkeypatch, tmp_path):
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("OPNAV_CACHE_DIR", str(tmp_path / "file" / "cache"))  # under a file: cannot be made
+    for _ in range(2):
+        r = _cli(plugin_dir, "--help")
+        assert (r.returncode, r.stderr) == (0, "") and "hello " in r.stdout
+    assert counted() == 2
+
+
+def test_the_cache_folder_follows_xdg_cache_home(monkeypatch, tmp_path):
+    from opnav.core import plugincache
+
+    monkeypatch.delenv("OPNAV_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert plugincache.folder() == tmp_path / "opnav"
+    monkeypatch.setenv("OPNAV_CACHE_DIR", "")
+    assert plugincache.folder() is None

@@ -43,16 +43,20 @@ def test_discovered_through_its_entry_point() -> None:
     assert entry.spec.selector == "greedy"
 
 
-def test_loading_the_plugin_for_help_imports_neither_numpy_nor_pydantic() -> None:
-    """`opnav --help` loads every plugin to list its commands: this one's top imports only
-    `hookimpl`, its controller (numpy, pydantic) comes in when the components are listed."""
+def test_help_imports_the_plugin_at_most_once_and_neither_numpy_nor_pydantic(tmp_path: Path) -> None:
+    """`opnav --help` imports this plugin only while the plugin cache does not know its
+    commands, and then without numpy or pydantic: its top imports only `hookimpl`, its
+    controller comes in when the components are listed. Once the cache knows, not at all."""
     code = (
         "import sys; from opnav.cli import main; sys.argv=['opnav', '--help']\ntry: main()\nexcept SystemExit: pass\n"
         "print(sorted(m for m in ('opnav_wallfollow', 'numpy', 'pydantic') if m in sys.modules))"
     )
-    env = {**os.environ, "OPNAV_LOAD_PLUGINS": "wallfollow"}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
-    assert out.strip().splitlines()[-1] == "['opnav_wallfollow']"
+    env = {**os.environ, "OPNAV_LOAD_PLUGINS": "wallfollow", "OPNAV_CACHE_DIR": str(tmp_path)}
+    seen = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+        for _ in range(2)
+    ]
+    assert [out.strip().splitlines()[-1] for out in seen] == ["['opnav_wallfollow']", "[]"]
 
 
 def episode(scenario: str, **options: object):
