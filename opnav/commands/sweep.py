@@ -49,23 +49,33 @@ def sweep(
     command again to resume. Exit status: 0 when every run finished, 1 when some failed,
     2 for a bad sweep file, 130 after Ctrl-C.
     """
+    from opnav.commands.terminal import make_console
+    from opnav.experiments.sweep.backends import make_backend
 
+    console = make_console()
+    runner = make_backend(backend, workers, retries, address)
+    if not dry_run:  # its workers start while this process plans the sweep
+        runner.start(load_entry_points=True)  # as get_registry() builds this process's registry
+    try:
+        _sweep(console, runner, sweep_file, out, seed_list, seed_count, episodes, overrides, dry_run, quiet)
+    finally:
+        runner.close()
+
+
+def _sweep(console, runner, sweep_file, out, seed_list, seed_count, episodes, overrides, dry_run, quiet) -> None:
+    """The command itself, `runner`'s workers already starting."""
     from rich.markup import escape
 
     from opnav.commands.console import SweepProgress, print_aggregate
-    from opnav.commands.terminal import make_console
     from opnav.core.errors import OpnavError
     from opnav.core.registry import get_registry
     from opnav.experiments.sweep import aggregate
-    from opnav.experiments.sweep.backends import make_backend
     from opnav.experiments.sweep.design import load_plan
     from opnav.experiments.sweep.engine import check_same_sweep, is_finished, run_sweep
 
-    console = make_console()
     registry = get_registry()
     seeds = seed_count if seed_list is None else list(chosen_seeds(seed_list, seed_count) or ())
     plan = load_plan(sweep_file, registry, out=out, seeds=seeds, overrides=overrides, episodes=episodes)
-    runner = make_backend(backend, workers, retries, address)
     if dry_run:
         check_same_sweep(plan)
         for point in plan.points:

@@ -182,6 +182,45 @@ def test_the_local_pool_survives_a_killed_worker_and_retries_what_was_lost(tmp_p
     assert "b" in log["retry"] and marker.read_text() == "died"
 
 
+def _where(task: Task) -> Finished:
+    """A fake run saying which worker ran it and what that worker had ready before it."""
+    from opnav.core import compiled
+    from opnav.experiments.sweep import backends
+
+    warm = {"registries": sorted(backends._REGISTRIES), "numba": "numba" in sys.modules}
+    return Finished(
+        [], {}, {"task": task.id, "pid": os.getpid(), **warm, "uses_numba": compiled.numba() is not None}, None
+    )
+
+
+def test_a_pool_worker_runs_run_after_run_and_is_warm_before_the_first():
+    results = []
+
+    class Listener:
+        def done(self, task: Task, result: Finished) -> None:
+            results.append(result.summary)
+
+        def failed(self, task: Task, message: str) -> None:
+            raise AssertionError(message)
+
+        retry = failed
+
+    backend = LocalBackend(workers=2, retries=0, fn=_where)
+    backend.start(load_entry_points=False)
+    backend.run([Task(str(i), {}, load_entry_points=False) for i in range(6)], Listener())
+    assert sorted(r["task"] for r in results) == [str(i) for i in range(6)]
+    assert len({r["pid"] for r in results}) <= 2  # the workers live for the whole sweep
+    assert all(r["registries"] == [False] and r["numba"] == r["uses_numba"] for r in results)
+
+
+def test_a_started_pool_that_runs_nothing_is_stopped():
+    backend = LocalBackend(workers=1, fn=_where)
+    backend.start(load_entry_points=False)
+    (process,) = backend._started._processes.values()
+    backend.close()
+    assert backend._started is None and not process.is_alive()
+
+
 def test_a_run_that_always_kills_its_worker_fails_after_its_retries():
     listener, log = _listener()
     LocalBackend(workers=1, retries=1, fn=_die_always).run([Task("x", {})], listener)

@@ -5,6 +5,9 @@ Workers only compute: each resolves its run's config with its own registry, call
 seeds of one sweep cell runs them in lockstep (`opnav.core.lockstep`) and sends back one
 `Finished` per seed. The parent writes every
 result (see `opnav.experiments.sweep.engine`), so a worker that dies cannot leave half a result behind.
+A worker lives for the whole sweep and runs task after task with the registry it built once;
+the local pool's workers start (`Backend.start`) while the parent still plans the sweep, and
+each builds its registry and imports numba and the runner then, before its first run.
 A config and its seed fix every random draw, so every backend gives the same episodes.
 """
 
@@ -61,17 +64,24 @@ TaskFn = Callable[[Task], "Finished | list[Finished]"]
 _REGISTRIES: dict[bool, Registry] = {}
 
 
+def _registry(load_entry_points: bool) -> Registry:
+    """This worker's registry for `load_entry_points`, built on first use."""
+    from opnav.core.registry import build_registry
+
+    registry = _REGISTRIES.get(load_entry_points)
+    if registry is None:
+        registry = _REGISTRIES[load_entry_points] = build_registry(load_entry_points=load_entry_points)
+    return registry
+
+
 def execute_task(task: Task) -> Finished | list[Finished]:
     """Resolve and train one run in this process (the worker side of every backend); a task
     with members trains them in lockstep and returns one Finished per member, in order."""
     from opnav.core import config as cfg
     from opnav.core.lockstep import train_lockstep
-    from opnav.core.registry import build_registry
     from opnav.core.runner import train
 
-    registry = _REGISTRIES.get(task.load_entry_points)
-    if registry is None:
-        registry = _REGISTRIES[task.load_entry_points] = build_registry(load_entry_points=task.load_entry_points)
+    registry = _registry(task.load_entry_points)
     resolved = cfg.resolve(task.config, registry)
     if task.members:
         outcomes = train_lockstep(resolved, registry, [m.config["seed"] for m in task.members])
@@ -105,9 +115,19 @@ class Backend(ABC):
         self.workers = max(1, workers)
         self.retries = retries
         self.fn = fn
+        self.load_entry_points = True
 
     def describe(self) -> str:
         return f"{self.name}, {self.workers} worker(s)"
+
+    def start(self, load_entry_points: bool) -> None:
+        """Start the workers now, while the caller still plans (`run` starts them otherwise);
+        their registries are built with `load_entry_points`."""
+        self.load_entry_points = load_entry_points
+
+    def close(self) -> None:
+        """Stop workers that `start` started and no `run` used."""
+        return None
 
     @abstractmethod
     def run(self, tasks: Sequence[Task], listener: Listener) -> None: ...
@@ -168,12 +188,26 @@ def _die_with(parent: int) -> None:
     threading.Thread(target=watch, name="opnav-parent-watchdog", daemon=True).start()
 
 
-def _init_worker(parent: int) -> None:
-    """A pool worker's set-up: die with the parent, and leave Ctrl-C to it."""
+def warm_worker(load_entry_points: bool) -> None:
+    """What every run of this process needs, done before the first: the registry, the runner
+    and numba (whose import is most of a short run's start). A failure here is left to the
+    run, which meets it again and reports it as its own."""
+    try:
+        _registry(load_entry_points)
+        from opnav.core import compiled, lockstep, runner  # noqa: F401  (imported for every run)
+
+        compiled.numba()
+    except Exception:
+        return
+
+
+def _init_worker(parent: int, load_entry_points: bool) -> None:
+    """A pool worker's set-up: die with the parent, leave Ctrl-C to it, and warm up (`warm_worker`)."""
     _die_with(parent)
     # A Ctrl-C in the terminal reaches the whole process group; the parent alone decides
     # what stops, so the workers do not each print a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warm_worker(load_entry_points)
 
 
 class LocalBackend(Backend):
@@ -186,17 +220,31 @@ class LocalBackend(Backend):
     """
 
     name = "local"
+    _started: ProcessPoolExecutor | None = None
 
     def _pool(self) -> ProcessPoolExecutor:
         # spawn: each worker starts from a clean interpreter, not a fork of a parent whose
         # threads (rich's refresh, the pool's manager) may hold locks.
         context = multiprocessing.get_context("spawn")
-        return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),))
+        initargs = (os.getpid(), self.load_entry_points)
+        return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker, initargs=initargs)
+
+    def start(self, load_entry_points: bool) -> None:
+        super().start(load_entry_points)
+        self._started = self._pool()
+        for _ in range(self.workers):  # the pool starts a worker per task waiting, up to `workers`
+            self._started.submit(os.getpid)
+
+    def close(self) -> None:
+        if self._started is not None:
+            _stop(self._started)
+            self._started = None
 
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         queue = deque(tasks)
         losses: dict[str, int] = {}
-        pool = self._pool()
+        self.load_entry_points = tasks[0].load_entry_points if tasks else self.load_entry_points
+        pool, self._started = self._started or self._pool(), None
         inflight: dict[Future, Task] = {}
         try:
             while queue or inflight:
