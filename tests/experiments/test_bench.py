@@ -12,7 +12,7 @@ import pytest
 from opnav.core import records
 from opnav.core.runner import build, run_episode
 from opnav.experiments.bench import batched, maps, modules, pipeline, processes
-from opnav.experiments.bench.figures import TARGETS, Figure, Target, judge
+from opnav.experiments.bench.figures import TARGETS, Figure, Target, against, judge
 from opnav.experiments.bench.record import record
 from opnav.experiments.bench.shared import paper_config, program
 from opnav.experiments.finite import finite
@@ -141,6 +141,7 @@ def test_the_one_learner_figures_on_the_grid_worlds_count_every_core(registry):
 
 def test_every_target_judges_a_figure_the_benchmark_prints():
     stat = {"us": 2.0, "sense_us": 1.0, "segments": 4}
+    start = {"wall_s": 0.1, "cpu_s": 0.1}
     keys = {
         f.key
         for f in [
@@ -153,10 +154,11 @@ def test_every_target_judges_a_figure_the_benchmark_prints():
             *batched.fleet_figures({c: 1.0 for c in batched.GRID_CORES}, key="fleet_grid_per_s", where="grids"),
             *batched.generated_figures({"per_s": 1.0, "build_ms_per_seed": 1.0, "draw_ms_per_round": 1.0}, {64: 1}),
             *processes.figures(
-                {"runs": 2, "speedup": 1.0},
+                {"runs": 2, "speedup": 1.0, "one_worker_s": [2.0], "two_workers_s": [1.0]},
                 {"wall_s": 0.1, "cpu_s": 0.1},
                 {"wall_s": 1.0, "peak_mb": 1.0, "torch_loaded": False},
                 {"wall_s": 1.0, "peak_mb": 1.0},
+                {"contrib": True, **dict.fromkeys(("first_help", "help", "run_help", "components"), start)},
             ),
         ]
     }
@@ -182,3 +184,58 @@ def test_the_entry_point_prints_each_figure_and_the_verdicts_and_writes_json(mon
     assert out[1:3] == [f.line() for f in figures] and out[3] == "1 targets met, 1 missed: b"
     written = json.loads((tmp_path / "b.json").read_text())
     assert [f["key"] for f in written["figures"]] == ["a", "b"] and written["raw"]["x"] is None
+
+
+def test_against_prints_each_figure_beside_its_saved_value_and_their_ratio():
+    figures = [Figure("a", "alpha", 3.0, "s"), Figure("b", "beta", None, "x"), Figure("c", "gamma", 2.0, "x")]
+    lines = against(figures, {"a": 1.5, "b": 2.0, "d": 1.0})
+    assert [line.split() for line in lines] == [
+        ["alpha", "3", "1.5", "s", "2x"],
+        ["beta", "n/a", "2", "x", "n/a"],
+        ["gamma", "2", "n/a", "x", "n/a"],
+    ]
+
+
+def test_the_entry_point_against_a_saved_run_prints_a_ratio_per_figure(monkeypatch, capsys, tmp_path):
+    import opnav.bench
+
+    figures = [Figure("a", "a", 3.0, "x"), Figure("b", "b", 1.0, "s")]
+    raw = {"machine": {"cpus": 2, "load_avg": (0.5, 0, 0), "load_avg_end": (0.7, 0, 0)}}
+    monkeypatch.setattr(opnav.bench, "measure", lambda quick: (figures, raw))
+    assert opnav.bench.main(["--json", str(tmp_path / "then.json")]) == 0
+    figures[1].value = 2.0  # b got twice as slow
+    capsys.readouterr()
+    assert opnav.bench.main(["--against", str(tmp_path / "then.json")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    at = out.index(next(line for line in out if line.startswith("against ")))
+    assert [line.split()[-1] for line in out[at + 1 :]] == ["1x", "2x"]
+
+
+@pytest.mark.parametrize(
+    ("content", "said"),
+    [
+        (None, "then.json: not found"),
+        ("{not json", "then.json: damaged"),
+        ('{"figures": [{"key": "a", "value": "fast"}]}', "then.json: not a benchmark file"),
+        ("[1, 2]", "then.json: not a benchmark file"),
+    ],
+)
+def test_against_a_missing_or_malformed_file_is_one_line_naming_it_before_measuring(
+    monkeypatch, capsys, tmp_path, content, said
+):
+    import opnav.bench
+
+    path = tmp_path / "then.json"
+    if content is not None:
+        path.write_text(content)
+    monkeypatch.setattr(opnav.bench, "measure", lambda quick: pytest.fail("measured before the file was read"))
+    assert opnav.bench.main(["--against", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: --against: ") and said in err, err
+
+
+def test_start_up_is_timed_with_a_slow_plugin_installed_that_it_does_not_import(tmp_path):
+    got = processes.with_plugins(tmp_path, repeats=1)
+    assert set(got) == {"contrib", "first_help", "help", "run_help", "components"}
+    assert all(got[k]["wall_s"] > 0 for k in ("first_help", "help", "run_help", "components"))
+    assert json.loads((tmp_path / "cache" / "plugins.json").read_text())["records"]["bench-slow"]["commands"] == []

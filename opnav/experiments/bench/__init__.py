@@ -29,6 +29,9 @@ are one table (`figures.TARGETS`):
   round, the route evaluator), whose rate counts the layouts drawn each round;
 - `processes`: the same small `opnav sweep` with --workers 1 and --workers 2, subprocesses,
   wall time; `opnav --help`, median of 5 subprocesses (with whatever plugins are installed);
+  `opnav --help`, `opnav run --help` and `opnav components` with the contrib package and a
+  plugin that sleeps 0.5 s at import installed, a plugin cache of their own (the first
+  `--help`, which writes it, apart);
   a 20-round paper run by the CLI in a subprocess with OPNAV_LOAD_PLUGINS='', its wall time
   and peak resident memory (ru_maxrss), and whether torch was imported.
 
@@ -71,6 +74,7 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
         )
         raw["generated"] = batched.generated(registry, 2, 300 if quick else 1000)
         raw["sweep"] = processes.sweep(2 if quick else 4, 2 if quick else 5, max_steps, 1 if quick else 3, folder)
+        raw["startup_plugins"] = processes.with_plugins(folder)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     raw["startup_s"] = processes.startup()
@@ -85,7 +89,9 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
         *batched.fleet_figures(raw["fleet"]),
         *batched.fleet_figures(raw["fleet_grid"], key="fleet_grid_per_s", where="grid worlds (generalize-ac-grids)"),
         *batched.generated_figures(raw["generated"], raw["batched"]),
-        *processes.figures(raw["sweep"], raw["startup_s"], raw["paper_run"], raw["paper_run_no_numba"]),
+        *processes.figures(
+            raw["sweep"], raw["startup_s"], raw["paper_run"], raw["paper_run_no_numba"], raw["startup_plugins"]
+        ),
     ]
     judge(figures)
     return figures, raw

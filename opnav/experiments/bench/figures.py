@@ -24,9 +24,14 @@ class Figure:
     ok: bool | None = None
 
     def line(self) -> str:
-        value = "n/a" if self.value is None else f"{self.value:,.3g}" if abs(self.value) < 100 else f"{self.value:,.0f}"
+        value = shown(self.value)
         verdict = {True: "PASS", False: "MISS", None: ""}[self.ok]
         return f"  {self.label:<46} {value:>10} {self.unit:<14} {self.target:<22} {verdict}"
+
+
+def shown(value: float | None) -> str:
+    """A figure's value as printed: three significant digits, whole numbers from 100."""
+    return "n/a" if value is None else f"{value:,.3g}" if abs(value) < 100 else f"{value:,.0f}"
 
 
 def labelled(key: str, label: str, value: float | None, unit: str, why_none: str) -> Figure:
@@ -80,9 +85,10 @@ TARGETS = (
     Target("generated_per_s:64", ">=", 10_000, "/core"),
     Target("sweep_speedup", ">=", 1.8, "x"),
     Target("startup_s", "<=", 0.2, "s"),
+    Target("startup_plugins_s", "<=", 0.2, "s"),
     Target("paper_run_peak_mb", "<=", 150, "MB"),
 )
-"""The performance targets of issues 9, 16 and 24, each on the figure it judges."""
+"""The performance targets of issues 9, 16, 24 and 27, each on the figure it judges."""
 
 
 def judge(figures: Sequence[Figure], targets: Sequence[Target] = TARGETS) -> None:
@@ -97,3 +103,14 @@ def judge(figures: Sequence[Figure], targets: Sequence[Target] = TARGETS) -> Non
         f.target = target.text
         verdict = None if f.value is None else target.holds(f.value, values.get(target.per))
         f.ok = False if f.ok is False else verdict
+
+
+def against(figures: Sequence[Figure], saved: dict[str, float | None]) -> list[str]:
+    """One line per figure: its value, its value in a saved run (`saved`: key -> value, as
+    `--json` wrote it) and their ratio, now / then; n/a where either is missing or then is 0."""
+    lines = []
+    for f in figures:
+        then = saved.get(f.key)
+        ratio = "n/a" if f.value is None or not then else f"{f.value / then:.3g}x"
+        lines.append(f"  {f.label:<46} {shown(f.value):>10} {shown(then):>10} {f.unit:<14} {ratio:>8}")
+    return lines
