@@ -1,6 +1,6 @@
 """What each installed ``opnav`` entry point registers, kept between commands, so that a
 command imports a third-party plugin only when it uses one of its components or commands
-(docs/plugins/index.md, "Plugin cache").
+(docs/plugins/troubleshooting.md, "The plugin cache").
 
 One JSON file, `plugins.json`, in ``$OPNAV_CACHE_DIR`` (empty: no cache), else
 ``$XDG_CACHE_HOME/opnav``, else ``~/.cache/opnav``. It holds the key of the installed

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -219,6 +220,14 @@ def test_a_started_pool_that_runs_nothing_is_stopped():
     (process,) = backend._started._processes.values()
     backend.close()
     assert backend._started is None and not process.is_alive()
+
+
+def test_a_sweep_file_refused_after_the_workers_started_stops_them(invoke, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[sweep]\nname = "bad"\nseeds = "many"\n')
+    r = invoke("sweep", str(bad), "--workers", "2", "--out", str(tmp_path / "out"))
+    assert r.exit_code == 2 and "seeds" in r.output, r.output
+    assert not multiprocessing.active_children()  # the pool started before the file was read is gone
 
 
 def test_a_run_that_always_kills_its_worker_fails_after_its_retries():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 from test_sweep import run_files, write_sweep
 
@@ -24,3 +26,37 @@ def test_ray_backend_writes_the_serial_backends_runs(tmp_path, registry):
         ray.shutdown()
     assert (outcome.written, outcome.failures) == (4, {})
     assert run_files(serial.out, "episodes.jsonl") == run_files(on_ray.out, "episodes.jsonl")
+
+
+def _where(task):
+    """A fake run saying which Ray worker ran it and whether it had its registry before it."""
+    import os
+
+    from opnav.experiments.sweep import backends
+
+    return backends.Finished([], {}, {"pid": os.getpid(), "registries": sorted(backends._REGISTRIES)}, None)
+
+
+@pytest.mark.slow
+def test_a_ray_worker_is_warm_before_its_first_run_and_runs_run_after_run():
+    ray = pytest.importorskip("ray", reason="ray is not installed (the `ray` extra)")
+    from opnav.experiments.sweep.backends import Task
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # Ray's workers cannot import this file
+
+    results = []
+
+    class Listener:
+        def done(self, task, result):
+            results.append(result.summary)
+
+        def failed(self, task, message):
+            raise AssertionError(message)
+
+        retry = failed
+
+    backend = RayBackend(workers=1, fn=_where)
+    backend.start(load_entry_points=False)  # starts Ray, whose workers warm up as they start
+    backend.run([Task(str(i), {}, load_entry_points=False) for i in range(4)], Listener())
+    assert len(results) == 4 and len({r["pid"] for r in results}) == 1
+    assert all(r["registries"] == [False] for r in results)

@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from functools import partial, update_wrapper
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -243,7 +244,10 @@ class LocalBackend(Backend):
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         queue = deque(tasks)
         losses: dict[str, int] = {}
-        self.load_entry_points = tasks[0].load_entry_points if tasks else self.load_entry_points
+        if not tasks:
+            self.close()
+            return
+        self.load_entry_points = tasks[0].load_entry_points
         pool, self._started = self._started or self._pool(), None
         inflight: dict[Future, Task] = {}
         try:
@@ -300,8 +304,10 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 class RayBackend(Backend):
     """Runs on a Ray cluster: the one at `address`, or a local one started for the sweep.
 
-    Ray retries a task whose worker died (`max_retries`); an exception raised by the run
-    itself is not retried. Remote workers need opnav (and the same plugins) installed.
+    Ray keeps a worker process for task after task, so each builds its registry once (and
+    warms up as it starts, when this backend starts Ray: `start`). Ray retries a task whose
+    worker died (`max_retries`); an exception raised by the run itself is not retried.
+    Remote workers need opnav (and the same plugins) installed.
     """
 
     name = "ray"
@@ -315,14 +321,36 @@ class RayBackend(Backend):
     def describe(self) -> str:
         return f"ray at {self.address}" if self.address else super().describe()
 
+    _started = False  # whether this backend started (or joined) Ray, and so shuts it down
+
+    def start(self, load_entry_points: bool) -> None:
+        super().start(load_entry_points)
+        self._connect()
+
+    def _connect(self) -> None:
+        """Start or join Ray unless it runs in this process already; each worker it starts
+        warms up as it starts (`warm_worker`, Ray's worker process setup hook)."""
+        ray = require_ray()
+        if ray.is_initialized():
+            return
+        self._started = True
+        warm = update_wrapper(partial(warm_worker, self.load_entry_points), warm_worker)  # Ray needs a __name__
+        env = {"worker_process_setup_hook": warm}
+        if self.address:
+            ray.init(address=self.address, log_to_driver=False, runtime_env=env)
+        else:
+            ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False, runtime_env=env)
+
+    def close(self) -> None:
+        if self._started:
+            self._started = False
+            require_ray().shutdown()
+
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         ray = require_ray()
-        started = not ray.is_initialized()
-        if started:
-            if self.address:
-                ray.init(address=self.address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False)
+        if tasks and not self._started:
+            self.load_entry_points = tasks[0].load_entry_points
+        self._connect()
         remote = ray.remote(num_cpus=1, max_retries=self.retries)(self.fn)
         pending = {remote.remote(task): task for task in tasks}
         try:
@@ -343,8 +371,7 @@ class RayBackend(Backend):
                 ray.cancel(ref, force=True)
             raise
         finally:
-            if started:
-                ray.shutdown()
+            self.close()
 
 
 def require_ray() -> Any:
