@@ -317,11 +317,13 @@ def build_registry(
                 break
             registry.listed.setdefault(kind, {})[about["name"]] = Listed(name, ep.distribution, about)
             aliases[kind].update({a: about["name"] for a in about["aliases"]})
-    learnt = [
-        _learn(plugins, name, components=[{"kind": k, "name": n, **describe(e.spec)} for k, n, e in own])
-        for name in plugins.points
-        for own in [[(k, n, e) for k, table in entries.items() for n, e in table.items() if e.plugin == name]]
+    described = [
+        (e.plugin, {"kind": kind, "name": name, **describe(e.spec)})
+        for kind, table in entries.items()
+        for name, e in table.items()
+        if e.plugin in plugins.points
     ]
+    learnt = [_learn(plugins, p, components=[d for owner, d in described if owner == p]) for p in plugins.points]
     if any(learnt) and plugins.cache is not None:
         plugincache.write(plugins.cache)
     return registry

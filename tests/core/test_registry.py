@@ -372,3 +372,34 @@ def test_the_cache_folder_follows_xdg_cache_home(monkeypatch, tmp_path):
     assert plugincache.folder() == tmp_path / "opnav"
     monkeypatch.setenv("OPNAV_CACHE_DIR", "")
     assert plugincache.folder() is None
+
+
+def test_opnav_plugins_imports_a_cached_plugin_to_list_it(plugin_dir, counted):
+    assert _cli(plugin_dir, "components").returncode == 0  # the cache written
+    r = _cli(plugin_dir, "plugins", "--json")
+    (listed,) = [p for p in json.loads(r.stdout)["plugins"] if p["plugin"] == "counted"]
+    assert counted() == 2 and "opnav_register_selectors" in listed["hooks"] and listed["import_s"] is not None
+
+
+RUN_HOOK = """
+import os
+with open(os.environ["MARKS"], "a") as marks:
+    marks.write("imported\\n")
+
+from opnav.plugin import hookimpl
+
+
+@hookimpl
+def opnav_run_start(run):
+    pass
+"""
+
+
+def test_a_plugin_with_a_run_hook_is_imported_with_every_registry(plugin_dir, counted):
+    _dist(plugin_dir, "runhook", "runhook_mod", RUN_HOOK)  # counts its imports in the same marks
+    for _ in range(2):
+        sys.modules.pop("runhook_mod", None)
+        sys.modules.pop("counted_mod", None)
+        build_registry()
+    assert counted() == 3  # counted: once, to be cached; runhook: by both registries
+    sys.modules.pop("runhook_mod", None)
