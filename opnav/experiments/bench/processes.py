@@ -132,7 +132,7 @@ def figures(
         Figure("sweep_two_workers_s", "  --workers 2 (wall, median)", statistics.median(sw["two_workers_s"]), "s"),
         Figure("startup_s", "`opnav --help` start-up (wall, median of 5)", start["wall_s"], "s"),
         Figure("startup_cpu_s", "  its CPU time (user + system)", start["cpu_s"], "s"),
-        Figure("startup_plugins_s", f"`opnav --help`, {also}a 0.5 s plugin (wall)", plugins["help"]["wall_s"], "s"),
+        Figure("startup_plugins_s", f"`opnav --help`, {also}0.5 s plugin (wall)", plugins["help"]["wall_s"], "s"),
         Figure("startup_plugins_cpu_s", "  its CPU time (user + system)", plugins["help"]["cpu_s"], "s"),
         Figure(
             "startup_plugins_first_s",
