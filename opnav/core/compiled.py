@@ -46,7 +46,7 @@ def numba() -> Any:
     global _MODULE
     if _MODULE is None:
         _MODULE = False
-        if os.environ.get("OPNAV_NO_NUMBA", "") in ("", "0"):
+        if wanted():
             try:
                 import numba as module
             except ImportError:
@@ -55,6 +55,11 @@ def numba() -> Any:
                 # (numba.config's names are set at import: no stubs know them)
                 _MODULE = False if getattr(module.config, "USING_SVML", False) else module
     return _MODULE or None
+
+
+def wanted() -> bool:
+    """Whether OPNAV_NO_NUMBA leaves numba on (unset, empty or 0), without importing it."""
+    return os.environ.get("OPNAV_NO_NUMBA", "") in ("", "0")
 
 
 def reset() -> None:

@@ -6,8 +6,9 @@ seeds of one sweep cell runs them in lockstep (`opnav.core.lockstep`) and sends 
 `Finished` per seed. The parent writes every
 result (see `opnav.experiments.sweep.engine`), so a worker that dies cannot leave half a result behind.
 A worker lives for the whole sweep and runs task after task with the registry it built once;
-the local pool's workers start (`Backend.start`) while the parent still plans the sweep, and
-each builds its registry and imports numba and the runner then, before its first run.
+the local pool's workers start (`Backend.start`) while the parent still plans the sweep,
+forked from the fork server, which imported what every run needs once (`PRELOAD`), and
+each builds its registry then, before its first run.
 A config and its seed fix every random draw, so every backend gives the same episodes.
 """
 
@@ -27,7 +28,9 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from opnav.core import compiled
 from opnav.core.errors import ConfigError, one_line
+from opnav.core.registry import BUILTIN_COMPONENTS
 from opnav.core.types import EpisodeStats
 
 if TYPE_CHECKING:
@@ -156,18 +159,10 @@ class SerialBackend(Backend):
 WATCHDOG_PERIOD_S = 0.5
 
 
-def _die_with(parent: int) -> None:
-    """Make this process end when the process `parent` ends, however it ends (kill -9 too).
-
-    Linux: the kernel sends SIGKILL on the parent's death (`prctl(PR_SET_PDEATHSIG)`).
-    Everywhere: a daemon thread polls `os.getppid()`, which changes once the parent is gone
-    (the orphan is re-parented), and exits the process. Without this, a pool worker whose
-    parent was killed waits forever on its task queue: it holds the queue's write end itself,
-    so it never sees end-of-file.
-    """
+def death_signal() -> None:
+    """Linux: have the kernel send this process SIGKILL when its parent dies
+    (`prctl(PR_SET_PDEATHSIG)`); elsewhere, nothing."""
     import sys
-    import threading
-    import time
 
     if sys.platform.startswith("linux"):
         try:
@@ -177,13 +172,32 @@ def _die_with(parent: int) -> None:
             libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):  # no libc / no prctl: the watchdog alone
             pass
-    if os.getppid() != parent:  # the parent died before the death signal was set up
+
+
+def _die_with(parent: int) -> None:
+    """Make this worker end when the sweep's process `parent` ends, however it ends (kill -9 too).
+
+    Its own parent is `parent`, or the fork server, which ends with `parent`
+    (`opnav.experiments.sweep.forkserver`). Linux: the kernel sends SIGKILL on its own
+    parent's death (`death_signal`). Everywhere: a daemon thread polls `os.getppid()`, which
+    changes once that parent is gone (the orphan is re-parented), and whether `parent` still
+    runs, and exits the process. Without this, a pool worker whose sweep was killed waits
+    forever on its task queue: it holds the queue's write end itself, so it never sees end-of-file.
+    """
+    import threading
+    import time
+
+    from opnav.core.temporaries import pid_alive
+
+    death_signal()
+    own = os.getppid()
+    if (own != parent and own in (0, 1)) or not pid_alive(parent):  # gone before the signal was set up
         os._exit(1)
 
     def watch() -> None:
         while True:
             time.sleep(WATCHDOG_PERIOD_S)
-            if os.getppid() != parent:
+            if os.getppid() != own or not pid_alive(parent):
                 os._exit(1)
 
     threading.Thread(target=watch, name="opnav-parent-watchdog", daemon=True).start()
@@ -202,13 +216,30 @@ def warm_worker(load_entry_points: bool) -> None:
         return
 
 
-def _init_worker(parent: int, load_entry_points: bool) -> None:
-    """A pool worker's set-up: die with the parent, leave Ctrl-C to it, and warm up (`warm_worker`)."""
+def _init_worker(parent: int, environ: dict[str, str], load_entry_points: bool) -> None:
+    """A pool worker's set-up: the parent's environment now (a worker forked from the fork
+    server has the server's), die with the parent and leave Ctrl-C to it, then warm up
+    (`warm_worker`)."""
+    os.environ.clear()
+    os.environ.update(environ)
     _die_with(parent)
     # A Ctrl-C in the terminal reaches the whole process group; the parent alone decides
     # what stops, so the workers do not each print a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     warm_worker(load_entry_points)
+
+
+#: what the fork server imports for every worker it forks: first what makes it end with the
+#: sweep, then the registry and opnav's own plugins, the runner and lockstep (numba too,
+#: unless OPNAV_NO_NUMBA turns it off).
+PRELOAD = (
+    "opnav.experiments.sweep.forkserver",
+    "opnav.core.registry",
+    *BUILTIN_COMPONENTS,
+    "opnav.core.config",
+    "opnav.core.runner",
+    "opnav.core.lockstep",
+)
 
 
 class LocalBackend(Backend):
@@ -224,10 +255,15 @@ class LocalBackend(Backend):
     _started: ProcessPoolExecutor | None = None
 
     def _pool(self) -> ProcessPoolExecutor:
-        # spawn: each worker starts from a clean interpreter, not a fork of a parent whose
-        # threads (rich's refresh, the pool's manager) may hold locks.
-        context = multiprocessing.get_context("spawn")
-        initargs = (os.getpid(), self.load_entry_points)
+        # Not a fork of this process, whose threads (rich's refresh, the pool's manager) may
+        # hold locks: a fork of the fork server, a clean interpreter that imported what every
+        # run needs once (`PRELOAD`), so a worker does not pay it again; spawn where there is none.
+        if "forkserver" in multiprocessing.get_all_start_methods():
+            context: Any = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload([*PRELOAD, *(["numba"] if compiled.wanted() else [])])
+        else:
+            context = multiprocessing.get_context("spawn")
+        initargs = (os.getpid(), dict(os.environ), self.load_entry_points)
         return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker, initargs=initargs)
 
     def start(self, load_entry_points: bool) -> None:
