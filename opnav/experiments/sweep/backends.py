@@ -209,7 +209,7 @@ def warm_worker(load_entry_points: bool) -> None:
     run, which meets it again and reports it as its own."""
     try:
         _registry(load_entry_points)
-        from opnav.core import compiled, lockstep, runner  # noqa: F401  (imported for every run)
+        from opnav.core import lockstep, runner  # noqa: F401  (imported for every run)
 
         compiled.numba()
     except Exception:
