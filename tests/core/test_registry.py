@@ -403,3 +403,17 @@ def test_a_plugin_with_a_run_hook_is_imported_with_every_registry(plugin_dir, co
         build_registry()
     assert counted() == 3  # counted: once, to be cached; runhook: by both registries
     sys.modules.pop("runhook_mod", None)
+
+
+def test_a_sweep_worker_imports_a_cached_plugin_to_build_its_component(plugin_dir, counted):
+    assert _cli(plugin_dir, "components").returncode == 0  # the cache written: the plugin imported once
+    sweep = plugin_dir / "sweep.toml"
+    sweep.write_text(
+        '[sweep]\nname = "cached"\nseeds = 1\n[base.procedure]\nepisodes = 1\n'
+        '[base.world]\nname = "arena"\nmax_steps = 20\n[factors]\nselector = ["counted"]\n'
+    )
+    r = _cli(plugin_dir, "sweep", str(sweep), "--workers", "1", "--out", str(plugin_dir / "out"), "-q")
+    assert r.returncode == 0, r.stderr
+    assert counted() == 3  # the parent, to resolve the sweep's configs; the worker, to build its run
+    points = json.loads((plugin_dir / "out" / "aggregate.json").read_text())["points"]
+    assert [p["finished"] for p in points] == [1, 1]
