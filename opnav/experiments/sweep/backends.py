@@ -5,6 +5,10 @@ Workers only compute: each resolves its run's config with its own registry, call
 seeds of one sweep cell runs them in lockstep (`opnav.core.lockstep`) and sends back one
 `Finished` per seed. The parent writes every
 result (see `opnav.experiments.sweep.engine`), so a worker that dies cannot leave half a result behind.
+A worker lives for the whole sweep and runs task after task with the registry it built once;
+the local pool's workers start (`Backend.start`) while the parent still plans the sweep,
+forked from the fork server, which imported what every run needs once (`PRELOAD`), and
+each builds its registry then, before its first run.
 A config and its seed fix every random draw, so every backend gives the same episodes.
 """
 
@@ -19,11 +23,14 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from functools import partial, update_wrapper
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from opnav.core import compiled
 from opnav.core.errors import ConfigError, one_line
+from opnav.core.registry import BUILTIN_COMPONENTS
 from opnav.core.types import EpisodeStats
 
 if TYPE_CHECKING:
@@ -61,17 +68,24 @@ TaskFn = Callable[[Task], "Finished | list[Finished]"]
 _REGISTRIES: dict[bool, Registry] = {}
 
 
+def _registry(load_entry_points: bool) -> Registry:
+    """This worker's registry for `load_entry_points`, built on first use."""
+    from opnav.core.registry import build_registry
+
+    registry = _REGISTRIES.get(load_entry_points)
+    if registry is None:
+        registry = _REGISTRIES[load_entry_points] = build_registry(load_entry_points=load_entry_points)
+    return registry
+
+
 def execute_task(task: Task) -> Finished | list[Finished]:
     """Resolve and train one run in this process (the worker side of every backend); a task
     with members trains them in lockstep and returns one Finished per member, in order."""
     from opnav.core import config as cfg
     from opnav.core.lockstep import train_lockstep
-    from opnav.core.registry import build_registry
     from opnav.core.runner import train
 
-    registry = _REGISTRIES.get(task.load_entry_points)
-    if registry is None:
-        registry = _REGISTRIES[task.load_entry_points] = build_registry(load_entry_points=task.load_entry_points)
+    registry = _registry(task.load_entry_points)
     resolved = cfg.resolve(task.config, registry)
     if task.members:
         outcomes = train_lockstep(resolved, registry, [m.config["seed"] for m in task.members])
@@ -105,9 +119,19 @@ class Backend(ABC):
         self.workers = max(1, workers)
         self.retries = retries
         self.fn = fn
+        self.load_entry_points = True
 
     def describe(self) -> str:
         return f"{self.name}, {self.workers} worker(s)"
+
+    def start(self, load_entry_points: bool) -> None:
+        """Start the workers now, while the caller still plans (`run` starts them otherwise);
+        their registries are built with `load_entry_points`."""
+        self.load_entry_points = load_entry_points
+
+    def close(self) -> None:
+        """Stop workers that `start` started and no `run` used."""
+        return None
 
     @abstractmethod
     def run(self, tasks: Sequence[Task], listener: Listener) -> None: ...
@@ -135,18 +159,10 @@ class SerialBackend(Backend):
 WATCHDOG_PERIOD_S = 0.5
 
 
-def _die_with(parent: int) -> None:
-    """Make this process end when the process `parent` ends, however it ends (kill -9 too).
-
-    Linux: the kernel sends SIGKILL on the parent's death (`prctl(PR_SET_PDEATHSIG)`).
-    Everywhere: a daemon thread polls `os.getppid()`, which changes once the parent is gone
-    (the orphan is re-parented), and exits the process. Without this, a pool worker whose
-    parent was killed waits forever on its task queue: it holds the queue's write end itself,
-    so it never sees end-of-file.
-    """
+def death_signal() -> None:
+    """Linux: have the kernel send this process SIGKILL when its parent dies
+    (`prctl(PR_SET_PDEATHSIG)`); elsewhere, nothing."""
     import sys
-    import threading
-    import time
 
     if sys.platform.startswith("linux"):
         try:
@@ -156,24 +172,74 @@ def _die_with(parent: int) -> None:
             libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):  # no libc / no prctl: the watchdog alone
             pass
-    if os.getppid() != parent:  # the parent died before the death signal was set up
+
+
+def _die_with(parent: int) -> None:
+    """Make this worker end when the sweep's process `parent` ends, however it ends (kill -9 too).
+
+    Its own parent is `parent`, or the fork server, which ends with `parent`
+    (`opnav.experiments.sweep.forkserver`). Linux: the kernel sends SIGKILL on its own
+    parent's death (`death_signal`). Everywhere: a daemon thread polls `os.getppid()`, which
+    changes once that parent is gone (the orphan is re-parented), and whether `parent` still
+    runs, and exits the process. Without this, a pool worker whose sweep was killed waits
+    forever on its task queue: it holds the queue's write end itself, so it never sees end-of-file.
+    """
+    import threading
+    import time
+
+    from opnav.core.temporaries import pid_alive
+
+    death_signal()
+    own = os.getppid()
+    if (own != parent and own in (0, 1)) or not pid_alive(parent):  # gone before the signal was set up
         os._exit(1)
 
     def watch() -> None:
         while True:
             time.sleep(WATCHDOG_PERIOD_S)
-            if os.getppid() != parent:
+            if os.getppid() != own or not pid_alive(parent):
                 os._exit(1)
 
     threading.Thread(target=watch, name="opnav-parent-watchdog", daemon=True).start()
 
 
-def _init_worker(parent: int) -> None:
-    """A pool worker's set-up: die with the parent, and leave Ctrl-C to it."""
+def warm_worker(load_entry_points: bool) -> None:
+    """What every run of this process needs, done before the first: the registry, the runner
+    and numba (whose import is most of a short run's start). A failure here is left to the
+    run, which meets it again and reports it as its own."""
+    try:
+        _registry(load_entry_points)
+        from opnav.core import lockstep, runner  # noqa: F401  (imported for every run)
+
+        compiled.numba()
+    except Exception:
+        return
+
+
+def _init_worker(parent: int, environ: dict[str, str], load_entry_points: bool) -> None:
+    """A pool worker's set-up: the parent's environment now (a worker forked from the fork
+    server has the server's), die with the parent and leave Ctrl-C to it, then warm up
+    (`warm_worker`)."""
+    os.environ.clear()
+    os.environ.update(environ)
     _die_with(parent)
     # A Ctrl-C in the terminal reaches the whole process group; the parent alone decides
     # what stops, so the workers do not each print a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warm_worker(load_entry_points)
+
+
+#: what the fork server imports for every worker it forks: first what makes it end with the
+#: sweep, then the registry and opnav's own plugins, the runner and lockstep (numba too,
+#: unless OPNAV_NO_NUMBA turns it off).
+PRELOAD = (
+    "opnav.experiments.sweep.forkserver",
+    "opnav.core.registry",
+    *BUILTIN_COMPONENTS,
+    "opnav.core.config",
+    "opnav.core.runner",
+    "opnav.core.lockstep",
+)
 
 
 class LocalBackend(Backend):
@@ -186,17 +252,39 @@ class LocalBackend(Backend):
     """
 
     name = "local"
+    _started: ProcessPoolExecutor | None = None
 
     def _pool(self) -> ProcessPoolExecutor:
-        # spawn: each worker starts from a clean interpreter, not a fork of a parent whose
-        # threads (rich's refresh, the pool's manager) may hold locks.
-        context = multiprocessing.get_context("spawn")
-        return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),))
+        # Not a fork of this process, whose threads (rich's refresh, the pool's manager) may
+        # hold locks: a fork of the fork server, a clean interpreter that imported what every
+        # run needs once (`PRELOAD`), so a worker does not pay it again; spawn where there is none.
+        if "forkserver" in multiprocessing.get_all_start_methods():
+            context: Any = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload([*PRELOAD, *(["numba"] if compiled.wanted() else [])])
+        else:
+            context = multiprocessing.get_context("spawn")
+        initargs = (os.getpid(), dict(os.environ), self.load_entry_points)
+        return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker, initargs=initargs)
+
+    def start(self, load_entry_points: bool) -> None:
+        super().start(load_entry_points)
+        self._started = self._pool()
+        for _ in range(self.workers):  # the pool starts a worker per task waiting, up to `workers`
+            self._started.submit(os.getpid)
+
+    def close(self) -> None:
+        if self._started is not None:
+            _stop(self._started)
+            self._started = None
 
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         queue = deque(tasks)
         losses: dict[str, int] = {}
-        pool = self._pool()
+        if not tasks:
+            self.close()
+            return
+        self.load_entry_points = tasks[0].load_entry_points
+        pool, self._started = self._started or self._pool(), None
         inflight: dict[Future, Task] = {}
         try:
             while queue or inflight:
@@ -252,8 +340,10 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 class RayBackend(Backend):
     """Runs on a Ray cluster: the one at `address`, or a local one started for the sweep.
 
-    Ray retries a task whose worker died (`max_retries`); an exception raised by the run
-    itself is not retried. Remote workers need opnav (and the same plugins) installed.
+    Ray keeps a worker process for task after task, so each builds its registry once (and
+    warms up as it starts, when this backend starts Ray: `start`). Ray retries a task whose
+    worker died (`max_retries`); an exception raised by the run itself is not retried.
+    Remote workers need opnav (and the same plugins) installed.
     """
 
     name = "ray"
@@ -267,14 +357,36 @@ class RayBackend(Backend):
     def describe(self) -> str:
         return f"ray at {self.address}" if self.address else super().describe()
 
+    _started = False  # whether this backend started (or joined) Ray, and so shuts it down
+
+    def start(self, load_entry_points: bool) -> None:
+        super().start(load_entry_points)
+        self._connect()
+
+    def _connect(self) -> None:
+        """Start or join Ray unless it runs in this process already; each worker it starts
+        warms up as it starts (`warm_worker`, Ray's worker process setup hook)."""
+        ray = require_ray()
+        if ray.is_initialized():
+            return
+        self._started = True
+        warm = update_wrapper(partial(warm_worker, self.load_entry_points), warm_worker)  # Ray needs a __name__
+        env = {"worker_process_setup_hook": warm}
+        if self.address:
+            ray.init(address=self.address, log_to_driver=False, runtime_env=env)
+        else:
+            ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False, runtime_env=env)
+
+    def close(self) -> None:
+        if self._started:
+            self._started = False
+            require_ray().shutdown()
+
     def run(self, tasks: Sequence[Task], listener: Listener) -> None:
         ray = require_ray()
-        started = not ray.is_initialized()
-        if started:
-            if self.address:
-                ray.init(address=self.address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False)
+        if tasks and not self._started:
+            self.load_entry_points = tasks[0].load_entry_points
+        self._connect()
         remote = ray.remote(num_cpus=1, max_retries=self.retries)(self.fn)
         pending = {remote.remote(task): task for task in tasks}
         try:
@@ -295,8 +407,7 @@ class RayBackend(Backend):
                 ray.cancel(ref, force=True)
             raise
         finally:
-            if started:
-                ray.shutdown()
+            self.close()
 
 
 def require_ray() -> Any:
