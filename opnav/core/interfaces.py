@@ -33,6 +33,10 @@ Policy = Callable[[Sequence[int], Sequence["Percept | None"]], np.ndarray]
 #: sample time (docs/paper-mapping.md); the Gymnasium specs' `max_episode_steps` too.
 ROUND_BUDGET = 1000
 
+#: the control period of a world that sets none, in seconds: the paper's 0.1 s sample time,
+#: so its 0.1 m step is one period at 1 m/s (docs/metrics.md, docs/paper-mapping.md).
+PAPER_PERIOD = 0.1
+
 
 class World(Batchable, ABC):
     """An arena with static obstacles, a robot, a start and a goal.
@@ -53,10 +57,18 @@ class World(Batchable, ABC):
     bounds: tuple[float, float, float, float]
     obstacles: tuple[Polygon, ...] = ()
     source: str | None = None  # the world file it was read from, named in its error messages
+    period: float = PAPER_PERIOD
+    """The control period: seconds per step (the episode's time is period x steps)."""
 
     @property
     def n_actions(self) -> int:
         return len(self.actions)
+
+    @property
+    def top_speed(self) -> float:
+        """The robot's greatest speed in m/s, the BARN score's reference: `step_length` per
+        `period` for a robot that moves a fixed step (the paper's)."""
+        return self.step_length / self.period
 
     @property
     @abstractmethod

@@ -1,7 +1,8 @@
 """Navigation metrics shared by every evaluation; every name and unit is in docs/metrics.md.
 
 Per episode: success, collisions, timeout, stuck, steps, path length, optimal length,
-length ratio, SPL and smoothness. Per run (training): success rate, first success and two
+length ratio, SPL and smoothness; given the robot's clock (its control period and top
+speed), the episode's time in seconds and the BARN score. Per run (training): success rate, first success and two
 convergence criteria -- Step 8's (max |dQ| below epsilon) and a behavioural one (the round
 from which every later round reaches the goal).
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from itertools import pairwise
-from typing import Any
+from typing import Any, NamedTuple
 
 from opnav.core.types import EpisodeStats
 
@@ -43,6 +44,32 @@ def spl(success: bool, optimal: float | None, path: float) -> float | None:
     return optimal / max(path, optimal) if optimal > 0 else 1.0
 
 
+#: The BARN score's clip of the actual time, in multiples of the optimal time (docs/metrics.md).
+BARN_CLIP = (2.0, 8.0)
+
+
+class Clock(NamedTuple):
+    """A robot's control period (s per step) and top speed (m/s): what turns steps into seconds."""
+
+    period: float
+    top_speed: float
+
+
+def barn_score(success: bool, optimal: float | None, time_s: float, top_speed: float) -> float | None:
+    """The BARN score: success x t* / clip(t, 2 t*, 8 t*), t* = the optimal length over the
+    top speed (the least time the robot could take), t the episode's time; None when no
+    optimal length is known."""
+    if optimal is None or not math.isfinite(optimal):
+        return None
+    if not success:
+        return 0.0
+    best = optimal / top_speed
+    if best <= 0:
+        return 1.0
+    low, high = BARN_CLIP
+    return best / min(max(time_s, low * best), high * best)
+
+
 def converged_round(episodes: Sequence[EpisodeStats], epsilon: float) -> int | None:
     """Step 8's criterion: the first training round whose max |dQ| is below epsilon."""
     for e in episodes:
@@ -66,13 +93,16 @@ def settled_round(episodes: Sequence[EpisodeStats]) -> int | None:
     return first
 
 
-def episode_metrics(e: EpisodeStats, max_steps: int, optimal: float | None) -> dict[str, Any]:
-    """The stable per-episode metric names of docs/metrics.md."""
+def episode_metrics(
+    e: EpisodeStats, max_steps: int, optimal: float | None, clock: Clock | None = None
+) -> dict[str, Any]:
+    """The stable per-episode metric names of docs/metrics.md; with `clock`, the episode's
+    time (`time_s`, period x steps) and its BARN score (`barn`) too."""
     stuck = bool(e.extras.get("stuck", False))
     timeout = not e.reached and not stuck and e.steps >= max_steps
     ratio = e.path_length / optimal if (e.reached and optimal and math.isfinite(optimal)) else None
     s = spl(e.reached, optimal, e.path_length)
-    return {
+    metrics = {
         "success": e.reached,
         "collisions": e.collisions,
         "timeout": timeout,
@@ -84,6 +114,11 @@ def episode_metrics(e: EpisodeStats, max_steps: int, optimal: float | None) -> d
         "spl": None if s is None else round(s, 6),
         "smoothness": e.extras.get("smoothness"),
     }
+    if clock is not None:
+        time_s = clock.period * e.steps
+        barn = barn_score(e.reached, optimal, time_s, clock.top_speed)
+        metrics.update(time_s=round(time_s, 6), barn=None if barn is None else round(barn, 6))
+    return metrics
 
 
 def summarize(
@@ -94,8 +129,10 @@ def summarize(
     *,
     complete: bool,
     wall_s: float,
+    clock: Clock | None = None,
 ) -> dict[str, Any]:
-    """The run's `summary.json`: training statistics and the last evaluation's metrics."""
+    """The run's `summary.json`: training statistics and the last evaluation's metrics (with
+    its time and BARN score, given the robot's `clock`)."""
     train = [e for e in episodes if e.phase == "train"]
     evals = [e for e in episodes if e.phase == "eval"]
     steps = sum(e.steps for e in episodes)
@@ -116,5 +153,5 @@ def summarize(
         },
     }
     if evals:
-        summary["evaluation"] = episode_metrics(evals[-1], max_steps, optimal)
+        summary["evaluation"] = episode_metrics(evals[-1], max_steps, optimal, clock)
     return summary

@@ -257,6 +257,8 @@ SUMMARY_FIELDS: dict[tuple[str, ...], tuple[bool, bool]] = {
     ("evaluation", "success"): (True, True),
     ("evaluation", "length_ratio"): (True, False),
     ("evaluation", "spl"): (True, False),
+    ("evaluation", "time_s"): (True, False),
+    ("evaluation", "barn"): (True, False),
     ("evaluation", "path_length"): (True, False),
     ("evaluation", "collisions"): (True, False),
 }

@@ -55,6 +55,7 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
         "selectors",
         "apf",
         "planner",
+        "dwa",
         "neural_q",
         "actor_critic",
     ]

@@ -29,7 +29,7 @@ from opnav.core.interfaces import (
 )
 from opnav.core.kinds import KINDS
 from opnav.core.lifecycle import Components, Outcome, RunContext
-from opnav.core.metrics import smoothness, summarize
+from opnav.core.metrics import Clock, smoothness, summarize
 from opnav.core.types import EpisodeStats
 
 #: the stream after the slots' streams: the evaluation selector's.
@@ -222,6 +222,11 @@ def optimal_length(world: World) -> float:
     return max(0.0, length - world.goal_radius)
 
 
+def clock_of(world: World) -> Clock:
+    """The world's control period and its robot's top speed: the episode's time and BARN score."""
+    return Clock(world.period, world.top_speed)
+
+
 class Reporter:
     """Receives a run's progress: the run writer and the CLI's rich reporter. Not per step."""
 
@@ -343,7 +348,10 @@ def end_run(
 
     for (context, episodes, trajectories), best, receive in zip(runs, optimal, receivers, strict=True):
         comp, proc = context.components, context.resolved.run.procedure
-        summary = summarize(episodes, comp.world.max_steps, proc.epsilon, best, complete=complete, wall_s=wall)
+        world = comp.world
+        summary = summarize(
+            episodes, world.max_steps, proc.epsilon, best, complete=complete, wall_s=wall, clock=clock_of(world)
+        )
         checkpoint = comp.learner.state_dict() if comp.learner.trainable else None
         outcome = Outcome(context.resolved, episodes, trajectories, summary, checkpoint)
         outcomes.append(outcome)

@@ -36,7 +36,7 @@ from opnav.core.entries import Registry
 from opnav.core.errors import ConfigError, OpnavError, WorldError
 from opnav.core.interfaces import LearningCore
 from opnav.core.metrics import episode_metrics
-from opnav.core.runner import build, deployed_episode, optimal_length
+from opnav.core.runner import build, clock_of, deployed_episode, optimal_length
 from opnav.experiments.sweep.aggregate import wilson
 from opnav.maps.grid import OccupancyGrid
 from opnav.maps.load import load_scenario
@@ -49,7 +49,7 @@ from opnav.plugins.arena import RobotConfig
 WORLD_KEYS_DROPPED = ("scenario", "start", "goal", "start_heading_deg", "map_resolution", "scen", "scen_index")
 
 #: per-episode metrics averaged into the last row of a one-world table.
-MEAN_KEYS = ("success", "collisions", "steps", "path_length", "optimal_length", "spl")
+MEAN_KEYS = ("success", "collisions", "steps", "path_length", "optimal_length", "spl", "time_s", "barn")
 
 #: the characters that make a `--world-file` value a glob pattern.
 GLOB_CHARACTERS = "*?["
@@ -362,7 +362,7 @@ def evaluate_map(
         "frame": "map",
         "episodes": episodes,
         "unsolvable": unsolvable,
-        "mean": {k: _mean(row[k] for row in episodes) for k in MEAN_KEYS},
+        "mean": {k: _mean(row.get(k) for row in episodes) for k in MEAN_KEYS},
         "aggregate": aggregate(episodes, unsolvable),
     }
 
@@ -418,7 +418,7 @@ def _run_task(
     finally:
         comp.world.close()
     w = comp.world
-    metrics = episode_metrics(ep.stats, w.max_steps, optimal)
+    metrics = episode_metrics(ep.stats, w.max_steps, optimal, clock_of(w))
     scen_ratio = ep.stats.path_length / task.scen_optimal if ep.stats.reached and task.scen_optimal else None
     return {
         **_task_record(plan, task),
@@ -451,10 +451,12 @@ def _load_policy(learner: LearningCore, name: str, checkpoint: dict | None, run_
 def aggregate(episodes: Sequence[dict[str, Any]], unsolvable: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The summary of a set of tasks: `tasks` (all of them), `unsolvable` (for this robot,
     not counted below), `evaluated` (n), `successes` (k), `success_rate` k / n with its 95%
-    Wilson interval `success_ci95`, the means over the n episodes of `spl` and `collisions`,
+    Wilson interval `success_ci95`, the means over the n episodes of `spl`, `barn` (the BARN
+    score), `time_s` (the episode's time) and `collisions`,
     the means over the k successes of `length_ratio` (path / the oracle's optimum) and
     `scen_length_ratio` (path / the `.scen` file's optimum, where known), and the counts of
-    `stuck` and `timeout` episodes."""
+    `stuck` and `timeout` episodes; `clean_success_rate`, the share of the n episodes that
+    reach the goal without a collision."""
     n = len(episodes)
     k = sum(bool(e["success"]) for e in episodes)
     low, high = wilson(k, n)
@@ -467,6 +469,11 @@ def aggregate(episodes: Sequence[dict[str, Any]], unsolvable: Sequence[dict[str,
         "success_rate": round(k / n, 6) if n else None,
         "success_ci95": [round(low, 6), round(high, 6)] if n else None,
         "spl": _mean(e["spl"] for e in episodes),
+        "barn": _mean(e.get("barn") for e in episodes),
+        "time_s": _mean(e.get("time_s") for e in episodes),
+        "clean_success_rate": round(sum(bool(e["success"]) and not e["collisions"] for e in episodes) / n, 6)
+        if n
+        else None,
         "collisions": _mean(e["collisions"] for e in episodes),
         "length_ratio": _mean(e["length_ratio"] for e in won),
         "scen_length_ratio": _mean(e["scen_length_ratio"] for e in won),

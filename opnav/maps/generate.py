@@ -43,7 +43,11 @@ from opnav.maps.load import oracle_path
 from opnav.maps.scenario import Scenario
 
 SHAPES = ("box", "triangle", "ngon")
-"""The convex shapes of `random_world`."""
+"""The convex shapes `random_world` draws by default; `cylinder` (a disc, as a regular
+16-gon) is the other, for cylinder fields like the BARN benchmark's (docs/worlds.md)."""
+
+CYLINDER_SIDES = 16
+"""Sides of the regular polygon a `cylinder` is drawn as (its area is 97% of the disc's)."""
 
 GRID_RESOLUTION = 0.1
 """Metres per cell of the occupancy grid of a maze or rooms world."""
@@ -75,8 +79,10 @@ class LayoutOptions(ComponentConfig):
     sizes: tuple[float, float] = Field(
         (0.5, 1.5), description="random: least and greatest polygon size, m (diameter of its circumcircle)"
     )
-    shapes: tuple[Literal["box", "triangle", "ngon"], ...] = Field(
-        SHAPES, min_length=1, description="random: the shapes drawn, each as likely (ngon: 5 to 8 sides)"
+    shapes: tuple[Literal["box", "triangle", "ngon", "cylinder"], ...] = Field(
+        SHAPES,
+        min_length=1,
+        description="random: the shapes drawn, each as likely (ngon: 5 to 8 sides; cylinder: a disc, as a 16-gon)",
     )
     corridor: float = Field(1.2, gt=0, description="maze: corridor width, m (more than the robot's diameter)")
     wall: float = Field(0.2, gt=0, description="maze and rooms: wall thickness, m")
@@ -326,14 +332,14 @@ def _polygon_field(options: LayoutOptions, rng: np.random.Generator) -> tuple[Po
 
 def _shape(shape: str, radius: float, rng: np.random.Generator) -> np.ndarray:
     """A convex polygon inscribed in the circle of `radius` about the origin, turned at random,
-    counter-clockwise: a box (a rectangle of random aspect), an equilateral triangle, or a
-    regular polygon of 5 to 8 sides."""
+    counter-clockwise: a box (a rectangle of random aspect), an equilateral triangle, a
+    regular polygon of 5 to 8 sides, or a cylinder (`CYLINDER_SIDES` sides)."""
     turn = rng.uniform(0, math.tau)
     if shape == "box":
         half = rng.uniform(math.radians(25), math.radians(65))  # half the angle its diagonals make
         angles = np.array([half, math.pi - half, math.pi + half, -half])
     else:
-        sides = 3 if shape == "triangle" else int(rng.integers(5, 9))
+        sides = {"triangle": 3, "cylinder": CYLINDER_SIDES}.get(shape) or int(rng.integers(5, 9))
         angles = np.arange(sides) * (math.tau / sides)
     angles = angles + turn
     return radius * np.column_stack([np.cos(angles), np.sin(angles)])

@@ -4,6 +4,10 @@ The robot is a kinematic pymunk circle. An action turns it by `turns_deg[a]` (po
 left, counter-clockwise) and moves it `step_length` forward (Sec. III-B). The move is swept
 as a disc through the space; if it would touch an obstacle the robot stays where it was,
 with its new heading, and the step reports a collision (Step 7 keeps Q and goes on).
+With `drive = "diff"` the robot is a differential drive instead (`opnav.plugins.drive`):
+an action is a (v, omega) command held for one period, `command(v, omega)` any command; the
+move from the old to the new position is swept and refused alike, and a refused move also
+stops the robot (v = 0).
 
 Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`paper`, `open`,
 ...) or a path; occupancy maps (ROS, MovingAI) load through `opnav.maps`.
@@ -23,10 +27,10 @@ from pydantic import Field
 
 from opnav.core import compiled
 from opnav.core.batched import BatchedRayCasting, BatchedWorld, Moves, Poses
-from opnav.core.errors import WorldError
+from opnav.core.errors import ConfigError, WorldError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ROUND_BUDGET, BuildContext, RayCasting, World
-from opnav.core.specs import ComponentConfig, WorldSpec
+from opnav.core.specs import WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
 from opnav.geometry import clearance
 from opnav.geometry.clearance import clearance_of
@@ -35,6 +39,7 @@ from opnav.geometry.polygons import distance_to_polygon
 from opnav.geometry.raycast import Layouts, RayCaster, Ring, Segments
 from opnav.maps.load import load_scenario, oracle_path
 from opnav.maps.scenario import Scenario
+from opnav.plugins.drive import Drive, DriveConfig, drive_problem, unicycle
 
 _OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
 _ROBOT_CATEGORY = 0b10
@@ -70,7 +75,7 @@ def _not_a_file(value: str) -> bool:
     return _is_path(value) and not Path(value).is_file()
 
 
-class RobotConfig(ComponentConfig):
+class RobotConfig(DriveConfig):
     """The robot and its moves: the options of every arena, whatever its layout."""
 
     robot_radius: float = Field(0.25, gt=0, description="robot disc radius in m (paper figures: ~0.5 m across)")
@@ -122,8 +127,17 @@ class Arena(World, RayCasting):
     def __init__(self, scenario: Scenario, config: RobotConfig, source: str | None = None) -> None:
         self.source = source
         """The world file this arena was read from (None for a shipped or generated scenario), for messages."""
+        problem = drive_problem(config, config.step_length, config.turns_deg)
+        if problem:
+            raise ConfigError(f"world.{problem}")
+        self.period = config.period
+        self.drive = Drive(config, config.step_length, config.turns_deg) if config.drive == "diff" else None
+        """The differential drive (its limits and velocities), None for the paper's moves."""
         self.actions = tuple(math.radians(t) for t in config.turns_deg)
         self.step_length = config.step_length
+        if self.drive is not None:  # each action's turn over one period, the most one period moves
+            self.actions = tuple(w * self.period for _, w in self.drive.commands)
+            self.step_length = self.drive.max_speed * self.period
         self.robot_radius = config.robot_radius
         self.goal_radius = config.goal_radius
         self.max_steps = config.max_steps
@@ -230,6 +244,8 @@ class Arena(World, RayCasting):
 
     def reset(self) -> Pose:
         self._pose = self.start
+        if self.drive is not None:
+            self.drive.stop()
         return self._pose
 
     def step(self, action: int) -> StepResult:
@@ -237,6 +253,8 @@ class Arena(World, RayCasting):
         x, y, heading = pose
         if not 0 <= action < self.n_actions:
             raise ValueError(f"arena: action {action} out of range 0..{self.n_actions - 1}")
+        if self.drive is not None:
+            return self.command(*self.drive.commands[action])
         step = self.step_length
         nx, ny, heading = move(x, y, heading, self.actions[action], step)
         if self.blocked(x, y, nx, ny):
@@ -245,6 +263,24 @@ class Arena(World, RayCasting):
         self._pose = pose = Pose(nx, ny, heading)
         gx, gy = self.goal
         return StepResult(pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, step)
+
+    def command(self, v: float, omega: float) -> StepResult:
+        """The differential drive's move under the command (v m/s, omega rad/s): the velocities
+        it reaches in one period (`Drive.reached`), held for the period (`unicycle`); a
+        blocked move stays where it was, with its new heading, and stops (v = 0)."""
+        drive, pose = self.drive, self.pose
+        if drive is None:
+            raise ValueError("arena: command() needs world.drive = 'diff'")
+        v, omega = drive.reached(v, omega)
+        nx, ny, heading = unicycle(pose.x, pose.y, pose.heading, v, omega, drive.period)
+        drive.v, drive.omega = v, omega
+        if self.blocked(pose.x, pose.y, nx, ny):
+            drive.v = 0.0
+            self._pose = Pose(pose.x, pose.y, heading)
+            return StepResult(self._pose, True, False, 0.0)
+        self._pose = Pose(nx, ny, heading)
+        gx, gy = self.goal
+        return StepResult(self._pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, v * drive.period)
 
     def blocked(self, x: float, y: float, nx: float, ny: float) -> bool:
         """Whether the robot's disc, swept from (x, y) to (nx, ny), touches an obstacle: the
@@ -263,13 +299,14 @@ class Arena(World, RayCasting):
         """One arena for many robots; None unless every member is this class with the
         same geometry (the members of one configuration are: an arena draws nothing)."""
         geometries = {(m.obstacles, m.bounds, m.start, m.goal, *m.robot_options()) for m in members}
-        if cls is not Arena or len(geometries) != 1:
+        if cls is not Arena or len(geometries) != 1 or members[0].drive is not None:
             return None
         return BatchedArena(members)
 
     def robot_options(self) -> tuple:
-        """The robot and its moves (`RobotConfig`), which the members of a batched form share."""
-        return (self.actions, self.step_length, self.robot_radius, self.goal_radius, self.max_steps)
+        """The robot and its moves (`RobotConfig`), which the members of a batched form share;
+        a batched form has the paper's moves only (`drive` None)."""
+        return (self.actions, self.step_length, self.robot_radius, self.goal_radius, self.max_steps, self.period)
 
     def optimal_length(self) -> float:
         """The length of `oracle_route()`."""

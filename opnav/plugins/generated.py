@@ -124,8 +124,8 @@ class GeneratedWorld(Arena):
     def batched(cls, members: Sequence[Arena]) -> BatchedArena | None:
         """The arena's batched form, each robot on its member's own layout (taken up again
         when a member lays out a new one); None unless every member is this class with the
-        same robot."""
-        if cls is not GeneratedWorld or len({m.robot_options() for m in members}) != 1:
+        same robot, moving the paper's way."""
+        if cls is not GeneratedWorld or len({m.robot_options() for m in members}) != 1 or members[0].drive is not None:
             return None
         return BatchedArena(members)
 

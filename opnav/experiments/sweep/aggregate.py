@@ -144,6 +144,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("greedy_success", "greedy success rate", "greedy ok", ("evaluation", "success"), proportion=True, high=1.0),
     Metric("length_ratio", "path-length ratio (greedy)", "len ratio", ("evaluation", "length_ratio")),
     Metric("spl", "SPL (greedy)", "SPL", ("evaluation", "spl"), high=1.0),
+    Metric("time_s", "episode time, s (greedy)", "time s", ("evaluation", "time_s")),
+    Metric("barn", "BARN score (greedy)", "BARN", ("evaluation", "barn"), high=1.0),
     Metric(
         "rounds_to_converge",
         "rounds to converge (max |dQ| < epsilon)",

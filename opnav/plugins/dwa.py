@@ -1,0 +1,148 @@
+"""Learning core `dwa`: the dynamic window approach, the classical planner of a differential drive.
+
+D. Fox, W. Burgard and S. Thrun, "The dynamic window approach to collision avoidance", IEEE
+Robotics & Automation Magazine 4(1), 1997. Each step, every command of the world's set is
+taken to the velocities it reaches in one period from the robot's current ones (the dynamic
+window, `Drive.reached`), and that (v, omega) is rolled out over `horizon` seconds with the
+world's own integration (`opnav.plugins.drive.unicycle`), in the robot frame. It is scored
+from the percept alone (Sec. 4 of the paper's G(v, omega)):
+
+- heading: 1 - |bearing of the goal from the rolled-out pose| / pi (the goal from the
+  percept's target distance and bearing);
+- clearance: the least distance from the rolled-out disc to the sensed obstacles (each beam
+  that read less than the sensor's range is a point at its reading from the rim), capped at
+  `clearance_cap` and divided by it;
+- speed: v / the robot's top speed.
+
+A command whose roll-out comes within `safety` of a sensed obstacle is not admissible: its
+value is its score less 10, so it is taken only when no command is admissible (a robot at
+rest that only turns is admissible wherever it stands clear). `greedy` takes the best. The
+robot's velocities are its own odometry (the world's `drive`); the map is never read.
+Nothing is learned (`trainable = False`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field
+
+from opnav.core.errors import ConfigError
+from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
+from opnav.core.specs import ComponentConfig, LearnerSpec
+from opnav.core.types import Percept, Transition
+from opnav.plugins.drive import Drive, unicycle
+
+#: What an inadmissible command's value is lowered by: more than any score's range.
+INADMISSIBLE = 10.0
+
+
+class DwaConfig(ComponentConfig):
+    """G(v, omega) = heading x h + clearance x c + speed x s, over a short horizon."""
+
+    horizon: float = Field(1.5, gt=0, le=60, description="s each command is rolled out over (at least one period)")
+    heading: float = Field(1.0, ge=0, description="weight of the goal's heading at the roll-out's end")
+    clearance: float = Field(0.4, ge=0, description="weight of the roll-out's clearance")
+    speed: float = Field(0.3, ge=0, description="weight of the forward speed")
+    clearance_cap: float = Field(1.0, gt=0, description="m of clearance that scores full marks")
+    safety: float = Field(0.05, ge=0, description="m: a roll-out closer than this to a sensed obstacle is refused")
+
+
+class DynamicWindow(LearningCore):
+    """`dwa`: each command's velocities rolled out and scored (the module doc)."""
+
+    trainable = False
+
+    def __init__(self, config: DwaConfig, drive: Drive, angles: np.ndarray, max_range: float, radius: float) -> None:
+        self.c, self.drive = config, drive
+        self.cos, self.sin = np.cos(angles), np.sin(angles)
+        self.max_range, self.radius = max_range, radius
+        self.substeps = max(1, math.ceil(config.horizon / drive.period - 1e-9))
+        self.brake = drive.dv / drive.period  # the deceleration the robot can stop with, m/s^2
+
+    def rollouts(self) -> np.ndarray:
+        """Each command's poses over the horizon from the robot at the origin heading +x, in
+        the robot frame: shape (commands, substeps, 3); and the velocities' speeds."""
+        drive, period = self.drive, self.drive.period
+        out = np.empty((len(drive.commands), self.substeps, 3))
+        for i, command in enumerate(drive.commands):
+            v, omega = drive.reached(*command)
+            pose = (0.0, 0.0, 0.0)
+            for k in range(self.substeps):
+                pose = unicycle(*pose, v, omega, period)
+                out[i, k] = pose
+        return out
+
+    def values(self, state: int, percept: Percept) -> np.ndarray:
+        c, drive = self.c, self.drive
+        poses = self.rollouts()
+        speeds, turns = np.array([drive.reached(*command) for command in drive.commands]).T
+        d, b = percept.target_distance, percept.target_bearing
+        gx, gy = d * math.cos(b), d * math.sin(b)
+        end = poses[:, -1]
+        bearing = np.remainder(np.arctan2(gy - end[:, 1], gx - end[:, 0]) - end[:, 2] + math.pi, math.tau) - math.pi
+        heading = 1.0 - np.abs(bearing) / math.pi
+        gaps = self.gaps(poses, percept)
+        # Admissible (Fox et al., eq. 8): the robot can stop before the roll-out's first point
+        # closer than `safety`, from the distance it travels to get there.
+        near = gaps < c.safety
+        hits = near.any(axis=1)
+        travel = np.where(hits, speeds * drive.period * near.argmax(axis=1), np.inf)
+        admissible = speeds * speeds / (2.0 * self.brake) < travel
+        clear = gaps.min(axis=1)
+        score = (
+            c.heading * heading
+            + c.clearance * np.minimum(clear, c.clearance_cap) / c.clearance_cap
+            + c.speed * speeds / drive.max_speed
+        )
+        # A robot at rest that only turns stays where it stands: admissible. Standing still
+        # is admissible too, ranked below every other admissible command: a robot facing an
+        # obstacle with the goal behind it turns rather than waits.
+        still = (speeds == 0) & (turns == 0)
+        return score - np.where(admissible | (speeds == 0), 0.0, INADMISSIBLE) - np.where(still, INADMISSIBLE / 2, 0.0)
+
+    def gaps(self, poses: np.ndarray, percept: Percept) -> np.ndarray:
+        """Each roll-out point's distance from the robot's rim to the nearest sensed obstacle
+        (beams below the sensor's range, as points at their readings): (commands, substeps)."""
+        rho = np.asarray(percept.ranges, dtype=float)
+        seen = rho < self.max_range
+        if not seen.any():
+            return np.full(poses.shape[:2], np.inf)
+        reach = rho[seen] + self.radius
+        px, py = reach * self.cos[seen], reach * self.sin[seen]
+        return np.hypot(poses[:, :, None, 0] - px, poses[:, :, None, 1] - py).min(axis=2) - self.radius
+
+    def update(self, transition: Transition, selector: ActionSelector) -> float:
+        return 0.0
+
+
+def build_dwa(config: DwaConfig, context: LearnerContext) -> DynamicWindow:
+    world, sensor = context.world, context.sensor
+    drive = getattr(world, "drive", None)
+    if not isinstance(drive, Drive):
+        raise ConfigError(
+            f"learner dwa: the world {type(world).__name__} has no differential drive; set world.drive = 'diff' "
+            "(examples/dwa.toml)"
+        )
+    if config.horizon < drive.period:
+        raise ConfigError(
+            f"learner.horizon: {config.horizon:g} s is shorter than one control period ({drive.period:g} s); "
+            f"raise it to {drive.period:g} s or more"
+        )
+    angles = np.asarray(sensor.angles, dtype=float)
+    return DynamicWindow(config, drive, angles, float(sensor.max_range), world.robot_radius)
+
+
+@hookimpl
+def opnav_register_learners():
+    return [
+        LearnerSpec(
+            name="dwa",
+            factory=build_dwa,
+            config=DwaConfig,
+            selector="greedy",
+            summary="not the paper's: the dynamic window approach (Fox et al.) for a differential drive, not trained",
+        )
+    ]
