@@ -14,6 +14,8 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
 - `actor-critic`: examples/generalize-ac-grids.toml (one network fed by 64 robots, each round
   on fresh 32 x 32 m cells, maze and rooms layouts, rewarded along the oracle's route), deployed
   by its config's selector; `actor-critic-sampled`: the same runs deployed by `sample`;
+- `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
+  differential drive with a lidar), a hand-written controller like apf;
 - `planner`: the map-aware reference (the oracle's route followed by pure pursuit), given
   the map and the pose as no other method is: in the tables, and left out of the target;
 - `ppo`: Stable-Baselines3 PPO (default settings, `n_steps` = 512 on 4 robots: SB3's 2048
@@ -23,7 +25,7 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
 Then every method runs on the suite (`SHIPPED` and the MovingAI maps, `LIMIT` tasks each,
 `MAX_STEPS` steps an episode), the tasks chosen once by `opnav.experiments.evaluate.plan_suite`:
 each learned method once per training seed, a hand-written controller (`apf`, `apf-escape`,
-`wall-follow`, `planner`) once per seed when it draws from its random stream (apf-escape's side), else
+`wall-follow`, `dwa`, `planner`) once per seed when it draws from its random stream (apf-escape's side), else
 once. The opnav policies run as `opnav eval` runs them (their deployed selector, the stuck
 watch); PPO's deterministic policy runs through `opnav.gym.OpnavEnv` on each task's world,
 start and goal with the same stuck watch, scored by the same `episode_metrics`.
@@ -81,8 +83,9 @@ class Method:
     """One method of the study: `kind` 'learned' (an opnav config trained per seed), 'ppo' or
     'hand' (a controller, `learner`; `seeded`: its policy draws from the seed's streams;
     `reference`: it is given the map and the pose, so it is the bound a user with a map
-    would get, shown in the tables and left out of the target). A learned method may deploy
-    another's runs (`trained_as`) with another selector (`deploy`)."""
+    would get, shown in the tables and left out of the target; `robot`: the config file of
+    the robot it runs on, where not the paper's). A learned method may deploy another's runs
+    (`trained_as`) with another selector (`deploy`)."""
 
     name: str
     kind: str
@@ -93,6 +96,7 @@ class Method:
     reference: bool = False
     trained_as: str | None = None
     deploy: str | None = None
+    robot: str | None = None
 
 
 GRIDS = "examples/generalize-ac-grids.toml"
@@ -106,6 +110,7 @@ METHODS = (
     Method("apf", "hand", learner="apf", seeded=False),
     Method("apf-escape", "hand", learner="apf-escape"),
     Method("wall-follow", "hand", learner="wall-follow", seeded=False),
+    Method("dwa", "hand", learner="dwa", seeded=False, robot="examples/dwa.toml"),
     Method("planner", "hand", learner="planner", seeded=False, reference=True),
     Method("oc-nav-goal-blind", "learned", control="goal-blind"),
 )
@@ -191,7 +196,7 @@ def evaluate(method: Method, seed: int | None, work: Path, maps: str) -> dict[st
     registry = get_registry()
     overrides = (f"world.max_steps={MAX_STEPS}",)
     if method.kind == "hand":
-        data = ev.evaluation_config(learner=method.learner, overrides=overrides, seed=seed)
+        data = hand_config(method, seed)
         report = ev.evaluate_suite(plans_of(data, maps), registry)
     elif method.kind == "learned":
         run_dir = str(run_dir_of(work, method, seed))
@@ -204,6 +209,14 @@ def evaluate(method: Method, seed: int | None, work: Path, maps: str) -> dict[st
     path.parent.mkdir(parents=True, exist_ok=True)
     records.write_json(path, report)
     return report
+
+
+def hand_config(method: Method, seed: int | None) -> dict[str, Any]:
+    """The evaluation config of a hand-written controller: on its own robot, if it has one."""
+    robot = str(ROOT / method.robot) if method.robot else None
+    return ev.evaluation_config(
+        learner=method.learner, config_file=robot, overrides=(f"world.max_steps={MAX_STEPS}",), seed=seed
+    )
 
 
 def ppo_suite(model_path: Path, plans: Sequence[ev.MapPlan]) -> dict[str, Any]:
@@ -481,7 +494,7 @@ def markdown(results: dict[str, Any]) -> str:
         "the scaled learners' budget; its robot i of seed s draws the layouts of",
         "root seed 100 s + i. neural-q and actor-critic divide the target distance by the 14 x 10 m arena's diagonal",
         "on every world (`learner.distance_scale`). A seeded controller (apf-escape draws the side it",
-        "follows a boundary on) runs once per seed, a deterministic one (apf, wall-follow, planner) once. Each",
+        "follows a boundary on) runs once per seed, a deterministic one (apf, wall-follow, dwa, planner) once. Each",
         "cell pools every episode of a method over its seeds. Training wall times are of one process",
         "on 2 shared cores with the study's other runs and other work beside it: they say more of the",
         "load than of the method (docs/generalization-research.md: actor-critic with one run beside it).",

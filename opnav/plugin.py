@@ -23,7 +23,7 @@ from opnav.core.kinds import KINDS, load
 
 #: name -> its module, for the names that are not one kind's own.
 _MODULE_OF: dict[str, str] = {
-    **dict.fromkeys(("BuildContext", "Policy", "RayCasting", "TendencyReport"), "opnav.core.interfaces"),
+    **dict.fromkeys(("BuildContext", "Commanded", "Policy", "RayCasting", "TendencyReport"), "opnav.core.interfaces"),
     **dict.fromkeys(("ComponentConfig", "NoOptions"), "opnav.core.specs"),
     **dict.fromkeys(("EpisodeStats", "Percept", "Polygon", "Pose", "StepResult", "Transition"), "opnav.core.types"),
 }

@@ -314,7 +314,8 @@ def print_report(report: dict[str, Any], console: Console) -> None:
     source = f"run {report['run_dir']}" if report["run_dir"] else "controller"
     title = escape(f"opnav eval: {report['learner']} ({source}) on {report['world_file']}")
     table = Table(title=title, title_justify="left")
-    for col in ("task", "start (m)", "goal (m)", "success", "collisions", "steps", "path (m)", "optimal (m)", "SPL"):
+    columns = ("task", "start (m)", "goal (m)", "success", "collisions", "steps", "time (s)", "path (m)", "optimal (m)")
+    for col in (*columns, "SPL", "BARN"):
         table.add_column(col, justify="left" if col in ("start (m)", "goal (m)") else "right")
     for row in report["episodes"]:
         table.add_row(
@@ -324,9 +325,11 @@ def print_report(report: dict[str, Any], console: Console) -> None:
             "[green]yes[/]" if row["success"] else ("[red]stuck[/]" if row["stuck"] else "[red]no[/]"),
             str(row["collisions"]),
             str(row["steps"]),
+            _num(row.get("time_s"), ".1f"),
             _num(row["path_length"], ".2f"),
             _num(row["optimal_length"], ".2f"),
             numbers.fraction(row["spl"]),
+            numbers.fraction(row.get("barn")),
         )
     m = report["mean"]
     table.add_section()
@@ -337,9 +340,11 @@ def print_report(report: dict[str, Any], console: Console) -> None:
         numbers.fraction(m["success"]),
         _num(m["collisions"], ".1f"),
         _num(m["steps"], ".0f"),
+        _num(m.get("time_s"), ".1f"),
         _num(m["path_length"], ".2f"),
         _num(m["optimal_length"], ".2f"),
         numbers.fraction(m["spl"]),
+        numbers.fraction(m.get("barn")),
     )
     console.print(table)
     a = report["aggregate"]
@@ -355,7 +360,7 @@ def print_suite(report: dict[str, Any], console: Console) -> None:
     source = f"run {report['run_dir']}" if report["run_dir"] else "controller"
     title = escape(f"opnav eval: {report['learner']} ({source}) on {len(report['maps'])} worlds")
     table = Table(title=title, title_justify="left")
-    columns = ("world", "tasks", "unsolvable", "success", "95% interval", "SPL", "collisions", "path/opt")
+    columns = ("world", "tasks", "unsolvable", "success", "95% interval", "SPL", "BARN", "collisions", "path/opt")
     for col in (*columns, "path/scen", "stuck"):
         table.add_column(col, justify="left" if col == "world" else "right")
     labels = _labels([m["world_file"] for m in report["maps"]])
@@ -367,6 +372,7 @@ def print_suite(report: dict[str, Any], console: Console) -> None:
             str(a["unsolvable"]),
             *_success(a),
             numbers.fraction(a["spl"]),
+            numbers.fraction(a.get("barn")),
             _num(a["collisions"], ".1f"),
             _num(a["length_ratio"], ".2f"),
             _num(a["scen_length_ratio"], ".2f"),

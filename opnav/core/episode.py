@@ -78,8 +78,16 @@ class Stepper:
     _update: Callable[..., float]
 
     def __init__(
-        self, comp: Components, *, learn: bool = False, selector: ActionSelector | None = None, rounds: bool = True
+        self,
+        comp: Components,
+        *,
+        learn: bool = False,
+        selector: ActionSelector | None = None,
+        rounds: bool = True,
+        move: Callable[[int], StepResult] | None = None,
     ) -> None:
+        """`move`: the world's move of an action, its `step` unless given (the Gymnasium
+        env's continuous form gives one that applies the agent's (v, omega) command)."""
         self.world, self.sensor, self.editor = comp.world, comp.sensor, comp.state_editor
         # rounds False: one robot of many feeding one tendency cell, whose round the caller holds.
         self.rounds = rounds
@@ -89,7 +97,7 @@ class Stepper:
         self.parts = (*chosen, comp.evaluator)
         # Only the parts that override `after_step` are called back: one without memory costs nothing per step.
         self.listeners = [p.after_step for p in (self.editor, selector) if p is not None and _hears_steps(p)]
-        self._step, self._sense, self._encode = comp.world.step, comp.sensor.sense, comp.state_editor.encode
+        self._step, self._sense, self._encode = move or comp.world.step, comp.sensor.sense, comp.state_editor.encode
         self._evaluate = comp.evaluator.evaluate
         if selector is not None:
             self._observe, self._values, self._select = comp.tendency.observe, comp.learner.values, selector.select

@@ -120,6 +120,31 @@ class RayCasting(ABC):
         return None
 
 
+class Commanded(ABC):
+    """The capability of a world whose robot also takes continuous commands: a forward speed
+    v in [0, top speed] m/s and a turn rate |omega| <= top turn rate rad/s, held for one
+    `period` (a differential drive's `cmd_vel`). With `continuous` True the Gymnasium env's
+    action space is the `Box` of these commands (`opnav.gym`)."""
+
+    @property
+    def continuous(self) -> bool:
+        """Whether the Gymnasium env takes (v, omega) commands rather than action indices."""
+        return False
+
+    @abstractmethod
+    def command_limits(self) -> tuple[float, float]:
+        """(top speed m/s, top turn rate rad/s): the commands lie in [0, top speed] x [-rate, rate]."""
+
+    @abstractmethod
+    def command(self, v: float, omega: float) -> StepResult:
+        """Move under the command (v, omega) for one period, as `step` moves under an action."""
+
+    @abstractmethod
+    def nearest_action(self, v: float, omega: float) -> int:
+        """The action index whose command is nearest (v, omega): what parts that remember the
+        last action hear."""
+
+
 class SensingModel(Batchable, ABC):
     """Turns the world around the robot into a `Percept` (Sec. III-A, Fig. 3).
 

@@ -7,7 +7,10 @@ stepper (`opnav.core.episode.Stepper`) with the action from outside: of the pape
 it uses the world, the sensing model, the state editor (and its memory of the last step,
 as in a run) and the evaluator; the learning core and the selectors are the agent's business.
 
-- actions: `Discrete(world.n_actions)`, the world's turns (the arena's a1..a5);
+- actions: `Discrete(world.n_actions)`, the world's turns (the arena's a1..a5) or a
+  differential drive's commands; with `world.continuous = true` (a differential drive,
+  `world.drive = "diff"`) a float32 `Box` of (v m/s, omega rad/s) within the drive's limits
+  instead, each step the world's `command(v, omega)` (examples/continuous.toml);
 - observations, `observation="percept"` (default): a float32 `Box` of the sensor's raw
   ranges (16 for `sonar-16`, within [min_range, max_range] m), the target distance (within
   [0, the arena's diagonal] m) and the sine and cosine of the target bearing;
@@ -54,11 +57,11 @@ from opnav.core import config as cfg
 from opnav.core.config import Resolved
 from opnav.core.entries import Registry
 from opnav.core.episode import Stepper
-from opnav.core.interfaces import ROUND_BUDGET, World
+from opnav.core.interfaces import ROUND_BUDGET, Commanded, World
 from opnav.core.lifecycle import Components
 from opnav.core.registry import get_registry
 from opnav.core.runner import build
-from opnav.core.types import Pose
+from opnav.core.types import Pose, StepResult
 from opnav.gym import render
 from opnav.maps.scenario import shipped_scenarios
 
@@ -138,18 +141,45 @@ def resolve_config(
     return cfg.resolve(cfg.compose(data, None, tuple(overrides)), registry or get_registry())
 
 
-def env_spaces(components: Components, observation: Observation) -> tuple[spaces.Discrete, spaces.Space]:
+def continuous(world: World) -> bool:
+    """Whether the world takes (v, omega) commands in the env (`Commanded.continuous`)."""
+    return isinstance(world, Commanded) and world.continuous
+
+
+def action_space(world: World) -> spaces.Space:
+    """`Discrete(n_actions)`, or the `Box` of (v, omega) of a continuous world."""
+    if not continuous(world):
+        return spaces.Discrete(world.n_actions)
+    assert isinstance(world, Commanded), "continuous() is a Commanded world's"
+    speed, turn = world.command_limits()
+    return spaces.Box(np.array([0.0, -turn], np.float32), np.array([speed, turn], np.float32), dtype=np.float32)
+
+
+def check_command(space: spaces.Box, action: Any, where: str) -> tuple[float, float]:
+    """A (v, omega) command the `Box` contains, as two floats; else a one-line ValueError."""
+    command = np.asarray(action, dtype=object).ravel()
+    numbers = [a for a in command.tolist() if isinstance(a, (int, float, np.number)) and not isinstance(a, bool)]
+    if len(numbers) != 2 or len(command) != 2 or not space.contains(np.asarray(numbers, np.float32)):
+        low, high = space.low.tolist(), space.high.tolist()
+        raise ValueError(
+            f"{where}: actions are (v, omega) with v in [{low[0]:g}, {high[0]:g}] m/s and omega in "
+            f"[{low[1]:g}, {high[1]:g}] rad/s (got {action!r})"
+        )
+    return float(numbers[0]), float(numbers[1])
+
+
+def env_spaces(components: Components, observation: Observation) -> tuple[spaces.Space, spaces.Space]:
     """The action space and the observation space of one robot of `components`."""
     world, sensor = components.world, components.sensor
     if observation == "state":
-        return spaces.Discrete(world.n_actions), spaces.Discrete(components.state_editor.n_states)
+        return action_space(world), spaces.Discrete(components.state_editor.n_states)
     world.reset()
     beams = len(sensor.sense(world).ranges)
     x0, y0, x1, y1 = world.bounds
     low = [sensor.min_range] * beams + [0.0, -1.0, -1.0]
     high = [sensor.max_range] * beams + [math.hypot(x1 - x0, y1 - y0), 1.0, 1.0]
     box = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
-    return spaces.Discrete(world.n_actions), box
+    return action_space(world), box
 
 
 def build_seed(resolved: Resolved, registry: Registry, seed: int) -> Components:
@@ -196,7 +226,8 @@ class OpnavEnv(gymnasium.Env):
 
     def _build(self, seed: int) -> None:
         self.components = build_seed(self.resolved, self.registry, seed)
-        self.stepper = Stepper(self.components)
+        self._command = (0.0, 0.0)  # the continuous form's (v, omega), which `_move` applies
+        self.stepper = Stepper(self.components, move=self._move if continuous(self.components.world) else None)
         self._steps = 0
         self._round = 0  # episodes begun since the components were built
 
@@ -228,7 +259,11 @@ class OpnavEnv(gymnasium.Env):
         self._check_open("step")
         if self.stepper.percept is None:
             raise RuntimeError("opnav env: step() before reset()")
-        check_action(self.action_space, action, "opnav env")
+        if isinstance(self.action_space, spaces.Box):
+            self._command = check_command(self.action_space, action, "opnav env")
+            action = self._commanded().nearest_action(*self._command)  # what editors with memory hear
+        else:
+            check_action(self.action_space, action, "opnav env")
         _, result, value, _ = self.stepper.step(int(action))
         self._steps += 1
         terminated = result.reached
@@ -237,6 +272,15 @@ class OpnavEnv(gymnasium.Env):
         self._moved(pose)
         info = {"pose": (pose.x, pose.y, pose.heading), "collided": result.collided, "is_success": result.reached}
         return self._observe(), float(value), terminated, truncated, info
+
+    def _move(self, action: int) -> StepResult:
+        """The continuous form's move: the world's `command` of the agent's (v, omega)."""
+        return self._commanded().command(*self._command)
+
+    def _commanded(self) -> Commanded:
+        world = self.components.world
+        assert isinstance(world, Commanded), "the Box form is made for a Commanded world only"
+        return world
 
     def _moved(self, pose: Pose) -> None:
         """Extend the trail when rendering; show the frame in `"human"` mode (drawn each step)."""

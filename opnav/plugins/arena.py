@@ -29,7 +29,7 @@ from opnav.core import compiled
 from opnav.core.batched import BatchedRayCasting, BatchedWorld, Moves, Poses
 from opnav.core.errors import ConfigError, WorldError
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ROUND_BUDGET, BuildContext, RayCasting, World
+from opnav.core.interfaces import ROUND_BUDGET, BuildContext, Commanded, RayCasting, World
 from opnav.core.specs import WorldSpec
 from opnav.core.types import Polygon, Pose, StepResult
 from opnav.geometry import clearance
@@ -121,7 +121,7 @@ class ArenaConfig(RobotConfig):
     scen_index: int = Field(0, ge=0, description="task of `scen`, 0 = its first task line")
 
 
-class Arena(World, RayCasting):
+class Arena(World, RayCasting, Commanded):
     """A pymunk arena built from a `Scenario`."""
 
     def __init__(self, scenario: Scenario, config: RobotConfig, source: str | None = None) -> None:
@@ -264,13 +264,27 @@ class Arena(World, RayCasting):
         gx, gy = self.goal
         return StepResult(pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, step)
 
+    @property
+    def continuous(self) -> bool:
+        return self.drive is not None and self.drive.continuous
+
+    def _drive(self, call: str) -> Drive:
+        if self.drive is None:
+            raise ValueError(f"arena: {call}() needs world.drive = 'diff'")
+        return self.drive
+
+    def command_limits(self) -> tuple[float, float]:
+        drive = self._drive("command_limits")
+        return drive.max_speed, drive.max_turn
+
+    def nearest_action(self, v: float, omega: float) -> int:
+        return self._drive("nearest_action").nearest(v, omega)
+
     def command(self, v: float, omega: float) -> StepResult:
         """The differential drive's move under the command (v m/s, omega rad/s): the velocities
         it reaches in one period (`Drive.reached`), held for the period (`unicycle`); a
         blocked move stays where it was, with its new heading, and stops (v = 0)."""
-        drive, pose = self.drive, self.pose
-        if drive is None:
-            raise ValueError("arena: command() needs world.drive = 'diff'")
+        drive, pose = self._drive("command"), self.pose
         v, omega = drive.reached(v, omega)
         nx, ny, heading = unicycle(pose.x, pose.y, pose.heading, v, omega, drive.period)
         drive.v, drive.omega = v, omega
@@ -280,7 +294,9 @@ class Arena(World, RayCasting):
             return StepResult(self._pose, True, False, 0.0)
         self._pose = Pose(nx, ny, heading)
         gx, gy = self.goal
-        return StepResult(self._pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, v * drive.period)
+        # moved: the chord, the displacement (as every world reports it), not the arc's length.
+        moved = math.hypot(nx - pose.x, ny - pose.y)
+        return StepResult(self._pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, moved)
 
     def blocked(self, x: float, y: float, nx: float, ny: float) -> bool:
         """Whether the robot's disc, swept from (x, y) to (nx, ny), touches an obstacle: the

@@ -48,6 +48,11 @@ class DwaConfig(ComponentConfig):
     speed: float = Field(0.3, ge=0, description="weight of the forward speed")
     clearance_cap: float = Field(1.0, gt=0, description="m of clearance that scores full marks")
     safety: float = Field(0.05, ge=0, description="m: a roll-out closer than this to a sensed obstacle is refused")
+    lookahead: float = Field(
+        1.5,
+        gt=0,
+        description="m: an obstacle this close across the lane to the goal turns the aim to the nearest free lane",
+    )
 
 
 class DynamicWindow(LearningCore):
@@ -57,14 +62,14 @@ class DynamicWindow(LearningCore):
 
     def __init__(self, config: DwaConfig, drive: Drive, angles: np.ndarray, max_range: float, radius: float) -> None:
         self.c, self.drive = config, drive
-        self.cos, self.sin = np.cos(angles), np.sin(angles)
+        self.angles, self.cos, self.sin = angles, np.cos(angles), np.sin(angles)
         self.max_range, self.radius = max_range, radius
         self.substeps = max(1, math.ceil(config.horizon / drive.period - 1e-9))
         self.brake = drive.dv / drive.period  # the deceleration the robot can stop with, m/s^2
 
     def rollouts(self) -> np.ndarray:
         """Each command's poses over the horizon from the robot at the origin heading +x, in
-        the robot frame: shape (commands, substeps, 3); and the velocities' speeds."""
+        the robot frame: shape (commands, substeps, 3)."""
         drive, period = self.drive, self.drive.period
         out = np.empty((len(drive.commands), self.substeps, 3))
         for i, command in enumerate(drive.commands):
@@ -79,15 +84,16 @@ class DynamicWindow(LearningCore):
         c, drive = self.c, self.drive
         poses = self.rollouts()
         speeds, turns = np.array([drive.reached(*command) for command in drive.commands]).T
-        d, b = percept.target_distance, percept.target_bearing
-        gx, gy = d * math.cos(b), d * math.sin(b)
+        points = self.points(percept)
+        gx, gy = self.aim(percept, points)
         end = poses[:, -1]
         bearing = np.remainder(np.arctan2(gy - end[:, 1], gx - end[:, 0]) - end[:, 2] + math.pi, math.tau) - math.pi
         heading = 1.0 - np.abs(bearing) / math.pi
-        gaps = self.gaps(poses, percept)
+        gaps = self.gaps(poses, points)
         # Admissible (Fox et al., eq. 8): the robot can stop before the roll-out's first point
-        # closer than `safety`, from the distance it travels to get there.
-        near = gaps < c.safety
+        # closer than `safety` (or, for a robot already closer, than it is now), from the
+        # distance it travels to get there.
+        near = gaps < min(c.safety, self.nearest(percept))
         hits = near.any(axis=1)
         travel = np.where(hits, speeds * drive.period * near.argmax(axis=1), np.inf)
         admissible = speeds * speeds / (2.0 * self.brake) < travel
@@ -103,15 +109,42 @@ class DynamicWindow(LearningCore):
         still = (speeds == 0) & (turns == 0)
         return score - np.where(admissible | (speeds == 0), 0.0, INADMISSIBLE) - np.where(still, INADMISSIBLE / 2, 0.0)
 
-    def gaps(self, poses: np.ndarray, percept: Percept) -> np.ndarray:
-        """Each roll-out point's distance from the robot's rim to the nearest sensed obstacle
-        (beams below the sensor's range, as points at their readings): (commands, substeps)."""
+    def nearest(self, percept: Percept) -> float:
+        """The robot's clearance now: its nearest sensed obstacle, from the rim."""
+        return min(percept.ranges, default=self.max_range)
+
+    def points(self, percept: Percept) -> np.ndarray:
+        """The sensed obstacle points in the robot frame, (n, 2): each beam that read less
+        than the sensor's range, at its reading from the rim."""
         rho = np.asarray(percept.ranges, dtype=float)
         seen = rho < self.max_range
-        if not seen.any():
-            return np.full(poses.shape[:2], np.inf)
         reach = rho[seen] + self.radius
-        px, py = reach * self.cos[seen], reach * self.sin[seen]
+        return np.stack([reach * self.cos[seen], reach * self.sin[seen]], axis=1)
+
+    def aim(self, percept: Percept, points: np.ndarray) -> tuple[float, float]:
+        """The point the heading term steers at, robot frame: the goal; or, where a sensed
+        obstacle lies across the straight lane to it (the robot's width and `safety` wide)
+        within `lookahead`, the point `lookahead` along the free lane nearest the goal's
+        bearing (of the beams' directions), as "follow the gap" steers."""
+        d, b = percept.target_distance, percept.target_bearing
+        reach = min(d, self.c.lookahead)
+        directions = np.concatenate([[b], self.angles])
+        ux, uy = np.cos(directions), np.sin(directions)
+        along = points[:, :1] * ux + points[:, 1:] * uy
+        across = np.abs(points[:, 1:] * ux - points[:, :1] * uy)
+        blocked = ((along > 0) & (along < reach + self.radius) & (across < self.radius + self.c.safety)).any(axis=0)
+        if not blocked[0] or blocked.all():
+            return d * math.cos(b), d * math.sin(b)
+        off = np.abs(np.remainder(directions - b + math.pi, math.tau) - math.pi)
+        best = directions[np.argmin(np.where(blocked, np.inf, off))]
+        return reach * math.cos(best), reach * math.sin(best)
+
+    def gaps(self, poses: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Each roll-out point's distance from the robot's rim to the nearest sensed obstacle
+        point: (commands, substeps)."""
+        if not len(points):
+            return np.full(poses.shape[:2], np.inf)
+        px, py = points[:, 0], points[:, 1]
         return np.hypot(poses[:, :, None, 0] - px, poses[:, :, None, 1] - py).min(axis=2) - self.radius
 
     def update(self, transition: Transition, selector: ActionSelector) -> float:

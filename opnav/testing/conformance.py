@@ -145,6 +145,9 @@ class WorldConformance(Conformance):
     def test_cast_rays(self) -> None:
         self.run_conformance_check("cast_rays")
 
+    def test_commands(self) -> None:
+        self.run_conformance_check("commands")
+
 
 class SensorConformance(Conformance):
     """opnav/testing/checks/sensor.py"""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -12,7 +13,9 @@ from click.testing import CliRunner, Result
 from opnav.cli import cli
 from opnav.core import registry as core_registry
 from opnav.core.hookspecs import hookimpl
+from opnav.core.interfaces import Commanded
 from opnav.core.specs import WorldSpec
+from opnav.core.types import Pose, StepResult
 from opnav.testing import fakes, registry_with
 from opnav.testing.fakes import Room, RoomConfig
 
@@ -25,6 +28,39 @@ class NoResetGuard(Room):
         self._pose = self.start
 
 
+class OmniRoom(Room, Commanded):
+    """A third party's continuous world: the room, and any (v, omega) for 0.1 s (turn, then move)."""
+
+    continuous = True
+
+    def command_limits(self) -> tuple[float, float]:
+        return 1.0, 3.0
+
+    def command(self, v: float, omega: float) -> StepResult:
+        v, omega = min(max(v, 0.0), 1.0), min(max(omega, -3.0), 3.0)
+        pose = self.pose
+        heading = math.remainder(pose.heading + 0.1 * omega, math.tau)
+        x, y = pose.x + 0.1 * v * math.cos(heading), pose.y + 0.1 * v * math.sin(heading)
+        r, (x0, y0, x1, y1) = self.robot_radius, self.bounds
+        if not (x0 + r <= x <= x1 - r and y0 + r <= y <= y1 - r):
+            self._pose = Pose(pose.x, pose.y, heading)
+            return StepResult(self._pose, True, False, 0.0)
+        self._pose = Pose(x, y, heading)
+        return StepResult(
+            self._pose, False, math.hypot(self.goal[0] - x, self.goal[1] - y) <= self.goal_radius, 0.1 * v
+        )
+
+    def nearest_action(self, v: float, omega: float) -> int:
+        return min(range(self.n_actions), key=lambda a: abs(self.actions[a] - 0.1 * omega))
+
+
+class TooFast(OmniRoom):
+    """A continuous world that ignores its own speed limit."""
+
+    def command(self, v: float, omega: float) -> StepResult:
+        return super().command(v, omega) if v <= 1.0 else StepResult(self.pose, False, False, 0.1 * v)
+
+
 class BrokenPlugin:
     """A plugin whose world lets step() run before reset()."""
 
@@ -34,7 +70,9 @@ class BrokenPlugin:
         return [
             WorldSpec(
                 name="no-reset-guard", factory=lambda c, ctx: NoResetGuard(c), config=RoomConfig, summary="broken"
-            )
+            ),
+            WorldSpec(name="omni-room", factory=lambda c, ctx: OmniRoom(c), config=RoomConfig, summary="continuous"),
+            WorldSpec(name="too-fast", factory=lambda c, ctx: TooFast(c), config=RoomConfig, summary="broken"),
         ]
 
 
@@ -57,7 +95,7 @@ def summary(result: Result) -> tuple[int, int, int]:
 def test_a_conforming_component_passes() -> None:
     result = opnav("check", "world", "fake-room")
     assert result.exit_code == 0, result.output
-    assert summary(result) == (13, 0, 1)
+    assert summary(result) == (13, 0, 2)
     assert "  pass  step_before_reset" in result.stdout
 
 
@@ -65,7 +103,18 @@ def test_a_broken_component_fails_with_the_message() -> None:
     result = opnav("check", "world", "no-reset-guard")
     assert result.exit_code == 1
     assert "  FAIL  step_before_reset: step(0) before reset() did not raise RuntimeError" in result.stdout
-    assert summary(result) == (12, 1, 1)
+    assert summary(result) == (12, 1, 2)
+
+
+def test_a_third_party_continuous_world_passes_and_a_too_fast_one_fails() -> None:
+    result = opnav("check", "world", "omni-room")
+    assert result.exit_code == 0, result.output
+    assert "  pass  commands" in result.stdout and summary(result) == (14, 0, 1)
+    result = opnav("check", "world", "too-fast")
+    assert result.exit_code == 1
+    assert "  FAIL  commands: command 120: moved 0.2 m, beyond the top speed 1 m/s for one period of 0.1 s" in (
+        result.stdout
+    )
 
 
 def test_skipped_checks_show_their_reason() -> None:

@@ -154,3 +154,17 @@ def test_summarize_without_episodes():
     assert summary["training"]["success_rate"] is None
     assert summary["training"]["rounds_to_converge"] is None
     assert summary["training"]["rounds_to_converge_success"] is None
+
+
+def test_time_and_barn_score_with_the_robots_clock():
+    from opnav.core.metrics import Clock, barn_score
+
+    # 10 m at 1 m/s: t* = 10 s. 30 s is 3 t*, inside the clip [2 t*, 8 t*].
+    assert barn_score(True, 10.0, 30.0, 1.0) == pytest.approx(1 / 3)
+    assert barn_score(True, 10.0, 12.0, 1.0) == pytest.approx(0.5)  # faster than 2 t* counts as 2 t*
+    assert barn_score(True, 10.0, 500.0, 1.0) == pytest.approx(1 / 8)
+    assert barn_score(False, 10.0, 30.0, 1.0) == 0.0 and barn_score(True, None, 30.0, 1.0) is None
+    e = episode(3, phase="eval", steps=300, path=12.0)
+    m = episode_metrics(e, max_steps=1000, optimal=10.0, clock=Clock(0.1, 1.0))
+    assert (m["time_s"], m["barn"]) == (30.0, pytest.approx(0.333333))
+    assert "time_s" not in episode_metrics(e, max_steps=1000, optimal=10.0)

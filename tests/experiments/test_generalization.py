@@ -92,3 +92,18 @@ def test_the_map_aware_reference_is_tabled_but_left_out_of_the_target(study):
     assert "| **overall** | 3/3" in "\n".join(lines)
     slow = study.tables({"planner": [report([1.0, 0.0], 0.99)]})
     assert any("**not met**, 2/3 reached" in line for line in study.reference_lines(slow))
+
+
+def test_dwa_is_a_hand_written_controller_on_its_own_robot(study, registry):
+    from opnav.core import config as cfg
+
+    method = study.BY_NAME["dwa"]
+    assert (method.kind, method.learner, study.competing(method)) == ("hand", "dwa", True)
+    resolved = cfg.resolve(study.hand_config(method, 0), registry)
+    world = resolved.components["world"][1]
+    assert resolved.components["learner"][0].spec.name == "dwa"
+    assert (world.drive, world.max_steps) == ("diff", study.MAX_STEPS)
+    assert resolved.components["sensor"][0].spec.name == "lidar"
+    # Every other hand-written controller keeps the paper's robot.
+    apf = cfg.resolve(study.hand_config(study.BY_NAME["apf"], 0), registry).components["world"][1]
+    assert apf.drive == "paper"

@@ -33,6 +33,19 @@ class TestArenaOpen(WorldConformance):
     options: ClassVar = {"scenario": "open"}
 
 
+DIFF: dict = {"drive": "diff", "max_speed": 0.5, "max_turn_rate_deg": 90.0, "max_accel": 1.0}
+
+
+class TestArenaDifferentialDrive(WorldConformance):
+    component = "arena"
+    options: ClassVar = {"scenario": "dense", **DIFF, "continuous": True}
+
+
+class TestGeneratedCylinders(WorldConformance):
+    component = "generated"
+    options: ClassVar = {"shapes": ["cylinder"], "sizes": [0.15, 0.3], "density": 0.05, **DIFF}
+
+
 class TestGeneratedRandom(WorldConformance):
     component = "generated"
     options: ClassVar = {"size": [9.0, 7.0], "min_start_goal": 4.0}
@@ -138,6 +151,14 @@ class TestApfEscape(LearnerConformance):
 class TestPlanner(LearnerConformance):
     component = "planner"
     bench: ClassVar = Bench(world=(BUILTINS.get("world", "arena").spec, {"scenario": "u-trap"}))
+
+
+class TestDwa(LearnerConformance):
+    component = "dwa"
+    bench: ClassVar = Bench(
+        world=(BUILTINS.get("world", "arena").spec, {"scenario": "open", **DIFF}),
+        sensor=(BUILTINS.get("sensor", "lidar").spec, {"beams": 36, "min_range": 0.0, "max_range": 4.0}),
+    )
 
 
 class TestNeuralQ(LearnerConformance):

@@ -16,6 +16,9 @@ are one table (`figures.TARGETS`):
   plain numpy Q update), a Gymnasium CartPole-v1 step and an IR-SIM step, when installed;
 - `modules`: each module's per-step call alone, replayed on inputs recorded from that pipeline
   (`record`: its learning steps one by one, with what each module met);
+- `drive`: the pipeline per step with the paper's robot and with the same robot as a
+  differential drive (`world.drive = "diff"`, acceleration limits binding), interleaved, and
+  each `world.step` alone;
 - `maps`: the pipeline per step on the paper world and on generated 64, 128 and 256-cell
   square occupancy maps (1 m cells, 10 % occupied), interleaved;
 - `batched`: `opnav.core.lockstep.train_lockstep` on 1, 4, 8, 64 and 256 seeds of the paper
@@ -46,7 +49,7 @@ from typing import Any
 
 from opnav.core import records
 from opnav.core.registry import build_registry
-from opnav.experiments.bench import batched, maps, modules, pipeline, processes
+from opnav.experiments.bench import batched, drive, maps, modules, pipeline, processes
 from opnav.experiments.bench.figures import Figure, judge
 
 
@@ -63,6 +66,7 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     try:
         raw["pipeline"] = pipeline.pipeline_and_references(registry, rounds, max_steps, folder)
         raw["modules_us"] = modules.module_costs(registry, max_steps, 3 if quick else 5)
+        raw["drive"] = drive.drive_costs(registry, rounds, max_steps)
         raw["maps"] = maps.map_costs(registry, rounds, max_steps, folder)
         raw["batched"] = batched.batched(registry, batched.LOCKSTEP_ROBOTS, 2, 300 if quick else 1000)
         raw["fleet"] = batched.fleet(registry, batched.FLEET_ROBOTS, 1 if quick else 2, 100 if quick else None)
@@ -80,6 +84,7 @@ def measure(quick: bool) -> tuple[list[Figure], dict[str, Any]]:
     figures = [
         *pipeline.figures(raw["pipeline"]),
         *modules.figures(raw["modules_us"], raw["pipeline"]["pipeline_us"]),
+        *drive.figures(raw["drive"]),
         *maps.figures(raw["maps"]),
         *batched.figures(raw["batched"]),
         *batched.fleet_figures(raw["fleet"]),

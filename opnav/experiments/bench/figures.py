@@ -70,6 +70,7 @@ TARGETS = (
     Target("pipeline_over_cartpole", "<=", 3, "x"),
     Target("irsim_over_pipeline", ">=", 20, "x"),
     Target("map_over_paper", "<=", 2, "x"),
+    Target("diff_over_paper", "<=", 1.5, "x"),
     Target("batched_per_s:4", ">=", 1, "x one-by-one", per="one_by_one_per_s"),
     Target("batched_per_s:64", ">=", 200_000, "/core"),
     Target("fleet_per_s:sigmoid-q", ">=", 10_000, "/CPU s"),
@@ -82,7 +83,7 @@ TARGETS = (
     Target("startup_s", "<=", 0.2, "s"),
     Target("paper_run_peak_mb", "<=", 150, "MB"),
 )
-"""The performance targets of issues 9, 16 and 24, each on the figure it judges."""
+"""The performance targets of issues 9, 16, 24 and 25, each on the figure it judges."""
 
 
 def judge(figures: Sequence[Figure], targets: Sequence[Target] = TARGETS) -> None:

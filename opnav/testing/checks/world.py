@@ -1,4 +1,5 @@
-"""The world checks (`opnav.core.interfaces.World`): attributes, reset, steps, the optimal length, ray casts."""
+"""The world checks (`opnav.core.interfaces.World`): attributes, reset, steps, the optimal length, ray casts,
+continuous commands."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numbers
 
 import numpy as np
 
-from opnav.core.interfaces import RayCasting, World
+from opnav.core.interfaces import Commanded, RayCasting, World
 from opnav.core.types import Pose, StepResult
 from opnav.testing.checks.framework import (
     NotApplicable,
@@ -169,3 +170,45 @@ def check_world_cast_rays(subject: Subject) -> None:
                 fail(f"cast_rays with {len(angles)} angles returned shape {d.shape}")
             if not (np.isfinite(d).all() and (d >= 0).all() and (d <= max_range).all()):
                 fail(f"cast_rays from {p} with max_range={max_range} returned {d.tolist()}")
+
+
+@check("commands", "world")
+def check_world_commands(subject: Subject) -> None:
+    """A continuous world (`Commanded.continuous`) moves under (v, omega) commands within its
+    limits: finite results, a blocked move in place, no more than the top speed for one
+    period, commands beyond the limits taken as at them, the same commands after a reset
+    the same moves, and `nearest_action` one of the world's actions."""
+    w = _world(subject)
+    if not (isinstance(w, Commanded) and w.continuous):
+        raise NotApplicable("the world takes no continuous commands (it is not Commanded, or not continuous)")
+    speed, turn = w.command_limits()
+    if not (finite(speed) and finite(turn) and speed > 0 and turn > 0):
+        fail(f"command_limits() must be two finite numbers > 0 (got {(speed, turn)!r})")
+    rng = np.random.default_rng(0)
+    commands = [
+        (float(v), float(o)) for v, o in zip(rng.uniform(0, speed, 120), rng.uniform(-turn, turn, 120), strict=True)
+    ]
+    commands += [(2 * speed, 2 * turn), (-speed, -2 * turn)]  # beyond the limits: taken as at them
+    runs = []
+    for _ in range(2):
+        pose, rows = w.reset(), []
+        for i, (v, omega) in enumerate(commands):
+            r = w.command(v, omega)
+            if not isinstance(r, StepResult) or not all(finite(x) for x in (*pose_row(r.pose), r.moved)):
+                fail(f"command {i} ({v:g}, {omega:g}): not a finite StepResult: {r!r}")
+            shift = math.hypot(r.pose.x - pose.x, r.pose.y - pose.y)
+            if r.collided and shift > 0:
+                fail(f"command {i}: a blocked move must leave the robot in place (it moved {shift} m)")
+            if r.moved > speed * w.period * (1 + 1e-9) or r.moved < 0:
+                fail(
+                    f"command {i}: moved {r.moved} m, beyond the top speed {speed:g} m/s for one period of {w.period} s"
+                )
+            pose = w.reset() if r.reached else r.pose
+            rows.append(result_row(r))
+        runs.append([np.asarray(row) for row in rows])
+    difference = first_difference(runs[0], runs[1])
+    if difference is not None:
+        fail(f"the same commands after a second reset() gave other moves, at {difference}")
+    action = w.nearest_action(speed, 0.0)
+    if not (isinstance(action, numbers.Integral) and 0 <= action < w.n_actions):
+        fail(f"nearest_action({speed:g}, 0) = {action!r}, not an action index in [0, {w.n_actions})")
