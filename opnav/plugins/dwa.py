@@ -37,6 +37,8 @@ from opnav.plugins.drive import Drive, unicycle
 
 #: What an inadmissible command's value is lowered by: more than any score's range.
 INADMISSIBLE = 10.0
+#: m: how much closer than it is a robot already within `safety` of an obstacle may come.
+SLACK = 0.01
 
 
 class DwaConfig(ComponentConfig):
@@ -49,7 +51,7 @@ class DwaConfig(ComponentConfig):
     clearance_cap: float = Field(1.0, gt=0, description="m of clearance that scores full marks")
     safety: float = Field(0.05, ge=0, description="m: a roll-out closer than this to a sensed obstacle is refused")
     lookahead: float = Field(
-        1.5,
+        3.0,
         gt=0,
         description="m: an obstacle this close across the lane to the goal turns the aim to the nearest free lane",
     )
@@ -91,12 +93,13 @@ class DynamicWindow(LearningCore):
         heading = 1.0 - np.abs(bearing) / math.pi
         gaps = self.gaps(poses, points)
         # Admissible (Fox et al., eq. 8): the robot can stop before the roll-out's first point
-        # closer than `safety` (or, for a robot already closer, than it is now), from the
-        # distance it travels to get there.
-        near = gaps < min(c.safety, self.nearest(percept))
+        # closer than `safety` (or, for a robot already closer, `SLACK` closer than it is
+        # now), from the distance it travels to get there.
+        near = gaps < min(c.safety, self.nearest(percept) - SLACK)
         hits = near.any(axis=1)
         travel = np.where(hits, speeds * drive.period * near.argmax(axis=1), np.inf)
-        admissible = speeds * speeds / (2.0 * self.brake) < travel
+        stop = speeds * drive.period + speeds * speeds / (2.0 * self.brake)  # one period on, then braking
+        admissible = (stop < travel) | (speeds == 0)
         clear = gaps.min(axis=1)
         score = (
             c.heading * heading
@@ -107,7 +110,10 @@ class DynamicWindow(LearningCore):
         # is admissible too, ranked below every other admissible command: a robot facing an
         # obstacle with the goal behind it turns rather than waits.
         still = (speeds == 0) & (turns == 0)
-        return score - np.where(admissible | (speeds == 0), 0.0, INADMISSIBLE) - np.where(still, INADMISSIBLE / 2, 0.0)
+        # Where none is admissible, the one that brakes hardest (then the best score).
+        braking = (c.heading + c.clearance + c.speed + 1.0) * speeds / drive.max_speed
+        refused = np.where(admissible, 0.0, INADMISSIBLE + braking)
+        return score - refused - np.where(still, INADMISSIBLE / 2, 0.0)
 
     def nearest(self, percept: Percept) -> float:
         """The robot's clearance now: its nearest sensed obstacle, from the rim."""
@@ -125,19 +131,21 @@ class DynamicWindow(LearningCore):
         """The point the heading term steers at, robot frame: the goal; or, where a sensed
         obstacle lies across the straight lane to it (the robot's width and `safety` wide)
         within `lookahead`, the point `lookahead` along the free lane nearest the goal's
-        bearing (of the beams' directions), as "follow the gap" steers."""
+        bearing (of the beams' directions), as "follow the gap" steers; where every lane is
+        blocked, along the one blocked farthest away (the way out of a pocket)."""
         d, b = percept.target_distance, percept.target_bearing
         reach = min(d, self.c.lookahead)
         directions = np.concatenate([[b], self.angles])
         ux, uy = np.cos(directions), np.sin(directions)
         along = points[:, :1] * ux + points[:, 1:] * uy
         across = np.abs(points[:, 1:] * ux - points[:, :1] * uy)
-        blocked = ((along > 0) & (along < reach + self.radius) & (across < self.radius + self.c.safety)).any(axis=0)
-        if not blocked[0] or blocked.all():
+        across_lane = (along > 0) & (across < self.radius + self.c.safety)
+        free = np.where(across_lane, along, np.inf).min(axis=0, initial=np.inf) - self.radius
+        if free[0] >= reach:
             return d * math.cos(b), d * math.sin(b)
         off = np.abs(np.remainder(directions - b + math.pi, math.tau) - math.pi)
-        best = directions[np.argmin(np.where(blocked, np.inf, off))]
-        return reach * math.cos(best), reach * math.sin(best)
+        best = np.argmin(np.where(free >= reach, off, np.inf)) if (free >= reach).any() else np.argmax(free)
+        return reach * math.cos(directions[best]), reach * math.sin(directions[best])
 
     def gaps(self, poses: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Each roll-out point's distance from the robot's rim to the nearest sensed obstacle
