@@ -341,3 +341,23 @@ def test_a_path_the_terminals_encoding_lacks_is_escaped_not_a_traceback(tmp_path
     assert done.returncode == 0 and b"Traceback" not in done.stderr, done.stderr.decode(errors="replace")
     assert b"b\\xe4d\\xe9" in done.stdout, done.stdout
     assert [p.name for p in tmp_path.iterdir()] == ["bädé"]
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (("-o", "world.max_speed=1"), "world.max_speed: a differential-drive option; set drive = 'diff'"),
+        (("-c", "examples/dwa.toml", "-o", "world.commands=[[0.6, 0.0]]"), "world.commands[0]: (0.6, 0) lies outside"),
+        (("-c", "examples/dwa.toml", "-o", "world.drive=fast"), "world.drive: input should be 'paper' or 'diff'"),
+        (("-c", "examples/dwa.toml", "-o", "world.period=0"), "world.period: input should be greater than 0"),
+        (("--learner", "dwa"), "learner dwa: the world Arena has no differential drive; set world.drive = 'diff'"),
+        (("-c", "examples/dwa.toml", "-o", "learner.horizon=0.01"), "learner.horizon: 0.01 s is shorter than one"),
+    ],
+)
+def test_bad_drive_and_dwa_options_are_one_line_naming_the_field(tmp_path, args, needle):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    args = tuple(str(root / a) if a.startswith("examples/") else a for a in args)
+    one_line(invoke("run", *args, "--out", str(tmp_path / "o")), 2, needle)
+    assert not (tmp_path / "o").exists()

@@ -146,9 +146,9 @@ def continuous(world: World) -> bool:
     return isinstance(world, Commanded) and world.continuous
 
 
-def action_space(world: World) -> spaces.Space:
-    """`Discrete(n_actions)`, or the `Box` of (v, omega) of a continuous world."""
-    if not continuous(world):
+def action_space(world: World, commands: bool = True) -> spaces.Space:
+    """`Discrete(n_actions)`, or the `Box` of (v, omega) of a continuous world (unless not `commands`)."""
+    if not (commands and continuous(world)):
         return spaces.Discrete(world.n_actions)
     assert isinstance(world, Commanded), "continuous() is a Commanded world's"
     speed, turn = world.command_limits()
@@ -168,18 +168,22 @@ def check_command(space: spaces.Box, action: Any, where: str) -> tuple[float, fl
     return float(numbers[0]), float(numbers[1])
 
 
-def env_spaces(components: Components, observation: Observation) -> tuple[spaces.Space, spaces.Space]:
-    """The action space and the observation space of one robot of `components`."""
+def env_spaces(
+    components: Components, observation: Observation, commands: bool = True
+) -> tuple[spaces.Space, spaces.Space]:
+    """The action space and the observation space of one robot of `components`; `commands`
+    False keeps a continuous world's discrete actions (the vector env's)."""
     world, sensor = components.world, components.sensor
+    actions = action_space(world, commands)
     if observation == "state":
-        return action_space(world), spaces.Discrete(components.state_editor.n_states)
+        return actions, spaces.Discrete(components.state_editor.n_states)
     world.reset()
     beams = len(sensor.sense(world).ranges)
     x0, y0, x1, y1 = world.bounds
     low = [sensor.min_range] * beams + [0.0, -1.0, -1.0]
     high = [sensor.max_range] * beams + [math.hypot(x1 - x0, y1 - y0), 1.0, 1.0]
     box = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
-    return action_space(world), box
+    return actions, box
 
 
 def build_seed(resolved: Resolved, registry: Registry, seed: int) -> Components:

@@ -177,7 +177,8 @@ class OpnavVectorEnv(VectorEnv):
         self._build(self.resolved.run.seed)
         budget = self.comps[0].world.max_steps
         self.budget = budget if max_episode_steps is None else min(budget, max_episode_steps)
-        self.single_action_space, self.single_observation_space = env_spaces(self.comps[0], observation)
+        # A continuous world's commands are the single env's: the robots here take its action set.
+        self.single_action_space, self.single_observation_space = env_spaces(self.comps[0], observation, commands=False)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._lane: Lane | None = None  # every robot's pose, percept and state

@@ -68,6 +68,8 @@ class DynamicWindow(LearningCore):
         self.max_range, self.radius = max_range, radius
         self.substeps = max(1, math.ceil(config.horizon / drive.period - 1e-9))
         self.brake = drive.dv / drive.period  # the deceleration the robot can stop with, m/s^2
+        self.reach = drive.max_speed * self.substeps * drive.period + config.clearance_cap + radius
+        """m: how far from the robot an obstacle can be and still be within `clearance_cap` of a roll-out."""
 
     def rollouts(self) -> np.ndarray:
         """Each command's poses over the horizon from the robot at the origin heading +x, in
@@ -89,6 +91,8 @@ class DynamicWindow(LearningCore):
         points = self.points(percept)
         gx, gy = self.aim(percept, points)
         end = poses[:, -1]
+        # Only obstacles a roll-out can come within `clearance_cap` of change its gaps.
+        points = points[np.hypot(points[:, 0], points[:, 1]) < self.reach]
         bearing = np.remainder(np.arctan2(gy - end[:, 1], gx - end[:, 0]) - end[:, 2] + math.pi, math.tau) - math.pi
         heading = 1.0 - np.abs(bearing) / math.pi
         gaps = self.gaps(poses, points)
@@ -135,6 +139,7 @@ class DynamicWindow(LearningCore):
         blocked, along the one blocked farthest away (the way out of a pocket)."""
         d, b = percept.target_distance, percept.target_bearing
         reach = min(d, self.c.lookahead)
+        points = points[np.hypot(points[:, 0], points[:, 1]) < reach + 2 * self.radius + self.c.safety]
         directions = np.concatenate([[b], self.angles])
         ux, uy = np.cos(directions), np.sin(directions)
         along = points[:, :1] * ux + points[:, 1:] * uy

@@ -9,6 +9,9 @@ registry (``opnav.testing.registry_with(opnav.testing.fakes)``).
   defaults it is the kit's "tiny world": the goal is 2 m away but not ahead of the robot, so
   a controller that turns towards it reaches it in about 20 steps while a random walk rarely
   does within the 100-step budget.
+- `OmniRoom` (a class, not registered): the room as a continuous world (`Commanded`), for
+  tests of a third party's continuous world: any (v, omega) up to 1 m/s and 3 rad/s, each
+  turned then moved for 0.1 s.
 - sensor `fake-rays`: three rays (left, front, right) from the robot's rim.
 - state editor `fake-sectors`: the target bearing in equal sectors x whether the front is blocked.
 - evaluator `fake-progress`: progress towards the target per step length, -1 on a collision.
@@ -24,6 +27,7 @@ from pydantic import Field, model_validator
 
 from opnav.plugin import (
     BuildContext,
+    Commanded,
     ComponentConfig,
     Evaluator,
     EvaluatorSpec,
@@ -126,6 +130,33 @@ class Room(World, RayCasting):
             tx = np.where(c > 0, (x1 - x) / c, np.where(c < 0, (x0 - x) / c, np.inf))
             ty = np.where(s > 0, (y1 - y) / s, np.where(s < 0, (y0 - y) / s, np.inf))
         return np.minimum(np.minimum(tx, ty), max_range)
+
+
+class OmniRoom(Room, Commanded):
+    """The room taking continuous commands: (v, omega) clipped to 1 m/s and 3 rad/s, held for 0.1 s."""
+
+    continuous = True
+    period = 0.1
+
+    def command_limits(self) -> tuple[float, float]:
+        return 1.0, 3.0
+
+    def command(self, v: float, omega: float) -> StepResult:
+        v, omega = min(max(v, 0.0), 1.0), min(max(omega, -3.0), 3.0)
+        pose = self.pose
+        heading = math.remainder(pose.heading + self.period * omega, math.tau)
+        step = self.period * v
+        x, y = pose.x + step * math.cos(heading), pose.y + step * math.sin(heading)
+        r, (x0, y0, x1, y1) = self.robot_radius, self.bounds
+        if not (x0 + r <= x <= x1 - r and y0 + r <= y <= y1 - r):
+            self._pose = Pose(pose.x, pose.y, heading)
+            return StepResult(self._pose, collided=True, reached=False, moved=0.0)
+        self._pose = Pose(x, y, heading)
+        reached = math.hypot(self.goal[0] - x, self.goal[1] - y) <= self.goal_radius
+        return StepResult(self._pose, collided=False, reached=reached, moved=step)
+
+    def nearest_action(self, v: float, omega: float) -> int:
+        return min(range(len(self.actions)), key=lambda a: abs(self.actions[a] - self.period * omega))
 
 
 # ---------------------------------------------------------------- sensor

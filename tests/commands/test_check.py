@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import re
 import subprocess
 import sys
@@ -13,9 +12,8 @@ from click.testing import CliRunner, Result
 from opnav.cli import cli
 from opnav.core import registry as core_registry
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import Commanded
 from opnav.core.specs import WorldSpec
-from opnav.core.types import Pose, StepResult
+from opnav.core.types import StepResult
 from opnav.testing import fakes, registry_with
 from opnav.testing.fakes import Room, RoomConfig
 
@@ -28,33 +26,7 @@ class NoResetGuard(Room):
         self._pose = self.start
 
 
-class OmniRoom(Room, Commanded):
-    """A third party's continuous world: the room, and any (v, omega) for 0.1 s (turn, then move)."""
-
-    continuous = True
-
-    def command_limits(self) -> tuple[float, float]:
-        return 1.0, 3.0
-
-    def command(self, v: float, omega: float) -> StepResult:
-        v, omega = min(max(v, 0.0), 1.0), min(max(omega, -3.0), 3.0)
-        pose = self.pose
-        heading = math.remainder(pose.heading + 0.1 * omega, math.tau)
-        x, y = pose.x + 0.1 * v * math.cos(heading), pose.y + 0.1 * v * math.sin(heading)
-        r, (x0, y0, x1, y1) = self.robot_radius, self.bounds
-        if not (x0 + r <= x <= x1 - r and y0 + r <= y <= y1 - r):
-            self._pose = Pose(pose.x, pose.y, heading)
-            return StepResult(self._pose, True, False, 0.0)
-        self._pose = Pose(x, y, heading)
-        return StepResult(
-            self._pose, False, math.hypot(self.goal[0] - x, self.goal[1] - y) <= self.goal_radius, 0.1 * v
-        )
-
-    def nearest_action(self, v: float, omega: float) -> int:
-        return min(range(self.n_actions), key=lambda a: abs(self.actions[a] - 0.1 * omega))
-
-
-class TooFast(OmniRoom):
+class TooFast(fakes.OmniRoom):
     """A continuous world that ignores its own speed limit."""
 
     def command(self, v: float, omega: float) -> StepResult:
@@ -71,7 +43,9 @@ class BrokenPlugin:
             WorldSpec(
                 name="no-reset-guard", factory=lambda c, ctx: NoResetGuard(c), config=RoomConfig, summary="broken"
             ),
-            WorldSpec(name="omni-room", factory=lambda c, ctx: OmniRoom(c), config=RoomConfig, summary="continuous"),
+            WorldSpec(
+                name="omni-room", factory=lambda c, ctx: fakes.OmniRoom(c), config=RoomConfig, summary="continuous"
+            ),
             WorldSpec(name="too-fast", factory=lambda c, ctx: TooFast(c), config=RoomConfig, summary="broken"),
         ]
 

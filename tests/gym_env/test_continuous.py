@@ -36,3 +36,14 @@ def test_the_same_robot_without_continuous_keeps_its_commands_discrete():
     env = OpnavEnv(str(CONTINUOUS), overrides=["world.continuous=false"])
     assert env.action_space == gymnasium.spaces.Discrete(8)
     env.close()
+
+
+def test_the_vector_env_takes_the_continuous_robots_discrete_commands():
+    from opnav.gym.vector import OpnavVectorEnv
+
+    env = OpnavVectorEnv(2, config=str(CONTINUOUS))
+    assert env.single_action_space == gymnasium.spaces.Discrete(8)
+    env.reset(seed=0)
+    env.step(np.array([6, 6]))  # (0.5 m/s, 0): one period at the first window's 0.1 m/s
+    assert [w.drive.v for w in (c.world for c in env.comps)] == pytest.approx([0.1, 0.1])
+    env.close()

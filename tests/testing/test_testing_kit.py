@@ -132,6 +132,13 @@ class GoalOutside(Room):
         self.goal = (-1.0, 2.5)
 
 
+class TooFastRoom(fakes.OmniRoom):
+    """A continuous world that ignores its own speed limit."""
+
+    def command(self, v: float, omega: float) -> StepResult:
+        return super().command(v, omega) if v <= 1.0 else StepResult(self.pose, False, False, 0.1 * v)
+
+
 class WindyRoom(Room):
     """Adds wind from numpy's global random state to every heading."""
 
@@ -398,6 +405,7 @@ CASES = [
         "not a World",
     ),
     Case("attributes", world("goal-outside", GoalOutside), "goal (-1.0, 2.5) lies outside the bounds"),
+    Case("commands", world("too-fast", TooFastRoom), "moved 0.2 m, beyond the top speed 1 m/s for one period of 0.1 s"),
     Case("reset", world("forgetful-reset", ForgetfulReset), "the same actions after a second reset() gave other steps"),
     Case("step_results", world("slippery", SlipOnCollision), "a blocked move must leave the robot in place"),
     Case("invalid_action", world("wrapping", WrappingActions), "step(-1) with 5 actions did not raise ValueError"),
@@ -605,10 +613,12 @@ def test_a_component_raising_keeps_its_traceback() -> None:
 
 def test_skipped_checks_show_their_reason() -> None:
     report = run_checks(Subject(fakes.ROOM, REGISTRY), skip_checks={"cast_rays": "rays are tested elsewhere"})
-    skipped, no_batched_form = sorted(report.skipped, key=lambda r: r.name != "cast_rays")  # no batched form either
+    # No batched form, and no continuous commands, either.
+    skipped, no_batched_form, no_commands = sorted(report.skipped, key=lambda r: (r.name != "cast_rays", r.name))
     assert (skipped.name, skipped.message) == ("cast_rays", "rays are tested elsewhere")
     assert no_batched_form.name == "batched" and "has no batched form" in no_batched_form.message
-    assert report.summary() == f"{len(checks_for('world')) - 2} passed, 0 failed, 2 skipped"
+    assert no_commands.name == "commands" and "takes no continuous commands" in no_commands.message
+    assert report.summary() == f"{len(checks_for('world')) - 3} passed, 0 failed, 3 skipped"
 
     class Skipping(WorldConformance):
         component = "fake-room"

@@ -203,7 +203,7 @@ def ablation_figure(agg: dict[str, Any]) -> Figure:
     axes = np.atleast_1d(fig.subplots(rows, cols, sharey=True)).ravel()
     labels = [p["label"] for p in points]
     y = np.arange(len(points))
-    for ax, (key, title) in zip(axes, metrics.items(), strict=True):
+    for ax, (key, title) in zip(axes[: len(metrics)], metrics.items(), strict=True):
         stats = [p["metrics"][key] for p in points]
         means = [s["mean"] if s["mean"] is not None else np.nan for s in stats]
         lo = [s["mean"] - s["ci_low"] if s["ci_low"] is not None else 0 for s in stats]
