@@ -5,19 +5,24 @@ Robotics & Automation Magazine 4(1), 1997. Each step, every command of the world
 taken to the velocities it reaches in one period from the robot's current ones (the dynamic
 window, `Drive.reached`), and that (v, omega) is rolled out over `horizon` seconds with the
 world's own integration (`opnav.plugins.drive.unicycle`), in the robot frame. It is scored
-from the percept alone (Sec. 4 of the paper's G(v, omega)):
+from the percept alone, G(v, omega) = heading x h + clearance x c + speed x s:
 
-- heading: 1 - |bearing of the goal from the rolled-out pose| / pi (the goal from the
-  percept's target distance and bearing);
-- clearance: the least distance from the rolled-out disc to the sensed obstacles (each beam
-  that read less than the sensor's range is a point at its reading from the rim), capped at
+- h: 1 - |bearing of the aim from the rolled-out pose| / pi. The aim is the goal (from the
+  percept's target distance and bearing); where a sensed obstacle lies across the straight
+  lane to it within `lookahead`, a point along the free lane nearest the goal's bearing
+  ("follow the gap"), or, every lane blocked, along the one blocked farthest away (`aim`);
+- c: the least distance from the rolled-out disc to the sensed obstacles (each beam that read
+  less than the sensor's range is a point at its reading from the rim), capped at
   `clearance_cap` and divided by it;
-- speed: v / the robot's top speed.
+- s: v / the robot's top speed.
 
-A command whose roll-out comes within `safety` of a sensed obstacle is not admissible: its
-value is its score less 10, so it is taken only when no command is admissible (a robot at
-rest that only turns is admissible wherever it stands clear). `greedy` takes the best. The
-robot's velocities are its own odometry (the world's `drive`); the map is never read.
+A command is admissible when the robot can stop (one period on, then braking at the drive's
+acceleration limit) before the roll-out's first point within `safety` of a sensed obstacle
+(for a robot already closer, `SLACK` closer than it is). An inadmissible command's value is
+lowered by `INADMISSIBLE` and by how little it brakes, so it is taken only when none is
+admissible, the hardest brake first; standing still is ranked below every other admissible
+command, so a robot facing an obstacle turns rather than waits. `greedy` takes the best.
+The robot's velocities are its own odometry (the world's `drive`); the map is never read.
 Nothing is learned (`trainable = False`).
 """
 
@@ -96,9 +101,9 @@ class DynamicWindow(LearningCore):
         bearing = np.remainder(np.arctan2(gy - end[:, 1], gx - end[:, 0]) - end[:, 2] + math.pi, math.tau) - math.pi
         heading = 1.0 - np.abs(bearing) / math.pi
         gaps = self.gaps(poses, points)
-        # Admissible (Fox et al., eq. 8): the robot can stop before the roll-out's first point
-        # closer than `safety` (or, for a robot already closer, `SLACK` closer than it is
-        # now), from the distance it travels to get there.
+        # Admissible (Fox et al.'s admissible velocities): the robot can stop before the
+        # roll-out's first point closer than `safety` (or, for a robot already closer, `SLACK`
+        # closer than it is now), from the distance it travels to get there.
         near = gaps < min(c.safety, self.nearest(percept) - SLACK)
         hits = near.any(axis=1)
         travel = np.where(hits, speeds * drive.period * near.argmax(axis=1), np.inf)
