@@ -33,14 +33,20 @@ Policy = Callable[[Sequence[int], Sequence["Percept | None"]], np.ndarray]
 #: sample time (docs/paper-mapping.md); the Gymnasium specs' `max_episode_steps` too.
 ROUND_BUDGET = 1000
 
+#: the control period of a world that sets none, in seconds: the paper's 0.1 s sample time,
+#: so its 0.1 m step is one period at 1 m/s (docs/metrics.md, docs/paper-mapping.md).
+PAPER_PERIOD = 0.1
+
 
 class World(Batchable, ABC):
     """An arena with static obstacles, a robot, a start and a goal.
 
     `reset()` puts the robot at the start; `step(a)` turns by `actions[a]` radians and moves
-    `step_length` metres forward. A blocked move leaves the robot in place (collided=True).
-    `obstacles` are the static obstacles as polygons, for figures; a world that has none to
-    draw leaves it empty. Sensors that cast rays need the `RayCasting` capability too.
+    `step_length` metres forward (a differential drive: its command a for one `period`, which
+    turns it by `actions[a]` and moves it at most `step_length`). A blocked move leaves the
+    robot in place (collided=True). `obstacles` are the static obstacles as polygons, for
+    figures; a world that has none to draw leaves it empty. Sensors that cast rays need the
+    `RayCasting` capability too; a world that takes continuous commands is `Commanded`.
     """
 
     actions: tuple[float, ...]
@@ -53,10 +59,18 @@ class World(Batchable, ABC):
     bounds: tuple[float, float, float, float]
     obstacles: tuple[Polygon, ...] = ()
     source: str | None = None  # the world file it was read from, named in its error messages
+    period: float = PAPER_PERIOD
+    """The control period: seconds per step (the episode's time is period x steps)."""
 
     @property
     def n_actions(self) -> int:
         return len(self.actions)
+
+    @property
+    def top_speed(self) -> float:
+        """The robot's greatest speed in m/s, the BARN score's reference: `step_length` per
+        `period` for a robot that moves a fixed step (the paper's)."""
+        return self.step_length / self.period
 
     @property
     @abstractmethod
@@ -106,6 +120,31 @@ class RayCasting(ABC):
         reader holds the layout of the moment: a world that changes its layout (`begin_round`)
         gives it new `obstacles`, and a sensor asks again when they change."""
         return None
+
+
+class Commanded(ABC):
+    """The capability of a world whose robot also takes continuous commands: a forward speed
+    v in [0, top speed] m/s and a turn rate |omega| <= top turn rate rad/s, held for one
+    `period` (a differential drive's `cmd_vel`). With `continuous` True the Gymnasium env's
+    action space is the `Box` of these commands (`opnav.gym`)."""
+
+    @property
+    def continuous(self) -> bool:
+        """Whether the Gymnasium env takes (v, omega) commands rather than action indices."""
+        return False
+
+    @abstractmethod
+    def command_limits(self) -> tuple[float, float]:
+        """(top speed m/s, top turn rate rad/s): the commands lie in [0, top speed] x [-rate, rate]."""
+
+    @abstractmethod
+    def command(self, v: float, omega: float) -> StepResult:
+        """Move under the command (v, omega) for one period, as `step` moves under an action."""
+
+    @abstractmethod
+    def nearest_action(self, v: float, omega: float) -> int:
+        """The action index whose command is nearest (v, omega): what parts that remember the
+        last action hear."""
 
 
 class SensingModel(Batchable, ABC):

@@ -63,6 +63,7 @@ BUILTIN_COMPONENTS: tuple[str, ...] = tuple(
         "selectors",
         "apf",
         "planner",
+        "dwa",
         "neural_q",
         "actor_critic",
     ]

@@ -13,6 +13,7 @@ from opnav.cli import cli
 from opnav.core import registry as core_registry
 from opnav.core.hookspecs import hookimpl
 from opnav.core.specs import WorldSpec
+from opnav.core.types import StepResult
 from opnav.testing import fakes, registry_with
 from opnav.testing.fakes import Room, RoomConfig
 
@@ -25,6 +26,13 @@ class NoResetGuard(Room):
         self._pose = self.start
 
 
+class TooFast(fakes.OmniRoom):
+    """A continuous world that ignores its own speed limit."""
+
+    def command(self, v: float, omega: float) -> StepResult:
+        return super().command(v, omega) if v <= 1.0 else StepResult(self.pose, False, False, 0.1 * v)
+
+
 class BrokenPlugin:
     """A plugin whose world lets step() run before reset()."""
 
@@ -34,7 +42,11 @@ class BrokenPlugin:
         return [
             WorldSpec(
                 name="no-reset-guard", factory=lambda c, ctx: NoResetGuard(c), config=RoomConfig, summary="broken"
-            )
+            ),
+            WorldSpec(
+                name="omni-room", factory=lambda c, ctx: fakes.OmniRoom(c), config=RoomConfig, summary="continuous"
+            ),
+            WorldSpec(name="too-fast", factory=lambda c, ctx: TooFast(c), config=RoomConfig, summary="broken"),
         ]
 
 
@@ -57,7 +69,7 @@ def summary(result: Result) -> tuple[int, int, int]:
 def test_a_conforming_component_passes() -> None:
     result = opnav("check", "world", "fake-room")
     assert result.exit_code == 0, result.output
-    assert summary(result) == (13, 0, 1)
+    assert summary(result) == (13, 0, 2)
     assert "  pass  step_before_reset" in result.stdout
 
 
@@ -65,7 +77,18 @@ def test_a_broken_component_fails_with_the_message() -> None:
     result = opnav("check", "world", "no-reset-guard")
     assert result.exit_code == 1
     assert "  FAIL  step_before_reset: step(0) before reset() did not raise RuntimeError" in result.stdout
-    assert summary(result) == (12, 1, 1)
+    assert summary(result) == (12, 1, 2)
+
+
+def test_a_third_party_continuous_world_passes_and_a_too_fast_one_fails() -> None:
+    result = opnav("check", "world", "omni-room")
+    assert result.exit_code == 0, result.output
+    assert "  pass  commands" in result.stdout and summary(result) == (14, 0, 1)
+    result = opnav("check", "world", "too-fast")
+    assert result.exit_code == 1
+    assert "  FAIL  commands: command 120: moved 0.2 m, beyond the top speed 1 m/s for one period of 0.1 s" in (
+        result.stdout
+    )
 
 
 def test_skipped_checks_show_their_reason() -> None:
