@@ -12,10 +12,12 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
   learned is goal-directed;
 - `neural-q`: examples/generalize-neural.toml (neural-q's named configuration on that world);
 - `actor-critic`: examples/generalize-ac-grids.toml (one network fed by 64 robots, each round
-  on fresh 32 x 32 m cells, maze and rooms layouts, rewarded along the oracle's route), deployed
-  by `greedy-unblocked`; `actor-critic-sampled`: the same runs deployed by `sample`;
+  on fresh 32 x 32 m cells, maze and rooms layouts, rewarded for progress towards the goal),
+  deployed by `greedy-unblocked`; `actor-critic-sampled`: the same runs deployed by `sample`;
   `actor-critic-escape`: the same runs deployed by the config's `sample-escape` (the policy at
-  T = 0.5, and a straight run out of any loop that confines the robot);
+  T = 0.5, and a straight run out of any loop that confines the robot); `actor-critic-route`:
+  the config trained with the `route` signal (progress along the oracle's route of each
+  training layout) in place of `progress`, deployed by `sample-escape`;
 - `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
   differential drive with a lidar), a hand-written controller like apf;
 - `planner`: the map-aware reference (the oracle's route followed by pure pursuit), given
@@ -88,7 +90,8 @@ class Method:
     `reference`: it is given the map and the pose, so it is the bound a user with a map
     would get, shown in the tables and left out of the target; `robot`: the config file of
     the robot it runs on, where not the paper's). A learned method may deploy another's runs
-    (`trained_as`) with another selector (`deploy`)."""
+    (`trained_as`) with another selector (`deploy`), and change its config's `options` (dotted
+    keys, as `opnav run -o`)."""
 
     name: str
     kind: str
@@ -100,6 +103,7 @@ class Method:
     trained_as: str | None = None
     deploy: str | None = None
     robot: str | None = None
+    options: tuple[tuple[str, Any], ...] = ()
 
 
 GRIDS = "examples/generalize-ac-grids.toml"
@@ -110,6 +114,9 @@ METHODS = (
     Method("actor-critic", "learned", config=GRIDS, deploy="greedy-unblocked"),
     Method("actor-critic-sampled", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample"),
     Method("actor-critic-escape", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample-escape"),
+    Method(
+        "actor-critic-route", "learned", config=GRIDS, options=(("evaluator.name", "route"),), deploy="sample-escape"
+    ),
     Method("ppo", "ppo"),
     Method("apf", "hand", learner="apf", seeded=False),
     Method("apf-escape", "hand", learner="apf-escape"),
@@ -120,7 +127,14 @@ METHODS = (
 )
 BY_NAME = {m.name: m for m in METHODS}
 #: the learned methods of opnav the target is about (PPO is the outside reference).
-OPNAV_LEARNED = ("oc-nav", "neural-q", "actor-critic", "actor-critic-sampled", "actor-critic-escape")
+OPNAV_LEARNED = (
+    "oc-nav",
+    "neural-q",
+    "actor-critic",
+    "actor-critic-sampled",
+    "actor-critic-escape",
+    "actor-critic-route",
+)
 
 
 # ---------------------------------------------------------------- training
@@ -139,7 +153,8 @@ def train_run(method: Method, seed: int, work: Path) -> Path:
         if summary is not None and summary["complete"]:
             return run_dir
         shutil.rmtree(run_dir)  # an interrupted run: trained again
-    opnav.run(ROOT / method.config, seed=seed, out=run_dir.parent, name=run_dir.name, control=method.control)
+    options = dict(method.options)
+    opnav.run(ROOT / method.config, seed=seed, out=run_dir.parent, name=run_dir.name, control=method.control, **options)
     return run_dir
 
 
@@ -628,7 +643,8 @@ def method_facts(method: Method, seeds: Sequence[int], work: Path) -> dict[str, 
         steps = [training_steps(r) for r in runs]
         walls = [records.read_summary(r)["wall_s"] for r in runs]
         control = ", goal-blind control" if method.control != "none" else ""
-        what = f"`{method.config}`{control}"
+        changed = "".join(f", {key} = {value}" for key, value in method.options)
+        what = f"`{method.config}`{changed}{control}"
         deploy = method.deploy or opnav.load_config(ROOT / method.config)["procedure"]["deploy"]
     return {
         "what": what,

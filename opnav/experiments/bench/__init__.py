@@ -29,7 +29,7 @@ are one table (`figures.TARGETS`):
   sigmoid-q on the paper world, and neural-q in its named configuration, environment steps
   per CPU s; and the same for oc-nav's sigmoid-q, neural-q and actor-critic on
   examples/generalize-ac-grids.toml's grid worlds (a fresh 32 x 32 m layout per robot and
-  round, the route evaluator), whose rate counts the layouts drawn each round;
+  round, its evaluator), whose rate counts the layouts drawn each round;
 - `processes`: the same small `opnav sweep` with --workers 1 and --workers 2, subprocesses,
   wall time; `opnav --help`, median of 5 subprocesses (with whatever plugins are installed);
   `opnav --help`, `opnav run --help` and `opnav components` with the contrib package and a

@@ -38,8 +38,8 @@ GENERALIZE_WORLD = (
     "world.min_start_goal=6.0",
 )
 #: examples/generalize-ac-grids.toml's world and evaluator: every round each robot on a fresh
-#: 32 x 32 m layout of cells, a maze or rooms, rewarded along the oracle's route (held equal to
-#: the example by tests/plugins/test_generated.py).
+#: 32 x 32 m layout of cells, a maze or rooms, rewarded for progress towards the goal (held
+#: equal to the example by tests/plugins/test_generated.py).
 GRID_WORLD = (
     "world=generated",
     "world.scenario='cells'",
@@ -54,7 +54,7 @@ GRID_WORLD = (
     "world.redraw='round'",
     "world.min_start_goal=6.0",
     "world.max_steps=1500",
-    "evaluator=route",
+    "evaluator=progress",
 )
 #: The cores of the one-learner figures on the grid worlds: configuration and round length
 #: (neural-q's gradient steps: shorter rounds, as `FLEET_CORES`).
