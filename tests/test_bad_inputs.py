@@ -350,6 +350,13 @@ def test_a_path_the_terminals_encoding_lacks_is_escaped_not_a_traceback(tmp_path
         (("-c", "examples/dwa.toml", "-o", "world.commands=[[0.6, 0.0]]"), "world.commands[0]: (0.6, 0) lies outside"),
         (("-c", "examples/dwa.toml", "-o", "world.drive=fast"), "world.drive: input should be 'paper' or 'diff'"),
         (("-c", "examples/dwa.toml", "-o", "world.period=0"), "world.period: input should be greater than 0"),
+        (("-o", "world.dynamics=pymunk"), "world.dynamics: a differential-drive option; set drive = 'diff'"),
+        (("-c", "examples/dwa.toml", "-o", "world.mass=5"), "world.mass: a pymunk-dynamics option; set dynamics"),
+        (
+            ("-c", "examples/dwa.toml", "-o", "world.dynamics=pymunk", "-o", "world.mass=0"),
+            "world.mass: input should be greater than 0",
+        ),
+        (("-c", "examples/dwa.toml", "-o", "world.dynamics=rigid"), "world.dynamics: input should be 'kinematic' or"),
         (("--learner", "dwa"), "learner dwa: the world Arena has no differential drive; set world.drive = 'diff'"),
         (("-c", "examples/dwa.toml", "-o", "learner.horizon=0.01"), "learner.horizon: 0.01 s is shorter than one"),
     ],

@@ -7,7 +7,9 @@ with its new heading, and the step reports a collision (Step 7 keeps Q and goes 
 With `drive = "diff"` the robot is a differential drive instead (`opnav.plugins.drive`):
 an action is a (v, omega) command held for one period, `command(v, omega)` any command; the
 move from the old to the new position is swept and refused alike, and a refused move also
-stops the robot (v = 0).
+stops the robot (v = 0). With `dynamics = "pymunk"` as well, the robot is a dynamic body
+driven toward the command (`opnav.plugins.dynamics`): a contact during the period is a
+collision, and the pose is the body's after it.
 
 Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`paper`, `open`,
 ...) or a path; occupancy maps (ROS, MovingAI) load through `opnav.maps`.
@@ -40,9 +42,11 @@ from opnav.geometry.raycast import Layouts, RayCaster, Ring, Segments
 from opnav.maps.load import load_scenario, oracle_path
 from opnav.maps.scenario import Scenario
 from opnav.plugins.drive import Drive, DriveConfig, drive_problem, unicycle
+from opnav.plugins.dynamics import OBSTACLES, ROBOT, Dynamics, DynamicsConfig
 
-_OBSTACLE = pymunk.ShapeFilter(categories=0b01, mask=0b01)
-_ROBOT_CATEGORY = 0b10
+_OBSTACLE = pymunk.ShapeFilter(categories=OBSTACLES, mask=OBSTACLES)
+#: The obstacles' own filter: `_OBSTACLE`'s queries hit them, and a dynamic robot collides with them.
+_OBSTACLE_SHAPE = pymunk.ShapeFilter(categories=OBSTACLES, mask=OBSTACLES | ROBOT)
 
 #: Batched moves whose swept disc passes more than CLEARANCE (m) clear of touching an
 #: obstacle, or overlaps one by more than that, are decided by geometry; pymunk decides the
@@ -141,6 +145,9 @@ class Arena(World, RayCasting, Commanded):
         self.robot_radius = config.robot_radius
         self.goal_radius = config.goal_radius
         self.max_steps = config.max_steps
+        self._dynamics_config: DynamicsConfig | None = config if config.dynamics == "pymunk" else None
+        self.dynamics: Dynamics | None = None
+        """The differential drive's dynamic body (`world.dynamics = "pymunk"`), None for its kinematics."""
         self.lay_out(scenario)
 
     def lay_out(self, scenario: Scenario) -> None:
@@ -157,6 +164,8 @@ class Arena(World, RayCasting, Commanded):
         self._check_free("goal", self.goal)
         self.space = pymunk.Space()
         self._build_space()
+        if self.drive is not None and self._dynamics_config is not None:
+            self.dynamics = Dynamics(self.space, self._dynamics_config, self.robot_radius, self.drive)
         self._query = self.space.segment_query_first
         self.caster = RayCaster(Segments.from_space(self.space, _OBSTACLE))
         self._pose: Pose | None = None
@@ -222,10 +231,10 @@ class Arena(World, RayCasting, Commanded):
             )
             shapes.extend(pymunk.Poly(static, piece) for piece in pieces)
         for s in shapes:
-            s.filter = _OBSTACLE
+            s.filter = _OBSTACLE_SHAPE
         self._body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.robot = pymunk.Circle(self._body, self.robot_radius)
-        self.robot.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY, mask=0)
+        self.robot.filter = pymunk.ShapeFilter(categories=ROBOT, mask=0)
         self.space.add(*shapes, self._body, self.robot)
 
     @property
@@ -246,6 +255,8 @@ class Arena(World, RayCasting, Commanded):
         self._pose = self.start
         if self.drive is not None:
             self.drive.stop()
+        if self.dynamics is not None:
+            self.dynamics.place(self._pose)
         return self._pose
 
     def step(self, action: int) -> StepResult:
@@ -283,9 +294,12 @@ class Arena(World, RayCasting, Commanded):
     def command(self, v: float, omega: float) -> StepResult:
         """The differential drive's move under the command (v m/s, omega rad/s): the velocities
         it reaches in one period (`Drive.reached`), held for the period (`unicycle`); a
-        blocked move stays where it was, with its new heading, and stops (v = 0)."""
+        blocked move stays where it was, with its new heading, and stops (v = 0). With pymunk
+        dynamics the reached velocities drive the body instead (`pushed`)."""
         drive, pose = self._drive("command"), self.pose
         v, omega = drive.reached(v, omega)
+        if self.dynamics is not None:
+            return self.pushed(drive, self.dynamics, pose, v, omega)
         nx, ny, heading = unicycle(pose.x, pose.y, pose.heading, v, omega, drive.period)
         drive.v, drive.omega = v, omega
         if self.blocked(pose.x, pose.y, nx, ny):
@@ -297,6 +311,17 @@ class Arena(World, RayCasting, Commanded):
         # moved: the chord, the displacement (as every world reports it), not the arc's length.
         moved = math.hypot(nx - pose.x, ny - pose.y)
         return StepResult(self._pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, moved)
+
+    def pushed(self, drive: Drive, dynamics: Dynamics, pose: Pose, v: float, omega: float) -> StepResult:
+        """The dynamic body driven toward (v, omega) for one period (`Dynamics.advance`): its
+        pose, a collision where it touched an obstacle (then no goal), the displacement moved;
+        the drive's velocities become the body's, within the limits (`Drive.within`)."""
+        self._pose, touched, speed, turn = dynamics.advance(v, omega)
+        drive.v, drive.omega = drive.within(speed, turn)
+        x, y = self._pose.x, self._pose.y
+        moved = math.hypot(x - pose.x, y - pose.y)
+        gx, gy = self.goal
+        return StepResult(self._pose, touched, not touched and math.hypot(gx - x, gy - y) <= self.goal_radius, moved)
 
     def blocked(self, x: float, y: float, nx: float, ny: float) -> bool:
         """Whether the robot's disc, swept from (x, y) to (nx, ny), touches an obstacle: the

@@ -13,6 +13,8 @@ velocities, to what one period's accelerations reach (`reach`: |dv| <= max_accel
 (`commands`); by default the paper's five moves as commands, (step_length / period,
 turn / period) for each turn of `turns_deg`. The continuous command (any (v, omega)) is the
 world's `command`, which the Gymnasium env's `Box` form calls (`continuous = true`).
+With `dynamics = "pymunk"` the reached velocities drive a dynamic body instead of the arc
+(`opnav.plugins.dynamics`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Literal
 from pydantic import Field
 
 from opnav.core.interfaces import PAPER_PERIOD
-from opnav.core.specs import ComponentConfig
+from opnav.plugins.dynamics import DynamicsConfig, dynamics_problem
 
 #: The options that only a differential drive reads, with the value that leaves them unset.
 DIFF_OPTIONS = {
@@ -33,10 +35,11 @@ DIFF_OPTIONS = {
     "max_turn_accel_deg": None,
     "commands": (),
     "continuous": False,
+    "dynamics": "kinematic",
 }
 
 
-class DriveConfig(ComponentConfig):
+class DriveConfig(DynamicsConfig):
     """How the robot moves (the module doc); the paper's drive by default."""
 
     drive: Literal["paper", "diff"] = Field(
@@ -73,6 +76,9 @@ class DriveConfig(ComponentConfig):
 
 def drive_problem(config: DriveConfig, step_length: float, turns_deg: tuple[float, ...]) -> str | None:
     """What is wrong with the drive options, as `field: what and the fix`; None when nothing."""
+    problem = dynamics_problem(config)
+    if problem:
+        return problem
     if config.drive == "paper":
         for name, unset in DIFF_OPTIONS.items():
             if getattr(config, name) != unset:
@@ -128,6 +134,10 @@ class Drive:
             reach(v, self.v, 0.0, self.max_speed, self.dv),
             reach(omega, self.omega, -self.max_turn, self.max_turn, self.dw),
         )
+
+    def within(self, v: float, omega: float) -> tuple[float, float]:
+        """(v, omega) clipped to the limits only: v in [0, max_speed], |omega| <= max_turn."""
+        return min(max(v, 0.0), self.max_speed), min(max(omega, -self.max_turn), self.max_turn)
 
     def window(self) -> tuple[float, float, float, float]:
         """The dynamic window: the least and greatest v, then omega, reachable in one period."""

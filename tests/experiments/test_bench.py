@@ -147,7 +147,7 @@ def test_every_target_judges_a_figure_the_benchmark_prints():
         for f in [
             *pipeline.figures({"pipeline_us": 1.0, "reference_us": 2.0, "cartpole_us": None, "irsim_us": None}),
             *maps.figures({"paper": stat, "256x256": stat}),
-            *drive.figures({"paper": {"us": 1.0, "step_us": 1.0}, "diff": {"us": 1.0, "step_us": 1.0}}),
+            *drive.figures({name: {"us": 1.0, "step_us": 1.0} for name in ("paper", "diff", "pymunk")}),
             *batched.figures(
                 {"one_by_one_per_cpu_s": 1.0, "build_ms_per_seed": {256: 1.0}, 1: 1, 4: 1, 8: 1, 64: 1, 256: 1}
             ),

@@ -17,8 +17,8 @@ are one table (`figures.TARGETS`):
 - `modules`: each module's per-step call alone, replayed on inputs recorded from that pipeline
   (`record`: its learning steps one by one, with what each module met);
 - `drive`: the pipeline per step with the paper's robot and with the same robot as a
-  differential drive (`world.drive = "diff"`, acceleration limits binding), interleaved, and
-  each `world.step` alone;
+  differential drive (`world.drive = "diff"`, acceleration limits binding), kinematic and
+  with pymunk dynamics (`world.dynamics = "pymunk"`), interleaved, and each `world.step` alone;
 - `maps`: the pipeline per step on the paper world and on generated 64, 128 and 256-cell
   square occupancy maps (1 m cells, 10 % occupied), interleaved;
 - `batched`: `opnav.core.lockstep.train_lockstep` on 1, 4, 8, 64 and 256 seeds of the paper

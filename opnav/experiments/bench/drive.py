@@ -2,9 +2,10 @@
 
 The paper's pipeline (`shared.paper_config`) as it is, and the same with its robot a
 differential drive (`world.drive = "diff"`: its commands the paper's five moves as
-velocities, with acceleration limits, so every step clips and integrates the arc), rounds
-interleaved; and each world's `step` alone on the actions of recorded learning steps
-(`record`)."""
+velocities, with acceleration limits, so every step clips and integrates the arc), the same
+differential drive with pymunk dynamics (`world.dynamics = "pymunk"`: a dynamic body driven
+through constraints, the space stepped 10 times a period), rounds interleaved; and each
+world's `step` alone on the actions of recorded learning steps (`record`)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,8 @@ from opnav.experiments.bench.shared import cpu_us, paper_config
 
 #: The differential drive measured: limits that bind (1 m/s, 300 deg/s, 5 m/s^2, 3000 deg/s^2).
 DIFF = ("world.drive=diff", "world.max_accel=5.0", "world.max_turn_accel_deg=3000.0")
+#: The same drive with pymunk dynamics, its force and torque the accelerations' (the defaults).
+PYMUNK = (*DIFF, "world.dynamics=pymunk")
 
 
 def drive_costs(registry: Registry, rounds: int, max_steps: int) -> dict[str, Any]:
@@ -29,6 +32,7 @@ def drive_costs(registry: Registry, rounds: int, max_steps: int) -> dict[str, An
     configs = {
         "paper": paper_config(registry, rounds, overrides=budget),
         "diff": paper_config(registry, rounds, overrides=(*budget, *DIFF)),
+        "pymunk": paper_config(registry, rounds, overrides=(*budget, *PYMUNK)),
     }
     comps = {name: build(resolved, registry) for name, resolved in configs.items()}
     actions = {name: record(build(comp_config, registry), max_steps).actions for name, comp_config in configs.items()}
@@ -61,11 +65,16 @@ def _steps(world: Any, actions: list[int]) -> Callable[[], int]:
 
 
 def figures(drives: dict[str, Any]) -> list[Figure]:
-    """Each drive's pipeline step and world step, and the continuous robot's over the paper's."""
-    paper, diff = drives["paper"], drives["diff"]
+    """Each drive's pipeline step and world step, and the continuous robot's over the paper's,
+    kinematic and with pymunk dynamics (which has no target: docs/performance.md)."""
+    paper, diff, dyn = drives["paper"], drives["diff"], drives["pymunk"]
     return [
         Figure("drive_us:diff", "per step, differential drive (paper pipeline)", diff["us"], "us (CPU)"),
         ratio("diff_over_paper", "differential drive / paper robot, per step", diff["us"], paper["us"]),
+        Figure("drive_us:pymunk", "per step, differential drive, pymunk dynamics", dyn["us"], "us (CPU)"),
+        ratio("pymunk_over_diff", "pymunk dynamics / kinematic differential drive, per step", dyn["us"], diff["us"]),
+        ratio("pymunk_over_paper", "pymunk dynamics / paper robot, per step", dyn["us"], paper["us"]),
         Figure("drive_step_us:paper", "  world.step alone, paper robot", paper["step_us"], "us (CPU)"),
         Figure("drive_step_us:diff", "  world.step alone, differential drive", diff["step_us"], "us (CPU)"),
+        Figure("drive_step_us:pymunk", "  world.step alone, pymunk dynamics", dyn["step_us"], "us (CPU)"),
     ]
