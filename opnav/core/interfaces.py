@@ -44,7 +44,7 @@ class World(Batchable, ABC):
     `reset()` puts the robot at the start; `step(a)` turns by `actions[a]` radians and moves
     `step_length` metres forward (a differential drive: its command a for one `period`, which
     turns it by `actions[a]` and moves it at most `step_length`). A blocked move leaves the
-    robot in place (collided=True). `obstacles` are the static obstacles as polygons, for
+    robot in place (collided=True), unless the world is `dynamic`. `obstacles` are the static obstacles as polygons, for
     figures; a world that has none to draw leaves it empty. Sensors that cast rays need the
     `RayCasting` capability too; a world that takes continuous commands is `Commanded`.
     """
@@ -61,6 +61,10 @@ class World(Batchable, ABC):
     source: str | None = None  # the world file it was read from, named in its error messages
     period: float = PAPER_PERIOD
     """The control period: seconds per step (the episode's time is period x steps)."""
+    dynamic: bool = False
+    """Whether a collision is a contact of a moving body (the arena's pymunk dynamics): a step
+    that touched an obstacle reports collided=True and not reached, though the robot moved;
+    False: a blocked move leaves the robot in place (`StepResult`)."""
 
     @property
     def n_actions(self) -> int:

@@ -26,7 +26,9 @@ class StepResult(NamedTuple):
     """What the world reports after one action.
 
     `collided` means the move was blocked by an obstacle: the robot stays where it was
-    (Step 7, "the robot knocks an obstacle"), with the new heading.
+    (Step 7, "the robot knocks an obstacle"), with the new heading. In a `World.dynamic`
+    world it means the robot touched an obstacle during the step, and the pose is where the
+    contact left it (pushed along or off the obstacle); `reached` is then False.
     """
 
     pose: Pose

@@ -145,7 +145,8 @@ class Arena(World, RayCasting, Commanded):
         self.robot_radius = config.robot_radius
         self.goal_radius = config.goal_radius
         self.max_steps = config.max_steps
-        self._dynamics_config: DynamicsConfig | None = config if config.dynamics == "pymunk" else None
+        self.dynamic = config.dynamics == "pymunk"
+        self._dynamics_config: DynamicsConfig | None = config if self.dynamic else None
         self.dynamics: Dynamics | None = None
         """The differential drive's dynamic body (`world.dynamics = "pymunk"`), None for its kinematics."""
         self.lay_out(scenario)

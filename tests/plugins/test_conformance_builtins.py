@@ -41,6 +41,11 @@ class TestArenaDifferentialDrive(WorldConformance):
     options: ClassVar = {"scenario": "dense", **DIFF, "continuous": True}
 
 
+class TestArenaPymunkDynamics(WorldConformance):
+    component = "arena"
+    options: ClassVar = {"scenario": "dense", **DIFF, "continuous": True, "dynamics": "pymunk"}
+
+
 class TestGeneratedCylinders(WorldConformance):
     component = "generated"
     options: ClassVar = {"shapes": ["cylinder"], "sizes": [0.15, 0.3], "density": 0.05, **DIFF}

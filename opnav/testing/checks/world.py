@@ -77,7 +77,8 @@ def check_world_reset(subject: Subject) -> None:
 
 @check("step_results", "world")
 def check_world_step_results(subject: Subject) -> None:
-    """Steps report finite poses, a blocked move stays in place, moved matches the displacement."""
+    """Steps report finite poses, a blocked move stays in place (a `dynamic` world's moves where
+    the contact left it), moved matches the displacement."""
     w = _world(subject)
     for i, s in enumerate(walk(w, None, 300)):
         r = s.result
@@ -88,7 +89,7 @@ def check_world_step_results(subject: Subject) -> None:
         if s.reported != r.pose:
             fail(f"step {i}: pose is {s.reported} but step() reported {r.pose}")
         displacement = math.hypot(r.pose.x - s.pose.x, r.pose.y - s.pose.y)
-        if r.collided and (displacement > 0 or r.moved != 0 or r.reached):
+        if r.collided and (r.reached or (not w.dynamic and (displacement > 0 or r.moved != 0))):
             fail(
                 f"step {i}: a blocked move must leave the robot in place, moved=0, not reached (got {r} from {s.pose})"
             )
@@ -175,7 +176,7 @@ def check_world_cast_rays(subject: Subject) -> None:
 @check("commands", "world")
 def check_world_commands(subject: Subject) -> None:
     """A continuous world (`Commanded.continuous`) moves under (v, omega) commands within its
-    limits: finite results, a blocked move in place, no more than the top speed for one
+    limits: finite results, a blocked move in place (unless the world is `dynamic`), no more than the top speed for one
     period, commands beyond the limits taken as at them, the same commands after a reset
     the same moves, and `nearest_action` one of the world's actions."""
     w = _world(subject)
@@ -197,7 +198,7 @@ def check_world_commands(subject: Subject) -> None:
             if not isinstance(r, StepResult) or not all(finite(x) for x in (*pose_row(r.pose), r.moved)):
                 fail(f"command {i} ({v:g}, {omega:g}): not a finite StepResult: {r!r}")
             shift = math.hypot(r.pose.x - pose.x, r.pose.y - pose.y)
-            if r.collided and shift > 0:
+            if r.collided and shift > 0 and not w.dynamic:
                 fail(f"command {i}: a blocked move must leave the robot in place (it moved {shift} m)")
             if r.moved > speed * w.period * (1 + 1e-9) or r.moved < 0:
                 fail(
