@@ -166,7 +166,9 @@ class Arena(World, RayCasting, Commanded):
         self.space = pymunk.Space()
         self._build_space()
         if self.drive is not None and self._dynamics_config is not None:
-            self.dynamics = Dynamics(self.space, self._dynamics_config, self.robot_radius, self.drive)
+            self.dynamics = Dynamics(
+                self.space, self._dynamics_config, self.robot_radius, self.period, self.drive.changes()
+            )
         self._query = self.space.segment_query_first
         self.caster = RayCaster(Segments.from_space(self.space, _OBSTACLE))
         self._pose: Pose | None = None

@@ -139,6 +139,11 @@ class Drive:
         """(v, omega) clipped to the limits only: v in [0, max_speed], |omega| <= max_turn."""
         return min(max(v, 0.0), self.max_speed), min(max(omega, -self.max_turn), self.max_turn)
 
+    def changes(self) -> tuple[float, float]:
+        """The most v and omega change in one period: the accelerations' limits, where
+        unlimited the top speed and turn rate (all of the range)."""
+        return min(self.dv, self.max_speed), min(self.dw, self.max_turn)
+
     def window(self) -> tuple[float, float, float, float]:
         """The dynamic window: the least and greatest v, then omega, reachable in one period."""
         v, w = self.v, self.omega

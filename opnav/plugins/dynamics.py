@@ -15,16 +15,13 @@ with an obstacle during the period is a collision; the pose after the period is 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import pymunk
 from pydantic import Field
 
 from opnav.core.specs import ComponentConfig
 from opnav.core.types import Pose
-
-if TYPE_CHECKING:
-    from opnav.plugins.drive import Drive
 
 #: The shape-filter categories of the obstacles and of the dynamic robot, which collide with each other.
 OBSTACLES, ROBOT = 0b01, 0b10
@@ -53,13 +50,14 @@ class DynamicsConfig(ComponentConfig):
     max_force: float | None = Field(
         None,
         gt=0,
-        description="pymunk: greatest traction in N (default mass x max_accel, or what reaches max_speed in a period)",
+        description="pymunk: greatest traction in N (default mass x max_accel, at most what reaches max_speed in "
+        "a period)",
     )
     max_torque: float | None = Field(
         None,
         gt=0,
-        description="pymunk: greatest torque in N m (default moment x max_turn_accel, or what reaches the top turn "
-        "rate in a period)",
+        description="pymunk: greatest torque in N m (default moment x max_turn_accel, at most what reaches the top "
+        "turn rate in a period)",
     )
     substeps: int | None = Field(
         None, ge=1, le=1000, description=f"pymunk: space steps per control period (default {SUBSTEPS})"
@@ -78,18 +76,18 @@ def dynamics_problem(config: DynamicsConfig) -> str | None:
 class Dynamics:
     """The robot's dynamic body in `space`, its control body and their two joints."""
 
-    def __init__(self, space: pymunk.Space, config: DynamicsConfig, radius: float, drive: Drive) -> None:
-        """The default force and torque reach the drive's per-period changes of v and omega
-        (its accelerations; where unlimited, its top speed and turn rate) in one period."""
-        self.space, self.period, self.radius = space, drive.period, radius
+    def __init__(
+        self, space: pymunk.Space, config: DynamicsConfig, radius: float, period: float, changes: tuple[float, float]
+    ) -> None:
+        """The default force and torque reach `changes`, the most v (m/s) and omega (rad/s)
+        change in one `period` (`Drive.changes`), in one period."""
+        self.space, self.period, self.radius = space, period, radius
         self.mass = config.mass or MASS
         self.moment = pymunk.moment_for_circle(self.mass, 0.0, radius)
         self.friction = FRICTION if config.friction is None else config.friction
         self.substeps = config.substeps or SUBSTEPS
-        dv = drive.dv if math.isfinite(drive.dv) else drive.max_speed
-        dw = drive.dw if math.isfinite(drive.dw) else drive.max_turn
-        self.max_force = config.max_force or self.mass * dv / drive.period
-        self.max_torque = config.max_torque or self.moment * dw / drive.period
+        self.max_force = config.max_force or self.mass * changes[0] / period
+        self.max_torque = config.max_torque or self.moment * changes[1] / period
         space.collision_slop = SLOP
         self.parts: tuple = ()
         """The body, its shape, the control body and the two joints in the space; `place` adds them."""
