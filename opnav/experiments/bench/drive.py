@@ -9,8 +9,6 @@ world's `step` alone on the actions of recorded learning steps (`record`)."""
 
 from __future__ import annotations
 
-import statistics
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -18,7 +16,7 @@ from opnav.core.entries import Registry
 from opnav.core.runner import build, run_episode
 from opnav.experiments.bench.figures import Figure, ratio
 from opnav.experiments.bench.record import record
-from opnav.experiments.bench.shared import cpu_us, paper_config
+from opnav.experiments.bench.shared import interleaved, paper_config
 
 #: The differential drive measured: limits that bind (1 m/s, 300 deg/s, 5 m/s^2, 3000 deg/s^2).
 DIFF = ("world.drive=diff", "world.max_accel=5.0", "world.max_turn_accel_deg=3000.0")
@@ -38,17 +36,8 @@ def drive_costs(registry: Registry, rounds: int, max_steps: int) -> dict[str, An
     actions = {name: record(build(comp_config, registry), max_steps).actions for name, comp_config in configs.items()}
     for comp in comps.values():
         run_episode(comp, 0, learn=True)  # warm-up: loads the compiled caster
-    per_step: dict[str, list[float]] = {name: [] for name in comps}
-    alone: dict[str, list[float]] = {name: [] for name in comps}
-    for i in range(1, rounds + 1):
-        for name, comp in comps.items():
-            t0 = time.process_time()
-            n = run_episode(comp, i, learn=True).stats.steps
-            per_step[name].append((time.process_time() - t0) * 1e6 / n)
-            alone[name].append(cpu_us(_steps(comp.world, actions[name])))
-    return {
-        name: {"us": statistics.median(per_step[name]), "step_us": statistics.median(alone[name])} for name in comps
-    }
+    costs = interleaved(comps, rounds, {name: _steps(comp.world, actions[name]) for name, comp in comps.items()})
+    return {name: {"us": c["us"], "step_us": c["part_us"]} for name, c in costs.items()}
 
 
 def _steps(world: Any, actions: list[int]) -> Callable[[], int]:

@@ -3,8 +3,6 @@
 
 from __future__ import annotations
 
-import statistics
-import time
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +12,7 @@ from opnav.core.entries import Registry
 from opnav.core.runner import build, run_episode
 from opnav.experiments.bench.figures import Figure, ratio
 from opnav.experiments.bench.record import sensing
-from opnav.experiments.bench.shared import cpu_us, paper_config
+from opnav.experiments.bench.shared import interleaved, paper_config
 
 MAP_CELLS = (64, 128, 256)
 """Sides, in cells, of the generated occupancy maps the per-step cost is measured on."""
@@ -48,21 +46,10 @@ def map_costs(
         worlds[f"{cells}x{cells}"] = paper_config(registry, rounds, overrides=(f"world.max_steps={max_steps}", *over))
     comps = {name: build(r, registry) for name, r in worlds.items()}
     poses = {name: run_episode(comp, 0, learn=True).trajectory for name, comp in comps.items()}  # warm-up
-    per_step: dict[str, list[float]] = {name: [] for name in comps}
-    sense: dict[str, list[float]] = {name: [] for name in comps}
-    for i in range(1, rounds + 1):
-        for name, comp in comps.items():
-            t0 = time.process_time()
-            n = run_episode(comp, i, learn=True).stats.steps
-            per_step[name].append((time.process_time() - t0) * 1e6 / n)
-            sense[name].append(cpu_us(sensing(comp, poses[name])))
+    costs = interleaved(comps, rounds, {name: sensing(comp, poses[name]) for name, comp in comps.items()})
     return {
-        name: {
-            "us": statistics.median(per_step[name]),
-            "sense_us": statistics.median(sense[name]),
-            "segments": len(comps[name].world.caster.s),
-        }
-        for name in comps
+        name: {"us": c["us"], "sense_us": c["part_us"], "segments": len(comps[name].world.caster.s)}
+        for name, c in costs.items()
     }
 
 

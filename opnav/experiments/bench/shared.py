@@ -3,12 +3,15 @@ the files they run or fill in (`programs/`, shipped as package data)."""
 
 from __future__ import annotations
 
+import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from importlib import resources
+from typing import Any
 
 from opnav.core import config as cfg
 from opnav.core.entries import Registry
+from opnav.core.runner import run_episode
 
 
 def paper_config(registry: Registry, episodes: int, seed: int = 0, overrides: tuple[str, ...] = ()) -> cfg.Resolved:
@@ -21,6 +24,22 @@ def cpu_us(fn: Callable[[], int]) -> float:
     t0 = time.process_time()
     n = fn()
     return (time.process_time() - t0) * 1e6 / max(n, 1)
+
+
+def interleaved(comps: Mapping[str, Any], rounds: int, part: Mapping[str, Callable[[], int]]) -> dict[str, Any]:
+    """Per name of `comps`: the median CPU us per step of its learning rounds 1..`rounds`, the
+    worlds' rounds interleaved (so a drift of the machine falls on all alike), and the median
+    `cpu_us` of its `part` (a piece of the step timed alone) after each round."""
+    per_step: dict[str, list[float]] = {name: [] for name in comps}
+    alone: dict[str, list[float]] = {name: [] for name in comps}
+    for i in range(1, rounds + 1):
+        for name, comp in comps.items():
+            t0 = time.process_time()
+            n = run_episode(comp, i, learn=True).stats.steps
+            per_step[name].append((time.process_time() - t0) * 1e6 / n)
+            alone[name].append(cpu_us(part[name]))
+    median = statistics.median
+    return {name: {"us": median(per_step[name]), "part_us": median(alone[name])} for name in comps}
 
 
 def program(name: str) -> str:
