@@ -44,9 +44,10 @@ class World(Batchable, ABC):
     `reset()` puts the robot at the start; `step(a)` turns by `actions[a]` radians and moves
     `step_length` metres forward (a differential drive: its command a for one `period`, which
     turns it by `actions[a]` and moves it at most `step_length`). A blocked move leaves the
-    robot in place (collided=True), unless the world is `dynamic`. `obstacles` are the static obstacles as polygons, for
-    figures; a world that has none to draw leaves it empty. Sensors that cast rays need the
-    `RayCasting` capability too; a world that takes continuous commands is `Commanded`.
+    robot in place (collided=True), unless the world is `dynamic`. `obstacles` are the static
+    obstacles as polygons, for figures; a world that has none to draw leaves it empty. Sensors
+    that cast rays need the `RayCasting` capability too; a world that takes continuous
+    commands is `Commanded`.
     """
 
     actions: tuple[float, ...]

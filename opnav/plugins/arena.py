@@ -137,9 +137,10 @@ class Arena(World, RayCasting, Commanded):
         self.period = config.period
         self.drive = Drive(config, config.step_length, config.turns_deg) if config.drive == "diff" else None
         """The differential drive (its limits and velocities), None for the paper's moves."""
-        self.actions = tuple(math.radians(t) for t in config.turns_deg)
-        self.step_length = config.step_length
-        if self.drive is not None:  # each action's turn over one period, the most one period moves
+        if self.drive is None:
+            self.actions = tuple(math.radians(t) for t in config.turns_deg)
+            self.step_length = config.step_length
+        else:  # each action's turn over one period, the most one period moves
             self.actions = tuple(w * self.period for _, w in self.drive.commands)
             self.step_length = self.drive.max_speed * self.period
         self.robot_radius = config.robot_radius
@@ -310,10 +311,8 @@ class Arena(World, RayCasting, Commanded):
             self._pose = Pose(pose.x, pose.y, heading)
             return StepResult(self._pose, True, False, 0.0)
         self._pose = Pose(nx, ny, heading)
-        gx, gy = self.goal
         # moved: the chord, the displacement (as every world reports it), not the arc's length.
-        moved = math.hypot(nx - pose.x, ny - pose.y)
-        return StepResult(self._pose, False, math.hypot(gx - nx, gy - ny) <= self.goal_radius, moved)
+        return StepResult(self._pose, False, self.at_goal(nx, ny), math.hypot(nx - pose.x, ny - pose.y))
 
     def pushed(self, drive: Drive, dynamics: Dynamics, pose: Pose, v: float, omega: float) -> StepResult:
         """The dynamic body driven toward (v, omega) for one period (`Dynamics.advance`): its
@@ -322,9 +321,12 @@ class Arena(World, RayCasting, Commanded):
         self._pose, touched, speed, turn = dynamics.advance(v, omega)
         drive.v, drive.omega = drive.within(speed, turn)
         x, y = self._pose.x, self._pose.y
-        moved = math.hypot(x - pose.x, y - pose.y)
+        return StepResult(self._pose, touched, not touched and self.at_goal(x, y), math.hypot(x - pose.x, y - pose.y))
+
+    def at_goal(self, x: float, y: float) -> bool:
+        """Whether the robot's centre at (x, y) is within `goal_radius` of the goal (`step`'s test)."""
         gx, gy = self.goal
-        return StepResult(self._pose, touched, not touched and math.hypot(gx - x, gy - y) <= self.goal_radius, moved)
+        return math.hypot(gx - x, gy - y) <= self.goal_radius
 
     def blocked(self, x: float, y: float, nx: float, ny: float) -> bool:
         """Whether the robot's disc, swept from (x, y) to (nx, ny), touches an obstacle: the

@@ -25,7 +25,7 @@ from typing import Literal
 from pydantic import Field
 
 from opnav.core.interfaces import PAPER_PERIOD
-from opnav.plugins.dynamics import DynamicsConfig, dynamics_problem
+from opnav.plugins.dynamics import DynamicsConfig, dynamics_problem, stray_option
 
 #: The options that only a differential drive reads, with the value that leaves them unset.
 DIFF_OPTIONS = {
@@ -80,10 +80,7 @@ def drive_problem(config: DriveConfig, step_length: float, turns_deg: tuple[floa
     if problem:
         return problem
     if config.drive == "paper":
-        for name, unset in DIFF_OPTIONS.items():
-            if getattr(config, name) != unset:
-                return f"{name}: a differential-drive option; set drive = 'diff' to use it, or drop it"
-        return None
+        return stray_option(config, DIFF_OPTIONS, "differential-drive", "drive = 'diff'")
     top = config.max_speed or step_length / config.period
     turn = config.max_turn_rate_deg or max(abs(t) for t in turns_deg) / config.period
     for i, (v, w) in enumerate(config.commands):
@@ -143,16 +140,6 @@ class Drive:
         """The most v and omega change in one period: the accelerations' limits, where
         unlimited the top speed and turn rate (all of the range)."""
         return min(self.dv, self.max_speed), min(self.dw, self.max_turn)
-
-    def window(self) -> tuple[float, float, float, float]:
-        """The dynamic window: the least and greatest v, then omega, reachable in one period."""
-        v, w = self.v, self.omega
-        return (
-            max(0.0, v - self.dv),
-            min(self.max_speed, v + self.dv),
-            max(-self.max_turn, w - self.dw),
-            min(self.max_turn, w + self.dw),
-        )
 
     def nearest(self, v: float, omega: float) -> int:
         """The action whose command is nearest (v, omega), each axis in units of its limit."""

@@ -76,13 +76,12 @@ class DynamicWindow(LearningCore):
         self.reach = drive.max_speed * self.substeps * drive.period + config.clearance_cap + radius
         """m: how far from the robot an obstacle can be and still be within `clearance_cap` of a roll-out."""
 
-    def rollouts(self) -> np.ndarray:
-        """Each command's poses over the horizon from the robot at the origin heading +x, in
-        the robot frame: shape (commands, substeps, 3)."""
-        drive, period = self.drive, self.drive.period
-        out = np.empty((len(drive.commands), self.substeps, 3))
-        for i, command in enumerate(drive.commands):
-            v, omega = drive.reached(*command)
+    def rollouts(self, reached: np.ndarray) -> np.ndarray:
+        """Each command's poses over the horizon, held at its `reached` (v, omega), from the
+        robot at the origin heading +x, in the robot frame: shape (commands, substeps, 3)."""
+        period = self.drive.period
+        out = np.empty((len(reached), self.substeps, 3))
+        for i, (v, omega) in enumerate(reached.tolist()):
             pose = (0.0, 0.0, 0.0)
             for k in range(self.substeps):
                 pose = unicycle(*pose, v, omega, period)
@@ -91,8 +90,9 @@ class DynamicWindow(LearningCore):
 
     def values(self, state: int, percept: Percept) -> np.ndarray:
         c, drive = self.c, self.drive
-        poses = self.rollouts()
-        speeds, turns = np.array([drive.reached(*command) for command in drive.commands]).T
+        reached = np.array([drive.reached(*command) for command in drive.commands])
+        poses = self.rollouts(reached)
+        speeds, turns = reached.T
         points = self.points(percept)
         gx, gy = self.aim(percept, points)
         end = poses[:, -1]

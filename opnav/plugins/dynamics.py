@@ -64,12 +64,19 @@ class DynamicsConfig(ComponentConfig):
     )
 
 
+def stray_option(config: ComponentConfig, options: dict[str, object], what: str, setting: str) -> str | None:
+    """The first of `options` (name -> its unset value) that `config` sets, as `field: what and
+    the fix` (an option of `what`, which needs `setting`); None when none is set."""
+    for name, unset in options.items():
+        if getattr(config, name) != unset:
+            return f"{name}: a {what} option; set {setting} to use it, or drop it"
+    return None
+
+
 def dynamics_problem(config: DynamicsConfig) -> str | None:
     """What is wrong with the dynamics options, as `field: what and the fix`; None when nothing."""
     if config.dynamics == "kinematic":
-        for name, unset in DYNAMICS_OPTIONS.items():
-            if getattr(config, name) != unset:
-                return f"{name}: a pymunk-dynamics option; set dynamics = 'pymunk' to use it, or drop it"
+        return stray_option(config, DYNAMICS_OPTIONS, "pymunk-dynamics", "dynamics = 'pymunk'")
     return None
 
 
