@@ -15,7 +15,9 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
   on fresh 32 x 32 m cells, maze and rooms layouts, rewarded for progress towards the goal),
   deployed by `greedy-unblocked`; `actor-critic-sampled`: the same runs deployed by `sample`;
   `actor-critic-escape`: the same runs deployed by the config's `sample-escape` (the policy at
-  T = 0.5, and a straight run out of any loop that confines the robot); `actor-critic-route`:
+  T = 0.5, and a straight run out of any loop that confines the robot);
+  `actor-critic-shielded`: the same runs deployed by `sample-escape-shielded` (sample-escape
+  that takes no move its sonar says is blocked while another is safe); `actor-critic-route`:
   the config trained with the `route` signal (progress along the oracle's route of each
   training layout) in place of `progress`, deployed by `sample-escape`;
 - `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
@@ -115,6 +117,13 @@ METHODS = (
     Method("actor-critic-sampled", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample"),
     Method("actor-critic-escape", "learned", config=GRIDS, trained_as="actor-critic", deploy="sample-escape"),
     Method(
+        "actor-critic-shielded",
+        "learned",
+        config=GRIDS,
+        trained_as="actor-critic",
+        deploy="sample-escape-shielded",
+    ),
+    Method(
         "actor-critic-route", "learned", config=GRIDS, options=(("evaluator.name", "route"),), deploy="sample-escape"
     ),
     Method("ppo", "ppo"),
@@ -133,6 +142,7 @@ OPNAV_LEARNED = (
     "actor-critic",
     "actor-critic-sampled",
     "actor-critic-escape",
+    "actor-critic-shielded",
     "actor-critic-route",
 )
 

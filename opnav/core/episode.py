@@ -5,7 +5,8 @@ A `Stepper` runs one robot through its components (`opnav.core.runner.Components
 - `begin()`: the world is reset; then every part of the step hears it (`begin_episode`);
   the first percept is sensed and encoded; a learning round begins the tendency cell's round;
 - `step()`: Steps 2-4, the tendency cell notes the state (while learning), the learning
-  core gives the state's action values and the selector draws an action; then Steps 5-7,
+  core gives the state's action values and the selector draws an action (a selector that
+  reads the percept is told it first, `perceive`); then Steps 5-7,
   the world moves, the parts with memory hear the move (`after_step`), the new percept is
   sensed and encoded, the evaluator gives V (eq. 2-6) and, while learning, the learning
   core updates (its |dQ| is Step 8's test);
@@ -57,6 +58,10 @@ def _hears_steps(part: StateEditor | ActionSelector) -> bool:
     return type(part).after_step not in (StateEditor.after_step, ActionSelector.after_step)
 
 
+def _perceives(selector: ActionSelector) -> bool:
+    return type(selector).perceive is not ActionSelector.perceive
+
+
 class Stepper:
     """One robot's episode through `comp`, step by step (see the module docstring).
 
@@ -67,7 +72,7 @@ class Stepper:
     # Slots, and the components' per-step methods bound once: a step reads a dozen of them.
     __slots__ = (
         *("world", "sensor", "editor", "learner", "tendency", "selector", "learn", "parts", "listeners"),
-        *("_step", "_sense", "_encode", "_evaluate", "_observe", "_values", "_select", "_update"),
+        *("_step", "_sense", "_encode", "_evaluate", "_observe", "_values", "_select", "_update", "_perceive"),
         *("percept", "state", "rounds"),
     )
     # The per-step methods are given the percept the sensor gave: None in a walk without a
@@ -76,6 +81,7 @@ class Stepper:
     _values: Callable[..., np.ndarray]
     _evaluate: Callable[..., float]
     _update: Callable[..., float]
+    _perceive: Callable[..., None] | None
 
     def __init__(
         self,
@@ -102,6 +108,8 @@ class Stepper:
         if selector is not None:
             self._observe, self._values, self._select = comp.tendency.observe, comp.learner.values, selector.select
             self._update = comp.learner.update
+        # A selector that reads the percept is told it before each selection; any other costs nothing.
+        self._perceive = selector.perceive if selector is not None and _perceives(selector) else None
         self.percept: Percept | None = None
         self.state = -1
 
@@ -150,6 +158,8 @@ class Stepper:
         if learn:
             self._observe(state, before)
         if action is None:
+            if self._perceive is not None:
+                self._perceive(before)
             action = self._select(self._values(state, before))
         result = self._step(action)
         for hook in self.listeners:

@@ -251,6 +251,10 @@ class ActionSelector(Batchable, ABC):
     def after_step(self, action: int, result: StepResult) -> None:
         """Called right after each move with its result (selectors with per-episode memory)."""
 
+    def perceive(self, percept: Percept) -> None:
+        """Called with the percept of each selection, just before it (selectors that read the
+        robot's own sensing, as a shield does)."""
+
     def final(self, rng: np.random.Generator) -> ActionSelector:
         """The policy this selector ends training with, frozen, drawing from `rng`: what
         ``procedure.deploy = "final"`` deploys. Selectors without one raise ConfigError."""
@@ -364,5 +368,7 @@ class LearnerContext(PerceptContext):
 
 @dataclass(frozen=True)
 class SelectorContext(BuildContext):
+    world: World  # the robot's footprint and moves, for selectors that read the percept
+    sensor: SensingModel  # what its percepts' ranges are
     n_actions: int = given("world.n_actions")
     turns: tuple[float, ...] = given("world.actions")  # the world's turn of each action, radians

@@ -46,6 +46,18 @@ def target_bearing(gx: float, gy: float, x: float, y: float, heading: float) -> 
     return math.remainder(math.atan2(gy - y, gx - x) - heading, math.tau)
 
 
+def sensed_points(
+    ranges: Sequence[float], cos: np.ndarray, sin: np.ndarray, max_range: float, radius: float
+) -> np.ndarray:
+    """The sensed obstacle points in the robot frame (x ahead, y left), shape (n, 2): each
+    beam that read less than `max_range`, at its reading from the rim of a robot of `radius`
+    (`cos`, `sin`: of the beams' directions, in the order of the readings)."""
+    rho = np.asarray(ranges, dtype=float)
+    seen = rho < max_range
+    reach = rho[seen] + radius
+    return np.stack([reach * cos[seen], reach * sin[seen]], axis=1)
+
+
 class RingConfig(ComponentConfig):
     """The options every ring of beams has: its range, its groups and its noise. A subclass
     gives the beams' directions (`beam_degrees`), the options that set them (`layout`), and

@@ -38,6 +38,7 @@ from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Transition
+from opnav.plugins.beams import sensed_points
 from opnav.plugins.drive import Drive, unicycle
 
 #: What an inadmissible command's value is lowered by: more than any score's range.
@@ -129,12 +130,8 @@ class DynamicWindow(LearningCore):
         return min(percept.ranges, default=self.max_range)
 
     def points(self, percept: Percept) -> np.ndarray:
-        """The sensed obstacle points in the robot frame, (n, 2): each beam that read less
-        than the sensor's range, at its reading from the rim."""
-        rho = np.asarray(percept.ranges, dtype=float)
-        seen = rho < self.max_range
-        reach = rho[seen] + self.radius
-        return np.stack([reach * self.cos[seen], reach * self.sin[seen]], axis=1)
+        """The sensed obstacle points in the robot frame, (n, 2) (`sensed_points`)."""
+        return sensed_points(percept.ranges, self.cos, self.sin, self.max_range, self.radius)
 
     def aim(self, percept: Percept, points: np.ndarray) -> tuple[float, float]:
         """The point the heading term steers at, robot frame: the goal; or, where a sensed

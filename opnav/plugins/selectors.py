@@ -1,5 +1,5 @@
-"""Action selectors `greedy`, `greedy-unblocked`, `epsilon-greedy`, `random`, `sample` and
-`sample-escape`.
+"""Action selectors `greedy`, `greedy-unblocked`, `epsilon-greedy`, `random`, `sample`,
+`sample-escape` and `sample-escape-shielded`.
 
 `greedy` takes the best action (ties broken at random) and is the default deployed policy;
 `greedy-unblocked` (not the paper's) is greedy that never repeats a move already blocked
@@ -11,7 +11,9 @@ the paper's) draws from eq. 9 at T = 1, never annealed: the values are a policy'
 (the `actor-critic` core's) and the draw is that policy's; `sample-escape` (not the paper's)
 is `sample` with a stuck-recovery rule for deployment: once the robot is confined (the stuck
 watch's test over a shorter window) it runs straight, turning one way at each blocked move,
-for a set number of steps, then hands back to the policy.
+for a set number of steps, then hands back to the policy; `sample-escape-shielded` (not the
+paper's) is `sample-escape` that reads the percept and takes no move its sonar says is
+blocked while another is safe (`Shield`), so it turns before it bumps.
 """
 
 from __future__ import annotations
@@ -25,10 +27,11 @@ from pydantic import Field
 
 from opnav.core.batched import BatchedSelector, Uniforms
 from opnav.core.hookspecs import hookimpl
-from opnav.core.interfaces import ActionSelector, SelectorContext
+from opnav.core.interfaces import ActionSelector, SelectorContext, SensingModel, World
 from opnav.core.runner import confined
 from opnav.core.specs import ComponentConfig, NoOptions, SelectorSpec
-from opnav.core.types import Pose, StepResult
+from opnav.core.types import Percept, Pose, StepResult
+from opnav.plugins.beams import sensed_points
 from opnav.plugins.boltzmann import BatchedBoltzmann, Boltzmann, BoltzmannConfig, draw, draw_rows
 
 
@@ -275,14 +278,87 @@ class SampleEscape(Sample):
             self.left, self.escapes = self.escape_steps, self.escapes + 1
             self.side = self.sides[int(self.rng.integers(len(self.sides)))]
         if not self.left:
-            return super().select(values)
+            return self.draw(values)
         self.left -= 1
         if not self.left:
             self.positions.clear()
+        return self.run()
+
+    def draw(self, values: np.ndarray) -> int:
+        """A selection between escapes: eq. 9 at the selector's temperature."""
+        return super().select(values)
+
+    def run(self) -> int:
+        """A move of the escape: straight, the drawn side after a blocked move."""
         return self.side if self.collided else self.straight
 
     def report(self) -> dict[str, float]:
         return {**super().report(), "escapes": self.escapes}
+
+
+class Shield:
+    """Which moves the robot's own sensing says are blocked: a move (its turn, then
+    `step_length` ahead, as the paper's) is unsafe when a sensed obstacle point
+    (`opnav.plugins.beams.sensed_points`) lies within the robot's radius plus `margin` of the
+    segment its centre sweeps. Only what a beam hit is seen: a corner between two beams is
+    not, and a differential drive's arc is taken as its chord."""
+
+    def __init__(self, world: World, sensor: SensingModel, margin: float) -> None:
+        turns = np.asarray(world.actions, dtype=float)
+        self.ends = world.step_length * np.stack([np.cos(turns), np.sin(turns)], axis=1)
+        angles = np.asarray(sensor.angles, dtype=float)
+        self.cos, self.sin, self.max_range = np.cos(angles), np.sin(angles), float(sensor.max_range)
+        self.radius, self.margin = float(world.robot_radius), margin
+
+    def clearances(self, percept: Percept) -> np.ndarray:
+        """Each move's least distance from its swept disc to a sensed point (inf: none sensed)."""
+        points = sensed_points(percept.ranges, self.cos, self.sin, self.max_range, self.radius)
+        if not len(points):
+            return np.full(len(self.ends), np.inf)
+        ex, ey = self.ends[:, :1], self.ends[:, 1:]
+        px, py = points[:, 0], points[:, 1]
+        along = np.clip((px * ex + py * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        return np.hypot(px - along * ex, py - along * ey).min(axis=1) - self.radius
+
+
+class ShieldedEscapeConfig(EscapeConfig):
+    margin: float = Field(
+        0.05, ge=0, description="m: a move whose swept disc comes this close to a sensed obstacle is not taken"
+    )
+
+
+class ShieldedEscape(SampleEscape):
+    """`sample-escape` that turns before it bumps: it reads each percept (`perceive`) and
+    takes no move its `Shield` calls unsafe while another is safe. Between escapes eq. 9
+    draws among the safe moves (their probabilities renormalized: the unsafe ones' values
+    are set to -inf, one uniform number per draw as before), among all where none is safe;
+    the escape runs straight while that is safe, else turns to its drawn side (a blocked
+    turn turns the robot in place, always the same way, until straight is safe)."""
+
+    def __init__(self, config: ShieldedEscapeConfig, world: World, sensor: SensingModel, rng: np.random.Generator):
+        super().__init__(config, world.actions, rng)
+        self.shield = Shield(world, sensor, config.margin)
+        self.clear = np.full(len(world.actions), np.inf)
+        self.shielded = 0  # selections whose draw excluded an unsafe move, over the selector's life
+
+    def perceive(self, percept: Percept) -> None:
+        self.clear = self.shield.clearances(percept)
+
+    def draw(self, values: np.ndarray) -> int:
+        safe = self.clear > self.shield.margin
+        if safe.all():
+            return super().draw(values)
+        if not safe.any():
+            return super().draw(values)
+        self.shielded += 1
+        return super().draw(np.where(safe, values, -np.inf))
+
+    def run(self) -> int:
+        unsafe = self.collided or self.clear[self.straight] <= self.shield.margin
+        return self.side if unsafe else self.straight
+
+    def report(self) -> dict[str, float]:
+        return {**super().report(), "shielded": self.shielded}
 
 
 def build_greedy(config: NoOptions, context: SelectorContext) -> Greedy:
@@ -307,6 +383,10 @@ def build_sample(config: NoOptions, context: SelectorContext) -> Sample:
 
 def build_sample_escape(config: EscapeConfig, context: SelectorContext) -> SampleEscape:
     return SampleEscape(config, context.turns, context.rng)
+
+
+def build_shielded_escape(config: ShieldedEscapeConfig, context: SelectorContext) -> ShieldedEscape:
+    return ShieldedEscape(config, context.world, context.sensor, context.rng)
 
 
 @hookimpl
@@ -344,5 +424,11 @@ def opnav_register_selectors():
             factory=build_sample_escape,
             config=EscapeConfig,
             summary="not the paper's: sample, and a straight run out of any loop that confines the robot (deployment)",
+        ),
+        SelectorSpec(
+            name="sample-escape-shielded",
+            factory=build_shielded_escape,
+            config=ShieldedEscapeConfig,
+            summary="not the paper's: sample-escape that takes no move its sonar says is blocked (deployment)",
         ),
     ]

@@ -212,6 +212,10 @@ class TestSampleEscape(SelectorConformance):
     component = "sample-escape"
 
 
+class TestSampleEscapeShielded(SelectorConformance):
+    component = "sample-escape-shielded"
+
+
 def _conformance_classes() -> list[type[Conformance]]:
     return [
         c

@@ -10,8 +10,15 @@ import pytest
 
 from opnav.core import config as cfg
 from opnav.core.config import ConfigError
-from opnav.core.types import Pose, StepResult
-from opnav.plugins.selectors import EscapeConfig, Sample, SampleEscape
+from opnav.core.types import Percept, Pose, StepResult
+from opnav.plugins.selectors import (
+    EscapeConfig,
+    Sample,
+    SampleEscape,
+    Shield,
+    ShieldedEscape,
+    ShieldedEscapeConfig,
+)
 
 TURNS = tuple(math.radians(t) for t in (30, 10, 0, -10, -30))
 VALUES = np.array([0.3, -0.2, 0.1, 0.4, -1.0])
@@ -71,3 +78,102 @@ def test_a_robot_that_leaves_the_radius_is_not_confined() -> None:
 def test_options_are_checked(bad: str, registry) -> None:
     with pytest.raises(ConfigError, match=bad.split("=")[0]):
         cfg.resolve(cfg.compose(None, {"selector": "sample-escape"}, [bad], seed=0), registry)
+
+
+# ------------------------------------------------------------ sample-escape-shielded
+
+
+class _Sonar:
+    """A ring of 16 beams (the sonar's directions) reading given ranges."""
+
+    angles = np.radians(np.arange(16) * 22.5)
+    max_range = 5.0
+
+
+class _World:
+    actions = TURNS
+    step_length = 0.1
+    robot_radius = 0.25
+
+
+def _percept(ranges: dict[int, float]) -> Percept:
+    rho = [_Sonar.max_range] * 16
+    for beam, r in ranges.items():
+        rho[beam] = r
+    return Percept(min(rho), min(rho), min(rho), 10.0, 0.0, tuple(rho))
+
+
+def _shielded(**options) -> ShieldedEscape:
+    return ShieldedEscape(ShieldedEscapeConfig(**options), _World(), _Sonar(), np.random.default_rng(3))
+
+
+def test_the_shield_measures_each_moves_swept_disc_against_the_sensed_points() -> None:
+    shield = Shield(_World(), _Sonar(), 0.05)
+    assert np.isinf(shield.clearances(_percept({}))).all(), "nothing sensed: every move is clear"
+    ahead = shield.clearances(_percept({0: 0.3}))  # a point 0.55 m ahead of the centre
+    assert ahead[2] == pytest.approx(0.55 - 0.1 - 0.25), "straight: the point is 0.45 m from the swept segment's end"
+    assert ahead[0] > ahead[1] > ahead[2] and ahead[4] == pytest.approx(ahead[0]), "turns sweep away from it"
+    side = shield.clearances(_percept({4: 0.02}))  # a wall beside the robot, to the left
+    assert side[2] == pytest.approx(0.02), "a straight move keeps a side wall's distance"
+
+
+def test_with_every_move_safe_it_draws_as_sample_escape_does() -> None:
+    sel, ref = _shielded(), _escape()
+    clear = _percept({8: 1.0})  # something behind the robot only
+    drawn = []
+    for i in range(100):
+        sel.perceive(clear)
+        drawn.append(_step(sel, 0.1 * i))
+    assert drawn == [_step(ref, 0.1 * i) for i in range(100)]
+    assert sel.shielded == 0
+
+
+def test_an_unsafe_move_is_never_drawn_while_another_is_safe() -> None:
+    sel = _shielded(temperature=1.0)
+    wall = _percept({0: 0.14})  # 0.39 m ahead: straight and the 10-degree turns come within 0.05 m
+    unsafe = {a for a, c in enumerate(sel.shield.clearances(wall)) if c <= 0.05}
+    assert unsafe == {1, 2, 3}
+    for i in range(200):
+        sel.perceive(wall)
+        assert _step(sel, 0.1 * i) not in unsafe
+    assert sel.shielded == 200 and sel.report()["shielded"] == 200
+
+
+def test_with_no_safe_move_it_draws_among_all() -> None:
+    sel = _shielded(temperature=1.0)
+    boxed = _percept(dict.fromkeys(range(16), 0.1))
+    seen = set()
+    for i in range(200):
+        sel.perceive(boxed)
+        seen.add(_step(sel, 0.1 * i))
+    assert seen == set(range(5)) and sel.shielded == 0
+
+
+def test_the_shielded_escape_turns_before_it_bumps() -> None:
+    sel = _shielded(window=20, radius=0.5, escape_steps=6)
+    open_ahead, wall = _percept({8: 1.0}), _percept({0: 0.1})
+    for _ in range(20):
+        sel.perceive(open_ahead)
+        _step(sel, 0.0)
+    moves = []
+    for i, percept in enumerate([open_ahead, wall, wall, open_ahead, open_ahead, open_ahead]):
+        sel.perceive(percept)
+        moves.append(_step(sel, 0.0, collided=i == 4))
+    side = moves[1]
+    assert sel.escapes == 1 and side in (0, 4)
+    assert moves == [2, side, side, 2, 2, side], "a wall sensed ahead, or a blocked move: the drawn side"
+
+
+def test_the_deployment_runs_through_the_stepper(registry) -> None:
+    """The stepper tells the selector each percept before it selects (`perceive`)."""
+    from opnav.core.runner import build, deployed_episode
+
+    resolved = cfg.resolve(
+        cfg.compose(None, {}, ["procedure.deploy=sample-escape-shielded", "world.max_steps=200"], seed=0), registry
+    )
+    comp = build(resolved, registry)
+    seen = []
+    perceive = comp.evaluation_selector.perceive
+    comp.evaluation_selector.perceive = lambda p: (seen.append(p), perceive(p))[1]  # type: ignore[method-assign]
+    episode = deployed_episode(comp, resolved.run.procedure)
+    assert len(seen) == episode.stats.steps > 0

@@ -126,9 +126,10 @@ def check_learner_better_than_random(subject: Subject) -> None:
         spec = subject.selector_spec(selector_name)
         count = 0
         for i in range(episodes):
-            selector = spec.build(
-                NoOptions(), SelectorContext(rng=rngs[offset + i], n_actions=n, turns=comp.world.actions)
+            context = SelectorContext(
+                rng=rngs[offset + i], n_actions=n, turns=comp.world.actions, world=comp.world, sensor=comp.sensor
             )
+            selector = spec.build(NoOptions(), context)
             count += run_episode(comp, trained + 1 + i, learn=False, selector=selector).stats.reached
         return count
 
