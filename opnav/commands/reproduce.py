@@ -81,6 +81,7 @@ def reproduce(
     chosen = make_backend(backend, workers)
     total = len(rp.VARIANTS) * (len(rp.TRAIN_WORLDS) + len(rp.TRANSFER_WORLDS)) * seeds
     total += len(rp.CONFIGURATIONS) * (6 * seeds + 3)  # the cells of opnav.experiments.reproduce.controls
+    total += seeds + len(rp.TRANSFER_WORLDS)  # opnav.experiments.reproduce.distribution's runs and worlds
     from opnav.commands.terminal import Heartbeat, make_console
 
     console = make_console()

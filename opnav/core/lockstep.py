@@ -108,6 +108,8 @@ def forms_of(comps: Sequence[Components], resolved: Resolved) -> Forms | str:
 
 def lockstep_problem(resolved: Resolved, registry: Registry) -> str | None:
     """Why `resolved` cannot run in lockstep (one line), or None when it can."""
+    if resolved.run.procedure.robots > 1:
+        return f"procedure.robots = {resolved.run.procedure.robots}: each run steps its own robots in lockstep"
     comps = build(resolved, registry)
     try:
         forms = forms_of([comps], resolved)

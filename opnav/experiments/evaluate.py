@@ -107,6 +107,13 @@ def evaluation_config(
         data = cfg.load_toml(path)
     else:
         data = cfg.load_toml(config_file) if config_file else {}
+    return evaluation_data(data, learner=learner, overrides=overrides, seed=seed)
+
+
+def evaluation_data(
+    data: dict[str, Any], *, learner: str | None = None, overrides: Sequence[str] = (), seed: int | None = None
+) -> dict[str, Any]:
+    """`evaluation_config` of a config's `data` itself (a run's, a named configuration's)."""
     world = data.get("world", "arena")
     world = {"name": world} if isinstance(world, str) else dict(world)
     if world.get("name") == "generated":  # an arena on a drawn layout: keep its robot

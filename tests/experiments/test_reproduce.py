@@ -14,7 +14,10 @@ from opnav.experiments.sweep.backends import make_backend
 
 @pytest.fixture(scope="module")
 def results(registry):
-    return rp.reproduce(registry, range(2), make_backend("serial"), episodes=2, control_episodes=2)
+    quick = ("procedure.episodes=2", "procedure.robots=2")
+    return rp.reproduce(
+        registry, range(2), make_backend("serial"), episodes=2, control_episodes=2, distribution_overrides=quick
+    )
 
 
 def test_every_run_and_evaluation_is_there(results):
@@ -45,6 +48,28 @@ def test_figures_results_and_the_claim_table(results, registry, tmp_path):
     data = json.loads((tmp_path / "out" / "results.json").read_text())
     assert data["seeds"] == [0, 1] and "paper" in data["statistics"]
     assert data["controls"]["oc-nav"]["cells"]["goal-blind"]["n"] == 2
+    assert "## Fig. 8 for oc-nav trained over a distribution" in doc
+    assert [line for line in doc.splitlines() if line.startswith("| oc-nav-scale |")] == [
+        results.distribution.table().splitlines()[2 + i] for i in range(len(rp.TRANSFER_WORLDS))
+    ]
+    assert set(data["distribution"]["cells"]) == set(rp.TRANSFER_WORLDS)
+    assert all(cell["n"] == 2 for cell in data["distribution"]["cells"].values())
+
+
+def test_the_distribution_is_trained_apart_and_deployed_on_the_transfer_worlds(results, registry):
+    """Each seed's saved policy on each transfer world: what `opnav eval RUN --world-file` gives."""
+    from opnav.core import config as cfg
+    from opnav.core.fleet import train_fleet
+    from opnav.experiments.evaluate import evaluation_data
+    from opnav.experiments.reproduce import distribution
+
+    over = results.distribution
+    assert len(over.train_steps) == 2 and all(s > 0 for s in over.train_steps)
+    data = cfg.compose(cfg.load_config(distribution.CONFIG), None, ("procedure.episodes=2", "procedure.robots=2"))
+    assert data["world"]["name"] == "generated", "trained over drawn layouts, not the paper scenario"
+    outcome = train_fleet(cfg.resolve({**data, "seed": 1}, registry), registry, say=lambda line: None)
+    episode = controls.deploy_elsewhere(evaluation_data(data), registry, 1, "transfer-b", outcome.checkpoint)
+    assert over.cells["transfer-b"].episodes[1] == episode
 
 
 def test_the_anchor_is_reported_beside_its_configuration(results, registry, tmp_path):

@@ -309,3 +309,22 @@ def test_a_cells_seeds_run_in_lockstep_write_the_runs_of_seeds_one_by_one(invoke
     # A resume finds every lockstep run finished, each written on its own.
     r = invoke("sweep", str(sweep), "--backend", "serial", "--out", str(tmp_path / "lockstep"))
     assert "(0 runs run now, 8 found finished)" in r.text
+
+
+def test_a_run_of_many_robots_trains_them_in_one_learner_and_never_joins_a_lockstep_cell(invoke, tmp_path, monkeypatch):
+    """A sweep's run of `procedure.robots` robots is what `opnav run --robots` trains."""
+    sweep = write_sweep(tmp_path, 'selector = ["boltzmann"]\n', seeds="4")
+    sweep.write_text(sweep.read_text().replace("episodes = 2\n", "episodes = 2\nrobots = 3\n"))
+    monkeypatch.setattr(engine, "MIN_ROBOTS", 4)
+    r = invoke("sweep", str(sweep), "--backend", "serial", "--out", str(tmp_path / "out"), "-q")
+    assert r.exit_code == 0, r.output
+    assert "procedure.robots = 3: each run steps its own robots in lockstep" in r.text
+    runs = sorted((tmp_path / "out" / "runs").iterdir())
+    assert len(runs) == 4
+    run = runs[-1]
+    records = [json.loads(x) for x in (run / "episodes.jsonl").read_text().splitlines()]
+    assert all(len(x["robot_reached"]) == 3 for x in records if x["phase"] == "train")
+    alone = tmp_path / "alone"
+    r = invoke("run", "--config", str(run / "config.toml"), "--out", str(alone), "--name", "alone", "-q")
+    assert r.exit_code == 0, r.output
+    assert (alone / "alone" / "episodes.jsonl").read_bytes() == (run / "episodes.jsonl").read_bytes()

@@ -12,10 +12,14 @@ the smaller seed).
 
 Beside the paper's claims, each named configuration of `run.CONFIGURATIONS` (the paper's and
 oc-nav) is measured against its controls (`controls`): its deployed policy, its goal-blind
-control, a random policy, moved goals, transfer and the dense world.
+control, a random policy, moved goals, transfer and the dense world. And Fig. 8 is measured
+once more for the tabular method trained over a distribution of worlds instead of the paper
+scenario (`distribution`: the named configuration `oc-nav-scale`, 64 robots feeding one Q
+table), its saved policy deployed on the same transfer worlds.
 
 One module per stage: `run` (every run of the reproduction, `reproduce`), `stats` (the
 numbers the claims quote), `claims` (the claim table, one function per claim of Sec. IV),
-`controls` (each named configuration against its controls) and `render` (the figures,
+`controls` (each named configuration against its controls), `distribution` (Fig. 8 after
+training over a distribution) and `render` (the figures,
 results.json and the Markdown document).
 """

@@ -199,20 +199,26 @@ CELL_ORDER = (
 )
 
 
+TABLE_HEAD = (
+    "| configuration | cell | success (no collision) | 95% interval | reached | collisions "
+    "| path / optimal (median of arrivals) | SPL |\n| --- | --- | --- | --- | --- | --- | --- | --- |"
+)
+
+
+def table_row(name: str, cell: str, deployed: Deployed) -> str:
+    """One row of `TABLE_HEAD`'s table: a configuration's cell."""
+    s = deployed.summary()
+    ratio = "-" if s["length_ratio_median"] is None else f"{s['length_ratio_median']:.2f}"
+    low, high = s["success_ci"]
+    return (
+        f"| {name} | {cell} | {s['success']}/{s['n']} | [{low:.2f}, {high:.2f}] | {s['reached']}/{s['n']} | "
+        f"{s['collisions_mean']:.1f} | {ratio} | {s['spl_mean']:.2f} |"
+    )
+
+
 def table(measured: dict[str, Measured]) -> str:
     """The Markdown table of every cell, one row per configuration and cell."""
-    rows = [
-        "| configuration | cell | success (no collision) | 95% interval | reached | collisions "
-        "| path / optimal (median of arrivals) | SPL |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
+    rows = [TABLE_HEAD]
     for name, m in measured.items():
-        for cell in CELL_ORDER:
-            s = m.cells[cell].summary()
-            ratio = "-" if s["length_ratio_median"] is None else f"{s['length_ratio_median']:.2f}"
-            low, high = s["success_ci"]
-            rows.append(
-                f"| {name} | {cell} | {s['success']}/{s['n']} | [{low:.2f}, {high:.2f}] | {s['reached']}/{s['n']} | "
-                f"{s['collisions_mean']:.1f} | {ratio} | {s['spl_mean']:.2f} |"
-            )
+        rows += [table_row(name, cell, m.cells[cell]) for cell in CELL_ORDER]
     return "\n".join(rows)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import statistics
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,7 @@ from opnav.core.entries import Registry
 from opnav.core.interfaces import BuildContext, World
 from opnav.experiments.finite import finite
 from opnav.experiments.reproduce import controls as against
+from opnav.experiments.reproduce import distribution
 from opnav.experiments.reproduce.claims import claims
 from opnav.experiments.reproduce.run import APF_WORLDS, TRAIN_WORLDS, TRANSFER_WORLDS, VARIANTS, Results
 from opnav.experiments.reproduce.stats import statistics_of
@@ -82,6 +84,10 @@ def _verdict(name: str, m: against.Measured) -> str:
     )
 
 
+def _steps(counts: Sequence[int]) -> str:
+    return f"{statistics.median(counts):,.0f}" if counts else "-"
+
+
 def markdown(r: Results, stats: dict[str, Any], figure_dir: str) -> str:
     n = len(r.seeds)
     moved = ", ".join(f"{name} ({x:g}, {y:g}) m" for name, (x, y) in against.MOVED_GOALS.items())
@@ -126,6 +132,16 @@ retraining; `dense` trains on the dense world, where APF is {apf_dense}.
 {against.table(r.controls)}
 
 {verdicts}
+
+## Fig. 8 for oc-nav trained over a distribution
+
+`{distribution.CONFIG}` (`opnav run --config {distribution.CONFIG}`: oc-nav fed by 64 robots, each
+round every robot on a fresh random polygon layout of the arena, never on the paper scenario
+nor a transfer world; {_steps(r.distribution.train_steps)} training steps per seed, median) over
+the same {n} seeds, its saved policy deployed on the transfer worlds without retraining, by its
+own deployment:
+
+{r.distribution.table()}
 
 ## Figures
 
@@ -220,6 +236,7 @@ def write_all(
             f"{v}|{w}|{s}": {k: x for k, x in t.items() if k != "trajectory"} for (v, w, s), t in r.transfer.items()
         },
         "controls": {name: m.as_dict() for name, m in r.controls.items()},
+        "distribution": r.distribution.as_dict(),
     }
     records.write_json(out / "results.json", finite(data))
     doc = doc or out / "reproduction.md"

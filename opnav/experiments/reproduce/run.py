@@ -14,6 +14,7 @@ from opnav.core.errors import ConfigError
 from opnav.core.metrics import episode_metrics
 from opnav.core.runner import build, deployed_episode, optimal_length, train
 from opnav.experiments.reproduce import controls as against
+from opnav.experiments.reproduce import distribution
 from opnav.experiments.sweep.backends import Backend, Finished, Task
 
 VARIANTS: dict[str, dict[str, str]] = {"paper": {}, "table1-signed": {"state_editor": "table1-signed"}}
@@ -34,6 +35,7 @@ class Results:
     wall_s: float
     episodes: int
     controls: dict[str, against.Measured]
+    distribution: distribution.OverDistribution
 
 
 def _data(variant: str, world: str, seed: int, episodes: int) -> dict[str, Any]:
@@ -80,9 +82,11 @@ def reproduce(
     episodes: int = 20,
     progress=lambda: None,
     control_episodes: int | None = None,
+    distribution_overrides: Sequence[str] = (),
 ) -> Results:
     """Every run of the reproduction; `control_episodes` replaces the named configurations'
-    own rounds (for quick checks; the document's figures use their own)."""
+    own rounds and `distribution_overrides` change the configuration trained over a
+    distribution (for quick checks; the document's figures use their own)."""
     if episodes < 2:  # checked before training: Fig. 7 sets the first round beside the last
         raise ConfigError(f"episodes: {episodes} rounds has no last round beside the first; give at least 2")
     t0 = time.perf_counter()
@@ -106,4 +110,5 @@ def reproduce(
         name: cfg.compose(cfg.load_config(name), None, (), episodes=control_episodes) for name in CONFIGURATIONS
     }
     measured = against.measure(configurations, registry, seeds, backend, progress)
-    return Results(tuple(seeds), trained, transfer, apf, rep, time.perf_counter() - t0, episodes, measured)
+    over = distribution.measure(registry, seeds, backend, progress, distribution_overrides)
+    return Results(tuple(seeds), trained, transfer, apf, rep, time.perf_counter() - t0, episodes, measured, over)

@@ -1,7 +1,8 @@
 """Where a sweep's runs execute: `serial` (this process), `local` (a process pool), `ray`.
 
 Workers only compute: each resolves its run's config with its own registry, calls
-`runner.train()` with no run directory and sends back a `Finished`; a task that groups the
+`runner.train()` (`fleet.train_fleet()` for a run of many robots) with no run directory and
+sends back a `Finished`; a task that groups the
 seeds of one sweep cell runs them in lockstep (`opnav.core.lockstep`) and sends back one
 `Finished` per seed. The parent writes every
 result (see `opnav.experiments.sweep.engine`), so a worker that dies cannot leave half a result behind.
@@ -80,8 +81,10 @@ def _registry(load_entry_points: bool) -> Registry:
 
 def execute_task(task: Task) -> Finished | list[Finished]:
     """Resolve and train one run in this process (the worker side of every backend); a task
-    with members trains them in lockstep and returns one Finished per member, in order."""
+    with members trains them in lockstep and returns one Finished per member, in order; a run
+    of many robots (`procedure.robots`) trains them feeding its one learner."""
     from opnav.core import config as cfg
+    from opnav.core.fleet import train_fleet
     from opnav.core.lockstep import train_lockstep
     from opnav.core.runner import train
 
@@ -89,6 +92,8 @@ def execute_task(task: Task) -> Finished | list[Finished]:
     resolved = cfg.resolve(task.config, registry)
     if task.members:
         outcomes = train_lockstep(resolved, registry, [m.config["seed"] for m in task.members])
+    elif resolved.run.procedure.robots > 1:
+        outcomes = [train_fleet(resolved, registry, say=lambda line: None)]
     else:
         outcomes = [train(resolved, registry)]
     done = [Finished(o.episodes, o.trajectories, o.summary, o.checkpoint) for o in outcomes]
