@@ -146,7 +146,12 @@ class Resolved:
 
 
 def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in d.items() if v is not None}
+    """`d` without its None values, and those of the tables in its lists (TOML has no null)."""
+    return {
+        k: [_drop_none(x) if isinstance(x, dict) else x for x in v] if isinstance(v, list) else v
+        for k, v in d.items()
+        if v is not None
+    }
 
 
 # ---------------------------------------------------------------- composing

@@ -46,7 +46,16 @@ from opnav.maps.occupancy import MAP_SUFFIXES, read_map_file, scen_tasks
 from opnav.plugins.arena import RobotConfig
 
 #: world options that describe the old world, not the robot: dropped by the swap.
-WORLD_KEYS_DROPPED = ("scenario", "start", "goal", "start_heading_deg", "map_resolution", "scen", "scen_index")
+WORLD_KEYS_DROPPED = (
+    "scenario",
+    "start",
+    "goal",
+    "start_heading_deg",
+    "map_resolution",
+    "scen",
+    "scen_index",
+    "movers",  # the given movers stand on the old world's map; the random ones (mover_count) are kept
+)
 
 #: per-episode metrics averaged into the last row of a one-world table.
 MEAN_KEYS = ("success", "collisions", "steps", "path_length", "optimal_length", "spl", "time_s", "barn")

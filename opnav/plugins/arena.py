@@ -9,7 +9,9 @@ an action is a (v, omega) command held for one period, `command(v, omega)` any c
 move from the old to the new position is swept and refused alike, and a refused move also
 stops the robot (v = 0). With `dynamics = "pymunk"` as well, the robot is a dynamic body
 driven toward the command (`opnav.plugins.dynamics`): a contact during the period is a
-collision, and the pose is the body's after it.
+collision, and the pose is the body's after it. Moving obstacles (`movers`, `mover_count`:
+`opnav.plugins.movers`) move first in every step; the robot's move is then refused where it
+meets one as where it meets a static obstacle, and the sensors' rays see them.
 
 Worlds are polygon files, TOML or JSON with the same keys: a shipped name (`paper`, `open`,
 ...) or a path; occupancy maps (ROS, MovingAI) load through `opnav.maps`.
@@ -43,6 +45,16 @@ from opnav.maps.load import load_scenario, oracle_path
 from opnav.maps.scenario import Scenario
 from opnav.plugins.drive import Drive, DriveConfig, drive_problem, unicycle
 from opnav.plugins.dynamics import OBSTACLES, ROBOT, Dynamics, DynamicsConfig
+from opnav.plugins.movers import (
+    Mover,
+    MoverConfig,
+    MoverOptions,
+    Movers,
+    check_movers,
+    draw_movers,
+    given_movers,
+    mover_problem,
+)
 
 _OBSTACLE = pymunk.ShapeFilter(categories=OBSTACLES, mask=OBSTACLES)
 #: The obstacles' own filter: `_OBSTACLE`'s queries hit them, and a dynamic robot collides with them.
@@ -79,8 +91,9 @@ def _not_a_file(value: str) -> bool:
     return _is_path(value) and not Path(value).is_file()
 
 
-class RobotConfig(DriveConfig):
-    """The robot and its moves: the options of every arena, whatever its layout."""
+class RobotConfig(DriveConfig, MoverOptions):
+    """The robot and its moves, and the random moving obstacles it meets: the options of every
+    arena, whatever its layout."""
 
     robot_radius: float = Field(0.25, gt=0, description="robot disc radius in m (paper figures: ~0.5 m across)")
     step_length: float = Field(0.1, gt=0, description="distance moved per action in m (Sec. III-B)")
@@ -123,17 +136,37 @@ class ArenaConfig(RobotConfig):
         None, description="MovingAI .scen file: its task scen_index gives the start and goal cells of a map world"
     )
     scen_index: int = Field(0, ge=0, description="task of `scen`, 0 = its first task line")
+    movers: tuple[MoverConfig, ...] = Field(
+        (), description="moving obstacles, each a disc that bounces or follows waypoints (docs/worlds.md)"
+    )
 
 
 class Arena(World, RayCasting, Commanded):
     """A pymunk arena built from a `Scenario`."""
 
-    def __init__(self, scenario: Scenario, config: RobotConfig, source: str | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        config: RobotConfig,
+        source: str | None = None,
+        rng: np.random.Generator | None = None,
+        movers: Sequence[MoverConfig] = (),
+    ) -> None:
+        """`rng` is the stream the random movers (`mover_count`) are drawn from, `movers` the
+        given ones (`ArenaConfig.movers`)."""
         self.source = source
         """The world file this arena was read from (None for a shipped or generated scenario), for messages."""
-        problem = drive_problem(config, config.step_length, config.turns_deg)
+        problem = drive_problem(config, config.step_length, config.turns_deg) or mover_problem(
+            config, movers, config.dynamics == "pymunk"
+        )
         if problem:
             raise ConfigError(f"world.{problem}")
+        if config.mover_count and rng is None:
+            raise ValueError("arena: random movers are drawn from the world's own stream: give it one (rng)")
+        self._mover_options, self._given_movers = config, given_movers(movers)
+        self._mover_rng = rng if config.mover_count else None
+        self.movers: Movers | None = None
+        """The moving obstacles of the layout (`opnav.plugins.movers`), None where there are none."""
         self.period = config.period
         self.drive = Drive(config, config.step_length, config.turns_deg) if config.drive == "diff" else None
         """The differential drive (its limits and velocities), None for the paper's moves."""
@@ -152,9 +185,10 @@ class Arena(World, RayCasting, Commanded):
         """The differential drive's dynamic body (`world.dynamics = "pymunk"`), None for its kinematics."""
         self.lay_out(scenario)
 
-    def lay_out(self, scenario: Scenario) -> None:
-        """Make `scenario` the arena's layout: its bounds, obstacles, start, goal, pymunk space
-        and ray caster. The robot needs a `reset()` after it; sensors read the new layout
+    def lay_out(self, scenario: Scenario, movers: tuple[Mover, ...] | None = None) -> None:
+        """Make `scenario` the arena's layout: its bounds, obstacles, start, goal, pymunk space,
+        ray caster and moving obstacles (`movers`; None: the given ones and `mover_count` new
+        random ones). The robot needs a `reset()` after it; sensors read the new layout
         through `cast_rays`."""
         self.scenario = scenario
         w, h = scenario.size
@@ -173,10 +207,20 @@ class Arena(World, RayCasting, Commanded):
         self._query = self.space.segment_query_first
         self.caster = RayCaster(Segments.from_space(self.space, _OBSTACLE))
         self._pose: Pose | None = None
+        if movers is None:
+            check_movers(self._given_movers, self.space, _OBSTACLE, self.bounds, self.start, self.robot_radius)
+            movers = self._given_movers
+            if self._mover_rng is not None:  # None only without random movers (`__init__`)
+                options, space, start = self._mover_options, self.space, self.start
+                movers += draw_movers(
+                    options, self._mover_rng, space, _OBSTACLE, scenario.size, start, self.robot_radius
+                )
+        self.movers = Movers(self.space, movers, self.period, _OBSTACLE, self.robot) if movers else None
 
     @classmethod
-    def from_config(cls, config: ArenaConfig) -> Arena:
-        """The arena of `config.scenario`, a shipped name or a world file (`opnav.maps.load`).
+    def from_config(cls, config: ArenaConfig, rng: np.random.Generator | None = None) -> Arena:
+        """The arena of `config.scenario`, a shipped name or a world file (`opnav.maps.load`),
+        its random movers drawn from `rng`.
 
         A world or .scen file that is not there (or is a directory) is named with its option,
         `world.scenario: world file X: not found`, so that the line can name the config file
@@ -205,7 +249,7 @@ class Arena(World, RayCasting, Commanded):
             start_heading=scenario.start_heading if heading is None else math.radians(heading),
         )
         try:
-            return cls(scenario, config, config.scenario if _is_path(config.scenario) else None)
+            return cls(scenario, config, config.scenario if _is_path(config.scenario) else None, rng, config.movers)
         except WorldError as exc:  # start or goal outside or inside an obstacle: which file
             if _is_path(config.scenario) and config.scenario not in str(exc):
                 raise WorldError(f"{exc} (world file {config.scenario})") from None
@@ -261,6 +305,8 @@ class Arena(World, RayCasting, Commanded):
             self.drive.stop()
         if self.dynamics is not None:
             self.dynamics.place(self._pose)
+        if self.movers is not None:
+            self.movers.reset()
         return self._pose
 
     def step(self, action: int) -> StepResult:
@@ -272,7 +318,7 @@ class Arena(World, RayCasting, Commanded):
             return self.command(*self.drive.commands[action])
         step = self.step_length
         nx, ny, heading = move(x, y, heading, self.actions[action], step)
-        if self.blocked(x, y, nx, ny):
+        if self.movers_struck(pose) or self.blocked(x, y, nx, ny):
             self._pose = pose = Pose(x, y, heading)
             return StepResult(pose, True, False, 0.0)
         self._pose = pose = Pose(nx, ny, heading)
@@ -306,7 +352,7 @@ class Arena(World, RayCasting, Commanded):
             return self.pushed(drive, self.dynamics, pose, v, omega)
         nx, ny, heading = unicycle(pose.x, pose.y, pose.heading, v, omega, drive.period)
         drive.v, drive.omega = v, omega
-        if self.blocked(pose.x, pose.y, nx, ny):
+        if self.movers_struck(pose) or self.blocked(pose.x, pose.y, nx, ny):
             drive.v = 0.0
             self._pose = Pose(pose.x, pose.y, heading)
             return StepResult(self._pose, True, False, 0.0)
@@ -328,10 +374,18 @@ class Arena(World, RayCasting, Commanded):
         gx, gy = self.goal
         return math.hypot(gx - x, gy - y) <= self.goal_radius
 
+    def movers_struck(self, robot: Pose) -> bool:
+        """Move the movers one period, the robot standing at `robot` (the first part of a
+        step); whether one ran into the robot. False where there are none."""
+        return self.movers is not None and self.movers.advance(robot)
+
     def blocked(self, x: float, y: float, nx: float, ny: float) -> bool:
         """Whether the robot's disc, swept from (x, y) to (nx, ny), touches an obstacle: the
         space's pymunk query, asked only where the swept disc's clearance
-        (`opnav.geometry.clearance`, compiled) does not decide it by more than `CLEARANCE`."""
+        (`opnav.geometry.clearance`, compiled) does not decide it by more than `CLEARANCE`;
+        or a mover where it stands (`Movers.blocked`)."""
+        if self.movers is not None and self.movers.blocked(x, y, nx, ny, self.robot_radius):
+            return True
         segments = self.caster.s
         clear = None
         if len(segments) <= CLEARANCE_MAX_SEGMENTS:
@@ -345,7 +399,7 @@ class Arena(World, RayCasting, Commanded):
         """One arena for many robots; None unless every member is this class with the
         same geometry (the members of one configuration are: an arena draws nothing)."""
         geometries = {(m.obstacles, m.bounds, m.start, m.goal, *m.robot_options()) for m in members}
-        if cls is not Arena or len(geometries) != 1 or members[0].drive is not None:
+        if cls is not Arena or len(geometries) != 1 or not paper_moves_only(members):
             return None
         return BatchedArena(members)
 
@@ -379,14 +433,17 @@ class Arena(World, RayCasting, Commanded):
         return _OPTIMA[key]
 
     def cast_rays(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
-        """Exact casts against the space's static segments (`opnav.geometry.raycast`)."""
-        return self.caster.cast(x, y, angles, max_range)
+        """Exact casts against the space's static segments (`opnav.geometry.raycast`), and the
+        nearer of each and its cast against the movers (`opnav.geometry.discs`)."""
+        static = self.caster.cast(x, y, angles, max_range)
+        return static if self.movers is None else np.minimum(static, self.movers.cast(x, y, angles, max_range))
 
     def ring(
         self, angles: np.ndarray, groups: tuple[tuple[int, ...], ...], radius: float, lo: float, hi: float
     ) -> Ring | None:
-        """The caster's compiled sonar ring (`opnav.geometry.raycast.Ring`), None without numba."""
-        return self.caster.ring(angles, groups, radius, lo, hi)
+        """The caster's compiled sonar ring (`opnav.geometry.raycast.Ring`), None without numba
+        or with movers (which the ring does not see: the sensors then read `cast_rays`)."""
+        return None if self.movers is not None else self.caster.ring(angles, groups, radius, lo, hi)
 
     def cast_rays_pymunk(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
         """The same casts through pymunk's public `segment_query_first`, one query per ray: the reference."""
@@ -549,6 +606,12 @@ class BatchedArena(BatchedWorld, BatchedRayCasting):
         return Ring(self.layouts, angles, groups, radius, lo, hi, self.which)
 
 
+def paper_moves_only(members: Sequence[Arena]) -> bool:
+    """Whether every member moves the paper's way (`drive` None) among static obstacles only
+    (no movers): what the batched form runs (the differential drive and the movers have none)."""
+    return all(m.drive is None and m.movers is None for m in members)
+
+
 def _is_convex(poly: Polygon) -> bool:
     n = len(poly)
     signs = set()
@@ -561,7 +624,7 @@ def _is_convex(poly: Polygon) -> bool:
 
 
 def build_arena(config: ArenaConfig, context: BuildContext) -> Arena:
-    return Arena.from_config(config)
+    return Arena.from_config(config, context.rng)
 
 
 @hookimpl

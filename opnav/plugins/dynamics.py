@@ -23,8 +23,9 @@ from pydantic import Field
 from opnav.core.specs import ComponentConfig
 from opnav.core.types import Pose
 
-#: The shape-filter categories of the obstacles and of the dynamic robot, which collide with each other.
-OBSTACLES, ROBOT = 0b01, 0b10
+#: The shape-filter categories of the obstacles and of the dynamic robot, which collide with each
+#: other, and of the moving obstacles (`opnav.plugins.movers`), which only the movers' query sees.
+OBSTACLES, ROBOT, MOVERS = 0b001, 0b010, 0b100
 #: The options that only pymunk dynamics read, with the value that leaves them unset.
 DYNAMICS_OPTIONS = {"mass": None, "friction": None, "max_force": None, "max_torque": None, "substeps": None}
 #: The robot's mass (kg) when `mass` is unset: a Jackal's, about 17 kg.

@@ -33,7 +33,7 @@ from opnav.core.interfaces import BuildContext
 from opnav.core.specs import WorldSpec
 from opnav.maps.generate import GENERATORS, LayoutOptions
 from opnav.maps.scenario import Scenario
-from opnav.plugins.arena import Arena, BatchedArena, RobotConfig
+from opnav.plugins.arena import Arena, BatchedArena, RobotConfig, paper_moves_only
 
 Scenarios = Literal["random", "maze", "rooms", "cells"]
 
@@ -88,9 +88,13 @@ class GeneratedWorld(Arena):
         self.config = config
         self.generate = GENERATORS[config.scenario]
         held_out, self.training = rng.spawn(2)
+        # a third stream, apart from the layouts', so that movers leave every layout as it was
+        (movers,) = rng.spawn(1)
         self.held_out = self.generate(config, held_out, config.robot_radius)
         """The layout built with, and deployed after training."""
-        super().__init__(self.held_out, config)
+        super().__init__(self.held_out, config, rng=movers if config.mover_count else None)
+        self.held_out_movers = () if self.movers is None else self.movers.movers
+        """The movers of the held-out layout, put back with it (`begin_deployment`)."""
 
     def round_options(self, index: int, rounds: int) -> LayoutOptions:
         """The options of training round `index` of `rounds`: the curriculum's density (or
@@ -118,14 +122,14 @@ class GeneratedWorld(Arena):
 
     def begin_deployment(self) -> None:
         if self.scenario is not self.held_out:
-            self.lay_out(self.held_out)
+            self.lay_out(self.held_out, self.held_out_movers)
 
     @classmethod
     def batched(cls, members: Sequence[Arena]) -> BatchedArena | None:
         """The arena's batched form, each robot on its member's own layout (taken up again
         when a member lays out a new one); None unless every member is this class with the
-        same robot, moving the paper's way."""
-        if cls is not GeneratedWorld or len({m.robot_options() for m in members}) != 1 or members[0].drive is not None:
+        same robot, moving the paper's way among static obstacles."""
+        if cls is not GeneratedWorld or len({m.robot_options() for m in members}) != 1 or not paper_moves_only(members):
             return None
         return BatchedArena(members)
 

@@ -46,6 +46,29 @@ class TestArenaPymunkDynamics(WorldConformance):
     options: ClassVar = {"scenario": "dense", **DIFF, "continuous": True, "dynamics": "pymunk"}
 
 
+#: Moving obstacles of each motion, on the paper's arena: one comes at the robot from ahead of its start (2, 2) m.
+MOVERS: tuple = (
+    {"radius": 0.4, "speed": 0.6, "start": [3.5, 1.2], "heading_deg": 150.0},
+    {"radius": 0.3, "speed": 0.4, "motion": "loop", "waypoints": [[1.0, 0.8], [5.0, 0.8], [5.0, 1.4], [1.0, 1.4]]},
+    {"radius": 0.3, "speed": 0.8, "motion": "ping-pong", "waypoints": [[10.0, 1.0], [13.0, 1.0]]},
+)
+
+
+class TestArenaMovers(WorldConformance):
+    component = "arena"
+    options: ClassVar = {"movers": MOVERS, "mover_count": 2}
+
+
+class TestArenaMoversDifferentialDrive(WorldConformance):
+    component = "arena"
+    options: ClassVar = {"movers": MOVERS, **DIFF, "continuous": True}
+
+
+class TestGeneratedMovers(WorldConformance):
+    component = "generated"
+    options: ClassVar = {"size": [9.0, 7.0], "min_start_goal": 4.0, "mover_count": 3, "redraw": "round"}
+
+
 class TestGeneratedCylinders(WorldConformance):
     component = "generated"
     options: ClassVar = {"shapes": ["cylinder"], "sizes": [0.15, 0.3], "density": 0.05, **DIFF}
