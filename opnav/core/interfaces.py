@@ -66,6 +66,9 @@ class World(Batchable, ABC):
     """Whether a collision is a contact of a moving body (the arena's pymunk dynamics): a step
     that touched an obstacle reports collided=True and not reached, though the robot moved;
     False: a blocked move leaves the robot in place (`StepResult`)."""
+    moving_obstacles: int = 0
+    """How many obstacles move (the arena's movers); `optimal_length()` is the static map's,
+    without them, which the run's summary says where there are any."""
 
     @property
     def n_actions(self) -> int:

@@ -352,6 +352,8 @@ def end_run(
         summary = summarize(
             episodes, world.max_steps, proc.epsilon, best, complete=complete, wall_s=wall, clock=clock_of(world)
         )
+        if world.moving_obstacles and "evaluation" in summary:  # the optimum's map (docs/metrics.md)
+            summary["evaluation"]["optimal_of"] = f"the static map, without its {world.moving_obstacles} movers"
         checkpoint = comp.learner.state_dict() if comp.learner.trainable else None
         outcome = Outcome(context.resolved, episodes, trajectories, summary, checkpoint)
         outcomes.append(outcome)

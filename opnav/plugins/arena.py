@@ -374,6 +374,10 @@ class Arena(World, RayCasting, Commanded):
         gx, gy = self.goal
         return math.hypot(gx - x, gy - y) <= self.goal_radius
 
+    @property
+    def moving_obstacles(self) -> int:
+        return 0 if self.movers is None else len(self.movers.movers)
+
     def movers_struck(self, robot: Pose) -> bool:
         """Move the movers one period, the robot standing at `robot` (the first part of a
         step); whether one ran into the robot. False where there are none."""

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Literal
 
 import numpy as np
@@ -126,7 +127,7 @@ def _one_problem(m: MoverConfig) -> str | None:
         return f"start: a {m.motion} mover starts at its first waypoint; drop start"
     if len(m.waypoints) < 2:
         return f"waypoints: a {m.motion} mover needs 2 or more (got {len(m.waypoints)})"
-    for k, (a, b) in enumerate(zip(m.waypoints, m.waypoints[1:], strict=False)):
+    for k, (a, b) in enumerate(pairwise(m.waypoints)):
         if a == b:
             return f"waypoints: points {k} and {k + 1} are the same; drop one"
     return None

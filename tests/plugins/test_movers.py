@@ -264,3 +264,11 @@ def test_bad_mover_options_are_one_line_naming_the_field(tmp_path, args, needle)
     args = tuple(str(ROOT / a) if a.startswith("examples/") else a for a in args)
     one_line(invoke("run", *args, "--out", str(tmp_path / "o")), 2, needle)
     assert not (tmp_path / "o").exists()
+
+
+def test_the_summary_says_the_optimum_is_the_static_maps(tmp_path):
+    data = opnav.load_config(ROOT / "examples/moving.toml")
+    result = opnav.run(data, world={**data["world"], "max_steps": 30}, out=str(tmp_path))
+    assert result.summary["evaluation"]["optimal_of"] == "the static map, without its 4 movers"
+    plain = opnav.run({"world": {"name": "arena", "scenario": "open", "max_steps": 30}}, out=str(tmp_path))
+    assert "optimal_of" not in plain.summary["evaluation"]
