@@ -272,3 +272,9 @@ def test_the_summary_says_the_optimum_is_the_static_maps(tmp_path):
     assert result.summary["evaluation"]["optimal_of"] == "the static map, without its 4 movers"
     plain = opnav.run({"world": {"name": "arena", "scenario": "open", "max_steps": 30}}, out=str(tmp_path))
     assert "optimal_of" not in plain.summary["evaluation"]
+
+
+def test_many_robots_among_movers_run_one_at_a_time(tmp_path):
+    data = {"world": {"name": "arena", "mover_count": 2, "max_steps": 50}, "procedure": {"robots": 2, "episodes": 2}}
+    result = opnav.run(data, out=str(tmp_path))
+    assert result.summary["complete"] and result.summary["evaluation"]["optimal_of"].endswith("its 2 movers")
