@@ -278,3 +278,24 @@ def test_many_robots_among_movers_run_one_at_a_time(tmp_path):
     data = {"world": {"name": "arena", "mover_count": 2, "max_steps": 50}, "procedure": {"robots": 2, "episodes": 2}}
     result = opnav.run(data, out=str(tmp_path))
     assert result.summary["complete"] and result.summary["evaluation"]["optimal_of"].endswith("its 2 movers")
+
+
+def test_a_run_with_given_movers_writes_a_config_that_reads_back(tmp_path):
+    mover = {"radius": 0.3, "speed": 0.5, "motion": "loop", "waypoints": [[5.0, 5.0], [8.0, 5.0], [8.0, 8.0]]}
+    world = {"name": "arena", "scenario": "open", "movers": [mover], "max_steps": 20}
+    result = opnav.run({"world": world, "procedure": {"episodes": 1}}, out=str(tmp_path))
+    written = opnav.load_config(Path(result.run_dir) / "config.toml")
+    assert "start" not in written["world"]["movers"][0]  # unset: TOML has no null
+    assert (
+        opnav.resolve(written).to_dict()["world"]["movers"]
+        == opnav.resolve({"world": world}).to_dict()["world"]["movers"]
+    )
+
+
+def test_the_compiled_ring_serves_the_worlds_without_movers_only():
+    angles, groups = np.radians([10.0, 0.0, -10.0]), ((0,), (1,), (2,))
+    assert arena({"radius": 0.3, "speed": 0.1, "start": [5.0, 5.0]}).ring(angles, groups, 0.25, 0.1, 5.0) is None
+    plain = arena()
+    assert (plain.ring(angles, groups, 0.25, 0.1, 5.0) is None) == (
+        plain.caster.ring(angles, groups, 0.25, 0.1, 5.0) is None
+    )
