@@ -37,6 +37,12 @@ class Batchable:
         changes a scalar method must override this too (to None, or its own form)."""
         return None
 
+    @classmethod
+    def unbatched(cls, members: Sequence[Any]) -> str | None:
+        """The option that leaves `members` without a batched form where `batched` gives None
+        (e.g. "world.drive = 'diff'"), for the one line that says so; None: none to name."""
+        return None
+
 
 def batched_form(members: Sequence[Any]) -> BatchedForm | None:
     """`batched(members)` of the members' class; None when they are of different classes."""

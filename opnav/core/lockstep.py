@@ -92,10 +92,12 @@ def forms_of(comps: Sequence[Components], resolved: Resolved) -> Forms | str:
     """The batched forms of the seeds' components, or why there are none (one line)."""
     made: dict[str, Any] = {}
     for slot, form in FORMS.items():
-        made[slot] = batched_form([getattr(c, slot) for c in comps])
+        members = [getattr(c, slot) for c in comps]
+        made[slot] = batched_form(members)
         if not isinstance(made[slot], form):
             name = resolved.components[slot][0].spec.name
-            return f"{KINDS[slot].label} '{name}' has no batched form"
+            why = type(members[0]).unbatched(members)
+            return f"{KINDS[slot].label} '{name}' has no batched form" + (f" with {why}" if why else "")
     # The deployed episode is one per seed after training: without a batched form of the
     # deployed selector each seed runs it alone (`runner.deployed_episode`), the same numbers.
     evaluation = batched_form([c.evaluation_selector for c in comps])

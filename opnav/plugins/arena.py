@@ -407,6 +407,13 @@ class Arena(World, RayCasting, Commanded):
             return None
         return BatchedArena(members)
 
+    @classmethod
+    def unbatched(cls, members: Sequence[Arena]) -> str | None:
+        """The moving obstacles' option, or the differential drive's, where a member has them."""
+        if any(m.movers is not None for m in members):
+            return f"world.{'movers' if any(m._given_movers for m in members) else 'mover_count'} (moving obstacles)"
+        return "world.drive = 'diff'" if any(m.drive is not None for m in members) else None
+
     def robot_options(self) -> tuple:
         """The robot and its moves (`RobotConfig`), which the members of a batched form share;
         a batched form has the paper's moves only (`drive` None)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -199,8 +200,9 @@ def test_an_episode_with_movers_is_the_same_for_a_seed(tmp_path):
 
 def test_movers_run_their_seeds_one_by_one_and_refuse_lockstep_in_one_line():
     resolved = opnav.resolve({"world": {"name": "generated", **SMALL, "mover_count": 2}})
-    assert choose_mode(resolved, get_registry(), 8) == "world 'generated' has no batched form"
-    with pytest.raises(ConfigError, match=r"^--batch lockstep: world 'generated' has no batched form"):
+    why = "world 'generated' has no batched form with world.mover_count (moving obstacles)"
+    assert choose_mode(resolved, get_registry(), 8) == why
+    with pytest.raises(ConfigError, match=rf"^--batch lockstep: {re.escape(why)}; run these seeds one by one$"):
         choose_mode(resolved, get_registry(), 8, "lockstep")
     assert choose_mode(opnav.resolve({"world": {"name": "generated", **SMALL}}), get_registry(), 8) is None
 
