@@ -244,6 +244,14 @@ def test_opnav_eval_runs_dwa_among_the_movers(tmp_path):
         ),
         (("-o", "world.movers=[{radius=-1, speed=0.2}]"), "world.movers.0.radius: input should be greater than 0"),
         (
+            ("-o", "world.movers=[{radius=0.3, speed=0.2, motion='loop', waypoints=[[3, 3], [3, 3], [5, 5]]}]"),
+            "world.movers[0].waypoints: points 0 and 1 are the same; drop one",
+        ),
+        (
+            ("-o", "world.movers=[{radius=0.3, speed=0.2, start=[2.3, 2.0]}]"),
+            "world.movers[0]: its disc covers the robot's at the start; move it",
+        ),
+        (
             ("-o", "world.movers=[{radius=0.3, speed=0.2, start=[0.1, 5.0]}]"),
             "world.movers[0]: its disc of radius 0.3 m at (0.1, 5) meets an obstacle or wall; move it",
         ),
