@@ -645,6 +645,6 @@ def opnav_register_worlds():
             name="arena",
             factory=build_arena,
             config=ArenaConfig,
-            summary="pymunk arena of static polygon obstacles, disc robot, paper turn set",
+            summary="pymunk arena of static polygon obstacles (moving discs optional), disc robot, paper turn set",
         )
     ]
