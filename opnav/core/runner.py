@@ -222,6 +222,13 @@ def optimal_length(world: World) -> float:
     return max(0.0, length - world.goal_radius)
 
 
+def optimum_note(world: World) -> dict[str, str]:
+    """`optimal_of`, the map the optimum is of, for a world whose obstacles move (the static
+    map: docs/metrics.md); nothing for any other world."""
+    n = world.moving_obstacles
+    return {"optimal_of": f"the static map, without its {n} movers"} if n else {}
+
+
 def clock_of(world: World) -> Clock:
     """The world's control period and its robot's top speed: the episode's time and BARN score."""
     return Clock(world.period, world.top_speed)
@@ -352,8 +359,8 @@ def end_run(
         summary = summarize(
             episodes, world.max_steps, proc.epsilon, best, complete=complete, wall_s=wall, clock=clock_of(world)
         )
-        if world.moving_obstacles and "evaluation" in summary:  # the optimum's map (docs/metrics.md)
-            summary["evaluation"]["optimal_of"] = f"the static map, without its {world.moving_obstacles} movers"
+        if "evaluation" in summary:
+            summary["evaluation"].update(optimum_note(world))
         checkpoint = comp.learner.state_dict() if comp.learner.trainable else None
         outcome = Outcome(context.resolved, episodes, trajectories, summary, checkpoint)
         outcomes.append(outcome)

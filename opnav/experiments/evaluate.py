@@ -36,7 +36,7 @@ from opnav.core.entries import Registry
 from opnav.core.errors import ConfigError, OpnavError, WorldError
 from opnav.core.interfaces import LearningCore
 from opnav.core.metrics import episode_metrics
-from opnav.core.runner import build, clock_of, deployed_episode, optimal_length
+from opnav.core.runner import build, clock_of, deployed_episode, optimal_length, optimum_note
 from opnav.experiments.sweep.aggregate import wilson
 from opnav.maps.grid import OccupancyGrid
 from opnav.maps.load import load_scenario
@@ -434,6 +434,7 @@ def _run_task(
         "start": _map_point(plan, (w.start.x, w.start.y)),
         "goal": _map_point(plan, w.goal),
         **metrics,
+        **optimum_note(w),
         "scen_length_ratio": None if scen_ratio is None else round(scen_ratio, 6),
     }
 

@@ -221,7 +221,7 @@ def test_opnav_eval_runs_dwa_among_the_movers(tmp_path):
     result = invoke(*args, "-o", "world.max_steps=60", "--out", str(out))
     assert result.exit_code == 0, result.output + result.stderr
     (episode,) = json.loads(out.read_text())["episodes"]
-    assert episode["steps"] == 60
+    assert episode["steps"] == 60 and episode["optimal_of"] == "the static map, without its 4 movers"
 
 
 @pytest.mark.parametrize(
