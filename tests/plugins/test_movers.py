@@ -309,3 +309,18 @@ def test_the_compiled_ring_serves_the_worlds_without_movers_only():
     assert (plain.ring(angles, groups, 0.25, 0.1, 5.0) is None) == (
         plain.caster.ring(angles, groups, 0.25, 0.1, 5.0) is None
     )
+
+
+def test_the_lidar_beam_ahead_reads_a_mover_and_follows_it_away():
+    from opnav.plugins.lidar import Lidar, LidarConfig
+
+    # A mover of radius 0.5 at (5, 2), going away along +x at 1 m/s; the robot at (2, 2) heading +x.
+    a = arena({"radius": 0.5, "speed": 1.0, "start": [5.0, 2.0], "heading_deg": 0.0})
+    lidar = Lidar(LidarConfig(min_range=0.0))
+    ahead = lidar.config.beam_degrees().index(0.0)
+    a.reset()
+    assert lidar.sense(a).ranges[ahead] == pytest.approx(3.0 - 0.5 - a.robot_radius)
+    stand(a, 10)
+    assert lidar.sense(a).ranges[ahead] == pytest.approx(4.0 - 0.5 - a.robot_radius)
+    behind = lidar.config.beam_degrees().index(180.0)
+    assert lidar.sense(a).ranges[behind] == pytest.approx(2.0 - a.robot_radius)  # the wall at x = 0
