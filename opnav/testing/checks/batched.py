@@ -71,7 +71,9 @@ def check_batched(subject: Subject) -> None:
     members = [r.subject for r in rigs]
     form = batched_form(members)
     if form is None:
-        raise NotApplicable(f"{type(members[0]).__name__} has no batched form (batched() returns None)")
+        why = type(members[0]).unbatched(members)
+        name = type(members[0]).__name__
+        raise NotApplicable(f"{name} has no batched form (batched() returns None)" + (f" with {why}" if why else ""))
     expected = KINDS[subject.kind].batched_class()
     if not isinstance(form, expected):
         fail(f"batched() returned a {type(form).__name__}, not a {expected.__name__}")
