@@ -36,7 +36,7 @@ from opnav.core.entries import Registry
 from opnav.core.errors import ConfigError, OpnavError, WorldError
 from opnav.core.interfaces import LearningCore
 from opnav.core.metrics import episode_metrics
-from opnav.core.runner import build, clock_of, deployed_episode, optimal_length
+from opnav.core.runner import build, clock_of, deployed_episode, optimal_length, optimum_note
 from opnav.experiments.sweep.aggregate import wilson
 from opnav.maps.grid import OccupancyGrid
 from opnav.maps.load import load_scenario
@@ -46,7 +46,16 @@ from opnav.maps.occupancy import MAP_SUFFIXES, read_map_file, scen_tasks
 from opnav.plugins.arena import RobotConfig
 
 #: world options that describe the old world, not the robot: dropped by the swap.
-WORLD_KEYS_DROPPED = ("scenario", "start", "goal", "start_heading_deg", "map_resolution", "scen", "scen_index")
+WORLD_KEYS_DROPPED = (
+    "scenario",
+    "start",
+    "goal",
+    "start_heading_deg",
+    "map_resolution",
+    "scen",
+    "scen_index",
+    "movers",  # the given movers stand on the old world's map; the random ones (mover_count) are kept
+)
 
 #: per-episode metrics averaged into the last row of a one-world table.
 MEAN_KEYS = ("success", "collisions", "steps", "path_length", "optimal_length", "spl", "time_s", "barn")
@@ -432,6 +441,7 @@ def _run_task(
         "start": _map_point(plan, (w.start.x, w.start.y)),
         "goal": _map_point(plan, w.goal),
         **metrics,
+        **optimum_note(w),
         "scen_length_ratio": None if scen_ratio is None else round(scen_ratio, 6),
     }
 
