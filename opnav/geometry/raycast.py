@@ -133,23 +133,31 @@ def _cast_numpy(x: float, y: float, cos: np.ndarray, sin: np.ndarray, max_range:
 
 # ---------------------------------------------------------------- compiled kernels
 #
-# `_rays_all` and `_rays_grid` fill best[i] (set to max_range by the caller) with ray i's
-# distance from (x, y) along (c[i], s[i]); the kernels below call them. `seg` holds the
-# segments' rows (ax, ay, dx, dy), `grid` (origin x, origin y, cell, pad, nx, ny) as floats,
-# `start`/`items` the cells' segments, `seen[j]` the last ray that tested segment j
-# (seen[-1] counts the rays). Few arguments: a compiled call costs ~0.1 us per argument.
+# `_rays_all` and `_rays_grid` fill best[i] (set to max_range by the caller) with the
+# distance of ray i, from (x[i], y[i]) along (c[i], s[i]), to the first segment; the kernels
+# below call them. A ray is a lane: `_rays_all` tests the rays of many poses (every beam of
+# a block of robots) against each segment in one loop. `_rays_grid` walks the rays of one
+# pose, (x[0], y[0]). `seg` holds the segments' rows (ax, ay, dx, dy), `grid` (origin x,
+# origin y, cell, pad, nx, ny) as floats, `start`/`items` the cells' segments, `seen[j]` the
+# last ray that tested segment j (seen[-1] counts the rays). Few arguments: a compiled call
+# costs ~0.1 us per argument.
+
+#: Robots whose beams `_ring_many` casts in one `_rays_all` loop (docs/performance.md).
+LANE_ROBOTS = 16
 
 
 def _rays_all(x, y, c, s, best, seg):  # pragma: no cover - compiled
-    # Segments form the outer loop so the rays are the inner, vectorizable one; the minimum
-    # over the hits does not depend on their order.
+    # Segments form the outer loop so the rays are the inner, vectorizable one (over the
+    # lanes, whatever pose each ray starts from); the minimum over the hits does not depend
+    # on their order.
     ax, ay, dx, dy = seg[0], seg[1], seg[2], seg[3]
     for j in range(ax.shape[0]):
-        ox = ax[j] - x
-        oy = ay[j] - y
-        num = ox * dy[j] - oy * dx[j]
+        axj, ayj, dxj, dyj = ax[j], ay[j], dx[j], dy[j]
         for i in range(c.shape[0]):
-            denom = c[i] * dy[j] - s[i] * dx[j]
+            ox = axj - x[i]
+            oy = ayj - y[i]
+            num = ox * dyj - oy * dxj
+            denom = c[i] * dyj - s[i] * dxj
             t = num / denom
             u = (ox * s[i] - oy * c[i]) / denom
             if (denom != 0.0) & (t >= 0.0) & (t < best[i]) & (u >= 0.0) & (u <= 1.0):
@@ -166,13 +174,14 @@ def _boundary(origin, index, cell, position, direction):  # pragma: no cover - c
     return 0, np.inf, np.inf
 
 
-def _rays_grid(x, y, c, s, best, seg, grid, start, items, seen):  # pragma: no cover - compiled
+def _rays_grid(xs, ys, c, s, best, seg, grid, start, items, seen):  # pragma: no cover - compiled
     ax, ay, dx, dy = seg[0], seg[1], seg[2], seg[3]
+    x, y = xs[0], ys[0]
     gx, gy, cell, pad = grid[0], grid[1], grid[2], grid[3]
     nx, ny = int(grid[4]), int(grid[5])
     fx, fy = (x - gx) / cell, (y - gy) / cell
     if not ((0.0 <= fx < nx) & (0.0 <= fy < ny)):
-        _rays_all(x, y, c, s, best, seg)  # outside the grid: every segment
+        _rays_all(xs, ys, c, s, best, seg)  # outside the grid: every segment
         return
     for i in range(c.shape[0]):
         ci, si = c[i], s[i]
@@ -214,44 +223,44 @@ def _rays_grid(x, y, c, s, best, seg, grid, start, items, seen):  # pragma: no c
 def _cast_loops(xs, ys, angles, max_range, seg, grid, start, items, seen, out):  # pragma: no cover - compiled
     # Row k: robot k's rays along angles[k]. An empty grid (nx = 0) tests every segment.
     n_rays = angles.shape[1]
-    c = np.empty(n_rays)
-    s = np.empty(n_rays)
-    best = np.empty(n_rays)
+    lanes = np.empty((5, n_rays))
+    c, s, best, x, y = lanes[0], lanes[1], lanes[2], lanes[3], lanes[4]
     for k in range(xs.shape[0]):
         for i in range(n_rays):
             c[i] = math.cos(angles[k, i])
             s[i] = math.sin(angles[k, i])
             best[i] = max_range
+            x[i], y[i] = xs[k], ys[k]
         if grid[4] > 0.0:
-            _rays_grid(xs[k], ys[k], c, s, best, seg, grid, start, items, seen)
+            _rays_grid(x, y, c, s, best, seg, grid, start, items, seen)
         else:
-            _rays_all(xs[k], ys[k], c, s, best, seg)
+            _rays_all(x, y, c, s, best, seg)
         for i in range(n_rays):
             out[k, i] = best[i]
 
 
-def _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima):  # pragma: no cover - compiled
-    # A sonar ring read at the pose spec[0:3] = (x, y, heading); spec[3:6] = (radius,
-    # min_range, max_range), spec[6:] the beams' angles. Each beam is cast from the centre
-    # to max_range + radius; its reading, buf[3, i], is the distance from the rim clipped to
-    # [min_range, max_range], and minima[g] the least reading of the beams with group[i] == g
-    # (-1: in no group). buf[0:3] holds each beam's cos, sin and distance.
-    x, y, heading, r, lo, hi = spec[0], spec[1], spec[2], spec[3], spec[4], spec[5]
-    c, s, best, ranges = buf[0], buf[1], buf[2], buf[3]
-    n = ranges.shape[0]
-    reach = hi + r
-    for i in range(n):
+def _aim(x, y, heading, spec, lanes, at):  # pragma: no cover - compiled
+    # A sonar ring's beams from the pose (x, y, heading) as the lanes at .. at + n of
+    # `lanes` (rows cos, sin, best, x, y): best starts at max_range + radius, beam i's
+    # reach from the centre; spec[3:6] = (radius, min_range, max_range), spec[6:] the
+    # beams' angles.
+    reach = spec[5] + spec[3]
+    for i in range(spec.shape[0] - 6):
         a = heading + spec[6 + i]
-        c[i] = math.cos(a)
-        s[i] = math.sin(a)
-        best[i] = reach
-    if grid[4] > 0.0:
-        _rays_grid(x, y, c, s, best, seg, grid, start, items, seen)
-    else:
-        _rays_all(x, y, c, s, best, seg)
+        lanes[0, at + i] = math.cos(a)
+        lanes[1, at + i] = math.sin(a)
+        lanes[2, at + i] = reach
+        lanes[3, at + i], lanes[4, at + i] = x, y
+
+
+def _readings(best, spec, group, ranges, minima):  # pragma: no cover - compiled
+    # Each beam's reading from its distance best[i] from the centre: the distance from the
+    # rim clipped to [min_range, max_range] (ranges[i]), and minima[g] the least reading of
+    # the beams with group[i] == g (-1: in no group).
+    r, lo, hi = spec[3], spec[4], spec[5]
     for g in range(minima.shape[0]):
         minima[g] = np.inf
-    for i in range(n):
+    for i in range(ranges.shape[0]):
         v = best[i] - r
         v = lo if v < lo else (hi if v > hi else v)
         ranges[i] = v
@@ -260,27 +269,59 @@ def _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima):  # prag
             minima[g] = v
 
 
+def _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima):  # pragma: no cover - compiled
+    # A sonar ring read at the pose spec[0:3] = (x, y, heading) (`_aim`): each beam is cast
+    # from the centre to max_range + radius; buf[5] gets the readings and minima the
+    # groups' least (`_readings`); buf[0:5] holds the beams' lanes.
+    n = spec.shape[0] - 6
+    _aim(spec[0], spec[1], spec[2], spec, buf, 0)
+    c, s, best, x, y = buf[0, :n], buf[1, :n], buf[2, :n], buf[3, :n], buf[4, :n]
+    if grid[4] > 0.0:
+        _rays_grid(x, y, c, s, best, seg, grid, start, items, seen)
+    else:
+        _rays_all(x, y, c, s, best, seg)
+    _readings(best, spec, group, buf[5, :n], minima)
+
+
 def _ring_many(
     ids, which, xs, ys, headings, spec, group, seg, grids, start, items, seen, at, buf, minima, ranges, mins
 ):  # pragma: no cover - compiled
     # _ring_loop for many poses: row k of ranges and mins for the pose (xs[k], ys[k],
     # headings[k]) of robot ids[k], in its layout l = which[ids[k]] of a `Layouts` (the
     # arrays seg ... seen packed end to end, layout l's slices starting at row l of `at`).
-    for k in range(xs.shape[0]):
+    # Consecutive robots in one layout without a grid are cast together, up to
+    # buf.shape[1] // n of them (the lanes of buf[0:5], `_rays_all`); on a grid, one by one.
+    n = spec.shape[0] - 6
+    k = 0
+    while k < xs.shape[0]:
         w = which[ids[k]]
         s0, c0, i0, n0 = at[w, 0], at[w, 1], at[w, 2], at[w, 3]
         s1, c1, i1, n1 = at[w + 1, 0], at[w + 1, 1], at[w + 1, 2], at[w + 1, 3]
-        spec[0], spec[1], spec[2] = xs[k], ys[k], headings[k]
-        _ring_loop(spec, group, seg[:, s0:s1], grids[w], start[c0:c1], items[i0:i1], seen[n0:n1], buf, minima)
-        for i in range(ranges.shape[1]):
-            ranges[k, i] = buf[3, i]
-        for g in range(mins.shape[1]):
-            mins[k, g] = minima[g]
+        if grids[w, 4] > 0.0:
+            spec[0], spec[1], spec[2] = xs[k], ys[k], headings[k]
+            _ring_loop(spec, group, seg[:, s0:s1], grids[w], start[c0:c1], items[i0:i1], seen[n0:n1], buf, minima)
+            for i in range(n):
+                ranges[k, i] = buf[5, i]
+            for g in range(mins.shape[1]):
+                mins[k, g] = minima[g]
+            k += 1
+            continue
+        end = k
+        while end < xs.shape[0] and end - k < buf.shape[1] // n and which[ids[end]] == w:
+            _aim(xs[end], ys[end], headings[end], spec, buf, (end - k) * n)
+            end += 1
+        m = (end - k) * n
+        _rays_all(buf[3, :m], buf[4, :m], buf[0, :m], buf[1, :m], buf[2, :m], seg[:, s0:s1])
+        for b in range(k, end):
+            _readings(buf[2, (b - k) * n : (b - k + 1) * n], spec, group, ranges[b], mins[b])
+        k = end
 
 
 #: (cast, ring, ring for many poses), compiled; None without numba (or with OPNAV_NO_NUMBA=1).
 _kernel = compiled.Kernels(
-    globals(), ["_cast_loops", "_ring_loop", "_ring_many"], formulas=[_rays_all, _boundary, _rays_grid, _ring_loop]
+    globals(),
+    ["_cast_loops", "_ring_loop", "_ring_many"],
+    formulas=[_rays_all, _boundary, _rays_grid, _aim, _readings, _ring_loop],
 )
 
 
@@ -394,8 +435,10 @@ class Ring:
         self._group = np.full(n, -1, dtype=np.int64)
         for g, members in enumerate(groups):
             self._group[list(members)] = g  # a beam in two groups: the later one (sonar groups are disjoint)
-        self._buf = np.empty((4, n))
-        self.ranges = self._buf[3]
+        # rows: the beams' lanes (cos, sin, best, x, y), `LANE_ROBOTS` robots' worth, then
+        # one pose's readings
+        self._buf = np.empty((6, n * LANE_ROBOTS))
+        self.ranges = self._buf[5, :n]
         self.minima = np.empty(len(groups))
 
     def read(self, x: float, y: float, heading: float) -> None:
