@@ -222,10 +222,14 @@ class Uniforms:
         """One number for each robot of `ids` (distinct robots)."""
         u = np.empty(len(ids))
         if _kernels.loops()[0](self.buf, self.pos, ids, u):
-            for k in ids[self.pos[ids] == self.block].tolist():
-                self.buf[k] = self.rngs[k].random(self.block)
-                self.pos[k] = 0
+            self.refill(ids)
         return u
+
+    def refill(self, ids: np.ndarray) -> None:
+        """Draw the next block of each robot of `ids` whose block is used up."""
+        for k in ids[self.pos[ids] == self.block].tolist():
+            self.buf[k] = self.rngs[k].random(self.block)
+            self.pos[k] = 0
 
 
 def _take(buf, pos, ids, u):

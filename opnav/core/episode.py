@@ -24,11 +24,14 @@ are then not parts of the step (the state editor and the evaluator always are).
 
 `BatchedStepper` takes the same steps for many robots at once, each step one call of every
 component's batched form (`opnav.core.batched`): the lockstep runner's and the vector env's.
-Parts with memory have no batched form, so it has no `after_step` listeners.
+Parts with memory have no batched form, so it has no `after_step` listeners. Its `fused()`
+is a `FusedStep` where one knows all of its forms (`FUSED`, e.g. the paper pipeline's in
+`opnav.plugins.paper_step`): the same step and the runner's bookkeeping in one compiled call.
 """
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -38,6 +41,7 @@ import numpy as np
 from opnav.core import batched
 from opnav.core.errors import InterfaceError
 from opnav.core.interfaces import ActionSelector, LearningCore, Policy, StateEditor, TendencyCell, TendencyReport
+from opnav.core.kinds import load
 from opnav.core.types import Percept, Pose, StepResult, Transition
 
 if TYPE_CHECKING:
@@ -248,6 +252,14 @@ class BatchedStepper:
         lane.poses, lane.percept, lane.state = moves.poses, after, state
         return actions, moves, value, dq
 
+    def fused(self) -> FusedStep | None:
+        """The first of the `FUSED` steps that runs these very forms (its `of(self)`), or None."""
+        for name in FUSED:
+            made = load(name, __name__).of(self)
+            if made is not None:
+                return made
+        return None
+
     def end(self, k: int, met: np.ndarray) -> TendencyReport:
         """`Stepper.end` of robot k, whose round met the states `met`, in order."""
         assert self.learner is not None and self.selector is not None and self.tendency is not None, "not learning"
@@ -256,3 +268,26 @@ class BatchedStepper:
         for s in report.deleted:
             learner.forget(s)
         return report
+
+
+#: The fused steps, as ``"module:class"``, imported when a stepper asks (`BatchedStepper.fused`).
+FUSED = ("opnav.plugins.paper_step:PaperStep",)
+
+
+class FusedStep(ABC):
+    """A `BatchedStepper`'s learning step and the lockstep runner's bookkeeping of it in one
+    compiled call, the same numbers as the stepper's `step` and `opnav.core.lockstep`'s
+    `_record`. A class of them gives one through `of(stepper)`, None for forms it does not run."""
+
+    @classmethod
+    @abstractmethod
+    def of(cls, stepper: BatchedStepper) -> FusedStep | None:
+        """The fused step of `stepper`'s forms, or None."""
+
+    @abstractmethod
+    def step(
+        self, step: int, lane: Lane, traj: np.ndarray, met: np.ndarray, sums: np.ndarray
+    ) -> tuple[batched.Moves, int, int]:
+        """`BatchedStepper.step(lane)` (the lane moves on), and `_record` of it as step `step`
+        into `traj`, `met` and `sums`: the moves (`batched.Moves`), how many robots reached
+        the goal, and the first whose |dQ| is not finite (-1: none)."""

@@ -436,28 +436,32 @@ class Rounds:
         stuck_at = np.zeros(n_all, dtype=bool)
         watch_stuck = stuck_window > 0 and not learn
         record = (_kernels() or (_record,))[0]
+        fused = stepper.fused()
         no_dq = np.zeros(0)
         for step in range(1, max_steps + 1):
             ids = lane.ids
-            _, moves, value, dq = stepper.step(lane)
-            m = moves
-            reached_n, bad = record(
-                step,
-                ids,
-                m.x,
-                m.y,
-                m.heading,
-                m.collided,
-                m.reached,
-                m.moved,
-                value,
-                no_dq if dq is None else dq,
-                lane.state,
-                learn,
-                traj,
-                met,
-                totals,
-            )
+            if fused is not None:
+                moves, reached_n, bad = fused.step(step, lane, traj, met, totals)
+            else:
+                _, moves, value, dq = stepper.step(lane)
+                m = moves
+                reached_n, bad = record(
+                    step,
+                    ids,
+                    m.x,
+                    m.y,
+                    m.heading,
+                    m.collided,
+                    m.reached,
+                    m.moved,
+                    value,
+                    no_dq if dq is None else dq,
+                    lane.state,
+                    learn,
+                    traj,
+                    met,
+                    totals,
+                )
             if bad >= 0:
                 raise OpnavError(
                     f"learned values became non-finite in round {int(index[0])}, step {step} "

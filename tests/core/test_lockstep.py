@@ -104,6 +104,105 @@ def test_without_numba_the_exact_fallbacks_give_the_same_episodes(registry, numb
     assert_same_as_one_by_one(registry, seeds=[0, 1], episodes=2)
 
 
+# ---------------------------------------------------------------- the fused step
+
+
+@pytest.fixture
+def fused_steps(monkeypatch):
+    """The number of fused steps taken (`PaperStep.step`), counted from now on."""
+    from opnav.plugins.paper_step import PaperStep
+
+    taken = [0]
+    step = PaperStep.step
+
+    def counted(self, *args):
+        taken[0] += 1
+        return step(self, *args)
+
+    monkeypatch.setattr(PaperStep, "step", counted)
+    return taken
+
+
+def assert_fused_same_as_per_component(registry, monkeypatch, fused_steps, overrides=(), seeds=SEEDS, episodes=3):
+    """The fused step's lockstep run against the per-component step's: the same records,
+    trajectories and Q tables, and every training step of the first was fused."""
+    from opnav.plugins.paper_step import PaperStep
+
+    config = resolved(registry, None, overrides, episodes)
+    fused = train_lockstep(config, registry, seeds)
+    assert fused_steps[0] >= max(o.episodes[0].steps for o in fused) > 0  # one call a step of every round
+    monkeypatch.setattr(PaperStep, "of", classmethod(lambda cls, stepper: None))
+    taken = fused_steps[0]
+    per_component = train_lockstep(config, registry, seeds)
+    assert fused_steps[0] == taken
+    for seed, got, want in zip(seeds, fused, per_component, strict=True):
+        assert episodes_jsonl(got.episodes) == episodes_jsonl(want.episodes), f"seed {seed}"
+        assert got.trajectories == want.trajectories, f"seed {seed}"
+        np.testing.assert_array_equal(got.checkpoint["q"], want.checkpoint["q"])
+
+
+def test_the_fused_step_gives_the_per_component_records(registry, compiled, monkeypatch, fused_steps):
+    assert_fused_same_as_per_component(registry, monkeypatch, fused_steps)
+
+
+def test_the_fused_step_of_rounds_ending_at_different_steps(registry, compiled, monkeypatch, fused_steps):
+    over = ["world.scenario='open'", "world.goal=[3.2, 2.6]", "procedure.stuck_window=20", "procedure.stuck_radius=1.2"]
+    assert_fused_same_as_per_component(registry, monkeypatch, fused_steps, over, seeds=[0, 1, 2, 3])
+    assert_same_as_one_by_one(registry, overrides=over, seeds=[0, 1, 2, 3])
+
+
+def test_the_fused_step_leaves_unsure_moves_to_pymunk(registry, compiled, monkeypatch, fused_steps):
+    """A clearance band of 1 m: most moves are unsure, so the fused step stops after the
+    move, the member's pymunk query decides, and the step goes on from the sensing."""
+    from opnav.plugins import arena
+
+    decided = []
+    decide = arena.BatchedArena._decide
+    monkeypatch.setattr(arena, "CLEARANCE", 1.0)
+    monkeypatch.setattr(
+        arena.BatchedArena, "_decide", lambda self, ids, *a: decided.append(len(ids)) or decide(self, ids, *a)
+    )
+    assert_fused_same_as_per_component(registry, monkeypatch, fused_steps, ["world.scenario='dense'"], seeds=[0, 1])
+    assert decided
+    assert_same_as_one_by_one(registry, overrides=["world.scenario='dense'"], seeds=[0, 1], episodes=2)
+
+
+def test_the_fused_step_draws_each_robots_next_block_of_uniforms(registry, compiled, monkeypatch, fused_steps):
+    """Rounds of 400 steps: every robot uses up its first block of 1024 uniform numbers in
+    the third round, inside a fused step, and draws the next as the per-component step does."""
+    assert_fused_same_as_per_component(registry, monkeypatch, fused_steps, ["world.max_steps=400"], seeds=[0, 1])
+    assert_same_as_one_by_one(registry, overrides=["world.max_steps=400"], seeds=[0, 1], episodes=3)
+
+
+def test_only_the_paper_kinds_with_numba_are_fused(registry, numba_switch):
+    from opnav.core.episode import BatchedStepper
+    from opnav.core.lockstep import forms_of
+
+    def fused(components=None, overrides=()):
+        config = resolved(registry, components, overrides)
+        comps = [build(config, registry)]
+        f = forms_of(comps, config)
+        stepper = BatchedStepper(
+            f.world, f.sensor, f.evaluator, f.state_editor, f.learner, f.selector, f.tendency, True
+        )
+        return stepper.fused()
+
+    numba_switch(True)
+    assert fused() is not None
+    assert fused({"state_editor": "table1-signed"}) is not None
+    for components, overrides in [
+        (VARIANT, ()),
+        ({"learner": "q-learning"}, ()),
+        ({"selector": "epsilon-greedy"}, ()),
+        ({"evaluator": "progress"}, ()),
+        (None, ["learner.p_next='solve'"]),
+        (None, ["sensor.range_noise=0.01"]),
+    ]:
+        assert fused(components, overrides) is None, (components, overrides)
+    numba_switch(False)
+    assert fused() is None
+
+
 def test_unsupported_components_are_a_config_error_naming_them(registry):
     with pytest.raises(ConfigError, match="learner 'apf' has no batched form"):
         train_lockstep(resolved(registry, {"learner": "apf", "selector": "greedy"}), registry, [0])

@@ -111,3 +111,21 @@ def test_a_ring_over_a_table_of_layouts_reads_each_robot_as_its_own_caster_bit_f
         own = casters[which[robot]].ring(angles, groups, 0.25, 0.1, 5.0)
         own.read(x[k], y[k], heading[k])
         assert ranges[k].tolist() == own.ranges.tolist() and minima[k].tolist() == own.minima.tolist()
+
+
+def test_a_ring_casts_many_robots_of_one_layout_in_blocks_as_each_alone():
+    """More robots than a block of lanes (`LANE_ROBOTS`), all in one layout without a grid:
+    each robot's readings are those of the ring read at its pose alone."""
+    caster = RayCaster(map_segments(3, 0.3, 6)[0], grid=False)
+    angles, groups = np.radians([90.0, 30.0, 0.0, -30.0, -90.0, 180.0]), ((0, 1), (2,), (3, 4))
+    ring = raycast.Ring(raycast.Layouts([caster]), angles, groups, 0.25, 0.1, 5.0, np.zeros(50, dtype=np.int64))
+    n = 2 * raycast.LANE_ROBOTS + 5
+    rng = np.random.default_rng(7)
+    ids = rng.permutation(50)[:n]
+    x, y, heading = rng.uniform(-1, 4, (3, n))
+    ranges, minima = ring.read_many(ids, x, y, heading)
+    assert (ranges < 5.0).any() and (ranges == 5.0).any()
+    own = caster.ring(angles, groups, 0.25, 0.1, 5.0)
+    for k in range(n):
+        own.read(x[k], y[k], heading[k])
+        assert ranges[k].tolist() == own.ranges.tolist() and minima[k].tolist() == own.minima.tolist()
