@@ -15,7 +15,10 @@ CPython calls (their last bits may differ). `jit(fn)` compiles `fn` with the pro
 cached on disk, no GIL, IEEE division (a ray parallel to a segment divides by zero) and no
 bounds checks. numba has no `math.remainder` and no `bisect`: `remainder` and
 `bisect_right` below, CPython's algorithms, are registered as numba's (ports of the math
-and bisect libraries, not of any formula). Nothing here imports numba before a loop is first asked for.
+and bisect libraries, not of any formula). numba's `math.hypot` is the C library's, not
+CPython's own algorithm: a loop calls `hypot` below instead, which is `math.hypot` in
+Python and, compiled, `vector_norm2`, the port of CPython's. Nothing here imports numba
+before a loop is first asked for.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import bisect
 import hashlib
 import math
 import os
+import sys
 import types
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -81,9 +85,12 @@ def register(formulas: Sequence[Callable]) -> None:
     from numba import extending
 
     if math.remainder not in _REGISTERED:
-        _REGISTERED.update((math.remainder, bisect.bisect_right))
+        _REGISTERED.update((math.remainder, bisect.bisect_right, hypot))
         extending.overload(math.remainder, jit_options=_FLAGS)(lambda x, y: remainder)
         extending.overload(bisect.bisect_right, jit_options=_FLAGS)(lambda a, x: bisect_right)
+        extending.overload(hypot, jit_options=_FLAGS)(lambda x, y: vector_norm2)
+        for fn in (two_product, fast_sum, scaled_norm2):
+            extending.register_jitable(**_FLAGS)(fn)
     for fn in formulas:
         if fn not in _REGISTERED:
             _REGISTERED.add(fn)
@@ -191,3 +198,83 @@ def bisect_right(a, x):  # pragma: no cover - compiled
         else:
             lo = mid + 1
     return lo
+
+
+def hypot(x: float, y: float) -> float:
+    """`math.hypot(x, y)`; compiled, `vector_norm2` (its port), which gives the same floats."""
+    return math.hypot(x, y)
+
+
+#: The smallest normal double (C's DBL_MIN).
+DBL_MIN = 2.2250738585072014e-308
+#: Veltkamp's splitting constant for doubles, 2**27 + 1.
+SPLITTER = 134217729.0
+
+
+#: CPython before 3.12 sums a norm below 2**-1024 over its largest coordinate instead of
+#: scaling it up by DBL_MIN (mathmodule.c's vector_norm).
+SUBNORMAL_OVER_MAX = sys.version_info < (3, 12)
+
+
+def vector_norm2(x, y):
+    # CPython's math.hypot(x, y) (mathmodule.c's vector_norm for two coordinates, 3.11 to
+    # 3.14): the squares summed exactly as a double-length number from 1.0 (Neumaier), the
+    # square root with one differential correction.
+    x, y = abs(x), abs(y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    top = x if x > y else y
+    if top == 0.0:
+        return top
+    if math.frexp(top)[1] >= -1023:
+        return scaled_norm2(x, y, top)
+    if not SUBNORMAL_OVER_MAX:  # scaled up by DBL_MIN, then as a normal norm
+        return DBL_MIN * scaled_norm2(x / DBL_MIN, y / DBL_MIN, top / DBL_MIN)
+    csum, frac = 1.0, 0.0
+    for v in (x / top, y / top):
+        old = csum
+        csum += v * v
+        frac += (old - csum) + v * v
+    return top * math.sqrt(csum - 1.0 + frac)
+
+
+def two_product(a, b):
+    # a * b as hi + lo exactly (Dekker's product of Veltkamp's halves: the lo that CPython's
+    # dl_mul gets from fma), for the |a|, |b| < 2 of vector_norm.
+    hi = a * b
+    c = SPLITTER * a
+    ah = c - (c - a)
+    al = a - ah
+    c = SPLITTER * b
+    bh = c - (c - b)
+    bl = b - bh
+    return hi, ((ah * bh - hi) + ah * bl + al * bh) + al * bl
+
+
+def fast_sum(a, b):
+    # a + b as hi + lo exactly, for |a| >= |b| (CPython's dl_fast_sum).
+    hi = a + b
+    return hi, (a - hi) + b
+
+
+def scaled_norm2(x, y, top):
+    # vector_norm's loop and correction, for x, y >= 0 and top = max(x, y) normal.
+    scale = math.ldexp(1.0, -math.frexp(top)[1])
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    hi, lo = two_product(x * scale, x * scale)
+    csum, low = fast_sum(csum, hi)
+    frac1 += lo
+    frac2 += low
+    hi, lo = two_product(y * scale, y * scale)
+    csum, low = fast_sum(csum, hi)
+    frac1 += lo
+    frac2 += low
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = two_product(-h, h)
+    csum, low = fast_sum(csum, hi)
+    frac1 += lo
+    frac2 += low
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return h / scale

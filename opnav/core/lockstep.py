@@ -43,7 +43,7 @@ from opnav.core.errors import ConfigError, OpnavError
 from opnav.core.interfaces import World
 from opnav.core.kinds import KINDS
 from opnav.core.lifecycle import Components, Outcome, RunContext
-from opnav.core.metrics import turning
+from opnav.core.metrics import turn
 from opnav.core.runner import (
     Episode,
     Reporter,
@@ -302,7 +302,7 @@ def train_runs(
         complete = True
         raised = False
     finally:
-        kept = [{key: [tuple(p) for p in poses.tolist()] for key, poses in t.items()} for t in trajectories]
+        kept = [{key: list(map(tuple, poses.tolist())) for key, poses in t.items()} for t in trajectories]
         receivers = [[r.end for r in begun] for begun in started]
         runs_ended = list(zip(contexts, episodes, kept, strict=True))
         outcomes = end_run(runs_ended, hook, optimal, time.perf_counter() - t0, complete, receivers, raised)
@@ -366,7 +366,8 @@ def _record(
     step, ids, x, y, heading, collided, reached, moved, value, dq, next_state, learn, traj, met, totals
 ):  # pragma: no cover - compiled
     # One lockstep step's bookkeeping, robot by robot as run_episode keeps it: the pose,
-    # the state met, the running totals (collisions, path, ret, max |dQ|: totals' rows).
+    # the state met, the running totals (collisions, path, ret, max |dQ|, and the turning
+    # of the headings so far, summed in `metrics.turning`'s order: totals' rows).
     # Returns how many robots reached the goal, and the first whose |dQ| is not finite (-1).
     reached_n, bad = 0, -1
     for k in range(ids.shape[0]):
@@ -375,6 +376,7 @@ def _record(
         totals[0, r] += collided[k]
         totals[1, r] += moved[k]
         totals[2, r] += value[k]
+        totals[4, r] += turn(traj[step - 1, r, 2], heading[k])
         if learn:
             if not math.isfinite(dq[k]) and bad < 0:
                 bad = k
@@ -387,7 +389,7 @@ def _record(
 
 
 #: (_record,) compiled, or None without numba (`_record` then runs as Python).
-_kernels = compiled.Kernels(globals(), ["_record"])
+_kernels = compiled.Kernels(globals(), ["_record"], formulas=[turn])
 
 
 class Rounds:
@@ -429,8 +431,8 @@ class Rounds:
         traj[0, robots] = np.stack([poses.x, poses.y, poses.heading], axis=1)
         met = np.empty((max_steps + 1, n_all), dtype=np.int64)  # the states each robot met
         met[0, robots] = lane.state
-        # collisions, path, ret, max |dQ| of each robot (collisions are counted exactly in floats)
-        totals = np.zeros((4, n_all))
+        # collisions, path, ret, max |dQ|, turning of each robot (collisions are counted exactly in floats)
+        totals = np.zeros((5, n_all))
         steps = np.zeros(n_all, dtype=np.int64)
         reached_at = np.zeros(n_all, dtype=bool)
         stuck_at = np.zeros(n_all, dtype=bool)
@@ -503,7 +505,7 @@ class Rounds:
             if learn:
                 # run_episode's max |dQ| is a numpy float, and numpy rounds it: so do we.
                 extras["max_dq"] = float(round(np.float64(totals[3, k]), 9))
-            extras["smoothness"] = round(turning(traj[: steps[k] + 1, k, 2].tolist()), 6)
+            extras["smoothness"] = round(float(totals[4, k]), 6)
             extras.update(member.report())
             stats = EpisodeStats(
                 episode=int(index[i]),

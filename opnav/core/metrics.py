@@ -30,8 +30,14 @@ def turning(headings: Sequence[float]) -> float:
     """
     total = 0.0
     for a, b in pairwise(headings):
-        total += abs(math.remainder(b - a, math.tau))
+        total += turn(a, b)
     return total
+
+
+def turn(a: float, b: float) -> float:
+    """|heading change| from heading a to heading b, wrapped to [-pi, pi] (`turning`'s term;
+    the lockstep runner adds it step by step, compiled)."""
+    return abs(math.remainder(b - a, math.tau))
 
 
 def spl(success: bool, optimal: float | None, path: float) -> float | None:

@@ -255,9 +255,8 @@ class BatchedBeams(BatchedSensor):
                 rows = zip(ids.tolist(), ranges, strict=True)
                 ranges = np.array([self.members[k].finish(row) for k, row in rows]).reshape(ranges.shape)
             left, front, right = (ranges[:, g].min(axis=1) for g in self.groups)
-        dx, dy, bearing = np.empty((3, len(x)))
-        _kernels.loops()[0](ids, world.goal_x, world.goal_y, x, y, heading, dx, dy, bearing)
-        distance = np.fromiter(map(math.hypot, dx.tolist(), dy.tolist()), dtype=float, count=len(x))
+        distance, bearing = np.empty((2, len(x)))
+        _kernels.loops()[0](ids, world.goal_x, world.goal_y, x, y, heading, distance, bearing)
         return Percepts(left, front, right, distance, bearing, ranges)
 
     def _cast(self, ids: np.ndarray, world: BatchedRayCasting, poses: Poses) -> np.ndarray:
@@ -288,10 +287,11 @@ def check_casts_rays(name: str, context: SensorContext) -> None:
         )
 
 
-def _bearing_loop(ids, gx, gy, x, y, heading, dx, dy, bearing):
-    # BeamRing.sense's offsets to the goal and its bearing, robot by robot.
+def _bearing_loop(ids, gx, gy, x, y, heading, distance, bearing):
+    # BeamRing.sense's distance to the goal (math.hypot, compiled as CPython's: `compiled.hypot`)
+    # and its bearing, robot by robot.
     for k in range(x.shape[0]):
-        dx[k], dy[k] = gx[ids[k]] - x[k], gy[ids[k]] - y[k]
+        distance[k] = compiled.hypot(gx[ids[k]] - x[k], gy[ids[k]] - y[k])
         bearing[k] = target_bearing(gx[ids[k]], gy[ids[k]], x[k], y[k], heading[k])
 
 

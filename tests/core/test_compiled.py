@@ -132,3 +132,43 @@ def test_a_formula_edited_in_another_module_is_compiled_again_not_taken_from_the
     assert list((tmp_path / "__pycache__").glob("loop._loop-*.nbi"))  # cached on disk
     assert run(1.0) == "1.0"
     assert run(2.0) == "2.0"  # the loop's file did not change; the formula did
+
+
+def _hypots(x, y, out):
+    for i in range(x.shape[0]):
+        out[i] = compiled.hypot(x[i], y[i])
+
+
+_hypot_kernels = compiled.Kernels(globals(), ["_hypots"])
+
+
+def hypot_cases() -> tuple[np.ndarray, np.ndarray]:
+    """Coordinates of every magnitude (subnormals included), of one sign or both, and the
+    special values against each other."""
+    r = np.random.default_rng(3)
+    n = 200_000
+    spread = [r.normal(0, 1, n) * 10.0 ** r.integers(-323, 308, n) for _ in range(2)]
+    tiny = [r.normal(0, 1, n) * 10.0 ** r.integers(-323, -300, n) for _ in range(2)]
+    special = np.array([0.0, -0.0, 3.0, 4.0, math.inf, -math.inf, math.nan, 5e-324, 1e-310, 2.2250738585072014e-308])
+    special = np.concatenate([special, [1.7976931348623157e308, -1e-300, 1e300]])
+    sx, sy = np.meshgrid(special, special)
+    x = np.concatenate([X, spread[0], tiny[0], r.uniform(-1e-3, 1e-3, n), sx.ravel()])
+    y = np.concatenate([Y, spread[1], tiny[1], r.uniform(-20, 20, n), sy.ravel()])
+    return x, y
+
+
+def test_compiled_hypot_is_cpythons_bit_for_bit(numba_switch):
+    pytest.importorskip("numba", reason="the compiled loops need the 'fast' extra")
+    numba_switch(True)
+    x, y = hypot_cases()
+    out = np.empty(x.size)
+    _hypot_kernels()[0](x, y, out)
+    want = np.array(list(map(math.hypot, x.tolist(), y.tolist())))
+    np.testing.assert_array_equal(_bits(out), _bits(want))
+
+
+def test_the_hypot_port_is_cpythons_as_plain_python_too():
+    x, y = hypot_cases()
+    for a, b in zip(x[::25].tolist(), y[::25].tolist(), strict=True):
+        got, want = compiled.vector_norm2(a, b), math.hypot(a, b)
+        assert got == want or (math.isnan(got) and math.isnan(want)), (a, b)
