@@ -11,7 +11,7 @@ import pytest
 
 from opnav.core import config as cfg
 from opnav.core.batched import Percepts, Poses, Uniforms
-from opnav.core.errors import ConfigError
+from opnav.core.errors import ConfigError, OpnavError
 from opnav.core.lockstep import lockstep_problem, train_lockstep
 from opnav.core.runner import build, episodes_jsonl, train
 from opnav.geometry import clearance
@@ -172,6 +172,32 @@ def test_the_fused_step_draws_each_robots_next_block_of_uniforms(registry, compi
     the third round, inside a fused step, and draws the next as the per-component step does."""
     assert_fused_same_as_per_component(registry, monkeypatch, fused_steps, ["world.max_steps=400"], seeds=[0, 1])
     assert_same_as_one_by_one(registry, overrides=["world.max_steps=400"], seeds=[0, 1], episodes=3)
+
+
+def test_the_fused_step_stops_on_a_non_finite_update_as_the_per_component_step(
+    registry, compiled, monkeypatch, fused_steps
+):
+    from opnav.plugins.paper_step import PaperStep
+    from opnav.plugins.sigmoid_q import BatchedSigmoidQ
+
+    made = BatchedSigmoidQ.__init__
+
+    def poisoned(self, members):
+        made(self, members)
+        self.q[1] = np.nan  # robot 1's table
+
+    monkeypatch.setattr(BatchedSigmoidQ, "__init__", poisoned)
+    with pytest.raises(OpnavError) as fused:
+        train_lockstep(resolved(registry), registry, [0, 1, 2])
+    assert fused_steps[0] == 1
+    monkeypatch.setattr(PaperStep, "of", classmethod(lambda cls, stepper: None))
+    with pytest.raises(OpnavError) as per_component:
+        train_lockstep(resolved(registry), registry, [0, 1, 2])
+    assert (
+        str(fused.value)
+        == str(per_component.value)
+        == ("learned values became non-finite in round 1, step 1 (seed 1): stopped")
+    )
 
 
 def test_only_the_paper_kinds_with_numba_are_fused(registry, numba_switch):
