@@ -78,6 +78,7 @@ TARGETS = (
     Target("diff_over_paper", "<=", 1.5, "x"),
     Target("batched_per_s:4", ">=", 1, "x one-by-one", per="one_by_one_per_s"),
     Target("batched_per_s:64", ">=", 200_000, "/core"),
+    Target("batched_per_s:256", ">=", 300_000, "/core"),
     Target("fleet_per_s:sigmoid-q", ">=", 10_000, "/CPU s"),
     Target("fleet_per_s:neural-q", ">=", 3_000, "/CPU s"),
     Target("fleet_grid_per_s:sigmoid-q", ">=", 10_000, "/CPU s"),
