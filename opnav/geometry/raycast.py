@@ -240,10 +240,10 @@ def _cast_loops(xs, ys, angles, max_range, seg, grid, start, items, seen, out): 
 
 
 def _aim(x, y, heading, spec, lanes, at):  # pragma: no cover - compiled
-    # A sonar ring's beams from the pose (x, y, heading) as the lanes at .. at + n of
-    # `lanes` (rows cos, sin, best, x, y): best starts at max_range + radius, beam i's
+    # A sonar ring's rays from the pose (x, y, heading) as the lanes at .. at + n of
+    # `lanes` (rows cos, sin, best, x, y): best starts at max_range + radius, a ray's
     # reach from the centre; spec[3:6] = (radius, min_range, max_range), spec[6:] the
-    # beams' angles.
+    # beams' distinct angles, one ray each.
     reach = spec[5] + spec[3]
     for i in range(spec.shape[0] - 6):
         a = heading + spec[6 + i]
@@ -253,15 +253,16 @@ def _aim(x, y, heading, spec, lanes, at):  # pragma: no cover - compiled
         lanes[3, at + i], lanes[4, at + i] = x, y
 
 
-def _readings(best, spec, group, ranges, minima):  # pragma: no cover - compiled
-    # Each beam's reading from its distance best[i] from the centre: the distance from the
-    # rim clipped to [min_range, max_range] (ranges[i]), and minima[g] the least reading of
-    # the beams with group[i] == g (-1: in no group).
+def _readings(best, spec, beams, ranges, minima):  # pragma: no cover - compiled
+    # Each beam's reading from its ray's distance from the centre, best[beams[1, i]]: the
+    # distance from the rim clipped to [min_range, max_range] (ranges[i]), and minima[g] the
+    # least reading of the beams in group g (beams[0, i]; -1: in no group).
     r, lo, hi = spec[3], spec[4], spec[5]
+    group = beams[0]
     for g in range(minima.shape[0]):
         minima[g] = np.inf
     for i in range(ranges.shape[0]):
-        v = best[i] - r
+        v = best[beams[1, i]] - r
         v = lo if v < lo else (hi if v > hi else v)
         ranges[i] = v
         g = group[i]
@@ -269,10 +270,10 @@ def _readings(best, spec, group, ranges, minima):  # pragma: no cover - compiled
             minima[g] = v
 
 
-def _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima):  # pragma: no cover - compiled
-    # A sonar ring read at the pose spec[0:3] = (x, y, heading) (`_aim`): each beam is cast
-    # from the centre to max_range + radius; buf[5] gets the readings and minima the
-    # groups' least (`_readings`); buf[0:5] holds the beams' lanes.
+def _ring_loop(spec, beams, seg, grid, start, items, seen, buf, minima):  # pragma: no cover - compiled
+    # A sonar ring read at the pose spec[0:3] = (x, y, heading) (`_aim`): each ray is cast
+    # from the centre to max_range + radius; buf[5] gets the beams' readings and minima the
+    # groups' least (`_readings`); buf[0:5] holds the rays' lanes.
     n = spec.shape[0] - 6
     _aim(spec[0], spec[1], spec[2], spec, buf, 0)
     c, s, best, x, y = buf[0, :n], buf[1, :n], buf[2, :n], buf[3, :n], buf[4, :n]
@@ -280,11 +281,11 @@ def _ring_loop(spec, group, seg, grid, start, items, seen, buf, minima):  # prag
         _rays_grid(x, y, c, s, best, seg, grid, start, items, seen)
     else:
         _rays_all(x, y, c, s, best, seg)
-    _readings(best, spec, group, buf[5, :n], minima)
+    _readings(best, spec, beams, buf[5, : beams.shape[1]], minima)
 
 
 def _ring_many(
-    ids, which, xs, ys, headings, spec, group, seg, grids, start, items, seen, at, buf, minima, ranges, mins
+    ids, which, xs, ys, headings, spec, beams, seg, grids, start, items, seen, at, buf, minima, ranges, mins
 ):  # pragma: no cover - compiled
     # _ring_loop for many poses: row k of ranges and mins for the pose (xs[k], ys[k],
     # headings[k]) of robot ids[k], in its layout l = which[ids[k]] of a `Layouts` (the
@@ -299,8 +300,8 @@ def _ring_many(
         s1, c1, i1, n1 = at[w + 1, 0], at[w + 1, 1], at[w + 1, 2], at[w + 1, 3]
         if grids[w, 4] > 0.0:
             spec[0], spec[1], spec[2] = xs[k], ys[k], headings[k]
-            _ring_loop(spec, group, seg[:, s0:s1], grids[w], start[c0:c1], items[i0:i1], seen[n0:n1], buf, minima)
-            for i in range(n):
+            _ring_loop(spec, beams, seg[:, s0:s1], grids[w], start[c0:c1], items[i0:i1], seen[n0:n1], buf, minima)
+            for i in range(ranges.shape[1]):
                 ranges[k, i] = buf[5, i]
             for g in range(mins.shape[1]):
                 mins[k, g] = minima[g]
@@ -313,7 +314,7 @@ def _ring_many(
         m = (end - k) * n
         _rays_all(buf[3, :m], buf[4, :m], buf[0, :m], buf[1, :m], buf[2, :m], seg[:, s0:s1])
         for b in range(k, end):
-            _readings(buf[2, (b - k) * n : (b - k + 1) * n], spec, group, ranges[b], mins[b])
+            _readings(buf[2, (b - k) * n : (b - k + 1) * n], spec, beams, ranges[b], mins[b])
         k = end
 
 
@@ -431,13 +432,16 @@ class Ring:
         first = layouts.casters[0]
         self._kernel, self._many, self._args = first._ring, first._ring_many, first._args()
         self._layouts, self._which = layouts, which
-        self._spec = np.array([0.0, 0.0, 0.0, radius, lo, hi, *np.asarray(angles, dtype=float)])
-        self._group = np.full(n, -1, dtype=np.int64)
+        # One ray per distinct angle (the Pioneer ring mounts two sonars at 90 degrees and
+        # two at -90: the same ray, the same reading); beams[1, i] is beam i's ray.
+        distinct, ray = np.unique(np.asarray(angles, dtype=float), return_inverse=True)
+        self._spec = np.array([0.0, 0.0, 0.0, radius, lo, hi, *distinct])
+        self._beams = np.stack([np.full(n, -1, dtype=np.int64), ray.astype(np.int64)])
         for g, members in enumerate(groups):
-            self._group[list(members)] = g  # a beam in two groups: the later one (sonar groups are disjoint)
-        # rows: the beams' lanes (cos, sin, best, x, y), `LANE_ROBOTS` robots' worth, then
+            self._beams[0, list(members)] = g  # a beam in two groups: the later one (sonar groups are disjoint)
+        # rows: the rays' lanes (cos, sin, best, x, y), `LANE_ROBOTS` robots' worth, then
         # one pose's readings
-        self._buf = np.empty((6, n * LANE_ROBOTS))
+        self._buf = np.empty((6, max(len(distinct) * LANE_ROBOTS, n)))
         self.ranges = self._buf[5, :n]
         self.minima = np.empty(len(groups))
 
@@ -445,7 +449,7 @@ class Ring:
         """Fill `ranges` and `minima` for the pose (x, y, heading)."""
         spec = self._spec
         spec[0], spec[1], spec[2] = x, y, heading
-        self._kernel(spec, self._group, *self._args, self._buf, self.minima)
+        self._kernel(spec, self._beams, *self._args, self._buf, self.minima)
 
     def read_many(
         self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray
@@ -457,5 +461,5 @@ class Ring:
             ids, which = np.zeros(len(x), dtype=np.int64), np.zeros(1, dtype=np.int64)
         ranges, minima = np.empty((len(x), len(self.ranges))), np.empty((len(x), len(self.minima)))
         args = (*self._layouts.args, self._buf, self.minima, ranges, minima)
-        self._many(ids, which, x, y, heading, self._spec, self._group, *args)
+        self._many(ids, which, x, y, heading, self._spec, self._beams, *args)
         return ranges, minima

@@ -39,7 +39,7 @@ if TYPE_CHECKING:
 def _step(
     phase, step, ids, tables, q, state, uniforms, upos, clock, temperatures, schedule, scratch, lanes,
     which, x, y, heading, turns, length, gx, gy, goal_radius, radius, band, seg, grids, start, items, seen, at,
-    spec, group, ring_buf, minima, options, ob, target_edges, theta, radix, signed, eta,
+    spec, ring_beams, ring_buf, minima, options, ob, target_edges, theta, radix, signed, eta,
     actions, out, flags, before, after, ranges, next_state, value, dq, traj, met, sums,
 ):  # fmt: skip
     # One learning step of robots `ids`. Phase 0: the values, the uniforms and the draw
@@ -69,7 +69,7 @@ def _step(
         if unsure:
             return spent, unsure, 0, -1
     raycast._ring_many(
-        ids, which, out[0], out[1], out[2], spec, group, seg, grids, start, items, seen, at, ring_buf, minima,
+        ids, which, out[0], out[1], out[2], spec, ring_beams, seg, grids, start, items, seen, at, ring_buf, minima,
         ranges, after[:, 0:3],
     )  # fmt: skip
     a = after
@@ -167,7 +167,7 @@ class PaperStep(FusedStep):
             selector.temperature, selector.schedule, self.scratch, self.lanes,
             w.which, poses.x, poses.y, poses.heading, w.turns, first.step_length, w.goal_x, w.goal_y,
             first.goal_radius, first.robot_radius, arena.CLEARANCE, *w.layouts.args,
-            ring._spec, ring._group, ring._buf, ring.minima, self.evaluator.members[0].options,
+            ring._spec, ring._beams, ring._buf, ring.minima, self.evaluator.members[0].options,
             *editor.edges, editor.radix, editor.editor.signed, learner.eta,
             actions, out, flags, before, after, ranges, next_state, value, dq, traj, met, sums,
         )  # fmt: skip
