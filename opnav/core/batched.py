@@ -94,6 +94,11 @@ class Percepts(_Columns):
         """`Percept.obstacle_distance`: the nearest of the three groups, d_rob_obs of eq. 5-6."""
         return np.minimum(np.minimum(self.left, self.front), self.right)
 
+    def rows(self) -> np.ndarray:
+        """The first five fields as one row per robot, (d_l, d_f, d_r, d_tar, theta): what the
+        evaluators' formulas take."""
+        return np.stack([self.left, self.front, self.right, self.target_distance, self.target_bearing], 1)
+
     @classmethod
     def of(cls, percepts: Sequence[Percept]) -> Percepts:
         """The percepts of many robots, one `Percept` each (their `ranges` of one length)."""

@@ -139,8 +139,9 @@ class _SameOptions(BatchedEvaluator):
 
     def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
         out = np.empty(len(ids))
-        rows = [np.stack([p.left, p.front, p.right, p.target_distance, p.target_bearing], 1) for p in (before, after)]
-        _kernels.loops()[self.LOOP](*rows, moves.collided, moves.reached, self.members[0].options, out)
+        _kernels.loops()[self.LOOP](
+            before.rows(), after.rows(), moves.collided, moves.reached, self.members[0].options, out
+        )
         return out
 
     @classmethod

@@ -161,7 +161,7 @@ class PaperStep(FusedStep):
         actions, next_state = np.empty(n, np.int64), np.empty(n, np.int64)
         ranges, (value, dq) = np.empty((n, len(ring.ranges))), np.empty((2, n))
         uniforms, poses, first = selector.uniforms, lane.poses, w.members[0]
-        before = self.before if lane.percept is self.percepts else _rows(lane.percept)
+        before = self.before if lane.percept is self.percepts else lane.percept.rows()
         args = (
             step, ids, tables, learner.q, lane.state, uniforms.buf, uniforms.pos, selector.t,
             selector.temperature, selector.schedule, self.scratch, self.lanes,
@@ -182,8 +182,3 @@ class PaperStep(FusedStep):
         self.percepts = lane.percept = Percepts(after[:, 0], after[:, 1], after[:, 2], after[:, 3], after[:, 4], ranges)
         lane.poses, lane.state = Poses(out[0], out[1], out[2]), next_state
         return moves, reached_n, bad
-
-
-def _rows(p: Percepts) -> np.ndarray:
-    """The percepts' first five fields as rows, as the evaluator's batched form stacks them."""
-    return np.stack([p.left, p.front, p.right, p.target_distance, p.target_bearing], 1)
