@@ -11,10 +11,11 @@ each robot's round boundaries are its own.
 Each seed's components are built by `runner.build`, with the streams of
 `runner.slot_streams`; the batched forms (`opnav.core.batched`) are made from them, slot by
 slot, and every step goes through them: `opnav.core.episode.BatchedStepper`, the runner's
-episode stepper for many robots. What happens once per round (the tendency
-cell's round, the selector's report) is done by each seed's own components. This module
-imports no component: a configuration runs in lockstep exactly when every component it
-uses has a batched form (`lockstep_problem`).
+episode stepper for many robots, or its fused step where one runs all of its forms
+(`BatchedStepper.fused`: the paper pipeline's, one compiled call per step). What happens
+once per round (the tendency cell's round, the selector's report) is done by each seed's
+own components. This module imports no component: a configuration runs in lockstep
+exactly when every component it uses has a batched form (`lockstep_problem`).
 """
 
 from __future__ import annotations
@@ -61,9 +62,10 @@ from opnav.core.runner import (
 from opnav.core.types import EpisodeStats
 
 #: Below this many seeds `opnav run --seeds` and `opnav sweep` run the seeds one by one:
-#: a lockstep step has a fixed cost (about ten compiled calls and the runner's bookkeeping,
-#: ~0.15 ms CPU on the paper's pipeline) against ~70 us per robot-step one by one, so it
-#: pays from about 3 robots, measured (1.4-1.7x at 4; docs/performance.md).
+#: a per-component lockstep step has a fixed cost (about ten compiled calls and the runner's
+#: bookkeeping, ~0.15 ms CPU on the paper's pipeline) against ~70 us per robot-step one by
+#: one, so it pays from about 3 robots, measured (1.4-1.7x at 4; docs/performance.md). The
+#: paper pipeline's fused step pays from 1; the bound is the per-component step's.
 MIN_ROBOTS = 4
 
 #: slot -> the batched ABC its component's form must be.
@@ -411,7 +413,8 @@ class Rounds:
         own_rounds: bool = True,
     ) -> list[Episode[np.ndarray]]:
         """One round for each robot of `robots`, in lockstep: `runner.run_episode` per robot,
-        its steps `BatchedStepper.step`, its bookkeeping robot by robot in `_record`.
+        its steps `BatchedStepper.step`, its bookkeeping robot by robot in `_record` (both in
+        one call where the stepper has a fused step, `BatchedStepper.fused`).
 
         Returns the robots' episodes in the order of `robots`. `own_rounds` False: the robots
         feed one tendency cell, whose round the caller ends (`met`, `steps`: each robot's
