@@ -123,12 +123,14 @@ def fused_steps(monkeypatch):
     return taken
 
 
-def assert_fused_same_as_per_component(registry, monkeypatch, fused_steps, overrides=(), seeds=SEEDS, episodes=3):
+def assert_fused_same_as_per_component(
+    registry, monkeypatch, fused_steps, overrides=(), seeds=SEEDS, episodes=3, components=None
+):
     """The fused step's lockstep run against the per-component step's: the same records,
     trajectories and Q tables, and every training step of the first was fused."""
     from opnav.plugins.paper_step import PaperStep
 
-    config = resolved(registry, None, overrides, episodes)
+    config = resolved(registry, components, overrides, episodes)
     fused = train_lockstep(config, registry, seeds)
     assert fused_steps[0] >= max(o.episodes[0].steps for o in fused) > 0  # one call a step of every round
     monkeypatch.setattr(PaperStep, "of", classmethod(lambda cls, stepper: None))
@@ -149,6 +151,25 @@ def test_the_fused_step_of_rounds_ending_at_different_steps(registry, compiled, 
     over = ["world.scenario='open'", "world.goal=[3.2, 2.6]", "procedure.stuck_window=20", "procedure.stuck_radius=1.2"]
     assert_fused_same_as_per_component(registry, monkeypatch, fused_steps, over, seeds=[0, 1, 2, 3])
     assert_same_as_one_by_one(registry, overrides=over, seeds=[0, 1, 2, 3])
+
+
+@pytest.mark.parametrize(
+    ("layout", "grid"), [(["world.scenario='random'", "world.density=0.03"], False), (["world.scenario='maze'"], True)]
+)
+def test_the_fused_step_of_robots_each_on_its_own_layouts(registry, compiled, monkeypatch, fused_steps, layout, grid):
+    """A generated world, a fresh layout per robot and round: a few obstacles' segments,
+    each robot cast in its own layout (`_ring_many`'s blocks), or a maze's, over a hundred,
+    through the grid walk."""
+    from opnav.plugins.generated import GeneratedWorld
+
+    over = ["world.size=[12.0, 9.0]", "world.min_start_goal=4.0", "world.redraw='round'", *layout]
+    world = build(resolved(registry, {"world": "generated"}, over), registry).world
+    assert isinstance(world, GeneratedWorld)
+    world.begin_round(1, 3)  # the first round's layout
+    assert (world.caster.grid is not None) == grid
+    assert_fused_same_as_per_component(
+        registry, monkeypatch, fused_steps, over, seeds=[0, 1, 2, 3], components={"world": "generated"}
+    )
 
 
 def test_the_fused_step_leaves_unsure_moves_to_pymunk(registry, compiled, monkeypatch, fused_steps):
