@@ -217,9 +217,10 @@ SUBNORMAL_OVER_MAX = sys.version_info < (3, 12)
 
 
 def vector_norm2(x, y):
-    # CPython's math.hypot(x, y) (mathmodule.c's vector_norm for two coordinates, 3.11 to
-    # 3.14): the squares summed exactly as a double-length number from 1.0 (Neumaier), the
-    # square root with one differential correction.
+    # CPython's math.hypot(x, y) (mathmodule.c's vector_norm for two coordinates): the
+    # squares summed exactly as a double-length number from 1.0 (Neumaier), the square root
+    # with one differential correction. tests/core/test_compiled.py holds it to the running
+    # interpreter's math.hypot (3.11's here; the DBL_MIN branch is 3.12's to 3.14's source).
     x, y = abs(x), abs(y)
     if math.isinf(x) or math.isinf(y):
         return math.inf
