@@ -149,14 +149,15 @@ def forget_stale(namespace: dict[str, Any], names: Sequence[str], formulas: Sequ
     call changed since they were cached. numba's cache of a loop is keyed on the loop's own
     source file only: a formula edited in another module would leave the loop compiled with
     the old formula. The digest of loops and formulas (`code_digest`) is kept beside the
-    caches, in the `__pycache__` folder numba writes them to; where that folder cannot be
-    written, numba caches elsewhere and nothing is removed."""
+    caches, in the `__pycache__` folder numba writes them to, and covers the library ports
+    below (`PORTS`), which any loop may call; where that folder cannot be written, numba
+    caches elsewhere and nothing is removed."""
     source = namespace.get("__file__")
     if not source:
         return
     folder, stem = Path(source).parent / "__pycache__", Path(source).stem
     stamp = folder / f"{stem}.{names[0]}.kernels-digest"
-    digest = code_digest([*(namespace[n] for n in names), *formulas])
+    digest = code_digest([*(namespace[n] for n in names), *formulas, *PORTS])
     try:
         if stamp.read_text() == digest:
             return
@@ -279,3 +280,7 @@ def scaled_norm2(x, y, top):
     frac2 += low
     h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
     return h / scale
+
+
+#: The library ports above, registered for every loop (`register`): part of every loop's digest.
+PORTS = (remainder, bisect_right, vector_norm2, two_product, fast_sum, scaled_norm2)
