@@ -11,10 +11,11 @@ each robot's round boundaries are its own.
 Each seed's components are built by `runner.build`, with the streams of
 `runner.slot_streams`; the batched forms (`opnav.core.batched`) are made from them, slot by
 slot, and every step goes through them: `opnav.core.episode.BatchedStepper`, the runner's
-episode stepper for many robots. What happens once per round (the tendency
-cell's round, the selector's report) is done by each seed's own components. This module
-imports no component: a configuration runs in lockstep exactly when every component it
-uses has a batched form (`lockstep_problem`).
+episode stepper for many robots, or its fused step where one runs all of its forms
+(`BatchedStepper.fused`: the paper pipeline's, one compiled call per step). What happens
+once per round (the tendency cell's round, the selector's report) is done by each seed's
+own components. This module imports no component: a configuration runs in lockstep
+exactly when every component it uses has a batched form (`lockstep_problem`).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from opnav.core.errors import ConfigError, OpnavError
 from opnav.core.interfaces import World
 from opnav.core.kinds import KINDS
 from opnav.core.lifecycle import Components, Outcome, RunContext
-from opnav.core.metrics import turning
+from opnav.core.metrics import turn
 from opnav.core.runner import (
     Episode,
     Reporter,
@@ -61,9 +62,10 @@ from opnav.core.runner import (
 from opnav.core.types import EpisodeStats
 
 #: Below this many seeds `opnav run --seeds` and `opnav sweep` run the seeds one by one:
-#: a lockstep step has a fixed cost (about ten compiled calls and the runner's bookkeeping,
-#: ~0.15 ms CPU on the paper's pipeline) against ~70 us per robot-step one by one, so it
-#: pays from about 3 robots, measured (1.4-1.7x at 4; docs/performance.md).
+#: a per-component lockstep step has a fixed cost (about ten compiled calls and the runner's
+#: bookkeeping, ~0.15 ms CPU on the paper's pipeline) against ~70 us per robot-step one by
+#: one, so it pays from about 3 robots, measured (1.4-1.7x at 4; docs/performance.md). The
+#: paper pipeline's fused step pays from 1; the bound is the per-component step's.
 MIN_ROBOTS = 4
 
 #: slot -> the batched ABC its component's form must be.
@@ -306,7 +308,7 @@ def train_runs(
         complete = True
         raised = False
     finally:
-        kept = [{key: [tuple(p) for p in poses.tolist()] for key, poses in t.items()} for t in trajectories]
+        kept = [{key: list(map(tuple, poses.tolist())) for key, poses in t.items()} for t in trajectories]
         receivers = [[r.end for r in begun] for begun in started]
         runs_ended = list(zip(contexts, episodes, kept, strict=True))
         outcomes = end_run(runs_ended, hook, optimal, time.perf_counter() - t0, complete, receivers, raised)
@@ -370,7 +372,8 @@ def _record(
     step, ids, x, y, heading, collided, reached, moved, value, dq, next_state, learn, traj, met, totals
 ):  # pragma: no cover - compiled
     # One lockstep step's bookkeeping, robot by robot as run_episode keeps it: the pose,
-    # the state met, the running totals (collisions, path, ret, max |dQ|: totals' rows).
+    # the state met, the running totals (collisions, path, ret, max |dQ|, and the turning
+    # of the headings so far, summed in `metrics.turning`'s order: totals' rows).
     # Returns how many robots reached the goal, and the first whose |dQ| is not finite (-1).
     reached_n, bad = 0, -1
     for k in range(ids.shape[0]):
@@ -379,6 +382,7 @@ def _record(
         totals[0, r] += collided[k]
         totals[1, r] += moved[k]
         totals[2, r] += value[k]
+        totals[4, r] += turn(traj[step - 1, r, 2], heading[k])
         if learn:
             if not math.isfinite(dq[k]) and bad < 0:
                 bad = k
@@ -391,7 +395,7 @@ def _record(
 
 
 #: (_record,) compiled, or None without numba (`_record` then runs as Python).
-_kernels = compiled.Kernels(globals(), ["_record"])
+_kernels = compiled.Kernels(globals(), ["_record"], formulas=[turn])
 
 
 class Rounds:
@@ -413,7 +417,8 @@ class Rounds:
         own_rounds: bool = True,
     ) -> list[Episode[np.ndarray]]:
         """One round for each robot of `robots`, in lockstep: `runner.run_episode` per robot,
-        its steps `BatchedStepper.step`, its bookkeeping robot by robot in `_record`.
+        its steps `BatchedStepper.step`, its bookkeeping robot by robot in `_record` (both in
+        one call where the stepper has a fused step, `BatchedStepper.fused`).
 
         Returns the robots' episodes in the order of `robots`. `own_rounds` False: the robots
         feed one tendency cell, whose round the caller ends (`met`, `steps`: each robot's
@@ -433,35 +438,39 @@ class Rounds:
         traj[0, robots] = np.stack([poses.x, poses.y, poses.heading], axis=1)
         met = np.empty((max_steps + 1, n_all), dtype=np.int64)  # the states each robot met
         met[0, robots] = lane.state
-        # collisions, path, ret, max |dQ| of each robot (collisions are counted exactly in floats)
-        totals = np.zeros((4, n_all))
+        # collisions, path, ret, max |dQ|, turning of each robot (collisions are counted exactly in floats)
+        totals = np.zeros((5, n_all))
         steps = np.zeros(n_all, dtype=np.int64)
         reached_at = np.zeros(n_all, dtype=bool)
         stuck_at = np.zeros(n_all, dtype=bool)
         watch_stuck = stuck_window > 0 and not learn
         record = (_kernels() or (_record,))[0]
+        fused = stepper.fused()
         no_dq = np.zeros(0)
         for step in range(1, max_steps + 1):
             ids = lane.ids
-            _, moves, value, dq = stepper.step(lane)
-            m = moves
-            reached_n, bad = record(
-                step,
-                ids,
-                m.x,
-                m.y,
-                m.heading,
-                m.collided,
-                m.reached,
-                m.moved,
-                value,
-                no_dq if dq is None else dq,
-                lane.state,
-                learn,
-                traj,
-                met,
-                totals,
-            )
+            if fused is not None:
+                moves, reached_n, bad = fused.step(step, lane, traj, met, totals)
+            else:
+                _, moves, value, dq = stepper.step(lane)
+                m = moves
+                reached_n, bad = record(
+                    step,
+                    ids,
+                    m.x,
+                    m.y,
+                    m.heading,
+                    m.collided,
+                    m.reached,
+                    m.moved,
+                    value,
+                    no_dq if dq is None else dq,
+                    lane.state,
+                    learn,
+                    traj,
+                    met,
+                    totals,
+                )
             if bad >= 0:
                 raise OpnavError(
                     f"learned values became non-finite in round {int(index[0])}, step {step} "
@@ -503,7 +512,7 @@ class Rounds:
             if learn:
                 # run_episode's max |dQ| is a numpy float, and numpy rounds it: so do we.
                 extras["max_dq"] = float(round(np.float64(totals[3, k]), 9))
-            extras["smoothness"] = round(turning(traj[: steps[k] + 1, k, 2].tolist()), 6)
+            extras["smoothness"] = round(float(totals[4, k]), 6)
             extras.update(member.report())
             stats = EpisodeStats(
                 episode=int(index[i]),
