@@ -83,8 +83,8 @@ def test_run_seeds_gives_one_result_per_seed_in_order(tmp_path: Path) -> None:
         (
             42,
             {},
-            "config: expected a named configuration (actor-critic, neural-q, oc-nav, paper), a .toml path or a dict "
-            "(got int)",
+            "config: expected a named configuration (actor-critic, neural-q, oc-nav, oc-nav-scale, paper), a .toml "
+            "path or a dict (got int)",
         ),
         ("nope", {}, "config 'nope': no such file and no such named configuration"),
         ("paper", {"sede": 1}, "sede: unknown key; did you mean 'seed'?"),
