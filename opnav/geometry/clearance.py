@@ -14,7 +14,7 @@ from opnav.core import compiled
 from opnav.geometry import raycast
 
 
-def _point_segment_d2(px, py, ax, ay, dx, dy):  # pragma: no cover - compiled
+def point_segment_d2(px, py, ax, ay, dx, dy):  # pragma: no cover - compiled
     # Squared distance from P to the segment A + u D, u in [0, 1].
     length2 = dx * dx + dy * dy
     u = 0.0 if length2 == 0.0 else ((px - ax) * dx + (py - ay) * dy) / length2
@@ -35,7 +35,7 @@ def clearance_of(px, py, qx, qy, radius, band, ax, ay, dx, dy):  # pragma: no co
     far2 = (radius + band + 2.0 * math.sqrt(mx * mx + my * my)) ** 2
     best = math.inf
     for j in range(ax.shape[0]):
-        if _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]) > far2:
+        if point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]) > far2:
             continue
         bx, by = ax[j] + dx[j], ay[j] + dy[j]
         # A proper crossing: each segment's ends strictly on both sides of the other's line
@@ -47,10 +47,10 @@ def clearance_of(px, py, qx, qy, radius, band, ax, ay, dx, dy):  # pragma: no co
         if s1 * s2 < 0.0 and s3 * s4 < 0.0:
             return -1
         d2 = min(
-            _point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]),
-            _point_segment_d2(qx, qy, ax[j], ay[j], dx[j], dy[j]),
-            _point_segment_d2(ax[j], ay[j], px, py, mx, my),
-            _point_segment_d2(bx, by, px, py, mx, my),
+            point_segment_d2(px, py, ax[j], ay[j], dx[j], dy[j]),
+            point_segment_d2(qx, qy, ax[j], ay[j], dx[j], dy[j]),
+            point_segment_d2(ax[j], ay[j], px, py, mx, my),
+            point_segment_d2(bx, by, px, py, mx, my),
         )
         if d2 < best:
             best = d2
@@ -60,7 +60,7 @@ def clearance_of(px, py, qx, qy, radius, band, ax, ay, dx, dy):  # pragma: no co
 
 
 #: The functions kernels call: a module's `Kernels` that calls `clearance_of` lists them.
-FORMULAS = (_point_segment_d2, clearance_of)
+FORMULAS = (point_segment_d2, clearance_of)
 
 
 def _clearance_loop(px, py, qx, qy, radius, band, seg):  # pragma: no cover - compiled

@@ -31,6 +31,7 @@ from opnav.core.interfaces import ActionSelector, SelectorContext, SensingModel,
 from opnav.core.runner import confined
 from opnav.core.specs import ComponentConfig, NoOptions, SelectorSpec
 from opnav.core.types import Percept, Pose, StepResult
+from opnav.geometry.clearance import point_segment_d2
 from opnav.plugins.beams import sensed_points
 from opnav.plugins.boltzmann import BatchedBoltzmann, Boltzmann, BoltzmannConfig, draw, draw_rows
 
@@ -305,20 +306,18 @@ class Shield:
 
     def __init__(self, world: World, sensor: SensingModel, margin: float) -> None:
         turns = np.asarray(world.actions, dtype=float)
-        self.ends = world.step_length * np.stack([np.cos(turns), np.sin(turns)], axis=1)
+        self.ends = (world.step_length * np.stack([np.cos(turns), np.sin(turns)], axis=1)).tolist()
         angles = np.asarray(sensor.angles, dtype=float)
         self.cos, self.sin, self.max_range = np.cos(angles), np.sin(angles), float(sensor.max_range)
         self.radius, self.margin = float(world.robot_radius), margin
 
     def clearances(self, percept: Percept) -> np.ndarray:
         """Each move's least distance from its swept disc to a sensed point (inf: none sensed)."""
-        points = sensed_points(percept.ranges, self.cos, self.sin, self.max_range, self.radius)
-        if not len(points):
+        points = sensed_points(percept.ranges, self.cos, self.sin, self.max_range, self.radius).tolist()
+        if not points:
             return np.full(len(self.ends), np.inf)
-        ex, ey = self.ends[:, :1], self.ends[:, 1:]
-        px, py = points[:, 0], points[:, 1]
-        along = np.clip((px * ex + py * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-        return np.hypot(px - along * ex, py - along * ey).min(axis=1) - self.radius
+        d2 = [min(point_segment_d2(px, py, 0.0, 0.0, ex, ey) for px, py in points) for ex, ey in self.ends]
+        return np.sqrt(d2) - self.radius
 
 
 class ShieldedEscapeConfig(EscapeConfig):
