@@ -17,7 +17,10 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
   `actor-critic-escape`: the same runs deployed by the config's `sample-escape` (the policy at
   T = 0.5, and a straight run out of any loop that confines the robot);
   `actor-critic-shielded`: the same runs deployed by `sample-escape-shielded` (sample-escape
-  that takes no move its sonar says is blocked while another is safe); `actor-critic-route`:
+  that takes no move its sonar says is blocked while another is safe);
+  `actor-critic-lookahead`: the same runs deployed by `sample-escape-lookahead` (the shield
+  remembering the points it sensed over the last 20 percepts and looking three moves ahead,
+  the escape turning before a wall); `actor-critic-route`:
   the config trained with the `route` signal (progress along the oracle's route of each
   training layout) in place of `progress`, deployed by `sample-escape`;
 - `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
@@ -124,6 +127,13 @@ METHODS = (
         deploy="sample-escape-shielded",
     ),
     Method(
+        "actor-critic-lookahead",
+        "learned",
+        config=GRIDS,
+        trained_as="actor-critic",
+        deploy="sample-escape-lookahead",
+    ),
+    Method(
         "actor-critic-route", "learned", config=GRIDS, options=(("evaluator.name", "route"),), deploy="sample-escape"
     ),
     Method("ppo", "ppo"),
@@ -143,6 +153,7 @@ OPNAV_LEARNED = (
     "actor-critic-sampled",
     "actor-critic-escape",
     "actor-critic-shielded",
+    "actor-critic-lookahead",
     "actor-critic-route",
 )
 

@@ -1,5 +1,5 @@
 """Action selectors `greedy`, `greedy-unblocked`, `epsilon-greedy`, `random`, `sample`,
-`sample-escape` and `sample-escape-shielded`.
+`sample-escape`, `sample-escape-shielded` and `sample-escape-lookahead`.
 
 `greedy` takes the best action (ties broken at random) and is the default deployed policy;
 `greedy-unblocked` (not the paper's) is greedy that never repeats a move already blocked
@@ -13,7 +13,10 @@ is `sample` with a stuck-recovery rule for deployment: once the robot is confine
 watch's test over a shorter window) it runs straight, turning one way at each blocked move,
 for a set number of steps, then hands back to the policy; `sample-escape-shielded` (not the
 paper's) is `sample-escape` that reads the percept and takes no move its sonar says is
-blocked while another is safe (`Shield`), so it turns before it bumps.
+blocked while another is safe (`Shield`), so it turns before it bumps;
+`sample-escape-lookahead` (not the paper's) is `sample-escape-shielded` whose shield also
+remembers the points it sensed over the last percepts and looks three moves ahead, and whose
+escape turns before a wall rather than at it.
 """
 
 from __future__ import annotations
@@ -302,22 +305,99 @@ class Shield:
     `step_length` ahead, as the paper's) is unsafe when a sensed obstacle point
     (`opnav.plugins.beams.sensed_points`) lies within the robot's radius plus `margin` of the
     segment its centre sweeps. Only what a beam hit is seen: a corner between two beams is
-    not, and a differential drive's arc is taken as its chord."""
+    not, and a differential drive's arc is taken as its chord.
 
-    def __init__(self, world: World, sensor: SensingModel, margin: float) -> None:
+    Two options look further (`sample-escape-lookahead`; the plain shield has neither):
+    - `memory`: the points sensed over the last `memory` percepts are kept in the world frame,
+      placed by the robot's pose when each was read (its odometry, exact here), so a corner
+      seen a few steps ago and now between two beams is still avoided;
+    - `depth`: a move's clearance is the least along its best continuation of `depth` moves
+      in all (each turning by one of the world's angles and moving `step_length`), so a move
+      into a pocket where every next move is blocked counts as blocked: with the paper's
+      moves a robot turns in place only by a blocked move.
+    With either, points farther than `reach` m from the robot are not measured (farther
+    than `margin` from every move looked at, and from a straight run `ahead` m beyond one
+    step, `run`), and a move's clearance beyond that is inf."""
+
+    def __init__(
+        self, world: World, sensor: SensingModel, margin: float, memory: int = 0, depth: int = 1, ahead: float = 0.0
+    ) -> None:
         turns = np.asarray(world.actions, dtype=float)
-        self.ends = (world.step_length * np.stack([np.cos(turns), np.sin(turns)], axis=1)).tolist()
+        self.turns, self.step = turns.tolist(), float(world.step_length)
+        self.ends = (self.step * np.stack([np.cos(turns), np.sin(turns)], axis=1)).tolist()
         angles = np.asarray(sensor.angles, dtype=float)
         self.cos, self.sin, self.max_range = np.cos(angles), np.sin(angles), float(sensor.max_range)
-        self.radius, self.margin = float(world.robot_radius), margin
+        self.radius, self.margin, self.depth = float(world.robot_radius), margin, depth
+        self.remembered: deque[np.ndarray] = deque(maxlen=max(memory, 1))
+        self.memory, self.ahead = memory, ahead
+        looks = memory > 0 or depth > 1 or ahead > 0
+        self.reach = self.radius + max(depth * self.step, self.step + ahead) + margin if looks else math.inf
+        self.near: list[list[float]] = []  # the points the last `clearances` measured, robot frame
 
-    def clearances(self, percept: Percept) -> np.ndarray:
-        """Each move's least distance from its swept disc to a sensed point (inf: none sensed)."""
-        points = sensed_points(percept.ranges, self.cos, self.sin, self.max_range, self.radius).tolist()
-        if not points:
+    def forget(self) -> None:
+        """A new episode: nothing sensed is remembered."""
+        self.remembered.clear()
+
+    def clearances(self, percept: Percept, pose: Pose | None = None) -> np.ndarray:
+        """Each move's least distance from its swept disc to a sensed point (inf: none sensed
+        within `reach`); with `depth` > 1, along its best continuation, where any move has a
+        safe one (else each move's own). `pose` (the robot's, when `percept` was read) places
+        the remembered points; it is needed only with `memory`."""
+        points = sensed_points(percept.ranges, self.cos, self.sin, self.max_range, self.radius)
+        if self.memory:
+            assert pose is not None, "a shield with memory places its points by the robot's pose"
+            points = self.recall(points, pose)
+        if math.isfinite(self.reach):
+            points = points[np.hypot(points[:, 0], points[:, 1]) < self.reach]
+        self.near = near = points.tolist()
+        if not near:
             return np.full(len(self.ends), np.inf)
-        d2 = [min(point_segment_d2(px, py, 0.0, 0.0, ex, ey) for px, py in points) for ex, ey in self.ends]
-        return np.sqrt(d2) - self.radius
+        clear = np.array([self.swept(near, 0.0, 0.0, ex, ey) for ex, ey in self.ends])
+        if self.depth == 1:
+            return clear
+        ahead = np.array(
+            [
+                min(c, self.continued(near, ex, ey, turn, self.depth - 1)) if c > self.margin else c
+                for c, (ex, ey), turn in zip(clear, self.ends, self.turns, strict=True)
+            ]
+        )
+        return ahead if (ahead > self.margin).any() else clear
+
+    def recall(self, points: np.ndarray, pose: Pose) -> np.ndarray:
+        """`points` (robot frame, at `pose`) remembered in the world frame; every point of the
+        last `memory` percepts, in the robot frame at `pose`."""
+        c, s = math.cos(pose.heading), math.sin(pose.heading)
+        self.remembered.append(
+            np.stack([pose.x + c * points[:, 0] - s * points[:, 1], pose.y + s * points[:, 0] + c * points[:, 1]], 1)
+        )
+        world = np.concatenate(self.remembered)
+        dx, dy = world[:, 0] - pose.x, world[:, 1] - pose.y
+        return np.stack([c * dx + s * dy, c * dy - s * dx], axis=1)
+
+    def run(self, turn: float) -> float:
+        """The clearance of a straight run `ahead` m beyond one step, after turning by `turn`,
+        from the points the last `clearances` measured (inf: none)."""
+        if not self.near:
+            return math.inf
+        length = self.step + self.ahead
+        return self.swept(self.near, 0.0, 0.0, length * math.cos(turn), length * math.sin(turn))
+
+    def swept(self, points: list[list[float]], x: float, y: float, ex: float, ey: float) -> float:
+        """The least distance from the disc swept from (x, y) to (x + ex, y + ey) to `points`."""
+        return math.sqrt(min(point_segment_d2(px, py, x, y, ex, ey) for px, py in points)) - self.radius
+
+    def continued(self, points: list[list[float]], x: float, y: float, heading: float, moves: int) -> float:
+        """The best clearance over `moves` more moves from (x, y) heading `heading`: the best
+        move's least of its own clearance and its continuation's."""
+        best = -math.inf
+        for turn in self.turns:
+            h = heading + turn
+            ex, ey = self.step * math.cos(h), self.step * math.sin(h)
+            c = self.swept(points, x, y, ex, ey)
+            if moves > 1 and c > best:
+                c = min(c, self.continued(points, x + ex, y + ey, h, moves - 1))
+            best = max(best, c)
+        return best
 
 
 class ShieldedEscapeConfig(EscapeConfig):
@@ -335,13 +415,20 @@ class ShieldedEscape(SampleEscape):
     turn turns the robot in place, always the same way, until straight is safe)."""
 
     def __init__(self, config: ShieldedEscapeConfig, world: World, sensor: SensingModel, rng: np.random.Generator):
+        self.world, self.shield = world, self.shield_of(config, world, sensor)
         super().__init__(config, world.actions, rng)
-        self.shield = Shield(world, sensor, config.margin)
         self.clear = np.full(len(world.actions), np.inf)
         self.shielded = 0  # selections whose draw excluded an unsafe move, over the selector's life
 
+    def shield_of(self, config: ShieldedEscapeConfig, world: World, sensor: SensingModel) -> Shield:
+        return Shield(world, sensor, config.margin)
+
+    def begin_episode(self) -> None:
+        super().begin_episode()
+        self.shield.forget()
+
     def perceive(self, percept: Percept) -> None:
-        self.clear = self.shield.clearances(percept)
+        self.clear = self.shield.clearances(percept, self.world.pose if self.shield.memory else None)
 
     def draw(self, values: np.ndarray) -> int:
         safe = self.clear > self.shield.margin
@@ -358,6 +445,46 @@ class ShieldedEscape(SampleEscape):
 
     def report(self) -> dict[str, float]:
         return {**super().report(), "shielded": self.shielded}
+
+
+class LookaheadEscapeConfig(ShieldedEscapeConfig):
+    memory: int = Field(20, ge=0, description="percepts whose sensed points the shield keeps (placed by the pose)")
+    depth: int = Field(
+        3, ge=1, le=4, description="moves looked ahead: a move is safe when it has a safe continuation of this many"
+    )
+    run_ahead: float = Field(
+        0.35, ge=0, description="m beyond the next step: the escape runs straight while a run this much longer is safe"
+    )
+
+
+class LookaheadEscape(ShieldedEscape):
+    """`sample-escape-shielded` whose shield remembers what it sensed and looks `depth` moves
+    ahead (`Shield`'s `memory` and `depth`: a move into a pocket it cannot leave without a
+    bump is unsafe), and whose escape turns early: it runs straight while a straight run
+    `run_ahead` m longer than the step would be safe (`Shield.run`: a wall beside the robot
+    does not turn it, one ahead does); else it takes its drawn side where that is safe, else
+    the safe move turned farthest to that side, and only where none is safe the side move (a
+    bump, the paper robot's one way to turn in place)."""
+
+    def __init__(self, config: LookaheadEscapeConfig, world: World, sensor: SensingModel, rng: np.random.Generator):
+        super().__init__(config, world, sensor, rng)
+
+    def shield_of(self, config: ShieldedEscapeConfig, world: World, sensor: SensingModel) -> Shield:
+        assert isinstance(config, LookaheadEscapeConfig)
+        return Shield(world, sensor, config.margin, config.memory, config.depth, config.run_ahead)
+
+    def run(self) -> int:
+        clear, margin, turns = self.clear, self.shield.margin, self.shield.turns
+        straight = clear[self.straight] > margin and self.shield.run(turns[self.straight]) > margin
+        if straight and not self.collided:
+            return self.straight
+        if clear[self.side] > margin:
+            return self.side
+        safe = np.flatnonzero(clear > margin).tolist()
+        if not safe:
+            return self.side
+        toward = math.copysign(1.0, turns[self.side])
+        return max(safe, key=lambda a: toward * turns[a])
 
 
 def build_greedy(config: NoOptions, context: SelectorContext) -> Greedy:
@@ -386,6 +513,10 @@ def build_sample_escape(config: EscapeConfig, context: SelectorContext) -> Sampl
 
 def build_shielded_escape(config: ShieldedEscapeConfig, context: SelectorContext) -> ShieldedEscape:
     return ShieldedEscape(config, context.world, context.sensor, context.rng)
+
+
+def build_lookahead_escape(config: LookaheadEscapeConfig, context: SelectorContext) -> LookaheadEscape:
+    return LookaheadEscape(config, context.world, context.sensor, context.rng)
 
 
 @hookimpl
@@ -429,5 +560,11 @@ def opnav_register_selectors():
             factory=build_shielded_escape,
             config=ShieldedEscapeConfig,
             summary="not the paper's: sample-escape that takes no move its sonar says is blocked (deployment)",
+        ),
+        SelectorSpec(
+            name="sample-escape-lookahead",
+            factory=build_lookahead_escape,
+            config=LookaheadEscapeConfig,
+            summary="not the paper's: sample-escape-shielded remembering what it sensed, 3 moves ahead (deployment)",
         ),
     ]

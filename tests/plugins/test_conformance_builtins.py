@@ -239,6 +239,10 @@ class TestSampleEscapeShielded(SelectorConformance):
     component = "sample-escape-shielded"
 
 
+class TestSampleEscapeLookahead(SelectorConformance):
+    component = "sample-escape-lookahead"
+
+
 def _conformance_classes() -> list[type[Conformance]]:
     return [
         c

@@ -13,6 +13,8 @@ from opnav.core.config import ConfigError
 from opnav.core.types import Percept, Pose, StepResult
 from opnav.plugins.selectors import (
     EscapeConfig,
+    LookaheadEscape,
+    LookaheadEscapeConfig,
     Sample,
     SampleEscape,
     Shield,
@@ -177,3 +179,101 @@ def test_the_deployment_runs_through_the_stepper(registry) -> None:
     comp.evaluation_selector.perceive = lambda p: (seen.append(p), perceive(p))[1]  # type: ignore[method-assign]
     episode = deployed_episode(comp, resolved.run.procedure)
     assert len(seen) == episode.stats.steps > 0
+
+
+# ------------------------------------------------------------ sample-escape-lookahead
+
+
+class _Moving(_World):
+    """A world whose robot stands where the test puts it (`pose`)."""
+
+    def __init__(self) -> None:
+        self.pose = Pose(0.0, 0.0, 0.0)
+
+
+def _wall_ahead(x: float) -> Percept:
+    """The 16 beams' readings of a wall across the robot's front, `x` m from its centre."""
+    rho = {}
+    for beam, angle in enumerate(_Sonar.angles):
+        if math.cos(angle) > 1e-9:
+            rho[beam] = x / math.cos(angle) - _World.robot_radius
+    return _percept({b: r for b, r in rho.items() if r < _Sonar.max_range})
+
+
+def test_the_shield_remembers_a_point_no_beam_sees_any_more() -> None:
+    world = _Moving()
+    remembering, plain = Shield(world, _Sonar(), 0.05, memory=3), Shield(world, _Sonar(), 0.05)
+    remembering.clearances(_percept({0: 0.14}), world.pose)  # 0.39 m ahead of the robot at the origin
+    turned = Pose(0.0, 0.0, math.pi / 2)  # it turned left: the point is now 0.39 m to its right
+    recalled = remembering.clearances(_percept({}), turned)
+    assert recalled == pytest.approx(plain.clearances(_percept({12: 0.14}))), "as if a beam read it to the right"
+    for _ in range(2):
+        remembering.clearances(_percept({}), turned)
+    assert np.isinf(remembering.clearances(_percept({}), turned)).all(), "forgotten after `memory` percepts"
+    remembering.clearances(_percept({0: 0.14}), world.pose)
+    remembering.forget()
+    assert np.isinf(remembering.clearances(_percept({}), world.pose)).all(), "a new episode remembers nothing"
+
+
+def test_looking_ahead_a_move_into_a_pocket_is_unsafe() -> None:
+    """A wall 0.45 m ahead: every move clears it for one step, but only the widest turns leave
+    room to turn away from it without a bump (straight then 30 and 60 degrees still reaches
+    0.24 m ahead, the 30-degree turn then 60 and 90 degrees 0.14 m)."""
+    wall = _wall_ahead(0.45)
+    one = Shield(_World(), _Sonar(), 0.05).clearances(wall)
+    assert (one > 0.05).all()
+    three = Shield(_World(), _Sonar(), 0.05, depth=3).clearances(wall)
+    assert {a for a, c in enumerate(three) if c > 0.05} == {0, 4}
+    assert three[2] < 0 and three[0] == pytest.approx(three[4])
+
+
+def test_where_no_move_can_continue_the_shield_gives_each_moves_own() -> None:
+    boxed = _percept(dict.fromkeys(range(16), 0.2))  # 0.45 m all round: no way to continue three moves
+    one, three = Shield(_World(), _Sonar(), 0.05), Shield(_World(), _Sonar(), 0.05, depth=3)
+    assert three.clearances(boxed) == pytest.approx(one.clearances(boxed))
+
+
+def _lookahead(**options) -> LookaheadEscape:
+    return LookaheadEscape(LookaheadEscapeConfig(**options), _Moving(), _Sonar(), np.random.default_rng(3))
+
+
+def test_the_lookahead_escape_turns_before_the_wall() -> None:
+    sel = _lookahead(window=20, radius=0.5, escape_steps=6, memory=0, depth=1)
+    open_ahead = _percept({8: 1.0})
+    for _ in range(20):
+        sel.perceive(open_ahead)
+        _step(sel, 0.0)
+    moves = [_step(sel, 0.0)]  # the escape starts, open ahead: straight
+    side = sel.side
+    assert sel.escapes == 1 and side in (0, 4)
+    # only the moves turning away from the side are safe: of them, the one turned least away
+    # (farthest to the side); boxed in: the side move (a bump turns the robot in place)
+    away = np.array([0.3, 0.3, 0.0, 0.0, 0.0]) if side == 4 else np.array([0.0, 0.0, 0.0, 0.3, 0.3])
+    corridor = _percept({4: 0.1, 12: 0.1})  # walls 0.35 m to each side: a wall beside does not turn it
+    for percept in [corridor, _wall_ahead(0.8), _wall_ahead(0.7), away, _percept(dict.fromkeys(range(16), 0.05))]:
+        if isinstance(percept, np.ndarray):
+            sel.clear = percept
+        else:
+            sel.perceive(percept)
+        moves.append(_step(sel, 0.0))
+    assert moves == [2, 2, 2, side, 1 if side == 4 else 3, side], "a run 0.35 m longer safe: on; else the side"
+
+
+@pytest.mark.parametrize(
+    "bad", ["selector.depth=0", "selector.depth=5", "selector.memory=-1", "selector.run_ahead=-0.1"]
+)
+def test_lookahead_options_are_checked(bad: str, registry) -> None:
+    with pytest.raises(ConfigError, match=bad.split("=")[0]):
+        cfg.resolve(cfg.compose(None, {"selector": "sample-escape-lookahead"}, [bad], seed=0), registry)
+
+
+def test_the_lookahead_deployment_reads_the_pose_through_the_stepper(registry) -> None:
+    from opnav.core.runner import build, deployed_episode
+
+    resolved = cfg.resolve(
+        cfg.compose(None, {}, ["procedure.deploy=sample-escape-lookahead", "world.max_steps=200"], seed=0), registry
+    )
+    comp = build(resolved, registry)
+    selector = comp.evaluation_selector
+    episode = deployed_episode(comp, resolved.run.procedure)
+    assert episode.stats.steps > 0 and len(selector.shield.remembered) == min(episode.stats.steps, 20)
