@@ -359,6 +359,19 @@ def test_a_path_the_terminals_encoding_lacks_is_escaped_not_a_traceback(tmp_path
         (("-c", "examples/dwa.toml", "-o", "world.dynamics=rigid"), "world.dynamics: input should be 'kinematic' or"),
         (("--learner", "dwa"), "learner dwa: the world Arena has no differential drive; set world.drive = 'diff'"),
         (("-c", "examples/dwa.toml", "-o", "learner.horizon=0.01"), "learner.horizon: 0.01 s is shorter than one"),
+        (
+            ("-c", "examples/dwa.toml", "-o", "learner.carrot=2"),
+            "learner.carrot: a sensed-route option; set route = 'sensed' to use it, or drop it",
+        ),
+        (("-c", "examples/dwa.toml", "-o", "learner.route=map"), "learner.route: input should be 'goal' or 'sensed'"),
+        (
+            ("-c", "examples/dwa.toml", "-o", "learner.route=sensed", "-o", "learner.route_resolution=0"),
+            "learner.route_resolution: input should be greater than 0",
+        ),
+        (
+            ("-c", "examples/dwa.toml", "-o", "learner.route=sensed", "-o", "learner.replan_steps=0"),
+            "learner.replan_steps: input should be greater than or equal to 1",
+        ),
     ],
 )
 def test_bad_drive_and_dwa_options_are_one_line_naming_the_field(tmp_path, args, needle):

@@ -24,11 +24,26 @@ admissible, the hardest brake first; standing still is ranked below every other 
 command, so a robot facing an obstacle turns rather than waits. `greedy` takes the best.
 The robot's velocities are its own odometry (the world's `drive`); the map is never read.
 Nothing is learned (`trainable = False`).
+
+`route = "sensed"` (not Fox et al.'s; off by default) runs it as the local planner under a
+global one, as the ROS navigation stack's move_base runs its DWA: the robot keeps the cells
+its beams have ended in, in the world frame, for the episode (`SensedGrid`, of
+`opnav.plugins.costmap`), and plans the shortest path over them inflated by its radius plus
+`route_margin`, unknown space taken as free, from where it is to the goal; the aim's target
+is then the point `carrot` along that plan beyond the robot's projection on it (`planner`'s
+`Route`), not the goal, and "follow the gap" steers towards it as it would towards the goal.
+It plans afresh every `replan_steps` steps, and sooner where a cell newly seen lies within
+the inflation of the plan ahead; while no plan is found, the target is the goal. To put the
+hits into the world frame it reads the robot's pose from the world (its build context's), as
+`planner` does: the pose a wheel odometry integrates, exact here because the world models no
+odometry drift (reading it from the world keeps the grid from being smeared by an error
+the world does not have). The goal is placed from the percept's distance and bearing.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -39,7 +54,10 @@ from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Transition
 from opnav.plugins.beams import sensed_points
+from opnav.plugins.costmap import SensedGrid, near_path
 from opnav.plugins.drive import Drive, unicycle
+from opnav.plugins.dynamics import stray_option
+from opnav.plugins.planner import Route
 
 #: What an inadmissible command's value is lowered by: more than any score's range.
 INADMISSIBLE = 10.0
@@ -61,6 +79,66 @@ class DwaConfig(ComponentConfig):
         gt=0,
         description="m: an obstacle this close across the lane to the goal turns the aim to the nearest free lane",
     )
+    route: Literal["goal", "sensed"] = Field(
+        "goal",
+        description="goal: the aim's target is the goal; sensed: a point of the shortest path over what the beams "
+        "have hit (not Fox et al.'s)",
+    )
+    route_margin: float = Field(
+        0.1, ge=0, le=10, description="sensed: m added to the robot's radius to inflate what the beams have hit"
+    )
+    route_resolution: float = Field(0.1, gt=0, le=10, description="sensed: m, the side of the grid's cells")
+    replan_steps: int = Field(
+        10, ge=1, description="sensed: steps between two plans (sooner where a new hit lies across the plan)"
+    )
+    carrot: float = Field(1.0, gt=0, description="sensed: m along the plan beyond the robot: the aim's target")
+
+
+#: The options only `route = "sensed"` reads, with their defaults.
+ROUTE_OPTIONS = {
+    name: DwaConfig.model_fields[name].default
+    for name in ("route_margin", "route_resolution", "replan_steps", "carrot")
+}
+
+
+class SensedRoute:
+    """The global plan of `route = "sensed"` (the module doc): the beams' hits kept in a
+    `SensedGrid`, the shortest path over it, and the point `carrot` along it."""
+
+    def __init__(self, config: DwaConfig, world: Any, radius: float) -> None:
+        self.grid = SensedGrid(config.route_resolution, radius + config.route_margin, radius)
+        self.world, self.every, self.carrot = world, config.replan_steps, config.carrot
+        self.begin_episode()
+
+    def begin_episode(self) -> None:
+        """Nothing seen yet, no plan."""
+        self.grid.clear()
+        self.route: Route | None = None
+        self.s, self.age = 0.0, 0
+
+    def target(self, percept: Percept, points: np.ndarray) -> tuple[float, float]:
+        """The distance and bearing of the aim's target from the robot: the plan's point
+        `carrot` beyond the robot's projection on it; the goal while there is no plan."""
+        x, y, heading = self.world.pose
+        d, b = percept.target_distance, percept.target_bearing
+        new = self.grid.mark(x, y, heading, points)
+        self.age += 1
+        if self.route is None or self.age >= self.every or near_path(new, self.ahead(), self.grid.inflation):
+            goal = (x + d * math.cos(heading + b), y + d * math.sin(heading + b))
+            path = self.grid.plan((x, y), goal)
+            self.route = None if path is None else Route(path)
+            self.s, self.age = 0.0, 0
+        if self.route is None:
+            return d, b
+        self.s = self.route.project(x, y, self.s, self.s + self.carrot)
+        tx, ty = self.route.point_at(self.s + self.carrot)
+        return math.hypot(tx - x, ty - y), math.remainder(math.atan2(ty - y, tx - x) - heading, math.tau)
+
+    def ahead(self) -> np.ndarray:
+        """The plan beyond the robot's projection on it, (n, 2)."""
+        assert self.route is not None, "ahead() is the plan's"
+        later = self.route.points[self.route.along > self.s]
+        return np.concatenate([[self.route.point_at(self.s)], later])
 
 
 class DynamicWindow(LearningCore):
@@ -68,8 +146,16 @@ class DynamicWindow(LearningCore):
 
     trainable = False
 
-    def __init__(self, config: DwaConfig, drive: Drive, angles: np.ndarray, max_range: float, radius: float) -> None:
-        self.c, self.drive = config, drive
+    def __init__(
+        self,
+        config: DwaConfig,
+        drive: Drive,
+        angles: np.ndarray,
+        max_range: float,
+        radius: float,
+        route: SensedRoute | None = None,
+    ) -> None:
+        self.c, self.drive, self.route = config, drive, route
         self.angles, self.cos, self.sin = angles, np.cos(angles), np.sin(angles)
         self.max_range, self.radius = max_range, radius
         self.substeps = max(1, math.ceil(config.horizon / drive.period - 1e-9))
@@ -95,7 +181,12 @@ class DynamicWindow(LearningCore):
         poses = self.rollouts(reached)
         speeds, turns = reached.T
         points = self.points(percept)
-        gx, gy = self.aim(percept, points)
+        target = (
+            (percept.target_distance, percept.target_bearing)
+            if self.route is None
+            else self.route.target(percept, points)
+        )
+        gx, gy = self.aim(*target, points)
         end = poses[:, -1]
         # Only obstacles a roll-out can come within `clearance_cap` of change its gaps.
         points = points[np.hypot(points[:, 0], points[:, 1]) < self.reach]
@@ -133,13 +224,17 @@ class DynamicWindow(LearningCore):
         """The sensed obstacle points in the robot frame, (n, 2) (`sensed_points`)."""
         return sensed_points(percept.ranges, self.cos, self.sin, self.max_range, self.radius)
 
-    def aim(self, percept: Percept, points: np.ndarray) -> tuple[float, float]:
-        """The point the heading term steers at, robot frame: the goal; or, where a sensed
+    def begin_episode(self) -> None:
+        if self.route is not None:
+            self.route.begin_episode()
+
+    def aim(self, d: float, b: float, points: np.ndarray) -> tuple[float, float]:
+        """The point the heading term steers at, robot frame, from its target's distance `d` and
+        bearing `b` (the goal, or the sensed route's point): the target; or, where a sensed
         obstacle lies across the straight lane to it (the robot's width and `safety` wide)
-        within `lookahead`, the point `lookahead` along the free lane nearest the goal's
+        within `lookahead`, the point `lookahead` along the free lane nearest the target's
         bearing (of the beams' directions), as "follow the gap" steers; where every lane is
         blocked, along the one blocked farthest away (the way out of a pocket)."""
-        d, b = percept.target_distance, percept.target_bearing
         reach = min(d, self.c.lookahead)
         points = points[np.hypot(points[:, 0], points[:, 1]) < reach + 2 * self.radius + self.c.safety]
         directions = np.concatenate([[b], self.angles])
@@ -179,8 +274,11 @@ def build_dwa(config: DwaConfig, context: LearnerContext) -> DynamicWindow:
             f"learner.horizon: {config.horizon:g} s is shorter than one control period ({drive.period:g} s); "
             f"raise it to {drive.period:g} s or more"
         )
+    if config.route == "goal" and (problem := stray_option(config, ROUTE_OPTIONS, "sensed-route", "route = 'sensed'")):
+        raise ConfigError(f"learner.{problem}")
     angles = np.asarray(sensor.angles, dtype=float)
-    return DynamicWindow(config, drive, angles, float(sensor.max_range), world.robot_radius)
+    route = None if config.route == "goal" else SensedRoute(config, world, world.robot_radius)
+    return DynamicWindow(config, drive, angles, float(sensor.max_range), world.robot_radius, route)
 
 
 @hookimpl

@@ -19,6 +19,21 @@ algorithm", CMU-RI-TR-92-01, 1992) with the robot's own moves:
   values rank the turns towards the open heading (of `AROUND` tried) nearest the
   look-ahead point, and the robot turns in place until a move is free.
 
+A differential-drive robot (`world.drive = "diff"`) has commands, not turns: pure pursuit
+proper gives the (v, omega) that steers it on the arc through the look-ahead point, at
+bearing alpha and distance L from it (Coulter's curvature 2 sin(alpha) / L), at the top
+speed, or slower where that arc would turn faster than the top turn rate; a look-ahead point
+more than 90 degrees off the heading is turned to in place, at the top turn rate. Each
+command's value is minus the distance of the velocities it reaches in one period
+(`Drive.reached`, the dynamic window) from that pair, each axis in units of its limit. With
+`avoid_blocked`, a command is blocked where its reached (v, omega), held for the period and
+for the periods braking to a stop would take (`Drive.dv` a period), sweeps the disc into an
+obstacle along the drive's own arcs (`drive.unicycle`, each chord the world's `blocked`);
+a blocked command loses 2 pi, the more the faster it goes, so where all are blocked the
+hardest brake is taken. Where every moving command is blocked (the route touches an obstacle
+the robot stands against), the pair becomes a turn in place towards the open heading (of
+`AROUND`) nearest the look-ahead point, as for the paper's robot.
+
 It reads the robot's pose from the world (its build context's), not from the percept: the
 map and the pose are what a planner is given and the learners are not, which is why it is
 the upper bound of the comparison and not a competitor. Before the world's first reset the
@@ -34,11 +49,14 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from opnav.core.errors import ConfigError
+from opnav.core.errors import ConfigError, WorldError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Pose, Transition
+from opnav.geometry.paths import PathResult
+from opnav.maps.load import oracle_path
+from opnav.plugins.drive import Drive, unicycle
 
 #: Headings tried, evenly around the circle, for a robot whose every move is blocked.
 AROUND = 36
@@ -60,6 +78,13 @@ class PlannerConfig(ComponentConfig):
         "(more than one step)",
     )
     avoid_blocked: bool = Field(True, description="rank last the actions whose move the world says is blocked")
+    margin: float = Field(
+        0.0,
+        ge=0,
+        le=10,
+        description="m of clearance the route keeps beyond the robot's radius (0: the oracle's own route, "
+        "which touches the obstacles it passes)",
+    )
 
 
 class Route:
@@ -101,6 +126,8 @@ class Planner(LearningCore):
 
     def __init__(self, config: PlannerConfig, world: Any) -> None:
         self.c, self.world = config, world
+        drive = getattr(world, "drive", None)
+        self.drive = drive if isinstance(drive, Drive) else None
         self.actions = np.asarray(world.actions, dtype=float)
         self.blocked = getattr(world, "blocked", None) if config.avoid_blocked else None
         self.route: Route | None = None
@@ -112,11 +139,25 @@ class Planner(LearningCore):
 
     def _route(self) -> Route:
         if self.route is None:
-            found = self.world.oracle_route()
+            found = self.cleared() if self.c.margin else self.world.oracle_route()
             pose = self.pose()
             points = found.path if found.reachable else ((pose.x, pose.y), self.world.goal)
             self.route = Route(np.asarray(points, dtype=float).reshape(-1, 2))
         return self.route
+
+    def cleared(self) -> PathResult:
+        """The shortest route of a disc `margin` larger than the robot (the oracle's method,
+        `oracle_path`); where that disc has none (or cannot stand at the start or the goal),
+        of one half, then a quarter of the margin larger; else the oracle's own."""
+        world = self.world
+        for margin in (self.c.margin, self.c.margin / 2, self.c.margin / 4):
+            try:
+                found = oracle_path(world.scenario, world.robot_radius + margin)
+            except WorldError:  # the start or the goal within `margin` of an obstacle
+                continue
+            if found.reachable:
+                return found
+        return world.oracle_route()
 
     def pose(self) -> Pose:
         """The robot's pose; the start before the world's first reset."""
@@ -130,6 +171,8 @@ class Planner(LearningCore):
         w = self.c.window
         self.s = route.project(x, y, self.s - w, self.s + w)
         tx, ty = route.point_at(self.s + self.c.lookahead)
+        if self.drive is not None:
+            return self.driven(self.drive, Pose(x, y, heading), tx, ty)
         want = math.atan2(ty - y, tx - x)
         headings = heading + self.actions
         if self.blocked is not None:
@@ -145,6 +188,36 @@ class Planner(LearningCore):
             return off(headings, want) - math.tau
         return off(headings, want)
 
+    def driven(self, drive: Drive, pose: Pose, tx: float, ty: float) -> np.ndarray:
+        """Each command's value for a differential drive (the module doc)."""
+        reached = np.array([drive.reached(*command) for command in drive.commands])
+        if self.blocked is None:
+            return closeness(drive, reached, pursuit(drive, pose, tx, ty))
+        hit = np.array([self.swept(drive, pose, *pair) for pair in reached.tolist()])
+        if hit[reached[:, 0] > 0].all():
+            x, y, heading = pose
+            around = heading + np.linspace(-math.pi, math.pi, AROUND, endpoint=False)
+            open_ = around[self.free(x, y, around)]
+            if len(open_):
+                best = float(open_[np.argmax(off(open_, math.atan2(ty - y, tx - x)))])
+                pair = (0.0, math.copysign(drive.max_turn, math.remainder(best - heading, math.tau)))
+                return closeness(drive, reached, pair) - np.where(hit, math.tau, 0.0)
+        value = closeness(drive, reached, pursuit(drive, pose, tx, ty))
+        return value - np.where(hit, math.tau * (1.0 + reached[:, 0] / drive.max_speed), 0.0)
+
+    def swept(self, drive: Drive, pose: Pose, v: float, omega: float) -> bool:
+        """Whether (v, omega), held for one period and the periods braking from v would take,
+        sweeps the disc into an obstacle (the world's `blocked`, chord by chord)."""
+        assert self.blocked is not None, "swept() asks the world's blocked test"
+        periods = 1 + (math.ceil(v / drive.dv - 1e-9) if math.isfinite(drive.dv) else 0)
+        x, y, heading = pose
+        for _ in range(periods):
+            nx, ny, heading = unicycle(x, y, heading, v, omega, drive.period)
+            if self.blocked(x, y, nx, ny):
+                return True
+            x, y = nx, ny
+        return False
+
     def free(self, x: float, y: float, headings: np.ndarray) -> np.ndarray:
         """Whether a move along each heading is free (the world's `blocked` test)."""
         step, blocked = self.world.step_length, self.blocked
@@ -153,6 +226,24 @@ class Planner(LearningCore):
 
     def update(self, transition: Transition, selector: ActionSelector) -> float:
         return 0.0
+
+
+def closeness(drive: Drive, reached: np.ndarray, pair: tuple[float, float]) -> np.ndarray:
+    """Minus each reached (v, omega)'s squared distance from `pair`, each axis in units of its limit."""
+    v, omega = pair
+    return -(((reached[:, 0] - v) / drive.max_speed) ** 2) - ((reached[:, 1] - omega) / drive.max_turn) ** 2
+
+
+def pursuit(drive: Drive, pose: Pose, tx: float, ty: float) -> tuple[float, float]:
+    """Pure pursuit's (v, omega) from `pose` to the look-ahead point (tx, ty), within the
+    drive's limits (the module doc)."""
+    dx, dy = tx - pose.x, ty - pose.y
+    alpha = math.remainder(math.atan2(dy, dx) - pose.heading, math.tau)
+    if abs(alpha) > math.pi / 2:
+        return 0.0, math.copysign(drive.max_turn, alpha)
+    curvature = 2.0 * math.sin(alpha) / max(math.hypot(dx, dy), 1e-9)
+    v = drive.max_speed if curvature == 0.0 else min(drive.max_speed, drive.max_turn / abs(curvature))
+    return v, v * curvature
 
 
 def build_planner(config: PlannerConfig, context: LearnerContext) -> Planner:

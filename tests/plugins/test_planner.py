@@ -1,4 +1,5 @@
-"""The map-aware reference `planner`: the oracle's route followed by pure pursuit."""
+"""The map-aware reference `planner`: the oracle's route followed by pure pursuit, by the paper's
+robot and by the differential drive."""
 
 from __future__ import annotations
 
@@ -9,13 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from opnav.core import config as cfg
 from opnav.core.errors import ConfigError
 from opnav.core.interfaces import LearnerContext
+from opnav.core.runner import build
 from opnav.core.types import Pose
 from opnav.plugins.arena import Arena, ArenaConfig
-from opnav.plugins.planner import Planner, PlannerConfig, Route, build_planner
+from opnav.plugins.planner import Planner, PlannerConfig, Route, build_planner, pursuit
 from opnav.testing.fakes import Room, RoomConfig
 from tests.oneline import invoke, one_line
+from tests.plugins.test_dwa import DWA, cup_of_cylinders
 
 MOVINGAI = Path(__file__).resolve().parent.parent / "data" / "movingai"
 
@@ -88,6 +92,8 @@ def test_a_window_too_short_to_follow_the_robot_is_one_line(tmp_path):
     one_line(r, 2, "learner.window: 0.05 m cannot follow a robot moving 0.1 m a step; raise it above 0.1 m")
     r = invoke("eval", "--learner", "planner", "-o", "learner.lookahead=0", "--world-file", "u-trap")
     one_line(r, 2, "learner.lookahead: input should be greater than 0")
+    r = invoke("eval", "--learner", "planner", "-o", "learner.margin=-0.1", "--world-file", "u-trap")
+    one_line(r, 2, "learner.margin: input should be greater than or equal to 0")
 
 
 def test_opnav_eval_runs_it_as_a_controller(tmp_path):
@@ -96,3 +102,64 @@ def test_opnav_eval_runs_it_as_a_controller(tmp_path):
     assert r.exit_code == 0, r.output + r.stderr
     (episode,) = json.loads(out.read_text())["episodes"]
     assert episode["success"] and episode["spl"] > 0.95
+
+
+def diff_planner(registry, world: str, *overrides: str):
+    """The components of examples/dwa.toml's differential-drive robot with `planner`, on `world`."""
+    data = cfg.compose(cfg.load_config(DWA), None, (f"world.scenario={world}", "learner=planner", *overrides))
+    return build(cfg.resolve(data, registry), registry)
+
+
+def driven(comp, steps: int) -> tuple[bool, int, float]:
+    """(reached, collisions, path length) of the planner's greedy episode."""
+    world, planner = comp.world, comp.learner
+    world.reset()
+    planner.begin_episode()
+    collisions, length = 0, 0.0
+    for _ in range(steps):
+        result = world.step(int(np.argmax(planner.values(0, None))))
+        collisions, length = collisions + result.collided, length + result.moved
+        if result.reached:
+            return True, collisions, length
+    return False, collisions, length
+
+
+def test_pure_pursuit_steers_a_differential_drive_within_its_limits(registry):
+    drive = diff_planner(registry, "open").world.drive  # 0.5 m/s, 90 deg/s
+    here = Pose(0.0, 0.0, 0.0)
+    assert pursuit(drive, here, 2.0, 0.0) == pytest.approx((0.5, 0.0))
+    # The arc through (1, 1): radius 1 m, 0.5 m/s at 0.5 rad/s.
+    assert pursuit(drive, here, 1.0, 1.0) == pytest.approx((0.5, 0.5))
+    # A tighter arc is driven slower, at the top turn rate: radius 0.25 m, 0.39 m/s.
+    assert pursuit(drive, here, 0.25, 0.25) == pytest.approx((math.pi / 8, math.pi / 2))
+    # Behind: a turn in place, towards it.
+    assert pursuit(drive, here, -1.0, -0.1) == pytest.approx((0.0, -math.pi / 2))
+
+
+def test_it_drives_the_differential_robot_round_a_cup_of_cylinders_without_a_collision(registry, tmp_path):
+    comp = diff_planner(registry, str(cup_of_cylinders(tmp_path / "cup.toml", 5.0)), "learner.margin=0.05")
+    reached, collisions, length = driven(comp, 400)
+    assert reached and collisions == 0 and length <= 1.1 * comp.world.optimal_length()
+
+
+def test_standing_against_an_obstacle_it_turns_away_before_it_drives(registry, tmp_path):
+    # 5 mm from a cylinder ahead: every command that moves sweeps the disc into it, and the
+    # route (the oracle's: it touches the cylinder) leads past it.
+    world = tmp_path / "post.toml"
+    points = ", ".join(
+        f"[{2.0 + 0.15 * math.cos(k * math.tau / 16):.4f}, {2.0 + 0.15 * math.sin(k * math.tau / 16):.4f}]"
+        for k in range(16)
+    )
+    world.write_text(
+        f'name = "post"\nsize = [5.0, 4.0]\nstart = [1.595, 2.0]\nstart_heading_deg = 0.0\ngoal = [4.0, 2.0]\n\n'
+        f"[[obstacles]]\npoints = [{points}]\n"
+    )
+    comp = diff_planner(registry, str(world))
+    comp.world.reset()
+    assert all(
+        comp.learner.swept(comp.world.drive, comp.world.pose, *comp.world.drive.reached(v, w))
+        for v, w in comp.world.drive.commands
+        if v > 0
+    )
+    reached, collisions, _ = driven(comp, 300)
+    assert reached and collisions == 0
