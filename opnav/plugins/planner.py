@@ -30,9 +30,12 @@ command's value is minus the distance of the velocities it reaches in one period
 for the periods braking to a stop would take (`Drive.dv` a period), sweeps the disc into an
 obstacle along the drive's own arcs (`drive.unicycle`, each chord the world's `blocked`);
 a blocked command loses 2 pi, the more the faster it goes, so where all are blocked the
-hardest brake is taken. Where every moving command is blocked (the route touches an obstacle
-the robot stands against), the pair becomes a turn in place towards the open heading (of
-`AROUND`) nearest the look-ahead point, as for the paper's robot.
+hardest brake is taken; where the pursuit's pair moves, a command that stands loses pi,
+so a free command that moves is taken before a turn in place (which, facing an obstacle,
+would turn the robot back and forth between two headings). Where every moving command is
+blocked (the route, which touches the obstacles it passes, leads past one the robot stands
+against), the pair becomes a turn in place towards the open heading (of `AROUND`) nearest
+the look-ahead point, as for the paper's robot.
 
 It reads the robot's pose from the world (its build context's), not from the percept: the
 map and the pose are what a planner is given and the learners are not, which is why it is
@@ -49,13 +52,11 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from opnav.core.errors import ConfigError, WorldError
+from opnav.core.errors import ConfigError
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Pose, Transition
-from opnav.geometry.paths import PathResult
-from opnav.maps.load import oracle_path
 from opnav.plugins.drive import Drive, unicycle
 
 #: Headings tried, evenly around the circle, for a robot whose every move is blocked.
@@ -78,13 +79,6 @@ class PlannerConfig(ComponentConfig):
         "(more than one step)",
     )
     avoid_blocked: bool = Field(True, description="rank last the actions whose move the world says is blocked")
-    margin: float = Field(
-        0.0,
-        ge=0,
-        le=10,
-        description="m of clearance the route keeps beyond the robot's radius (0: the oracle's own route, "
-        "which touches the obstacles it passes)",
-    )
 
 
 class Route:
@@ -139,25 +133,11 @@ class Planner(LearningCore):
 
     def _route(self) -> Route:
         if self.route is None:
-            found = self.cleared() if self.c.margin else self.world.oracle_route()
+            found = self.world.oracle_route()
             pose = self.pose()
             points = found.path if found.reachable else ((pose.x, pose.y), self.world.goal)
             self.route = Route(np.asarray(points, dtype=float).reshape(-1, 2))
         return self.route
-
-    def cleared(self) -> PathResult:
-        """The shortest route of a disc `margin` larger than the robot (the oracle's method,
-        `oracle_path`); where that disc has none (or cannot stand at the start or the goal),
-        of one half, then a quarter of the margin larger; else the oracle's own."""
-        world = self.world
-        for margin in (self.c.margin, self.c.margin / 2, self.c.margin / 4):
-            try:
-                found = oracle_path(world.scenario, world.robot_radius + margin)
-            except WorldError:  # the start or the goal within `margin` of an obstacle
-                continue
-            if found.reachable:
-                return found
-        return world.oracle_route()
 
     def pose(self) -> Pose:
         """The robot's pose; the start before the world's first reset."""
@@ -202,8 +182,12 @@ class Planner(LearningCore):
                 best = float(open_[np.argmax(off(open_, math.atan2(ty - y, tx - x)))])
                 pair = (0.0, math.copysign(drive.max_turn, math.remainder(best - heading, math.tau)))
                 return closeness(drive, reached, pair) - np.where(hit, math.tau, 0.0)
-        value = closeness(drive, reached, pursuit(drive, pose, tx, ty))
-        return value - np.where(hit, math.tau * (1.0 + reached[:, 0] / drive.max_speed), 0.0)
+        pair = pursuit(drive, pose, tx, ty)
+        value = closeness(drive, reached, pair)
+        # Where the pursuit drives on, a command that stands (turns in place) comes after
+        # every free one that moves: the robot edges on rather than turns back and forth.
+        still = (reached[:, 0] == 0) & (pair[0] > 0)
+        return value - np.where(hit, math.tau * (1.0 + reached[:, 0] / drive.max_speed), np.where(still, math.pi, 0.0))
 
     def swept(self, drive: Drive, pose: Pose, v: float, omega: float) -> bool:
         """Whether (v, omega), held for one period and the periods braking from v would take,

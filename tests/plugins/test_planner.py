@@ -92,8 +92,6 @@ def test_a_window_too_short_to_follow_the_robot_is_one_line(tmp_path):
     one_line(r, 2, "learner.window: 0.05 m cannot follow a robot moving 0.1 m a step; raise it above 0.1 m")
     r = invoke("eval", "--learner", "planner", "-o", "learner.lookahead=0", "--world-file", "u-trap")
     one_line(r, 2, "learner.lookahead: input should be greater than 0")
-    r = invoke("eval", "--learner", "planner", "-o", "learner.margin=-0.1", "--world-file", "u-trap")
-    one_line(r, 2, "learner.margin: input should be greater than or equal to 0")
 
 
 def test_opnav_eval_runs_it_as_a_controller(tmp_path):
@@ -137,7 +135,7 @@ def test_pure_pursuit_steers_a_differential_drive_within_its_limits(registry):
 
 
 def test_it_drives_the_differential_robot_round_a_cup_of_cylinders_without_a_collision(registry, tmp_path):
-    comp = diff_planner(registry, str(cup_of_cylinders(tmp_path / "cup.toml", 5.0)), "learner.margin=0.05")
+    comp = diff_planner(registry, str(cup_of_cylinders(tmp_path / "cup.toml", 5.0)))
     reached, collisions, length = driven(comp, 400)
     assert reached and collisions == 0 and length <= 1.1 * comp.world.optimal_length()
 
