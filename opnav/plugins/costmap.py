@@ -57,7 +57,7 @@ class SensedGrid:
         """The shortest path from `start` to `goal` round the marked cells, world frame, (n, 2)
         from start to goal; None where there is none (the module doc)."""
         res = self.resolution
-        marked = np.array(sorted(self.cells), dtype=int).reshape(-1, 2)
+        marked = np.array(list(self.cells), dtype=int).reshape(-1, 2)
         ends = np.floor(np.array([start, goal]) / res).astype(int)
         corners = np.concatenate([marked, ends])
         lo, hi = corners.min(axis=0) - self.pad, corners.max(axis=0) + self.pad
