@@ -24,7 +24,9 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
   the config trained with the `route` signal (progress along the oracle's route of each
   training layout) in place of `progress`, deployed by `sample-escape`;
 - `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
-  differential drive with a lidar), a hand-written controller like apf;
+  differential drive with a lidar), a hand-written controller like apf; `dwa-routed`: the
+  same with `learner.route = "sensed"` (a plan over the costmap of its own sensing, which
+  the local window follows: the navigation stack a user of that robot would deploy);
 - `planner`: the map-aware reference (the oracle's route followed by pure pursuit), given
   the map and the pose as no other method is: in the tables, and left out of the target;
 - `ppo`: Stable-Baselines3 PPO (default settings, `n_steps` = 512 on 4 robots: SB3's 2048
@@ -34,10 +36,11 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
 Then every method runs on the suite (`SHIPPED` and the MovingAI maps, `LIMIT` tasks each,
 `MAX_STEPS` steps an episode), the tasks chosen once by `opnav.experiments.evaluate.plan_suite`:
 each learned method once per training seed, a hand-written controller (`apf`, `apf-escape`,
-`wall-follow`, `dwa`, `planner`) once per seed when it draws from its random stream (apf-escape's side), else
-once. The opnav policies run as `opnav eval` runs them (their deployed selector, the stuck
-watch); PPO's deterministic policy runs through `opnav.gym.OpnavEnv` on each task's world,
-start and goal with the same stuck watch, scored by the same `episode_metrics`.
+`wall-follow`, `dwa`, `dwa-routed`, `planner`) once per seed when it draws from its random
+stream (apf-escape's side), else once. The opnav policies run as `opnav eval` runs them
+(their deployed selector, the stuck watch); PPO's deterministic policy runs through
+`opnav.gym.OpnavEnv` on each task's world, start and goal with the same stuck watch, scored
+by the same `episode_metrics`.
 
 Work is kept under `--work` (run directories, PPO models, one suite report per method and
 seed), so an interrupted study resumes where it stopped. The results are written to
@@ -141,6 +144,14 @@ METHODS = (
     Method("apf-escape", "hand", learner="apf-escape"),
     Method("wall-follow", "hand", learner="wall-follow", seeded=False),
     Method("dwa", "hand", learner="dwa", seeded=False, robot="examples/dwa.toml"),
+    Method(
+        "dwa-routed",
+        "hand",
+        learner="dwa",
+        seeded=False,
+        robot="examples/dwa.toml",
+        options=(("learner.route", "sensed"),),
+    ),
     Method("planner", "hand", learner="planner", seeded=False, reference=True),
     Method("oc-nav-goal-blind", "learned", control="goal-blind"),
 )
@@ -254,8 +265,9 @@ def evaluate(method: Method, seed: int | None, work: Path, maps: str) -> dict[st
 def hand_config(method: Method, seed: int | None) -> dict[str, Any]:
     """The evaluation config of a hand-written controller: on its own robot, if it has one."""
     robot = str(ROOT / method.robot) if method.robot else None
+    options = tuple(f"{key}={value}" for key, value in method.options)
     return ev.evaluation_config(
-        learner=method.learner, config_file=robot, overrides=(f"world.max_steps={MAX_STEPS}",), seed=seed
+        learner=method.learner, config_file=robot, overrides=(f"world.max_steps={MAX_STEPS}", *options), seed=seed
     )
 
 
@@ -538,7 +550,8 @@ def markdown(results: dict[str, Any]) -> str:
         "the scaled learners' budget; its robot i of seed s draws the layouts of",
         "root seed 100 s + i. neural-q and actor-critic divide the target distance by the 14 x 10 m arena's diagonal",
         "on every world (`learner.distance_scale`). A seeded controller (apf-escape draws the side it",
-        "follows a boundary on) runs once per seed, a deterministic one (apf, wall-follow, dwa, planner) once. Each",
+        "follows a boundary on) runs once per seed, a deterministic one (apf, wall-follow, dwa, dwa-routed,",
+        "planner) once. Each",
         "cell pools every episode of a method over its seeds. Training wall times are of one process",
         "on 2 shared cores with the study's other runs and other work beside it: they say more of the",
         "load than of the method (docs/generalization-research.md: actor-critic with one run beside it).",
@@ -651,7 +664,8 @@ def method_facts(method: Method, seeds: Sequence[int], work: Path) -> dict[str, 
         data = ev.evaluation_config(learner=method.learner)
         deploy = opnav.resolve(data).run.procedure.deploy
         kind = "map-aware reference" if method.reference else "hand-written controller"
-        what = f"{kind} `{method.learner}`"
+        changed = "".join(f", {key} = {value}" for key, value in method.options)
+        what = f"{kind} `{method.learner}`{changed}"
         runs = len(seeds) if method.seeded else 1
         return {"what": what, "deploy": deploy, "runs": runs, "train_steps": "-", "wall": "-", "rate": "-"}
     if method.kind == "ppo":
