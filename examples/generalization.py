@@ -20,7 +20,9 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
   that takes no move its sonar says is blocked while another is safe);
   `actor-critic-lookahead`: the same runs deployed by `sample-escape-lookahead` (the shield
   remembering the points it sensed over the last 20 percepts and looking three moves ahead,
-  the escape turning before a wall); `actor-critic-route`:
+  the escape turning before a wall); `actor-critic-waypoints`: the same, its target input a
+  waypoint 1 m along the shortest path over what its beams have hit (`sensor.waypoints =
+  "sensed"`: the policy as the local planner under dwa-routed's global one); `actor-critic-route`:
   the config trained with the `route` signal (progress along the oracle's route of each
   training layout) in place of `progress`, deployed by `sample-escape`;
 - `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
@@ -98,8 +100,9 @@ class Method:
     `reference`: it is given the map and the pose, so it is the bound a user with a map
     would get, shown in the tables and left out of the target; `robot`: the config file of
     the robot it runs on, where not the paper's). A learned method may deploy another's runs
-    (`trained_as`) with another selector (`deploy`), and change its config's `options` (dotted
-    keys, as `opnav run -o`)."""
+    (`trained_as`) with another selector (`deploy`) and other options of the deployed episode
+    alone (`deployed_with`), and change its config's `options` (dotted keys, as `opnav run
+    -o`)."""
 
     name: str
     kind: str
@@ -112,6 +115,7 @@ class Method:
     deploy: str | None = None
     robot: str | None = None
     options: tuple[tuple[str, Any], ...] = ()
+    deployed_with: tuple[tuple[str, Any], ...] = ()
 
 
 GRIDS = "examples/generalize-ac-grids.toml"
@@ -135,6 +139,14 @@ METHODS = (
         config=GRIDS,
         trained_as="actor-critic",
         deploy="sample-escape-lookahead",
+    ),
+    Method(
+        "actor-critic-waypoints",
+        "learned",
+        config=GRIDS,
+        trained_as="actor-critic",
+        deploy="sample-escape-lookahead",
+        deployed_with=(("sensor.waypoints", "sensed"),),
     ),
     Method(
         "actor-critic-route", "learned", config=GRIDS, options=(("evaluator.name", "route"),), deploy="sample-escape"
@@ -165,6 +177,7 @@ OPNAV_LEARNED = (
     "actor-critic-escape",
     "actor-critic-shielded",
     "actor-critic-lookahead",
+    "actor-critic-waypoints",
     "actor-critic-route",
 )
 
@@ -252,6 +265,7 @@ def evaluate(method: Method, seed: int | None, work: Path, maps: str) -> dict[st
     elif method.kind == "learned":
         run_dir = str(run_dir_of(work, method, seed))
         deploy = (f"procedure.deploy='{method.deploy}'",) if method.deploy else ()
+        deploy += tuple(f"{key}={value}" for key, value in method.deployed_with)
         data = ev.evaluation_config(run_dir=run_dir, overrides=(*overrides, *deploy))
         report = ev.evaluate_suite(plans_of(data, maps), registry, run_dir=run_dir)
     else:
@@ -681,6 +695,7 @@ def method_facts(method: Method, seeds: Sequence[int], work: Path) -> dict[str, 
         changed = "".join(f", {key} = {value}" for key, value in method.options)
         what = f"`{method.config}`{changed}{control}"
         deploy = method.deploy or opnav.load_config(ROOT / method.config)["procedure"]["deploy"]
+        deploy += "".join(f", {key} = {value}" for key, value in method.deployed_with)
     return {
         "what": what,
         "deploy": deploy,

@@ -122,6 +122,7 @@ class Stepper:
         pose = self.world.reset()
         for part in self.parts:
             part.begin_episode()
+        self.sensor.begin_episode()
         self.percept = self._sense(self.world)
         self.state = self._encode(self.percept)
         if self.learn and self.rounds:

@@ -170,6 +170,9 @@ class SensingModel(Batchable, ABC):
     def sense(self, world: World) -> Percept:
         """Read the sensors at the world's current pose."""
 
+    def begin_episode(self) -> None:
+        """A new episode (after the world's reset): a sensor with memory forgets it."""
+
 
 class StateEditor(Batchable, ABC):
     """Maps a percept to one of `n_states` discrete states (Sec. III-A, Table I)."""

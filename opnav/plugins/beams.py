@@ -20,6 +20,15 @@ Each is drawn from its own stream, spawned from the sensor's (its build context'
 turning one on leaves the draws of the others as they were. A `resolution` > 0 (the lidar's)
 then rounds each reading below max_range to a multiple of it, clipped to the range again
 (a beam that saw nothing still reads max_range). The groups' minima are those of the final readings.
+
+`waypoints = "sensed"` (not the paper's; off by default) makes the percept's target a
+waypoint instead of the goal: the point 1 m along the shortest path over the cells this
+ring's beams have hit during the episode, unknown space free, from the robot's pose
+(`opnav.plugins.costmap.SensedRoute`, the global plan `dwa`'s `route = "sensed"` follows),
+the goal while no plan is found. A learning core then steers by the plan as by a goal: the
+reactive policy becomes the local planner under a global one. The ring reads the robot's
+pose from the world, as the route's odometry; such a ring has memory, so it has no batched
+form (its robots run one by one).
 """
 
 from __future__ import annotations
@@ -27,7 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from operator import itemgetter
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -39,6 +48,7 @@ from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
 from opnav.core.specs import ComponentConfig
 from opnav.core.types import Percept, Pose
 from opnav.geometry.raycast import Ring
+from opnav.plugins.costmap import CARROT, MARGIN, REPLAN_STEPS, RESOLUTION, SensedRoute
 
 
 def target_bearing(gx: float, gy: float, x: float, y: float, heading: float) -> float:
@@ -81,6 +91,11 @@ class RingConfig(ComponentConfig):
     )
     angle_jitter_deg: float = Field(
         0.0, ge=0, le=90, description="not the paper's: std of a Gaussian error of each beam's direction, degrees"
+    )
+    waypoints: Literal["goal", "sensed"] = Field(
+        "goal",
+        description="not the paper's: the percept's target is the goal, or (sensed) a point 1 m along the shortest "
+        "path over what the beams have hit",
     )
 
     def beam_degrees(self) -> tuple[float, ...]:
@@ -159,6 +174,12 @@ class BeamRing(SensingModel):
         self._world: World | None = None
         self._obstacles: tuple | None = None
         self._ring: Ring | None = None
+        self._route: SensedRoute | None = None  # `waypoints = "sensed"`: built at the first reading
+        self._cos, self._sin = np.cos(self.angles), np.sin(self.angles)
+
+    def begin_episode(self) -> None:
+        if self._route is not None:
+            self._route.begin_episode()
 
     def read(self, world: World) -> list[float]:
         """Each beam's exact reading at the current pose, metres from the rim, clipped."""
@@ -192,8 +213,18 @@ class BeamRing(SensingModel):
             ranges = self.finish(self._exact_now(world, pose)).tolist()
             left, front, right = (min(pick(ranges)) for pick in self._pick)
         gx, gy = world.goal
-        bearing = target_bearing(gx, gy, pose.x, pose.y, pose.heading)
-        return Percept(left, front, right, math.hypot(gx - pose.x, gy - pose.y), bearing, tuple(ranges))
+        d, bearing = math.hypot(gx - pose.x, gy - pose.y), target_bearing(gx, gy, pose.x, pose.y, pose.heading)
+        if self.config.waypoints == "sensed":
+            d, bearing = self._waypoint(world, pose, d, bearing, ranges)
+        return Percept(left, front, right, d, bearing, tuple(ranges))
+
+    def _waypoint(self, world: World, pose: Pose, d: float, b: float, ranges: Sequence[float]) -> tuple[float, float]:
+        """The distance and bearing of the sensed route's waypoint (`waypoints = "sensed"`)."""
+        r = world.robot_radius
+        if self._route is None:
+            self._route = SensedRoute(RESOLUTION, r + MARGIN, r, REPLAN_STEPS, CARROT)
+        points = sensed_points(ranges, self._cos, self._sin, self.max_range, r)
+        return self._route.target(pose, d, b, points)
 
     def _exact_now(self, world: World, pose: Pose) -> np.ndarray:
         """The exact readings along this reading's directions (jittered, when they are)."""
@@ -222,7 +253,14 @@ class BeamRing(SensingModel):
         the class reads as this one does)."""
         if cls.sense is not BeamRing.sense or len({(type(m), m.config) for m in members}) != 1:
             return None
+        if members[0].config.waypoints != "goal":
+            return None  # a ring with memory: its robots run one by one
         return BatchedBeams(members)
+
+    @classmethod
+    def unbatched(cls, members: Sequence[BeamRing]) -> str | None:
+        """The waypoints' option, where a member has it."""
+        return "sensor.waypoints = 'sensed'" if any(m.config.waypoints != "goal" for m in members) else None
 
 
 class BatchedBeams(BatchedSensor):

@@ -18,6 +18,12 @@ the plan. `SensedGrid` is that grid, in the world frame (x right, y up, metres):
   pad leaves room to go round whatever was seen at the edge). Where the inflated grid leaves
   no way (the robot or the goal within the inflation of what was seen, or walled in), it
   tries the robot's radius alone; None where that fails too.
+
+`SensedRoute` is the global plan over that grid, for whatever steers by a target: `dwa`'s
+aim (`learner.route = "sensed"`) and the ring sensors' percept (`sensor.waypoints =
+"sensed"`, which any learning core then reads as its target): from the robot's pose and the
+goal's distance and bearing it returns the distance and bearing of the point `carrot` along
+the plan beyond the robot's projection on it, the goal while no plan is found.
 """
 
 from __future__ import annotations
@@ -27,9 +33,15 @@ import math
 import numpy as np
 
 from opnav.core.errors import WorldError
+from opnav.core.types import Pose
 from opnav.maps.grid import OccupancyGrid, shortest_path
+from opnav.plugins.planner import Route
 
 Point = tuple[float, float]
+
+#: The sensed route's defaults: m added to the robot's radius to inflate what was hit, the
+#: grid's cell (m), steps between two plans, and m along the plan to the target.
+MARGIN, RESOLUTION, REPLAN_STEPS, CARROT = 0.1, 0.1, 10, 1.0
 
 
 class SensedGrid:
@@ -88,3 +100,43 @@ def near_path(points: np.ndarray, path: np.ndarray, distance: float) -> bool:
     t = np.clip(np.einsum("nij,ij->ni", rel, d) / np.where(seg > 0, seg, 1.0), 0.0, 1.0)
     off = rel - t[..., None] * d[None]
     return bool((np.einsum("nij,nij->ni", off, off) < distance * distance).any())
+
+
+class SensedRoute:
+    """The global plan over the cells the beams have hit (the module doc): planned afresh every
+    `every` steps, and sooner where a cell newly seen lies within the inflation of the plan
+    ahead; the target is the point `carrot` along it."""
+
+    def __init__(self, resolution: float, inflation: float, radius: float, every: int, carrot: float) -> None:
+        self.grid = SensedGrid(resolution, inflation, radius)
+        self.every, self.carrot = every, carrot
+        self.begin_episode()
+
+    def begin_episode(self) -> None:
+        """Nothing seen yet, no plan."""
+        self.grid.clear()
+        self.route: Route | None = None
+        self.s, self.age = 0.0, 0
+
+    def target(self, pose: Pose, d: float, b: float, points: np.ndarray) -> tuple[float, float]:
+        """The distance and bearing of the target from the robot at `pose`, given the goal's
+        (`d`, `b`) and the sensed obstacle points of this reading (robot frame, (n, 2))."""
+        x, y, heading = pose
+        new = self.grid.mark(x, y, heading, points)
+        self.age += 1
+        if self.route is None or self.age >= self.every or near_path(new, self.ahead(), self.grid.inflation):
+            goal = (x + d * math.cos(heading + b), y + d * math.sin(heading + b))
+            path = self.grid.plan((x, y), goal)
+            self.route = None if path is None else Route(path)
+            self.s, self.age = 0.0, 0
+        if self.route is None:
+            return d, b
+        self.s = self.route.project(x, y, self.s, self.s + self.carrot)
+        tx, ty = self.route.point_at(self.s + self.carrot)
+        return math.hypot(tx - x, ty - y), math.remainder(math.atan2(ty - y, tx - x) - heading, math.tau)
+
+    def ahead(self) -> np.ndarray:
+        """The plan beyond the robot's projection on it, (n, 2)."""
+        assert self.route is not None, "ahead() is the plan's"
+        later = self.route.points[self.route.along > self.s]
+        return np.concatenate([[self.route.point_at(self.s)], later])

@@ -54,10 +54,9 @@ from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Transition
 from opnav.plugins.beams import sensed_points
-from opnav.plugins.costmap import SensedGrid, near_path
+from opnav.plugins.costmap import CARROT, MARGIN, REPLAN_STEPS, RESOLUTION, SensedRoute
 from opnav.plugins.drive import Drive, unicycle
 from opnav.plugins.dynamics import stray_option
-from opnav.plugins.planner import Route
 
 #: What an inadmissible command's value is lowered by: more than any score's range.
 INADMISSIBLE = 10.0
@@ -85,13 +84,13 @@ class DwaConfig(ComponentConfig):
         "have hit (not Fox et al.'s)",
     )
     route_margin: float = Field(
-        0.1, ge=0, le=10, description="sensed: m added to the robot's radius to inflate what the beams have hit"
+        MARGIN, ge=0, le=10, description="sensed: m added to the robot's radius to inflate what the beams have hit"
     )
-    route_resolution: float = Field(0.1, gt=0, le=10, description="sensed: m, the side of the grid's cells")
+    route_resolution: float = Field(RESOLUTION, gt=0, le=10, description="sensed: m, the side of the grid's cells")
     replan_steps: int = Field(
-        10, ge=1, description="sensed: steps between two plans (sooner where a new hit lies across the plan)"
+        REPLAN_STEPS, ge=1, description="sensed: steps between two plans (sooner where a new hit lies across the plan)"
     )
-    carrot: float = Field(1.0, gt=0, description="sensed: m along the plan beyond the robot: the aim's target")
+    carrot: float = Field(CARROT, gt=0, description="sensed: m along the plan beyond the robot: the aim's target")
 
 
 #: The options only `route = "sensed"` reads, with their defaults.
@@ -99,46 +98,6 @@ ROUTE_OPTIONS = {
     name: DwaConfig.model_fields[name].default
     for name in ("route_margin", "route_resolution", "replan_steps", "carrot")
 }
-
-
-class SensedRoute:
-    """The global plan of `route = "sensed"` (the module doc): the beams' hits kept in a
-    `SensedGrid`, the shortest path over it, and the point `carrot` along it."""
-
-    def __init__(self, config: DwaConfig, world: Any, radius: float) -> None:
-        self.grid = SensedGrid(config.route_resolution, radius + config.route_margin, radius)
-        self.world, self.every, self.carrot = world, config.replan_steps, config.carrot
-        self.begin_episode()
-
-    def begin_episode(self) -> None:
-        """Nothing seen yet, no plan."""
-        self.grid.clear()
-        self.route: Route | None = None
-        self.s, self.age = 0.0, 0
-
-    def target(self, percept: Percept, points: np.ndarray) -> tuple[float, float]:
-        """The distance and bearing of the aim's target from the robot: the plan's point
-        `carrot` beyond the robot's projection on it; the goal while there is no plan."""
-        x, y, heading = self.world.pose
-        d, b = percept.target_distance, percept.target_bearing
-        new = self.grid.mark(x, y, heading, points)
-        self.age += 1
-        if self.route is None or self.age >= self.every or near_path(new, self.ahead(), self.grid.inflation):
-            goal = (x + d * math.cos(heading + b), y + d * math.sin(heading + b))
-            path = self.grid.plan((x, y), goal)
-            self.route = None if path is None else Route(path)
-            self.s, self.age = 0.0, 0
-        if self.route is None:
-            return d, b
-        self.s = self.route.project(x, y, self.s, self.s + self.carrot)
-        tx, ty = self.route.point_at(self.s + self.carrot)
-        return math.hypot(tx - x, ty - y), math.remainder(math.atan2(ty - y, tx - x) - heading, math.tau)
-
-    def ahead(self) -> np.ndarray:
-        """The plan beyond the robot's projection on it, (n, 2)."""
-        assert self.route is not None, "ahead() is the plan's"
-        later = self.route.points[self.route.along > self.s]
-        return np.concatenate([[self.route.point_at(self.s)], later])
 
 
 class DynamicWindow(LearningCore):
@@ -154,8 +113,10 @@ class DynamicWindow(LearningCore):
         max_range: float,
         radius: float,
         route: SensedRoute | None = None,
+        world: Any = None,
     ) -> None:
-        self.c, self.drive, self.route = config, drive, route
+        """`world`: whose pose places the sensed route's hits (needed only with a `route`)."""
+        self.c, self.drive, self.route, self.world = config, drive, route, world
         self.angles, self.cos, self.sin = angles, np.cos(angles), np.sin(angles)
         self.max_range, self.radius = max_range, radius
         self.substeps = max(1, math.ceil(config.horizon / drive.period - 1e-9))
@@ -184,7 +145,7 @@ class DynamicWindow(LearningCore):
         target = (
             (percept.target_distance, percept.target_bearing)
             if self.route is None
-            else self.route.target(percept, points)
+            else self.route.target(self.world.pose, percept.target_distance, percept.target_bearing, points)
         )
         gx, gy = self.aim(*target, points)
         end = poses[:, -1]
@@ -277,8 +238,12 @@ def build_dwa(config: DwaConfig, context: LearnerContext) -> DynamicWindow:
     if config.route == "goal" and (problem := stray_option(config, ROUTE_OPTIONS, "sensed-route", "route = 'sensed'")):
         raise ConfigError(f"learner.{problem}")
     angles = np.asarray(sensor.angles, dtype=float)
-    route = None if config.route == "goal" else SensedRoute(config, world, world.robot_radius)
-    return DynamicWindow(config, drive, angles, float(sensor.max_range), world.robot_radius, route)
+    radius = world.robot_radius
+    route = None
+    if config.route == "sensed":
+        inflation = radius + config.route_margin
+        route = SensedRoute(config.route_resolution, inflation, radius, config.replan_steps, config.carrot)
+    return DynamicWindow(config, drive, angles, float(sensor.max_range), radius, route, world)
 
 
 @hookimpl

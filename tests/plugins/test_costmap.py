@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from opnav.core.types import Percept, Pose
-from opnav.plugins.costmap import SensedGrid, near_path
-from opnav.plugins.dwa import DwaConfig, SensedRoute
+import opnav
+from opnav.core.episode import Stepper
+from opnav.core.errors import ConfigError
+from opnav.core.lockstep import choose_mode
+from opnav.core.registry import get_registry
+from opnav.core.runner import build, deployed_episode
+from opnav.core.types import Pose
+from opnav.plugins.costmap import CARROT, MARGIN, RESOLUTION, SensedGrid, SensedRoute, near_path
 
 RADIUS = 0.25
 
@@ -62,31 +68,80 @@ def test_near_path_is_the_distance_to_the_polyline():
     assert not near_path(np.empty((0, 2)), path, 1.0)
 
 
-def route(world) -> SensedRoute:
-    return SensedRoute(DwaConfig(route="sensed", replan_steps=1), world, RADIUS)
+def route() -> SensedRoute:
+    """The sensed route with its defaults, planned afresh every step."""
+    return SensedRoute(RESOLUTION, RADIUS + MARGIN, RADIUS, 1, CARROT)
 
 
-def percept(pose: Pose, goal: tuple[float, float]) -> Percept:
+def toward(pose: Pose, goal: tuple[float, float]) -> tuple[float, float]:
+    """The goal's distance and bearing from `pose`."""
     dx, dy = goal[0] - pose.x, goal[1] - pose.y
-    bearing = math.remainder(math.atan2(dy, dx) - pose.heading, math.tau)
-    return Percept(5.0, 5.0, 5.0, math.hypot(dx, dy), bearing)
+    return math.hypot(dx, dy), math.remainder(math.atan2(dy, dx) - pose.heading, math.tau)
 
 
 def test_the_route_goes_round_a_wall_no_longer_in_view():
     goal = (5.0, 3.0)
     world = SimpleNamespace(pose=Pose(1.0, 3.0, 0.0))
-    remembering = route(world)
+    remembering = route()
     # The wall across the way, seen from the start (robot frame: 2 m ahead).
     ahead = wall(3.0, 1.0, 5.0) - (1.0, 3.0)
-    remembering.target(percept(world.pose, goal), ahead)
+    remembering.target(world.pose, *toward(world.pose, goal), ahead)
     # Turned away, the robot sees nothing; the next plan still goes round the wall.
     world.pose = Pose(1.0, 3.0, math.pi)
-    d, b = remembering.target(percept(world.pose, goal), np.empty((0, 2)))
+    d, b = remembering.target(world.pose, *toward(world.pose, goal), np.empty((0, 2)))
     assert d == pytest.approx(1.0, abs=0.05) and abs(abs(b) - math.pi) > 0.15  # not at the goal behind it
     # A robot that never saw it aims straight at the goal, 1 m along the way.
-    fresh = route(world)
-    d, b = fresh.target(percept(world.pose, goal), np.empty((0, 2)))
+    fresh = route()
+    d, b = fresh.target(world.pose, *toward(world.pose, goal), np.empty((0, 2)))
     assert d == pytest.approx(1.0) and abs(b) == pytest.approx(math.pi)
     # Each episode starts with nothing seen.
     remembering.begin_episode()
     assert remembering.grid.cells == set() and remembering.route is None
+
+
+# ------------------------------------------------------------ sensor.waypoints = "sensed"
+
+
+def _components(waypoints: str):
+    resolved = opnav.resolve({"sensor": {"name": "sonar-16", "waypoints": waypoints}})
+    return resolved, build(resolved, get_registry())
+
+
+def test_a_ring_with_waypoints_takes_the_plans_point_for_its_target():
+    _, plain = _components("goal")
+    _, routed = _components("sensed")
+    plain.world.reset()
+    routed.world.reset()
+    goal, waypoint = plain.sensor.sense(plain.world), routed.sensor.sense(routed.world)
+    assert waypoint.ranges == goal.ranges, "the beams read the same"
+    assert goal.target_distance > 2.0 and waypoint.target_distance == pytest.approx(CARROT, abs=1e-9)
+    assert routed.sensor._route.grid.cells, "what the beams hit is kept"
+
+
+def test_a_new_episode_forgets_what_the_ring_sensed():
+    resolved, comp = _components("sensed")
+    stepper = Stepper(comp, selector=comp.evaluation_selector)
+    stepper.begin()
+    for _ in range(5):
+        stepper.step()
+    assert comp.sensor._route.grid.cells
+    moved = set(comp.sensor._route.grid.cells)
+    stepper.begin()
+    _, fresh = _components("sensed")
+    fresh.world.reset()
+    fresh.sensor.sense(fresh.world)
+    assert comp.sensor._route.grid.cells == fresh.sensor._route.grid.cells != moved, "only the start's reading"
+    assert deployed_episode(comp, resolved.run.procedure).stats.steps > 0
+
+
+def test_a_ring_with_waypoints_runs_its_seeds_one_by_one_and_refuses_lockstep_in_one_line():
+    resolved, _ = _components("sensed")
+    why = "sensor 'sonar-16' has no batched form with sensor.waypoints = 'sensed'"
+    assert choose_mode(resolved, get_registry(), 8) == why
+    with pytest.raises(ConfigError, match=rf"^--batch lockstep: {re.escape(why)}; run these seeds one by one$"):
+        choose_mode(resolved, get_registry(), 8, "lockstep")
+
+
+def test_an_unknown_waypoints_value_is_one_line():
+    with pytest.raises(ConfigError, match=r"^sensor\.waypoints: input should be 'goal' or 'sensed' \(got 'bogus'\)$"):
+        opnav.resolve({"sensor": {"name": "sonar-16", "waypoints": "bogus"}})
