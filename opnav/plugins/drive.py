@@ -20,7 +20,7 @@ With `dynamics = "pymunk"` the reached velocities drive a dynamic body instead o
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal, NamedTuple
 
 from pydantic import Field
 
@@ -105,6 +105,32 @@ def unicycle(x: float, y: float, heading: float, v: float, omega: float, period:
     chord = v * period * (math.sin(half) / half if half != 0.0 else 1.0)
     along = heading + half
     return x + chord * math.cos(along), y + chord * math.sin(along), math.remainder(heading + 2.0 * half, math.tau)
+
+
+class Move(NamedTuple):
+    """What one action does to the robot, in its own frame: the chord from the pose before to
+    the pose after (`advance` m, at `direction` rad from the heading before) and the heading's
+    change `turn` (rad)."""
+
+    advance: float
+    direction: float
+    turn: float
+
+
+def paper_moves(turns: tuple[float, ...], step_length: float) -> tuple[Move, ...]:
+    """The paper's moves (Sec. III-B): turn by each of `turns` (rad), then `step_length` ahead."""
+    return tuple(Move(step_length, t, t) for t in turns)
+
+
+def moves_of(world: Any) -> tuple[Move, ...]:
+    """Each action's `Move`: a differential drive's command held for one period (`unicycle`'s
+    arc, its acceleration limits aside; a (0, omega) command turns in place), any other world's
+    the paper's moves of its `actions` and `step_length`."""
+    drive = getattr(world, "drive", None)
+    if not isinstance(drive, Drive):
+        return paper_moves(tuple(world.actions), float(world.step_length))
+    ends = [unicycle(0.0, 0.0, 0.0, v, omega, drive.period) for v, omega in drive.commands]
+    return tuple(Move(math.hypot(x, y), math.atan2(y, x), turn) for x, y, turn in ends)
 
 
 class Drive:

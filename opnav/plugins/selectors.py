@@ -37,6 +37,7 @@ from opnav.core.types import Percept, Pose, StepResult
 from opnav.geometry.clearance import point_segment_d2
 from opnav.plugins.beams import sensed_points
 from opnav.plugins.boltzmann import BatchedBoltzmann, Boltzmann, BoltzmannConfig, draw, draw_rows
+from opnav.plugins.drive import Move, moves_of
 
 
 def argmax_set(values: np.ndarray) -> np.ndarray:
@@ -248,19 +249,29 @@ class SampleEscape(Sample):
 
     Every 10 steps, once `window` positions are known, the selector asks the stuck watch's
     test (`opnav.core.runner.confined`) of them. Confined, it takes `escape_steps` actions of
-    its own: the straightest move, and the widest turn to one side (drawn once per escape)
-    after each blocked one; then the positions are forgotten and eq. 9 at T = 1 draws again.
+    its own: the straightest move (of those, the one that advances most), and the widest turn
+    to one side (drawn once per escape; of those, the one that advances least: a differential
+    drive's turn in place) after each blocked one; then the positions are forgotten and eq. 9
+    at T = 1 draws again.
     The runner's stuck watch (`procedure.stuck_window`) still ends an episode that stays put.
     """
 
-    def __init__(self, config: EscapeConfig, turns: tuple[float, ...], rng: np.random.Generator) -> None:
+    def __init__(self, config: EscapeConfig, moves: Sequence[Move], rng: np.random.Generator) -> None:
         super().__init__(rng)
         self.t0 = self.temperature = config.temperature
         self.window, self.radius, self.escape_steps = config.window, config.radius, config.escape_steps
-        straightest = min(abs(t) for t in turns)
-        self.straight = next(a for a, t in enumerate(turns) if abs(t) == straightest)
-        widest = max(abs(t) for t in turns)
-        self.sides = [a for a, t in enumerate(turns) if abs(t) == widest] or [self.straight]
+        straightest = min(abs(m.turn) for m in moves)
+        self.straight = max(
+            (a for a, m in enumerate(moves) if abs(m.turn) == straightest), key=lambda a: moves[a].advance
+        )
+        widest = max(abs(m.turn) for m in moves)
+        wide = [a for a, m in enumerate(moves) if abs(m.turn) == widest]
+        side = {math.copysign(1.0, moves[a].turn): a for a in reversed(wide)}  # each way's first ...
+        for a in wide:  # ... of those that advance least
+            way = math.copysign(1.0, moves[a].turn)
+            if moves[a].advance < moves[side[way]].advance:
+                side[way] = a
+        self.sides = sorted(side.values())
         self.escapes = 0  # escapes taken over the selector's life
         self.begin_episode()
 
@@ -301,18 +312,19 @@ class SampleEscape(Sample):
 
 
 class Shield:
-    """Which moves the robot's own sensing says are blocked: a move (its turn, then
-    `step_length` ahead, as the paper's) is unsafe when a sensed obstacle point
-    (`opnav.plugins.beams.sensed_points`) lies within the robot's radius plus `margin` of the
-    segment its centre sweeps. Only what a beam hit is seen: a corner between two beams is
-    not, and a differential drive's arc is taken as its chord.
+    """Which moves the robot's own sensing says are blocked: a move (`opnav.plugins.drive.Move`:
+    the paper's turn, then `step_length` ahead; a differential drive's command for one period)
+    is unsafe when a sensed obstacle point (`opnav.plugins.beams.sensed_points`) lies within the
+    robot's radius plus `margin` of the segment its centre sweeps. Only what a beam hit is
+    seen: a corner between two beams is not, and a differential drive's arc is taken as its
+    chord.
 
     Two options look further (`sample-escape-lookahead`; the plain shield has neither):
     - `memory`: the points sensed over the last `memory` percepts are kept in the world frame,
       placed by the robot's pose when each was read (its odometry, exact here), so a corner
       seen a few steps ago and now between two beams is still avoided;
     - `depth`: a move's clearance is the least along its best continuation of `depth` moves
-      in all (each turning by one of the world's angles and moving `step_length`), so a move
+      in all (each one of the world's moves), so a move
       into a pocket where every next move is blocked counts as blocked: with the paper's
       moves a robot turns in place only by a blocked move.
     With either, points farther than `reach` m from the robot are not measured (farther
@@ -322,9 +334,10 @@ class Shield:
     def __init__(
         self, world: World, sensor: SensingModel, margin: float, memory: int = 0, depth: int = 1, ahead: float = 0.0
     ) -> None:
-        turns = np.asarray(world.actions, dtype=float)
-        self.turns, self.step = turns.tolist(), float(world.step_length)
-        self.ends = (self.step * np.stack([np.cos(turns), np.sin(turns)], axis=1)).tolist()
+        self.moves = moves = moves_of(world)
+        self.turns, self.step = [m.turn for m in moves], max(m.advance for m in moves)
+        advance, direction = np.array([[m.advance, m.direction] for m in moves]).T
+        self.ends = (advance[:, None] * np.stack([np.cos(direction), np.sin(direction)], axis=1)).tolist()
         angles = np.asarray(sensor.angles, dtype=float)
         self.cos, self.sin, self.max_range = np.cos(angles), np.sin(angles), float(sensor.max_range)
         self.radius, self.margin, self.depth = float(world.robot_radius), margin, depth
@@ -374,13 +387,13 @@ class Shield:
         dx, dy = world[:, 0] - pose.x, world[:, 1] - pose.y
         return np.stack([c * dx + s * dy, c * dy - s * dx], axis=1)
 
-    def run(self, turn: float) -> float:
-        """The clearance of a straight run `ahead` m beyond one step, after turning by `turn`,
-        from the points the last `clearances` measured (inf: none)."""
+    def run(self, direction: float) -> float:
+        """The clearance of a straight run `ahead` m beyond one step, `direction` rad from the
+        heading, from the points the last `clearances` measured (inf: none)."""
         if not self.near:
             return math.inf
         length = self.step + self.ahead
-        return self.swept(self.near, 0.0, 0.0, length * math.cos(turn), length * math.sin(turn))
+        return self.swept(self.near, 0.0, 0.0, length * math.cos(direction), length * math.sin(direction))
 
     def swept(self, points: list[list[float]], x: float, y: float, ex: float, ey: float) -> float:
         """The least distance from the disc swept from (x, y) to (x + ex, y + ey) to `points`."""
@@ -390,12 +403,12 @@ class Shield:
         """The best clearance over `moves` more moves from (x, y) heading `heading`: the best
         move's least of its own clearance and its continuation's."""
         best = -math.inf
-        for turn in self.turns:
-            h = heading + turn
-            ex, ey = self.step * math.cos(h), self.step * math.sin(h)
+        for move in self.moves:
+            along = heading + move.direction
+            ex, ey = move.advance * math.cos(along), move.advance * math.sin(along)
             c = self.swept(points, x, y, ex, ey)
             if moves > 1 and c > best:
-                c = min(c, self.continued(points, x + ex, y + ey, h, moves - 1))
+                c = min(c, self.continued(points, x + ex, y + ey, heading + move.turn, moves - 1))
             best = max(best, c)
         return best
 
@@ -416,7 +429,7 @@ class ShieldedEscape(SampleEscape):
 
     def __init__(self, config: ShieldedEscapeConfig, world: World, sensor: SensingModel, rng: np.random.Generator):
         self.world, self.shield = world, self.shield_of(config, world, sensor)
-        super().__init__(config, world.actions, rng)
+        super().__init__(config, self.shield.moves, rng)
         self.clear = np.full(len(world.actions), np.inf)
         self.shielded = 0  # selections whose draw excluded an unsafe move, over the selector's life
 
@@ -475,7 +488,8 @@ class LookaheadEscape(ShieldedEscape):
 
     def run(self) -> int:
         clear, margin, turns = self.clear, self.shield.margin, self.shield.turns
-        straight = clear[self.straight] > margin and self.shield.run(turns[self.straight]) > margin
+        run = self.shield.run(self.shield.moves[self.straight].direction)
+        straight = clear[self.straight] > margin and run > margin
         if straight and not self.collided:
             return self.straight
         if clear[self.side] > margin:
@@ -508,7 +522,7 @@ def build_sample(config: NoOptions, context: SelectorContext) -> Sample:
 
 
 def build_sample_escape(config: EscapeConfig, context: SelectorContext) -> SampleEscape:
-    return SampleEscape(config, context.turns, context.rng)
+    return SampleEscape(config, moves_of(context.world), context.rng)
 
 
 def build_shielded_escape(config: ShieldedEscapeConfig, context: SelectorContext) -> ShieldedEscape:

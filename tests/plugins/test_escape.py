@@ -11,6 +11,7 @@ import pytest
 from opnav.core import config as cfg
 from opnav.core.config import ConfigError
 from opnav.core.types import Percept, Pose, StepResult
+from opnav.plugins.drive import moves_of, paper_moves, unicycle
 from opnav.plugins.selectors import (
     EscapeConfig,
     LookaheadEscape,
@@ -27,7 +28,7 @@ VALUES = np.array([0.3, -0.2, 0.1, 0.4, -1.0])
 
 
 def _escape(**options) -> SampleEscape:
-    return SampleEscape(EscapeConfig(**options), TURNS, np.random.default_rng(3))
+    return SampleEscape(EscapeConfig(**options), paper_moves(TURNS, 0.1), np.random.default_rng(3))
 
 
 def _step(sel: SampleEscape, x: float, collided: bool = False) -> int:
@@ -277,3 +278,61 @@ def test_the_lookahead_deployment_reads_the_pose_through_the_stepper(registry) -
     selector = comp.evaluation_selector
     episode = deployed_episode(comp, resolved.run.procedure)
     assert episode.stats.steps > 0 and len(selector.shield.remembered) == min(episode.stats.steps, 20)
+
+
+# ------------------------------------------------------------ on a differential drive
+
+#: dwa's kind of command set: (0, 0) among them, as examples/dwa.toml's.
+COMMANDS = [[v, w] for v in (0.0, 0.25, 0.5) for w in (-90.0, 0.0, 90.0)]
+
+
+DIFF = ["world.drive=diff", "world.period=0.1", "world.max_speed=0.5", "world.max_turn_rate_deg=90"]
+
+
+def _diff_world(registry, *options: str):
+    from opnav.core.runner import build
+
+    resolved = cfg.resolve(cfg.compose(None, {}, [*DIFF, f"world.commands={COMMANDS}", *options], seed=0), registry)
+    return resolved, build(resolved, registry)
+
+
+def test_a_differential_drives_moves_are_its_commands_arcs(registry) -> None:
+    _, comp = _diff_world(registry)
+    moves = moves_of(comp.world)
+    for move, (v, w) in zip(moves, COMMANDS, strict=True):
+        x, y, turn = unicycle(0.0, 0.0, 0.0, v, math.radians(w), 0.1)
+        assert move.turn == pytest.approx(turn)
+        assert (move.advance * math.cos(move.direction), move.advance * math.sin(move.direction)) == pytest.approx(
+            (x, y)
+        )
+    assert moves[1].advance == 0.0, "(0, 0) stands"
+    comp.world.close()
+
+
+def test_on_a_differential_drive_the_escape_drives_and_turns_in_place(registry) -> None:
+    """The straightest command that advances most, not (0, 0), which would stand for the
+    whole escape; the widest turns that advance least, (0, +-90 deg/s): a turn in place."""
+    _, comp = _diff_world(registry)
+    sel = SampleEscape(EscapeConfig(), moves_of(comp.world), np.random.default_rng(0))
+    assert COMMANDS[sel.straight] == [0.5, 0.0]
+    assert [COMMANDS[a] for a in sel.sides] == [[0.0, -90.0], [0.0, 90.0]]
+    comp.world.close()
+
+
+def test_the_shield_sweeps_a_differential_drives_chord(registry) -> None:
+    """A point 0.3 m beyond the rim, ahead: the fastest straight command's 0.05 m chord comes
+    0.05 m nearer it; standing and turning in place sweep nothing."""
+    _, comp = _diff_world(registry)
+    clear = Shield(comp.world, _Sonar(), 0.05).clearances(_percept({0: 0.3}))
+    assert clear[7] == pytest.approx(0.25), "(0.5 m/s, 0) for 0.1 s"
+    assert clear[0] == clear[1] == clear[2] == pytest.approx(0.3), "v = 0: the robot stays where it is"
+    comp.world.close()
+
+
+def test_the_lookahead_deployment_runs_on_a_differential_drive(registry) -> None:
+    from opnav.core.runner import deployed_episode
+
+    resolved, comp = _diff_world(registry, "world.max_steps=300", "procedure.deploy=sample-escape-lookahead")
+    episode = deployed_episode(comp, resolved.run.procedure)
+    assert episode.stats.steps > 0 and comp.evaluation_selector.shield.moves == moves_of(comp.world)
+    comp.world.close()
