@@ -21,6 +21,11 @@ gathers from the robots' `OpnavEnv` infos (`robot_infos`): `pose` of every robot
 too, and `collided` and `is_success` of the robots that stepped, each with its `_key` mask;
 in `same-step` mode an ended robot's step info is under `final_info`.
 
+A continuous world (`world.continuous = true`, examples/continuous.toml) takes the single
+env's `Box` of (v, omega) for each robot, `actions` of shape (num_envs, 2), its robots one by
+one (the differential drive has no batched form); `world.continuous = false` keeps its
+discrete commands.
+
 `max_episode_steps` (what `gymnasium.make_vec` passes from the spec) is the budget
 `TimeLimit` gives the single env: a robot is truncated after `min(world.max_steps,
 max_episode_steps)` steps. `render_mode="rgb_array"`: `render()` is every robot's frame
@@ -31,11 +36,12 @@ frames tiled, drawn each step.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -50,13 +56,15 @@ from opnav.core.episode import BatchedStepper, Lane, Stepper
 from opnav.core.kinds import KINDS
 from opnav.core.lifecycle import Components
 from opnav.core.registry import get_registry
-from opnav.core.types import Pose
+from opnav.core.types import Pose, StepResult
 from opnav.gym import (
     Observation,
     begin_episode,
     build_seed,
     check_action,
+    check_command,
     check_observation,
+    continuous,
     deployment_of,
     env_spaces,
     render,
@@ -79,10 +87,16 @@ def batched_stepper(comps: Sequence[Components], observation: Observation) -> Ba
 
 class _OneByOne:
     """`BatchedStepper`'s calls made robot by robot, each through its own `Stepper` (the
-    calls of `OpnavEnv`)."""
+    calls of `OpnavEnv`); for continuous worlds (`commanded`) each step's actions are the
+    robots' (v, omega) commands, rows of an (n, 2) array, each the world's `command` as
+    `OpnavEnv`'s Box form gives it."""
 
-    def __init__(self, comps: Sequence[Components]) -> None:
-        self.steppers = [Stepper(c) for c in comps]
+    def __init__(self, comps: Sequence[Components], commanded: bool = False) -> None:
+        self.commands = [(0.0, 0.0)] * len(comps)
+        self.steppers = [Stepper(c, move=self._mover(i, c.world) if commanded else None) for i, c in enumerate(comps)]
+
+    def _mover(self, i: int, world: Any) -> Callable[[int], StepResult]:
+        return lambda action: world.command(*self.commands[i])
 
     def begin(self, ids: np.ndarray) -> Lane:
         return self._lane(ids, [self.steppers[i].begin() for i in ids.tolist()])
@@ -90,6 +104,9 @@ class _OneByOne:
     def step(self, lane: Lane, actions: np.ndarray) -> tuple[np.ndarray, Moves, np.ndarray, None]:
         results, values = [], []
         for i, a in zip(lane.ids.tolist(), actions.tolist(), strict=True):
+            if isinstance(a, list):  # a command: what editors with memory hear is its nearest action
+                self.commands[i] = (a[0], a[1])
+                a = self.steppers[i].world.nearest_action(a[0], a[1])
             _, result, value, _ = self.steppers[i].step(a)
             results.append(result)
             values.append(float(value))
@@ -177,15 +194,17 @@ class OpnavVectorEnv(VectorEnv):
         self._build(self.resolved.run.seed)
         budget = self.comps[0].world.max_steps
         self.budget = budget if max_episode_steps is None else min(budget, max_episode_steps)
-        # A continuous world's commands are the single env's: the robots here take its action set.
-        self.single_action_space, self.single_observation_space = env_spaces(self.comps[0], observation, commands=False)
+        self.single_action_space, self.single_observation_space = env_spaces(self.comps[0], observation)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._lane: Lane | None = None  # every robot's pose, percept and state
 
     def _build(self, seed: int) -> None:
         self.comps = [build_seed(self.resolved, self.registry, seed + i) for i in range(self.num_envs)]
-        self.lanes = batched_stepper(self.comps, self.observation) or _OneByOne(self.comps)
+        commanded = continuous(self.comps[0].world)
+        self.lanes = (None if commanded else batched_stepper(self.comps, self.observation)) or _OneByOne(
+            self.comps, commanded
+        )
         self.episodes = [0] * self.num_envs  # each robot's episodes begun: its world's rounds
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
         self.ended = np.zeros(self.num_envs, dtype=bool)  # next-step autoreset: reset at the next step
@@ -237,8 +256,18 @@ class OpnavVectorEnv(VectorEnv):
         self._check_open("step")
         if self._lane is None:
             raise RuntimeError("opnav vector env: step() before reset()")
-        check_action(self.action_space, actions, "opnav vector env")
-        actions = np.asarray(actions, dtype=np.int64)
+        if isinstance(self.single_action_space, spaces.Box):
+            rows = np.asarray(actions, dtype=object)
+            if rows.size != 2 * self.num_envs:
+                raise ValueError(
+                    f"opnav vector env: actions are {self.num_envs} rows of (v, omega), shape ({self.num_envs}, 2) "
+                    f"(got shape {rows.shape})"
+                )
+            box = self.single_action_space
+            actions = np.array([check_command(box, r, "opnav vector env") for r in rows.reshape(-1, 2)], dtype=float)
+        else:
+            check_action(self.action_space, actions, "opnav vector env")
+            actions = np.asarray(actions, dtype=np.int64)
         n = self.num_envs
         rewards = np.zeros(n)
         terminated, truncated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
