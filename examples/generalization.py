@@ -53,7 +53,6 @@ seed), so an interrupted study resumes where it stopped. The results are written
 from __future__ import annotations
 
 import argparse
-import math
 import multiprocessing
 import os
 import shutil
@@ -69,12 +68,8 @@ import numpy as np
 
 import opnav
 from opnav.core import records
-from opnav.core.errors import WorldError
 from opnav.core.lockstep import parse_seeds
-from opnav.core.metrics import episode_metrics
 from opnav.core.registry import get_registry
-from opnav.core.runner import confined, optimal_length
-from opnav.core.types import EpisodeStats
 from opnav.experiments import evaluate as ev
 from opnav.experiments.sweep.aggregate import wilson
 
@@ -286,90 +281,14 @@ def hand_config(method: Method, seed: int | None) -> dict[str, Any]:
 
 
 def ppo_suite(model_path: Path, plans: Sequence[ev.MapPlan]) -> dict[str, Any]:
-    """PPO's deterministic policy on every task of `plans`, in the report form of
-    `evaluate_suite` (`maps`: world_file, episodes, unsolvable, aggregate; `overall`)."""
+    """PPO's deterministic policy on every task of `plans` (`opnav.gym.suite.policy_suite`)."""
     import torch
     from stable_baselines3 import PPO
 
+    from opnav.gym.suite import policy_suite
+
     torch.set_num_threads(1)
-    model = PPO.load(model_path, device="cpu")
-    maps = []
-    for plan in plans:
-        episodes, unsolvable = [], []
-        for task in plan.tasks:
-            try:
-                episodes.append(ppo_episode(model, plan, task))
-            except ev.Unsolvable as exc:
-                unsolvable.append({"task": task.index, "bucket": task.bucket, "reason": str(exc)})
-        maps.append(
-            {
-                "world_file": plan.world_file,
-                "episodes": episodes,
-                "unsolvable": unsolvable,
-                "aggregate": ev.aggregate(episodes, unsolvable),
-            }
-        )
-    every = [e for m in maps for e in m["episodes"]]
-    return {
-        "learner": "ppo",
-        "maps": maps,
-        "overall": ev.aggregate(every, [u for m in maps for u in m["unsolvable"]]),
-        "complete": True,
-    }
-
-
-def ppo_episode(model: Any, plan: ev.MapPlan, task: ev.Task) -> dict[str, Any]:
-    """One episode of PPO's deterministic policy on one task through `OpnavEnv`, ended as the
-    deployed episode of an opnav policy is (goal, stuck watch, step budget); `Unsolvable` as in
-    `opnav eval` (the robot does not fit the task's start or goal, or no path exists)."""
-    from opnav.gym import OpnavEnv
-
-    world = dict(plan.data["world"])
-    if task.start is not None:
-        world.update(start=list(task.start), goal=list(task.goal))
-    try:
-        env = OpnavEnv(config={**plan.data, "world": world})
-    except WorldError as exc:
-        if task.bucket is None:
-            raise
-        raise ev.Unsolvable(str(exc)) from None
-    w, procedure = env.components.world, env.resolved.run.procedure
-    try:
-        optimal = optimal_length(w)
-    except WorldError as exc:
-        env.close()
-        raise ev.Unsolvable(str(exc)) from None
-    t0 = time.perf_counter()
-    obs, info = env.reset(options={"deployment": True})
-    trajectory = [info["pose"]]
-    steps = collisions = 0
-    path = ret = 0.0
-    reached = stuck = False
-    for steps in range(1, w.max_steps + 1):
-        action, _ = model.predict(obs, deterministic=True)
-        obs, reward, terminated, _, info = env.step(action)
-        (x0, y0, _), (x1, y1, _) = trajectory[-1], info["pose"]
-        path += math.hypot(x1 - x0, y1 - y0)
-        collisions += info["collided"]
-        ret += reward
-        trajectory.append(info["pose"])
-        if terminated:
-            reached = True
-            break
-        window = procedure.stuck_window
-        if window and steps >= window and steps % 10 == 0 and confined(trajectory, window, procedure.stuck_radius):
-            stuck = True
-            break
-    env.close()
-    stats = EpisodeStats(task.index, "eval", steps, collisions, reached, path, ret, time.perf_counter() - t0)
-    stats.extras["stuck"] = stuck
-    ratio = path / task.scen_optimal if reached and task.scen_optimal else None
-    return {
-        "task": task.index,
-        "bucket": task.bucket,
-        **episode_metrics(stats, w.max_steps, optimal),
-        "scen_length_ratio": ratio,
-    }
+    return policy_suite(PPO.load(model_path, device="cpu"), plans, "ppo")
 
 
 # ---------------------------------------------------------------- tables
