@@ -232,7 +232,7 @@ class BatchedStepper:
 
     def begin(self, ids: np.ndarray) -> Lane:
         """A new episode for robots `ids` (`Stepper.begin`, the tendency's round left to `end`)."""
-        for part in (self.learner, self.editor, self.selector, self.evaluator):
+        for part in (self.learner, self.editor, self.selector, self.evaluator, self.sensor):
             if part is not None:
                 part.begin_episode(ids)
         poses = self.world.reset(ids)

@@ -29,6 +29,9 @@ the goal while no plan is found. A learning core then steers by the plan as by a
 reactive policy becomes the local planner under a global one. The ring reads the robot's
 pose from the world, as the route's odometry; such a ring has memory, so it has no batched
 form (its robots run one by one).
+`waypoints = "route"`: the point 1 m along the world's own shortest route (`oracle_route()`,
+`opnav.plugins.costmap.OracleRoute`), where the map is known (training); it keeps only its
+place along the route, so the ring keeps its batched form.
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
 from opnav.core.specs import ComponentConfig
 from opnav.core.types import Percept, Pose
 from opnav.geometry.raycast import Ring
-from opnav.plugins.costmap import CARROT, MARGIN, REPLAN_STEPS, RESOLUTION, SensedRoute
+from opnav.plugins.costmap import CARROT, MARGIN, REPLAN_STEPS, RESOLUTION, OracleRoute, SensedRoute
 
 
 def target_bearing(gx: float, gy: float, x: float, y: float, heading: float) -> float:
@@ -92,10 +95,10 @@ class RingConfig(ComponentConfig):
     angle_jitter_deg: float = Field(
         0.0, ge=0, le=90, description="not the paper's: std of a Gaussian error of each beam's direction, degrees"
     )
-    waypoints: Literal["goal", "sensed"] = Field(
+    waypoints: Literal["goal", "sensed", "route"] = Field(
         "goal",
-        description="not the paper's: the percept's target is the goal, or (sensed) a point 1 m along the shortest "
-        "path over what the beams have hit",
+        description="not the paper's: the percept's target is the goal, or a point 1 m along the shortest path over "
+        "what the beams have hit (sensed), or along the world's own shortest route (route: a known map's)",
     )
 
     def beam_degrees(self) -> tuple[float, ...]:
@@ -175,11 +178,13 @@ class BeamRing(SensingModel):
         self._obstacles: tuple | None = None
         self._ring: Ring | None = None
         self._route: SensedRoute | None = None  # `waypoints = "sensed"`: built at the first reading
+        self._oracle = OracleRoute(CARROT) if config.waypoints == "route" else None
         self._cos, self._sin = np.cos(self.angles), np.sin(self.angles)
 
     def begin_episode(self) -> None:
-        if self._route is not None:
-            self._route.begin_episode()
+        for route in (self._route, self._oracle):
+            if route is not None:
+                route.begin_episode()
 
     def read(self, world: World) -> list[float]:
         """Each beam's exact reading at the current pose, metres from the rim, clipped."""
@@ -216,6 +221,8 @@ class BeamRing(SensingModel):
         d, bearing = math.hypot(gx - pose.x, gy - pose.y), target_bearing(gx, gy, pose.x, pose.y, pose.heading)
         if self.config.waypoints == "sensed":
             d, bearing = self._waypoint(world, pose, d, bearing, ranges)
+        elif self._oracle is not None:
+            d, bearing = self._oracle.target(world, pose, d, bearing)
         return Percept(left, front, right, d, bearing, tuple(ranges))
 
     def _waypoint(self, world: World, pose: Pose, d: float, b: float, ranges: Sequence[float]) -> tuple[float, float]:
@@ -253,14 +260,14 @@ class BeamRing(SensingModel):
         the class reads as this one does)."""
         if cls.sense is not BeamRing.sense or len({(type(m), m.config) for m in members}) != 1:
             return None
-        if members[0].config.waypoints != "goal":
+        if members[0].config.waypoints == "sensed":
             return None  # a ring with memory: its robots run one by one
         return BatchedBeams(members)
 
     @classmethod
     def unbatched(cls, members: Sequence[BeamRing]) -> str | None:
         """The waypoints' option, where a member has it."""
-        return "sensor.waypoints = 'sensed'" if any(m.config.waypoints != "goal" for m in members) else None
+        return "sensor.waypoints = 'sensed'" if any(m.config.waypoints == "sensed" for m in members) else None
 
 
 class BatchedBeams(BatchedSensor):
@@ -307,6 +314,10 @@ class BatchedBeams(BatchedSensor):
             left, front, right = (ranges[:, g].min(axis=1) for g in self.groups)
         distance, bearing = np.empty((2, len(x)))
         _kernels.loops()[0](ids, world.goal_x, world.goal_y, x, y, heading, distance, bearing)
+        if self.members[0]._oracle is not None:  # `waypoints = "route"`: each robot's along its own world's route
+            for i, k in enumerate(ids.tolist()):
+                member, pose = self.members[k], Pose(float(x[i]), float(y[i]), float(heading[i]))
+                distance[i], bearing[i] = member._oracle.target(world.members[k], pose, distance[i], bearing[i])
         return Percepts(left, front, right, distance, bearing, ranges)
 
     def _cast(self, ids: np.ndarray, world: BatchedRayCasting, poses: Poses) -> np.ndarray:
@@ -328,12 +339,22 @@ class BatchedBeams(BatchedSensor):
         return np.where(d < lo, lo, np.where(d > hi, hi, d))
 
 
-def check_casts_rays(name: str, context: SensorContext) -> None:
-    """ConfigError unless the world can cast the rays of sensor `name`."""
+def check_casts_rays(name: str, context: SensorContext, config: RingConfig | None = None) -> None:
+    """ConfigError unless the world can cast the rays of sensor `name` (and, for `config`'s
+    `waypoints = "route"`, knows its own shortest route)."""
+    world = type(context.world).__name__
     if not isinstance(context.world, RayCasting):
-        world = type(context.world).__name__
         raise ConfigError(
             f"sensor {name} casts rays, and the world ({world}) cannot: choose a world that implements RayCasting"
+        )
+    if (
+        config is not None
+        and config.waypoints == "route"
+        and not callable(getattr(context.world, "oracle_route", None))
+    ):
+        raise ConfigError(
+            f"sensor.waypoints: 'route' follows the world's shortest route, and the world ({world}) has none "
+            "(no oracle_route); use 'goal' or 'sensed'"
         )
 
 

@@ -23,12 +23,15 @@ the plan. `SensedGrid` is that grid, in the world frame (x right, y up, metres):
 aim (`learner.route = "sensed"`) and the ring sensors' percept (`sensor.waypoints =
 "sensed"`, which any learning core then reads as its target): from the robot's pose and the
 goal's distance and bearing it returns the distance and bearing of the point `carrot` along
-the plan beyond the robot's projection on it, the goal while no plan is found.
+the plan beyond the robot's projection on it (`carrot`), the goal while no plan is found.
+`OracleRoute` is the same target along the world's own shortest route, where the map is
+known (`sensor.waypoints = "route"`: a training world's).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -102,6 +105,40 @@ def near_path(points: np.ndarray, path: np.ndarray, distance: float) -> bool:
     return bool((np.einsum("nij,nij->ni", off, off) < distance * distance).any())
 
 
+def carrot(route: Route, s: float, pose: Pose, ahead: float) -> tuple[float, float, float]:
+    """(s', d, b): the robot's arc length on `route`, its projection within [s, s + ahead] (it
+    moves on along the route, never back), and the distance and bearing from the pose of the
+    route's point `ahead` m beyond it (the goal near the end)."""
+    x, y, heading = pose
+    s = route.project(x, y, s, s + ahead)
+    tx, ty = route.point_at(s + ahead)
+    return s, math.hypot(tx - x, ty - y), math.remainder(math.atan2(ty - y, tx - x) - heading, math.tau)
+
+
+class OracleRoute:
+    """The world's own shortest route (`oracle_route()`: the map known, as a training world's
+    is) as the target's route: the point `ahead` m along it (`carrot`), the goal where the
+    route has no length."""
+
+    def __init__(self, ahead: float) -> None:
+        self.ahead = ahead
+        self.begin_episode()
+
+    def begin_episode(self) -> None:
+        """A new start or layout: the route is asked for again at the first reading."""
+        self.route: Route | None = None
+        self.s = 0.0
+
+    def target(self, world: Any, pose: Pose, d: float, b: float) -> tuple[float, float]:
+        if self.route is None:
+            path = np.asarray(world.oracle_route().path, dtype=float).reshape(-1, 2)
+            if len(path) < 2:
+                return d, b
+            self.route = Route(path)
+        self.s, d, b = carrot(self.route, self.s, pose, self.ahead)
+        return d, b
+
+
 class SensedRoute:
     """The global plan over the cells the beams have hit (the module doc): planned afresh every
     `every` steps, and sooner where a cell newly seen lies within the inflation of the plan
@@ -131,9 +168,8 @@ class SensedRoute:
             self.s, self.age = 0.0, 0
         if self.route is None:
             return d, b
-        self.s = self.route.project(x, y, self.s, self.s + self.carrot)
-        tx, ty = self.route.point_at(self.s + self.carrot)
-        return math.hypot(tx - x, ty - y), math.remainder(math.atan2(ty - y, tx - x) - heading, math.tau)
+        self.s, d, b = carrot(self.route, self.s, pose, self.carrot)
+        return d, b
 
     def ahead(self) -> np.ndarray:
         """The plan beyond the robot's projection on it, (n, 2)."""

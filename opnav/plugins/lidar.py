@@ -57,7 +57,7 @@ class Lidar(BeamRing):
 
 
 def build_lidar(config: LidarConfig, context: SensorContext) -> Lidar:
-    check_casts_rays("lidar", context)
+    check_casts_rays("lidar", context, config)
     return Lidar(config, context.rng)
 
 

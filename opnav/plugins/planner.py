@@ -99,6 +99,7 @@ class Route:
         a, b = self.points[:-1], self.points[1:]
         if not len(a):
             return 0.0
+        lo = min(lo, float(self.along[-1]))  # a projection at the very end may lie an ulp beyond it
         near = np.flatnonzero((self.along[:-1] <= hi) & (self.along[1:] >= lo))
         a, b, start = a[near], b[near], self.along[near]
         d = b - a

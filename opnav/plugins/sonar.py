@@ -51,7 +51,7 @@ class Sonar16(BeamRing):
 
 
 def build_sonar(config: SonarConfig, context: SensorContext) -> Sonar16:
-    check_casts_rays("sonar-16", context)
+    check_casts_rays("sonar-16", context, config)
     return Sonar16(config, context.rng)
 
 

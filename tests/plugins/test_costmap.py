@@ -10,13 +10,15 @@ import numpy as np
 import pytest
 
 import opnav
+from opnav.core import config as cfg
 from opnav.core.episode import Stepper
 from opnav.core.errors import ConfigError
 from opnav.core.lockstep import choose_mode
 from opnav.core.registry import get_registry
-from opnav.core.runner import build, deployed_episode
+from opnav.core.runner import build, deployed_episode, episodes_jsonl
 from opnav.core.types import Pose
 from opnav.plugins.costmap import CARROT, MARGIN, RESOLUTION, SensedGrid, SensedRoute, near_path
+from opnav.plugins.planner import Route
 
 RADIUS = 0.25
 
@@ -143,5 +145,50 @@ def test_a_ring_with_waypoints_runs_its_seeds_one_by_one_and_refuses_lockstep_in
 
 
 def test_an_unknown_waypoints_value_is_one_line():
-    with pytest.raises(ConfigError, match=r"^sensor\.waypoints: input should be 'goal' or 'sensed' \(got 'bogus'\)$"):
+    with pytest.raises(
+        ConfigError, match=r"^sensor\.waypoints: input should be 'goal', 'sensed' or 'route' \(got 'bogus'\)$"
+    ):
         opnav.resolve({"sensor": {"name": "sonar-16", "waypoints": "bogus"}})
+
+
+# ------------------------------------------------------------ sensor.waypoints = "route"
+
+
+def test_a_ring_on_the_worlds_route_takes_its_point_1_m_along():
+    """The paper world's oracle route: at the start the target is the route's point 1 m on,
+    and it stays ahead as the robot moves along."""
+    _, comp = _components("route")
+    pose = comp.world.reset()
+    route = Route(np.asarray(comp.world.oracle_route().path, dtype=float))
+    percept = comp.sensor.sense(comp.world)
+    tx, ty = route.point_at(CARROT)
+    assert percept.target_distance == pytest.approx(math.hypot(tx - pose.x, ty - pose.y))
+    assert percept.target_distance == pytest.approx(CARROT, abs=1e-9), "the route's first leg is longer than 1 m"
+    stepper = Stepper(comp, selector=comp.evaluation_selector)
+    stepper.begin()
+    for _ in range(20):
+        stepper.step()
+        assert 0 < stepper.percept.target_distance <= CARROT + 0.3
+
+
+def test_route_waypoints_step_in_lockstep_as_one_by_one(registry):
+    """Each robot's target along its own layout's route, in the batched ring as in the scalar."""
+    from opnav.core.fleet import train_fleet
+
+    data = cfg.load_config("examples/generalize.toml")
+    over = ["world.max_steps=40", "procedure.robots=3", "sensor.waypoints=route", "evaluator.name=route"]
+    resolved = cfg.resolve({**cfg.compose(data, None, over, episodes=2), "seed": 0}, registry)
+    runs = [train_fleet(resolved, registry, mode=mode, say=lambda line: None) for mode in ("lockstep", "one-by-one")]
+    assert episodes_jsonl(runs[0].episodes) == episodes_jsonl(runs[1].episodes)
+    assert runs[0].trajectories == runs[1].trajectories
+
+
+def test_route_waypoints_need_a_world_that_knows_its_route():
+    from opnav.testing import fakes, registry_with
+
+    registry = registry_with(fakes)
+    resolved = cfg.resolve(cfg.compose(None, {"world": "fake-room"}, ["sensor.waypoints=route"]), registry)
+    with pytest.raises(
+        ConfigError, match=r"^sensor\.waypoints: 'route' follows the world's shortest route, and the world"
+    ):
+        build(resolved, registry)
