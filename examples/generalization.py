@@ -281,11 +281,11 @@ def hand_config(method: Method, seed: int | None) -> dict[str, Any]:
 
 
 def ppo_suite(model_path: Path, plans: Sequence[ev.MapPlan]) -> dict[str, Any]:
-    """PPO's deterministic policy on every task of `plans` (`opnav.gym.suite.policy_suite`)."""
+    """PPO's deterministic policy on every task of `plans` (`opnav.experiments.policies.policy_suite`)."""
     import torch
     from stable_baselines3 import PPO
 
-    from opnav.gym.suite import policy_suite
+    from opnav.experiments.policies import policy_suite
 
     torch.set_num_threads(1)
     return policy_suite(PPO.load(model_path, device="cpu"), plans, "ppo")

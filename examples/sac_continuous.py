@@ -16,7 +16,7 @@ draws its layouts and movers from root seed 100 s + i). The model and its traini
 `eval`: the saved model's deterministic action on every task of the world files, each with
 the configuration's movers drawn from `--seed`'s stream as `opnav eval --seed` draws them
 (so `opnav eval --learner dwa --config examples/moving.toml --world-file ... --seed 0` meets
-the same movers), every episode ended as a deployed opnav policy's (`opnav.gym.suite`);
+the same movers), every episode ended as a deployed opnav policy's (`opnav.experiments.policies`);
 the report is `opnav eval`'s JSON. Needs the gym extra.
 """
 
@@ -66,7 +66,7 @@ def evaluate(model_path: Path, world_files: list[str], seed: int, max_steps: int
     import torch
     from stable_baselines3 import SAC
 
-    from opnav.gym.suite import policy_suite
+    from opnav.experiments.policies import policy_suite
 
     torch.set_num_threads(1)
     data = ev.evaluation_config(

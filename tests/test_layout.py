@@ -28,7 +28,7 @@ ALLOWED: dict[str, tuple[str, ...]] = {
     "opnav.plugins": ("opnav.core", "opnav.plugin", "opnav.maps", "opnav.geometry"),
     "opnav.gym": ("opnav.core", "opnav.maps"),
     "opnav.testing": ("opnav.core", "opnav.plugin"),
-    "opnav.experiments": ("opnav.core", "opnav.plugin", "opnav.plugins", "opnav.maps", "opnav.geometry"),
+    "opnav.experiments": ("opnav.core", "opnav.plugin", "opnav.plugins", "opnav.maps", "opnav.geometry", "opnav.gym"),
 }
 
 #: what no plugin, map or geometry module may import.

@@ -1,4 +1,4 @@
-"""`opnav.gym.suite`: a Gymnasium-trained policy on `opnav eval`'s tasks, ended as a deployed episode is."""
+"""`opnav.experiments.policies`: a Gymnasium-trained policy on `opnav eval`'s tasks, ended as a deployed episode is."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("gymnasium")
 
 from opnav.experiments import evaluate as ev
-from opnav.gym.suite import policy_suite
+from opnav.experiments.policies import policy_suite
 
 CONTINUOUS = Path(__file__).resolve().parents[2] / "examples" / "continuous.toml"
 

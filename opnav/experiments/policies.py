@@ -1,5 +1,6 @@
 """A Gymnasium-trained policy on `opnav eval`'s tasks: `policy_suite`, the report `opnav eval`
-writes for an opnav run, for anything with Stable-Baselines3's `predict(obs, deterministic)`.
+writes for an opnav run, for anything with Stable-Baselines3's `predict(obs, deterministic)`
+(needs the gym extra).
 
 Each task is one episode of `opnav.gym.OpnavEnv` on the task's world (its start and goal),
 reset into the deployment (`options={"deployment": True}`), the policy's deterministic
@@ -22,7 +23,6 @@ from opnav.core.metrics import episode_metrics
 from opnav.core.runner import clock_of, confined, optimal_length, optimum_note
 from opnav.core.types import EpisodeStats
 from opnav.experiments import evaluate as ev
-from opnav.gym import OpnavEnv
 
 
 class Policy(Protocol):
@@ -60,6 +60,8 @@ def policy_suite(policy: Policy, plans: Sequence[ev.MapPlan], learner: str) -> d
 
 def policy_episode(policy: Policy, plan: ev.MapPlan, task: ev.Task) -> dict[str, Any]:
     """One deployed episode of `policy` on one task (the module doc)."""
+    from opnav.gym import OpnavEnv
+
     world = dict(plan.data["world"])
     if task.start is not None:
         world.update(start=list(task.start), goal=list(task.goal))
