@@ -29,6 +29,9 @@ the goal while no plan is found. A learning core then steers by the plan as by a
 reactive policy becomes the local planner under a global one. The ring reads the robot's
 pose from the world, as the route's odometry; such a ring has memory, so it has no batched
 form (its robots run one by one).
+`plan_beams` > 0 (with `sensed`): the plan's grid is marked from that many beams evenly
+over 360 degrees to `plan_range` instead of the ring's own, a scanner the robot carries for
+its map alone (as the lidar `dwa` plans from); the percept's readings stay the ring's.
 `waypoints = "route"`: the point 1 m along the world's own shortest route (`oracle_route()`,
 `opnav.plugins.costmap.OracleRoute`), where the map is known (training); it keeps only its
 place along the route, so the ring keeps its batched form.
@@ -100,6 +103,14 @@ class RingConfig(ComponentConfig):
         description="not the paper's: the percept's target is the goal, or a point 1 m along the shortest path over "
         "what the beams have hit (sensed), or along the world's own shortest route (route: a known map's)",
     )
+    plan_beams: int = Field(
+        0,
+        ge=0,
+        le=3600,
+        description="not the paper's: with waypoints = 'sensed', the plan's hits are those of this many beams over "
+        "360 degrees to plan_range, a scanner for the map alone (0: the ring's own beams)",
+    )
+    plan_range: float = Field(4.0, gt=0, le=100, description="... their range, m (from the rim)")
 
     def beam_degrees(self) -> tuple[float, ...]:
         """Each beam's direction in degrees, 0 = ahead, positive = left."""
@@ -111,6 +122,11 @@ class RingConfig(ComponentConfig):
 
     @model_validator(mode="after")
     def _check(self) -> RingConfig:
+        if self.plan_beams and self.waypoints != "sensed":
+            raise ValueError(
+                f"plan_beams: {self.plan_beams} beams mark the sensed plan's grid, and waypoints is "
+                f"'{self.waypoints}'; set waypoints = 'sensed', or plan_beams = 0"
+            )
         if self.min_range >= self.max_range:
             raise ValueError(f"min_range ({self.min_range}) must be below max_range ({self.max_range})")
         if self.front_deg >= self.side_deg:
@@ -179,6 +195,7 @@ class BeamRing(SensingModel):
         self._ring: Ring | None = None
         self._route: SensedRoute | None = None  # `waypoints = "sensed"`: built at the first reading
         self._oracle = OracleRoute(CARROT) if config.waypoints == "route" else None
+        self._plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # `plan_beams`' angles, cos, sin
         self._cos, self._sin = np.cos(self.angles), np.sin(self.angles)
 
     def begin_episode(self) -> None:
@@ -230,7 +247,16 @@ class BeamRing(SensingModel):
         r = world.robot_radius
         if self._route is None:
             self._route = SensedRoute(RESOLUTION, r + MARGIN, r, REPLAN_STEPS, CARROT)
-        points = sensed_points(ranges, self._cos, self._sin, self.max_range, r)
+        c = self.config
+        if c.plan_beams:  # the map's own scanner, read where the ring reads
+            if self._plan is None:
+                angles = np.linspace(-math.pi, math.pi, c.plan_beams, endpoint=False)
+                self._plan = (angles, np.cos(angles), np.sin(angles))
+            angles, cos, sin = self._plan
+            rim = world.cast_rays(pose.x, pose.y, pose.heading + angles, c.plan_range + r) - r
+            points = sensed_points(rim, cos, sin, c.plan_range, r)
+        else:
+            points = sensed_points(ranges, self._cos, self._sin, self.max_range, r)
         return self._route.target(pose, d, b, points)
 
     def _exact_now(self, world: World, pose: Pose) -> np.ndarray:

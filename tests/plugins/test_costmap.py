@@ -192,3 +192,23 @@ def test_route_waypoints_need_a_world_that_knows_its_route():
         ConfigError, match=r"^sensor\.waypoints: 'route' follows the world's shortest route, and the world"
     ):
         build(resolved, registry)
+
+
+def test_the_plan_can_be_marked_from_a_scanner_of_its_own():
+    """`plan_beams`: the plan's grid from 360 beams to 4 m, the percept's readings the ring's."""
+    _, own = _components("sensed")
+    resolved = opnav.resolve({"sensor": {"name": "sonar-16", "waypoints": "sensed", "plan_beams": 360}})
+    scanned = build(resolved, get_registry())
+    own.world.reset()
+    scanned.world.reset()
+    a, b = own.sensor.sense(own.world), scanned.sensor.sense(scanned.world)
+    assert a.ranges == b.ranges
+    assert len(scanned.sensor._route.grid.cells) > 3 * len(own.sensor._route.grid.cells) > 0
+
+
+def test_plan_beams_without_sensed_waypoints_is_one_line():
+    with pytest.raises(
+        ConfigError,
+        match=r"^sensor: value error, plan_beams: 360 beams mark the sensed plan's grid, and waypoints is 'goal'",
+    ):
+        opnav.resolve({"sensor": {"name": "sonar-16", "plan_beams": 360}})
