@@ -53,13 +53,9 @@ from opnav.core.errors import ConfigError
 from opnav.core.interfaces import RayCasting, SensingModel, SensorContext, World
 from opnav.core.specs import ComponentConfig
 from opnav.core.types import Percept, Pose
+from opnav.geometry.bearing import target_bearing
 from opnav.geometry.raycast import Ring
 from opnav.plugins.costmap import CARROT, MARGIN, REPLAN_STEPS, RESOLUTION, OracleRoute, SensedRoute
-
-
-def target_bearing(gx: float, gy: float, x: float, y: float, heading: float) -> float:
-    """The signed bearing theta of the goal (gx, gy) from the pose (x, y, heading), in [-pi, pi]."""
-    return math.remainder(math.atan2(gy - y, gx - x) - heading, math.tau)
 
 
 def sensed_points(
@@ -365,22 +361,23 @@ class BatchedBeams(BatchedSensor):
         return np.where(d < lo, lo, np.where(d > hi, hi, d))
 
 
-def check_casts_rays(name: str, context: SensorContext, config: RingConfig | None = None) -> None:
-    """ConfigError unless the world can cast the rays of sensor `name` (and, for `config`'s
-    `waypoints = "route"`, knows its own shortest route)."""
-    world = type(context.world).__name__
+def check_casts_rays(name: str, context: SensorContext) -> None:
+    """ConfigError unless the world can cast the rays of sensor `name`."""
     if not isinstance(context.world, RayCasting):
+        world = type(context.world).__name__
         raise ConfigError(
             f"sensor {name} casts rays, and the world ({world}) cannot: choose a world that implements RayCasting"
         )
-    if (
-        config is not None
-        and config.waypoints == "route"
-        and not callable(getattr(context.world, "oracle_route", None))
-    ):
+
+
+def check_ring(name: str, config: RingConfig, context: SensorContext) -> None:
+    """ConfigError unless the world can give ring `name` what it reads: its rays, and for
+    `waypoints = "route"` its own shortest route (`oracle_route`)."""
+    check_casts_rays(name, context)
+    if config.waypoints == "route" and not callable(getattr(context.world, "oracle_route", None)):
         raise ConfigError(
-            f"sensor.waypoints: 'route' follows the world's shortest route, and the world ({world}) has none "
-            "(no oracle_route); use 'goal' or 'sensed'"
+            f"sensor.waypoints: 'route' follows the world's shortest route, and the world "
+            f"({type(context.world).__name__}) has none (no oracle_route); use 'goal' or 'sensed'"
         )
 
 

@@ -37,6 +37,7 @@ import numpy as np
 
 from opnav.core.errors import WorldError
 from opnav.core.types import Pose
+from opnav.geometry.bearing import target_bearing
 from opnav.maps.grid import OccupancyGrid, shortest_path
 from opnav.plugins.planner import Route
 
@@ -45,6 +46,12 @@ Point = tuple[float, float]
 #: The sensed route's defaults: m added to the robot's radius to inflate what was hit, the
 #: grid's cell (m), steps between two plans, and m along the plan to the target.
 MARGIN, RESOLUTION, REPLAN_STEPS, CARROT = 0.1, 0.1, 10, 1.0
+
+
+def to_world(x: float, y: float, heading: float, points: np.ndarray) -> np.ndarray:
+    """`points` (n, 2) of the robot frame at the pose (x, y, heading), in the world frame."""
+    c, s = math.cos(heading), math.sin(heading)
+    return np.column_stack([x + c * points[:, 0] - s * points[:, 1], y + s * points[:, 0] + c * points[:, 1]])
 
 
 class SensedGrid:
@@ -61,8 +68,7 @@ class SensedGrid:
     def mark(self, x: float, y: float, heading: float, points: np.ndarray) -> np.ndarray:
         """Mark the cells of `points` (robot frame, (n, 2)) seen from the pose (x, y, heading);
         the world-frame points whose cells were not marked before, (k, 2)."""
-        c, s = math.cos(heading), math.sin(heading)
-        world = np.column_stack([x + c * points[:, 0] - s * points[:, 1], y + s * points[:, 0] + c * points[:, 1]])
+        world = to_world(x, y, heading, points)
         cells = np.floor(world / self.resolution).astype(int).tolist()
         new = [i for i, cell in enumerate(map(tuple, cells)) if cell not in self.cells]
         self.cells.update(tuple(cells[i]) for i in new)
@@ -112,7 +118,7 @@ def carrot(route: Route, s: float, pose: Pose, ahead: float) -> tuple[float, flo
     x, y, heading = pose
     s = route.project(x, y, s, s + ahead)
     tx, ty = route.point_at(s + ahead)
-    return s, math.hypot(tx - x, ty - y), math.remainder(math.atan2(ty - y, tx - x) - heading, math.tau)
+    return s, math.hypot(tx - x, ty - y), target_bearing(tx, ty, x, y, heading)
 
 
 class OracleRoute:

@@ -24,7 +24,7 @@ from pydantic import Field, model_validator
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import SensorContext
 from opnav.core.specs import SensorSpec
-from opnav.plugins.beams import BeamRing, RingConfig, check_casts_rays
+from opnav.plugins.beams import BeamRing, RingConfig, check_ring
 
 
 class LidarConfig(RingConfig):
@@ -57,7 +57,7 @@ class Lidar(BeamRing):
 
 
 def build_lidar(config: LidarConfig, context: SensorContext) -> Lidar:
-    check_casts_rays("lidar", context, config)
+    check_ring("lidar", config, context)
     return Lidar(config, context.rng)
 
 

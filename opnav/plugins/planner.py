@@ -57,6 +57,7 @@ from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Pose, Transition
+from opnav.geometry.bearing import target_bearing
 from opnav.plugins.drive import Drive, unicycle
 
 #: Headings tried, evenly around the circle, for a robot whose every move is blocked.
@@ -223,7 +224,7 @@ def pursuit(drive: Drive, pose: Pose, tx: float, ty: float) -> tuple[float, floa
     """Pure pursuit's (v, omega) from `pose` to the look-ahead point (tx, ty), within the
     drive's limits (the module doc)."""
     dx, dy = tx - pose.x, ty - pose.y
-    alpha = math.remainder(math.atan2(dy, dx) - pose.heading, math.tau)
+    alpha = target_bearing(tx, ty, pose.x, pose.y, pose.heading)
     if abs(alpha) > math.pi / 2:
         return 0.0, math.copysign(drive.max_turn, alpha)
     curvature = 2.0 * math.sin(alpha) / max(math.hypot(dx, dy), 1e-9)

@@ -37,6 +37,7 @@ from opnav.core.types import Percept, Pose, StepResult
 from opnav.geometry.clearance import point_segment_d2
 from opnav.plugins.beams import sensed_points
 from opnav.plugins.boltzmann import BatchedBoltzmann, Boltzmann, BoltzmannConfig, draw, draw_rows
+from opnav.plugins.costmap import to_world
 from opnav.plugins.drive import Move, moves_of
 
 
@@ -265,13 +266,12 @@ class SampleEscape(Sample):
             (a for a, m in enumerate(moves) if abs(m.turn) == straightest), key=lambda a: moves[a].advance
         )
         widest = max(abs(m.turn) for m in moves)
-        wide = [a for a, m in enumerate(moves) if abs(m.turn) == widest]
-        side = {math.copysign(1.0, moves[a].turn): a for a in reversed(wide)}  # each way's first ...
-        for a in wide:  # ... of those that advance least
-            way = math.copysign(1.0, moves[a].turn)
-            if moves[a].advance < moves[side[way]].advance:
-                side[way] = a
-        self.sides = sorted(side.values())
+        sides: dict[float, int] = {}  # each way's widest turn that advances least, the first of equals
+        for a, m in enumerate(moves):
+            way = math.copysign(1.0, m.turn)
+            if abs(m.turn) == widest and (way not in sides or m.advance < moves[sides[way]].advance):
+                sides[way] = a
+        self.sides = sorted(sides.values())
         self.escapes = 0  # escapes taken over the selector's life
         self.begin_episode()
 
@@ -379,11 +379,9 @@ class Shield:
     def recall(self, points: np.ndarray, pose: Pose) -> np.ndarray:
         """`points` (robot frame, at `pose`) remembered in the world frame; every point of the
         last `memory` percepts, in the robot frame at `pose`."""
-        c, s = math.cos(pose.heading), math.sin(pose.heading)
-        self.remembered.append(
-            np.stack([pose.x + c * points[:, 0] - s * points[:, 1], pose.y + s * points[:, 0] + c * points[:, 1]], 1)
-        )
+        self.remembered.append(to_world(pose.x, pose.y, pose.heading, points))
         world = np.concatenate(self.remembered)
+        c, s = math.cos(pose.heading), math.sin(pose.heading)
         dx, dy = world[:, 0] - pose.x, world[:, 1] - pose.y
         return np.stack([c * dx + s * dy, c * dy - s * dx], axis=1)
 
@@ -478,9 +476,6 @@ class LookaheadEscape(ShieldedEscape):
     does not turn it, one ahead does); else it takes its drawn side where that is safe, else
     the safe move turned farthest to that side, and only where none is safe the side move (a
     bump, the paper robot's one way to turn in place)."""
-
-    def __init__(self, config: LookaheadEscapeConfig, world: World, sensor: SensingModel, rng: np.random.Generator):
-        super().__init__(config, world, sensor, rng)
 
     def shield_of(self, config: ShieldedEscapeConfig, world: World, sensor: SensingModel) -> Shield:
         assert isinstance(config, LookaheadEscapeConfig)

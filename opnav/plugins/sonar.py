@@ -23,7 +23,7 @@ from pydantic import Field
 from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import SensorContext
 from opnav.core.specs import SensorSpec
-from opnav.plugins.beams import BeamRing, RingConfig, check_casts_rays
+from opnav.plugins.beams import BeamRing, RingConfig, check_ring
 
 PIONEER_RING = (90, 50, 30, 10, -10, -30, -50, -90, -90, -130, -150, -170, 170, 150, 130, 90)
 
@@ -51,7 +51,7 @@ class Sonar16(BeamRing):
 
 
 def build_sonar(config: SonarConfig, context: SensorContext) -> Sonar16:
-    check_casts_rays("sonar-16", context, config)
+    check_ring("sonar-16", config, context)
     return Sonar16(config, context.rng)
 
 
