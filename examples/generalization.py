@@ -22,7 +22,12 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
   remembering the points it sensed over the last 20 percepts and looking three moves ahead,
   the escape turning before a wall); `actor-critic-waypoints`: the same, its target input a
   waypoint 1 m along the shortest path over what its beams have hit (`sensor.waypoints =
-  "sensed"`: the policy as the local planner under dwa-routed's global one); `actor-critic-route`:
+  "sensed"`: the policy as the local planner under dwa-routed's global one);
+  `actor-critic-mirrored`: the same runs with waypoints, the plan's map made from a 360-beam
+  scanner as dwa's (`sensor.plan_beams = 360`), their networks made left-right symmetric at
+  deployment (`learner.mirror = true`: each output the mean over the percept and its mirror
+  image); `actor-critic-symmetric`: the config trained with `learner.mirror = true`, deployed
+  as actor-critic-mirrored; `actor-critic-route`:
   the config trained with the `route` signal (progress along the oracle's route of each
   training layout) in place of `progress`, deployed by `sample-escape`;
 - `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
@@ -45,7 +50,10 @@ stream (apf-escape's side), else once. The opnav policies run as `opnav eval` ru
 by the same `episode_metrics`.
 
 Work is kept under `--work` (run directories, PPO models, one suite report per method and
-seed), so an interrupted study resumes where it stopped. The results are written to
+seed), so an interrupted study resumes where it stopped; `--add` keeps the other methods of
+an earlier results.json (the same seeds and suite), so a method added to the study runs alone:
+
+    python examples/generalization.py --seeds 200-203 --methods actor-critic-symmetric --add The results are written to
 `--out`/results.json and the tables to `--doc`, both atomically. Needs the gym extra
 (gymnasium, stable-baselines3) and torch.
 """
@@ -144,6 +152,22 @@ METHODS = (
         deployed_with=(("sensor.waypoints", "sensed"),),
     ),
     Method(
+        "actor-critic-mirrored",
+        "learned",
+        config=GRIDS,
+        trained_as="actor-critic",
+        deploy="sample-escape-lookahead",
+        deployed_with=(("sensor.waypoints", "sensed"), ("sensor.plan_beams", 360), ("learner.mirror", "true")),
+    ),
+    Method(
+        "actor-critic-symmetric",
+        "learned",
+        config=GRIDS,
+        options=(("learner.mirror", True),),
+        deploy="sample-escape-lookahead",
+        deployed_with=(("sensor.waypoints", "sensed"), ("sensor.plan_beams", 360)),
+    ),
+    Method(
         "actor-critic-route", "learned", config=GRIDS, options=(("evaluator.name", "route"),), deploy="sample-escape"
     ),
     Method("ppo", "ppo"),
@@ -173,6 +197,8 @@ OPNAV_LEARNED = (
     "actor-critic-shielded",
     "actor-critic-lookahead",
     "actor-critic-waypoints",
+    "actor-critic-mirrored",
+    "actor-critic-symmetric",
     "actor-critic-route",
 )
 
@@ -641,9 +667,16 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=ROOT / "runs" / "generalization")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "generalization")
     parser.add_argument("--doc", type=Path, default=ROOT / "docs" / "generalization.md")
+    parser.add_argument(
+        "--add",
+        action="store_true",
+        help="keep the other methods of --out's results.json (the same seeds and suite) beside --methods",
+    )
     args = parser.parse_args()
     seeds = parse_seeds(args.seeds)
     methods = [BY_NAME[n] for n in args.methods.split(",")]
+    suite = {"worlds": suite_values(Path(args.maps).name), "limit": LIMIT, "max_steps": MAX_STEPS}
+    kept = kept_results(args.out / "results.json", seeds, suite, methods) if args.add else ({}, {})
     ev.world_files([args.maps])  # no map matches: said now
     t0 = time.perf_counter()
     context = multiprocessing.get_context("spawn")
@@ -657,14 +690,17 @@ def main() -> None:
             run_all([(train_ppo, s, budget, args.work) for s in seeds], pool)
         evals = [(m, s) for m in methods for s in (seeds if m.kind != "hand" or m.seeded else [None])]
         found = run_all([(evaluate, m, s, args.work, args.maps) for m, s in evals], pool)
-    reports: dict[str, list[dict[str, Any]]] = {}
+    reports: dict[str, list[dict[str, Any]]] = dict(kept[1])
     for (m, _), report in zip(evals, found, strict=True):
         reports.setdefault(m.name, []).append(report)
+    facts = {**kept[0], **{m.name: method_facts(m, seeds, args.work) for m in methods}}
+    order = [m.name for m in METHODS if m.name in facts]
+    reports = {name: reports[name] for name in order}
     results = {
         "seeds": seeds,
         "seeds_arg": args.seeds,
-        "suite": {"worlds": suite_values(Path(args.maps).name), "limit": LIMIT, "max_steps": MAX_STEPS},
-        "methods": {m.name: method_facts(m, seeds, args.work) for m in methods},
+        "suite": suite,
+        "methods": {name: facts[name] for name in order},
         "tables": tables(reports),
         "reports": {name: [slim(r) for r in rs] for name, rs in reports.items()},
         "wall_s": round(time.perf_counter() - t0, 1),
@@ -673,6 +709,37 @@ def main() -> None:
     records.write_json(args.out / "results.json", results)
     records.write_atomic(args.doc, markdown(results))
     print(verdict(results["tables"]))
+
+
+def kept_results(
+    path: Path, seeds: Sequence[int], suite: dict[str, Any], methods: Sequence[Method]
+) -> tuple[dict[str, Any], dict[str, list[dict[str, Any]]]]:
+    """`--add`: the facts and reports of the methods of an earlier results.json that this run
+    does not run again, its reports' worlds by the name `outcomes` reads; a results.json of
+    other seeds or another suite is refused in one line, since its tasks would not pair."""
+    if not path.is_file():
+        return {}, {}
+    earlier = records.read_json(path)
+    if earlier["seeds"] != list(seeds) or earlier["suite"] != suite:
+        raise SystemExit(
+            f"--add: {path} was made with --seeds {earlier['seeds_arg']} on its own suite, whose tasks would not "
+            f"pair with these; run with its seeds and maps, or without --add"
+        )
+    again = {m.name for m in methods}
+    names = [name for name in earlier["methods"] if name not in again and name in BY_NAME]
+    reports = {
+        name: [
+            {
+                "maps": [
+                    {**m, "world_file": m["world"], "unsolvable": [{"task": t} for t in m["unsolvable"]]}
+                    for m in r["maps"]
+                ]
+            }
+            for r in earlier["reports"][name]
+        ]
+        for name in names
+    }
+    return {name: earlier["methods"][name] for name in names}, reports
 
 
 #: the fields of an episode kept in results.json.

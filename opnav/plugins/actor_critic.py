@@ -16,6 +16,8 @@ arXiv:1707.06347, 2017):
   a global norm;
 - options: advantages normalised per minibatch, observations normalised by their running mean
   and variance, rewards divided by the running standard deviation of the discounted return;
+  `mirror`, a policy and value that are left-right symmetric by construction: each output the
+  mean of the network's for the percept and of its mirror image's (`opnav.plugins.mirror`);
 - input: the percept as `neural-q` reads it (sonar ranges over the sensor's range, target
   distance over `distance_scale`, sin and cos of the bearing), and as memory the last
   `frames` of them side by side (oldest first, the episode's first repeated before it).
@@ -46,6 +48,8 @@ from opnav.core.hookspecs import hookimpl
 from opnav.core.interfaces import ActionSelector, LearnerContext, LearningCore
 from opnav.core.specs import ComponentConfig, LearnerSpec
 from opnav.core.types import Percept, Transition
+from opnav.plugins.drive import moves_of
+from opnav.plugins.mirror import action_image, beam_image
 from opnav.plugins.neural_q import MAX_WIDTH, PerceptInput
 
 if TYPE_CHECKING:
@@ -82,6 +86,11 @@ class ActorCriticConfig(ComponentConfig):
         None, gt=0, description="m; the target distance is divided by it (default: the arena's diagonal)"
     )
     threads: int = Field(1, ge=1, description="torch CPU threads (process-wide; 1 is deterministic and fastest here)")
+    mirror: bool = Field(
+        False,
+        description="a left-right symmetric policy and value: each the mean over the percept and its mirror "
+        "image (opnav.plugins.mirror); needs a symmetric ring and action set",
+    )
 
 
 def require_torch() -> Any:
@@ -188,8 +197,15 @@ class ActorCritic(LearningCore):
     robot_memory = True  # each robot its lane (`BatchedActorCritic.begin_episode`)
 
     def __init__(
-        self, config: ActorCriticConfig, encoder: PerceptInput, n_actions: int, rng: np.random.Generator
+        self,
+        config: ActorCriticConfig,
+        encoder: PerceptInput,
+        n_actions: int,
+        rng: np.random.Generator,
+        image: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
+        """`image` (with `mirror`): the mirror beam of each beam and the mirror action of each
+        action (`opnav.plugins.mirror`)."""
         torch = self.torch = require_torch()
         torch.set_num_threads(config.threads)
         self.c, self.encoder, self.rng, self.n_actions = config, encoder, rng, n_actions
@@ -206,6 +222,15 @@ class ActorCritic(LearningCore):
         self.obs_moments, self.return_moments = RunningMoments(encoder.width), RunningMoments(1)
         self.lanes: dict[int, Lane] = {}
         self.updates = 0
+        self.mirror: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # input index, sign; action index
+        if image is not None:
+            index, sign = encoder.image(image[0])
+            frames = range(config.frames)
+            self.mirror = (
+                np.concatenate([index + f * encoder.width for f in frames]),
+                np.tile(sign, config.frames),
+                image[1],
+            )
 
     def _init_layers(self, widths: tuple[int, ...], last_gain: float) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Orthogonal weights (A. Saxe et al., ICLR 2014) from the core's numpy stream, zero biases."""
@@ -224,11 +249,21 @@ class ActorCritic(LearningCore):
         return layers
 
     def _forward(self, layers: list[tuple[torch.Tensor, torch.Tensor]], obs: np.ndarray) -> torch.Tensor:
+        """The network's outputs for `obs`; with `mirror`, the mean of them and of the mirrored
+        outputs (the logits of each action's mirror action) for the mirrored inputs."""
+        if self.mirror is None:
+            return self._mlp(layers, self._normalised(obs))
+        index, sign, actions = self.mirror
+        both = self._mlp(layers, self._normalised(np.concatenate([obs, obs[:, index] * sign])))
+        own, image = both[: len(obs)], both[len(obs) :]
+        return 0.5 * (own + (image[:, actions] if image.shape[1] > 1 else image))
+
+    def _mlp(self, layers: list[tuple[torch.Tensor, torch.Tensor]], x: np.ndarray) -> torch.Tensor:
         linear = self.torch.nn.functional.linear
-        x = self.torch.from_numpy(self._normalised(obs))
+        out = self.torch.from_numpy(x)
         for w, b in layers[:-1]:
-            x = linear(x, w, b).tanh()
-        return linear(x, *layers[-1])
+            out = linear(out, w, b).tanh()
+        return linear(out, *layers[-1])
 
     def _normalised(self, obs: np.ndarray) -> np.ndarray:
         if not self.c.normalize_observations:
@@ -473,7 +508,12 @@ def build_actor_critic(config: ActorCriticConfig, context: LearnerContext) -> Ac
     x0, y0, x1, y1 = context.world.bounds
     diagonal = math.hypot(x1 - x0, y1 - y0)
     ranges = (len(context.sensor.angles), context.sensor.max_range)
-    return ActorCritic(config, PerceptInput(*ranges, config.distance_scale or diagonal), context.n_actions, context.rng)
+    image = None
+    if config.mirror:
+        option = "learner.mirror"
+        image = beam_image(context.sensor.angles, option), action_image(moves_of(context.world), option)
+    encoder = PerceptInput(*ranges, config.distance_scale or diagonal)
+    return ActorCritic(config, encoder, context.n_actions, context.rng, image)
 
 
 @hookimpl

@@ -125,6 +125,14 @@ class PerceptInput:
     def tensor(self, torch: Any, rows: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(rows)
 
+    def image(self, beams: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The row of the mirrored percept (`opnav.plugins.mirror`) is `row[index] * sign`: each
+        range read from its mirror beam (`beams`, `beam_image`), the bearing's sine negated."""
+        index = np.concatenate([beams, np.arange(len(beams), self.width)])
+        sign = np.ones(self.width, dtype=np.float32)
+        sign[-2] = -1.0
+        return index, sign
+
 
 class StateInput:
     """State index -> one-hot vector; the buffer keeps the index, not the vector."""

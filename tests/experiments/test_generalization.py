@@ -107,3 +107,23 @@ def test_dwa_is_a_hand_written_controller_on_its_own_robot(study, registry):
     # Every other hand-written controller keeps the paper's robot.
     apf = cfg.resolve(study.hand_config(study.BY_NAME["apf"], 0), registry).components["world"][1]
     assert apf.drive == "paper"
+
+
+def test_add_keeps_the_methods_not_run_again_and_refuses_other_seeds(study, tmp_path):
+    suite = {"worlds": ["maze"], "limit": 10, "max_steps": 3000}
+    row = {**episode(0, 0.5), "steps": 9, "path_length": 1.0, "bucket": 1}
+    slim = {"maps": [{"world": "maze-32-32-2.map", "episodes": [row], "unsolvable": [3]}]}
+    earlier = {
+        "seeds": [200], "seeds_arg": "200", "suite": suite,
+        "methods": {"apf": {"what": "apf"}, "dwa": {"what": "dwa"}},
+        "reports": {"apf": [slim], "dwa": [slim]},
+    }  # fmt: skip
+    path = tmp_path / "results.json"
+    path.write_text(__import__("json").dumps(earlier))
+    facts, reports = study.kept_results(path, [200], suite, [study.BY_NAME["dwa"]])
+    assert list(facts) == ["apf"] and list(reports) == ["apf"]
+    assert study.slim(reports["apf"][0]) == slim  # back to what was written
+    assert study.outcomes(reports["apf"])[("MovingAI maze", 0)][0]["spl"] == 0.5
+    with pytest.raises(SystemExit, match=r"--add: .*--seeds 200"):
+        study.kept_results(path, [201], suite, [])
+    assert study.kept_results(tmp_path / "none.json", [200], suite, []) == ({}, {})

@@ -205,6 +205,12 @@ class TestActorCriticMemory(LearnerConformance):
     requires_modules = ("torch",)
 
 
+class TestActorCriticMirror(LearnerConformance):
+    component = "actor-critic"
+    options: ClassVar = {"mirror": True, "frames": 2, "normalize_observations": True, "rollout_steps": 32}
+    requires_modules = ("torch",)
+
+
 class TestBoltzmann(SelectorConformance):
     component = "boltzmann"
     limit_options: ClassVar = {"t0": 1e-6}
