@@ -53,8 +53,9 @@ Work is kept under `--work` (run directories, PPO models, one suite report per m
 seed), so an interrupted study resumes where it stopped; `--add` keeps the other methods of
 an earlier results.json (the same seeds and suite), so a method added to the study runs alone:
 
-    python examples/generalization.py --seeds 200-203 --methods actor-critic-symmetric --add The results are written to
-`--out`/results.json and the tables to `--doc`, both atomically. Needs the gym extra
+    python examples/generalization.py --seeds 200-203 --methods actor-critic-symmetric --add
+
+The results are written to `--out`/results.json and the tables to `--doc`, both atomically. Needs the gym extra
 (gymnasium, stable-baselines3) and torch.
 """
 
@@ -727,18 +728,7 @@ def kept_results(
         )
     again = {m.name for m in methods}
     names = [name for name in earlier["methods"] if name not in again and name in BY_NAME]
-    reports = {
-        name: [
-            {
-                "maps": [
-                    {**m, "world_file": m["world"], "unsolvable": [{"task": t} for t in m["unsolvable"]]}
-                    for m in r["maps"]
-                ]
-            }
-            for r in earlier["reports"][name]
-        ]
-        for name in names
-    }
+    reports = {name: [unslim(r) for r in earlier["reports"][name]] for name in names}
     return {name: earlier["methods"][name] for name in names}, reports
 
 
@@ -758,6 +748,15 @@ def slim(report: dict[str, Any]) -> dict[str, Any]:
             for m in report["maps"]
         ],
     }
+
+
+def unslim(report: dict[str, Any]) -> dict[str, Any]:
+    """A `slim` report read back in the form `outcomes` and `slim` take."""
+
+    def world(m: dict[str, Any]) -> dict[str, Any]:
+        return {**m, "world_file": m["world"], "unsolvable": [{"task": t} for t in m["unsolvable"]]}
+
+    return {"maps": [world(m) for m in report["maps"]]}
 
 
 if __name__ == "__main__":

@@ -191,7 +191,8 @@ class BeamRing(SensingModel):
         self._ring: Ring | None = None
         self._route: SensedRoute | None = None  # `waypoints = "sensed"`: built at the first reading
         self._oracle = OracleRoute(CARROT) if config.waypoints == "route" else None
-        self._plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # `plan_beams`' angles, cos, sin
+        plan = np.linspace(-math.pi, math.pi, config.plan_beams, endpoint=False)
+        self._plan = (plan, np.cos(plan), np.sin(plan))  # `plan_beams`' angles, cos and sin
         self._cos, self._sin = np.cos(self.angles), np.sin(self.angles)
 
     def begin_episode(self) -> None:
@@ -245,9 +246,6 @@ class BeamRing(SensingModel):
             self._route = SensedRoute(RESOLUTION, r + MARGIN, r, REPLAN_STEPS, CARROT)
         c = self.config
         if c.plan_beams:  # the map's own scanner, read where the ring reads
-            if self._plan is None:
-                angles = np.linspace(-math.pi, math.pi, c.plan_beams, endpoint=False)
-                self._plan = (angles, np.cos(angles), np.sin(angles))
             angles, cos, sin = self._plan
             rim = world.cast_rays(pose.x, pose.y, pose.heading + angles, c.plan_range + r) - r
             points = sensed_points(rim, cos, sin, c.plan_range, r)

@@ -5,7 +5,7 @@ target at bearing b into one at -b (its distance unchanged), and an action that 
 (a move along direction d) into the one that turns by -w (along -d). The navigation task is
 the same in the mirrored world, so a policy that knows no side better than the other gives
 the mirrored action the probability it gives the action: pi(a | s) = pi(m(a) | m(s)).
-`actor-critic`'s `mirror` option builds that symmetry into its networks (T. Ravindran and
+`actor-critic`'s `mirror` option builds that symmetry into its networks (B. Ravindran and
 A. G. Barto, "Symmetries and model minimization in Markov decision processes", 2001; E. van
 der Pol et al., "MDP homomorphic networks", NeurIPS 2020): each output is the mean of the
 network's output for the percept and its image's for the mirrored one.
