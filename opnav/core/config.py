@@ -89,6 +89,10 @@ class ProcedureConfig(ComponentConfig):
         description="the policy of the episode after training: a registered selector (greedy, greedy-unblocked, "
         "random...) or 'final', the training selector frozen as training ended (eq. 9 at the final temperature)",
     )
+    deploy_options: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the deployed selector's options, as its own table would hold them (none: its defaults)",
+    )
 
 
 class RunEnvelope(BaseModel):
@@ -314,12 +318,21 @@ def resolve(data: dict[str, Any], registry: Registry) -> Resolved:
         if slot == "evaluator" and run.control == "goal-blind":
             options = goal_blind(entry, options)
         components[slot] = (entry, options)
-    deploy = run.procedure.deploy
+    deploy, deploy_options = run.procedure.deploy, run.procedure.deploy_options
+    if deploy == "final" and deploy_options:
+        raise ConfigError(
+            "procedure.deploy_options: 'final' deploys the training selector as it ended, with its own options; "
+            "set them in [selector], or deploy a registered selector"
+        )
     if deploy != "final":
         try:
-            registry.get("selector", deploy)
+            spec = registry.get("selector", deploy).spec
         except ConfigError as exc:
             raise ConfigError(f"procedure.deploy: {exc}; or 'final'") from None
+        try:
+            spec.config.model_validate(deploy_options)
+        except ValidationError as exc:
+            raise ConfigError(format_error(exc, "procedure.deploy_options", spec.config, deploy)) from None
     return Resolved(run, components)
 
 

@@ -74,20 +74,28 @@ def build(resolved: Resolved, registry: Registry, robot: int = 0, shared: Compon
         entry, options = resolved.components[kind.name]
         parts[kind.name] = entry.spec.build(options, kind.context_class().of(rngs[kind.name], parts))
     training = parts["selector"]
-    evaluation = deployed_selector(resolved.run.procedure.deploy, training, registry, rngs["evaluation"], parts)
+    procedure = resolved.run.procedure
+    evaluation = deployed_selector(
+        procedure.deploy, training, registry, rngs["evaluation"], parts, procedure.deploy_options
+    )
     return Components(**parts, evaluation_selector=evaluation)
 
 
 def deployed_selector(
-    deploy: str, training: ActionSelector, registry: Registry, rng: np.random.Generator, parts: dict[str, Any]
+    deploy: str,
+    training: ActionSelector,
+    registry: Registry,
+    rng: np.random.Generator,
+    parts: dict[str, Any],
+    options: dict[str, Any],
 ) -> ActionSelector:
     """The selector of the episode after training (`procedure.deploy`): a registered selector
-    with its default options, built from the run's `parts` (kind -> component), or ``final``,
-    the training selector frozen as training ends."""
+    with `options` (`procedure.deploy_options`, validated by `resolve`), built from the run's
+    `parts` (kind -> component), or ``final``, the training selector frozen as training ends."""
     if deploy == "final":
         return training.final(rng)
     spec = registry.get("selector", deploy).spec
-    return spec.build(spec.config.model_validate({}), SelectorContext.of(rng, parts))
+    return spec.build(spec.config.model_validate(options), SelectorContext.of(rng, parts))
 
 
 #: The poses (x, y, heading) of a round: a list, or the rows of an array in the lockstep runner.

@@ -22,7 +22,7 @@ then rounds each reading below max_range to a multiple of it, clipped to the ran
 (a beam that saw nothing still reads max_range). The groups' minima are those of the final readings.
 
 `waypoints = "sensed"` (not the paper's; off by default) makes the percept's target a
-waypoint instead of the goal: the point 1 m along the shortest path over the cells this
+waypoint instead of the goal: the point `carrot` m (1 m) along the shortest path over the cells this
 ring's beams have hit during the episode, unknown space free, from the robot's pose
 (`opnav.plugins.costmap.SensedRoute`, the global plan `dwa`'s `route = "sensed"` follows),
 the goal while no plan is found. A learning core then steers by the plan as by a goal: the
@@ -32,7 +32,7 @@ form (its robots run one by one).
 `plan_beams` > 0 (with `sensed`): the plan's grid is marked from that many beams evenly
 over 360 degrees to `plan_range` instead of the ring's own, a scanner the robot carries for
 its map alone (as the lidar `dwa` plans from); the percept's readings stay the ring's.
-`waypoints = "route"`: the point 1 m along the world's own shortest route (`oracle_route()`,
+`waypoints = "route"`: the point `carrot` m along the world's own shortest route (`oracle_route()`,
 `opnav.plugins.costmap.OracleRoute`), where the map is known (training); it keeps only its
 place along the route, so the ring keeps its batched form.
 """
@@ -96,8 +96,8 @@ class RingConfig(ComponentConfig):
     )
     waypoints: Literal["goal", "sensed", "route"] = Field(
         "goal",
-        description="not the paper's: the percept's target is the goal, or a point 1 m along the shortest path over "
-        "what the beams have hit (sensed), or along the world's own shortest route (route: a known map's)",
+        description="not the paper's: the percept's target is the goal, or a point carrot m along the shortest path "
+        "over what the beams have hit (sensed), or along the world's own shortest route (route: a known map's)",
     )
     plan_beams: int = Field(
         0,
@@ -107,6 +107,9 @@ class RingConfig(ComponentConfig):
         "360 degrees to plan_range, a scanner for the map alone (0: the ring's own beams)",
     )
     plan_range: float = Field(4.0, gt=0, le=100, description="... their range, m (from the rim)")
+    carrot: float = Field(
+        CARROT, gt=0, le=100, description="not the paper's: with waypoints, the target lies this many m along the route"
+    )
 
     def beam_degrees(self) -> tuple[float, ...]:
         """Each beam's direction in degrees, 0 = ahead, positive = left."""
@@ -122,6 +125,11 @@ class RingConfig(ComponentConfig):
             raise ValueError(
                 f"plan_beams: {self.plan_beams} beams mark the sensed plan's grid, and waypoints is "
                 f"'{self.waypoints}'; set waypoints = 'sensed', or plan_beams = 0"
+            )
+        if self.carrot != CARROT and self.waypoints == "goal":
+            raise ValueError(
+                f"carrot: {self.carrot} m along a route, and waypoints is 'goal' (no route); "
+                "set waypoints = 'sensed' or 'route', or leave carrot out"
             )
         if self.min_range >= self.max_range:
             raise ValueError(f"min_range ({self.min_range}) must be below max_range ({self.max_range})")
@@ -190,7 +198,7 @@ class BeamRing(SensingModel):
         self._obstacles: tuple | None = None
         self._ring: Ring | None = None
         self._route: SensedRoute | None = None  # `waypoints = "sensed"`: built at the first reading
-        self._oracle = OracleRoute(CARROT) if config.waypoints == "route" else None
+        self._oracle = OracleRoute(config.carrot) if config.waypoints == "route" else None
         plan = np.linspace(-math.pi, math.pi, config.plan_beams, endpoint=False)
         self._plan = (plan, np.cos(plan), np.sin(plan))  # `plan_beams`' angles, cos and sin
         self._cos, self._sin = np.cos(self.angles), np.sin(self.angles)
@@ -243,7 +251,7 @@ class BeamRing(SensingModel):
         """The distance and bearing of the sensed route's waypoint (`waypoints = "sensed"`)."""
         r = world.robot_radius
         if self._route is None:
-            self._route = SensedRoute(RESOLUTION, r + MARGIN, r, REPLAN_STEPS, CARROT)
+            self._route = SensedRoute(RESOLUTION, r + MARGIN, r, REPLAN_STEPS, self.config.carrot)
         c = self.config
         if c.plan_beams:  # the map's own scanner, read where the ring reads
             angles, cos, sin = self._plan

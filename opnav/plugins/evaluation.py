@@ -20,6 +20,10 @@ towards the target, V = k (d_tar(t) - d_tar(t+1)), plus a reward on reaching the
 paper's signal squares its terms, so approaching by one 0.1 m step earns 0.44 * 0.01 while
 stepping 0.1 m away from an obstacle earns 0.72 * 0.01: the goal barely counts (see
 docs/paper-mapping.md). `progress` exists so an ablation can show that difference.
+Its `turn_cost` (0 by default) takes turn_cost |turn| more from V, the turn in radians as
+the percepts imply it (`implied_turn`): progress alone pays a zigzag along a course almost
+as much as the course (a 30 degree turn each way costs 1 - cos 15 deg = 3.4 % of a
+straight step's progress), so a policy learns no reason to steer straight.
 
 `route` is not the paper's either: `progress` with the target distance replaced by how far
 the robot is from the goal along the oracle's shortest route of the layout (the distance to
@@ -39,8 +43,8 @@ progress: k and goal_reward). A weight of 0 is therefore allowed, though the pap
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import Any, ClassVar, Literal, Self
+from collections.abc import Sequence
+from typing import Any, Literal, Self
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -117,13 +121,25 @@ def paper_value(before, after, collided: bool, reached: bool, options) -> float:
     return b3 * signed_square(dd_obs) - b4 * signed_square(dd_tar)
 
 
-def progress_value(before, after, collided: bool, reached: bool, options) -> float:
-    """`progress`'s V, with `paper_value`'s arguments; `options` are (k, goal_reward, d_min,
-    punishment)."""
-    k, goal_reward, d_min, punishment = options
+def implied_turn(before, after, moved: float) -> float:
+    """The turn (rad, positive left) of a move that turned, then went `moved` m straight
+    ahead, read from the percepts' target distance and bearing alone: after the turn the
+    target bore atan2(d' sin theta', d' cos theta' + moved), and the turn is what took the
+    bearing there from theta. Exact while the target stays where it was (the goal)."""
+    d, theta = after[3], after[4]
+    turned = before[4] - math.atan2(d * math.sin(theta), d * math.cos(theta) + moved)
+    return math.remainder(turned, 2.0 * math.pi)
+
+
+def progress_value(before, after, collided: bool, reached: bool, moved: float, options) -> float:
+    """`progress`'s V, with `paper_value`'s arguments and the metres `moved`; `options` are
+    (k, goal_reward, d_min, punishment, turn_cost)."""
+    k, goal_reward, d_min, punishment, turn_cost = options
     if collided or obstacle_distance(after[0], after[1], after[2], False) <= d_min:
         return punishment
     progress = k * (before[3] - after[3])
+    if turn_cost:
+        progress -= turn_cost * abs(implied_turn(before, after, moved))
     return progress + (goal_reward if reached else 0.0)
 
 
@@ -151,26 +167,14 @@ class _SameOptions(BatchedEvaluator):
         return cls(members)
 
 
-class _OneFormula(Evaluator):
-    """An evaluator whose V is `formula(before, after, collided, reached, options)`, the
-    function its batched form calls for each robot."""
-
-    formula: ClassVar[Callable[..., float]]
-
-    def __init__(self, config: PaperEvaluatorConfig | ProgressConfig, options: tuple) -> None:
-        self.c, self.options = config, options
+class PaperEvaluator(Evaluator):
+    def __init__(self, config: PaperEvaluatorConfig) -> None:
+        c = self.c = config
+        flags = (c.d_obs == "front", c.case_by == "after", c.theta_unit == "deg")
+        self.options = (*flags, c.d_min, c.d_max, c.punishment, c.beta1, c.beta2, c.beta3, c.beta4)
 
     def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
-        return self.formula(before, after, result.collided, result.reached, self.options)
-
-
-class PaperEvaluator(_OneFormula):
-    formula = staticmethod(paper_value)
-
-    def __init__(self, config: PaperEvaluatorConfig) -> None:
-        c = config
-        flags = (c.d_obs == "front", c.case_by == "after", c.theta_unit == "deg")
-        super().__init__(c, (*flags, c.d_min, c.d_max, c.punishment, c.beta1, c.beta2, c.beta3, c.beta4))
+        return paper_value(before, after, result.collided, result.reached, self.options)
 
     @classmethod
     def batched(cls, members: Sequence[PaperEvaluator]) -> BatchedPaperEvaluator | None:
@@ -187,24 +191,35 @@ def _paper_loop(before, after, collided, reached, options, out):
         out[k] = paper_value(before[k], after[k], collided[k], reached[k], options)
 
 
-def _progress_loop(before, after, collided, reached, options, out):
+def _progress_loop(before, after, collided, reached, moved, options, out):
     # ProgressEvaluator.evaluate for each robot.
     for k in range(out.shape[0]):
-        out[k] = progress_value(before[k], after[k], collided[k], reached[k], options)
+        out[k] = progress_value(before[k], after[k], collided[k], reached[k], moved[k], options)
 
 
-class ProgressConfig(ComponentConfig):
+class RouteConfig(ComponentConfig):
     k: float = Field(1.0, ge=0, description="reward per metre of progress towards the target")
     goal_reward: float = Field(1.0, ge=0, description="added when the step reaches the goal")
     d_min: float = Field(0.1, ge=0, description="dangerous distance, m: V = punishment at or below it")
     punishment: float = Field(-1.0, le=0, description="V below d_min or on collision")
 
 
-class ProgressEvaluator(_OneFormula):
-    formula = staticmethod(progress_value)
+class ProgressConfig(RouteConfig):
+    turn_cost: float = Field(
+        0.0,
+        ge=0,
+        description="V loses this much per radian the move turned (read from the target's bearing), so that a "
+        "straight course earns more than a zigzag along it (0: off)",
+    )
 
+
+class ProgressEvaluator(Evaluator):
     def __init__(self, config: ProgressConfig) -> None:
-        super().__init__(config, (config.k, config.goal_reward, config.d_min, config.punishment))
+        self.c = config
+        self.options = (config.k, config.goal_reward, config.d_min, config.punishment, config.turn_cost)
+
+    def evaluate(self, before: Percept, after: Percept, result: StepResult) -> float:
+        return progress_value(before, after, result.collided, result.reached, result.moved, self.options)
 
     @classmethod
     def batched(cls, members: Sequence[ProgressEvaluator]) -> BatchedProgressEvaluator | None:
@@ -215,6 +230,13 @@ class BatchedProgressEvaluator(_SameOptions):
     """`ProgressEvaluator.evaluate` for many robots, robot by robot through `progress_value`."""
 
     LOOP = 1
+
+    def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
+        out = np.empty(len(ids))
+        _kernels.loops()[self.LOOP](
+            before.rows(), after.rows(), moves.collided, moves.reached, moves.moved, self.members[0].options, out
+        )
+        return out
 
 
 def route_value(phi_before: float, phi_after: float, after, collided: bool, reached: bool, options) -> float:
@@ -235,7 +257,7 @@ class RouteEvaluator(Evaluator):
     before is read back from the pose after: a move turns, then goes `moved` metres straight
     ahead (the arena's moves), and a blocked move does not move at all."""
 
-    def __init__(self, config: ProgressConfig, world: Any) -> None:
+    def __init__(self, config: RouteConfig, world: Any) -> None:
         self.c, self.world = config, world
         self.options = (config.k, config.goal_reward, config.d_min, config.punishment)
         self.xs, self.ys, self.rest = np.zeros(1), np.zeros(1), np.zeros(1)
@@ -310,7 +332,15 @@ def _route_loop(xs, ys, rest, at, ids, x, y, heading, moved, after, collided, re
 _kernels = compiled.Kernels(
     globals(),
     ["_paper_loop", "_progress_loop", "_route_loop"],
-    formulas=[signed_square, obstacle_distance, paper_value, progress_value, remaining_along, route_value],
+    formulas=[
+        signed_square,
+        obstacle_distance,
+        paper_value,
+        implied_turn,
+        progress_value,
+        remaining_along,
+        route_value,
+    ],
 )
 
 
@@ -322,7 +352,7 @@ def build_progress_evaluator(config: ProgressConfig, context: PerceptContext) ->
     return ProgressEvaluator(config)
 
 
-def build_route_evaluator(config: ProgressConfig, context: PerceptContext) -> RouteEvaluator:
+def build_route_evaluator(config: RouteConfig, context: PerceptContext) -> RouteEvaluator:
     """The evaluator over the world's oracle route: a world that knows its layout's route
     (`oracle_route`, the arena's and the generated world's)."""
     if not callable(getattr(context.world, "oracle_route", None)):
@@ -353,7 +383,7 @@ def opnav_register_evaluators():
         EvaluatorSpec(
             name="route",
             factory=build_route_evaluator,
-            config=ProgressConfig,
+            config=RouteConfig,
             goal_terms=("k", "goal_reward"),
             summary="not the paper's: progress along the oracle's route per metre (training on known maps), goal bonus",
         ),

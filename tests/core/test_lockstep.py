@@ -61,6 +61,7 @@ def test_paper_defaults_give_the_one_by_one_episodes(registry):
 
 def test_signed_progress_q_learning_epsilon_greedy_give_the_one_by_one_episodes(registry):
     assert_same_as_one_by_one(registry, VARIANT)
+    assert_same_as_one_by_one(registry, VARIANT, ["evaluator.turn_cost=0.05"], seeds=[2], episodes=2)
 
 
 def test_random_selector_no_pruning_and_solved_rate_give_the_one_by_one_episodes(registry):

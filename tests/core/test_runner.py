@@ -204,3 +204,33 @@ def test_unwritable_output_directory(registry, tmp_path):
     r = cfg.resolve(cfg.compose(None, None, FAST, out=str(blocker / "runs"), episodes=1), registry)
     with pytest.raises(OpnavError, match="cannot write"):
         execute(r, registry)
+
+
+def test_the_deployed_selector_takes_its_options_from_deploy_options(registry):
+    over = ["procedure.deploy='sample-escape'", "procedure.deploy_options.temperature=0.05"]
+    comp = build(cfg.resolve(cfg.compose(None, None, over), registry), registry)
+    assert comp.evaluation_selector.temperature == 0.05
+    plain = build(cfg.resolve(cfg.compose(None, None, over[:1]), registry), registry)
+    assert plain.evaluation_selector.temperature == 0.5
+
+
+@pytest.mark.parametrize(
+    "over, message",
+    [
+        (
+            ["procedure.deploy='sample-escape'", "procedure.deploy_options.temprature=0.05"],
+            r"^procedure\.deploy_options\.temprature: not an option of sample-escape; did you mean 'temperature'\?",
+        ),
+        (
+            ["procedure.deploy='sample-escape'", "procedure.deploy_options.temperature=0"],
+            r"^procedure\.deploy_options\.temperature: input should be greater than 0 \(got 0\)",
+        ),
+        (
+            ["procedure.deploy='final'", "procedure.deploy_options.temperature=0.05"],
+            r"^procedure\.deploy_options: 'final' deploys the training selector as it ended",
+        ),
+    ],
+)
+def test_bad_deploy_options_are_one_line_naming_the_field(registry, over, message):
+    with pytest.raises(OpnavError, match=message):
+        cfg.resolve(cfg.compose(None, None, over), registry)

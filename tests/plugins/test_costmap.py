@@ -212,3 +212,23 @@ def test_plan_beams_without_sensed_waypoints_is_one_line():
         match=r"^sensor: value error, plan_beams: 360 beams mark the sensed plan's grid, and waypoints is 'goal'",
     ):
         opnav.resolve({"sensor": {"name": "sonar-16", "plan_beams": 360}})
+
+
+@pytest.mark.parametrize("waypoints", ["route", "sensed"])
+def test_the_carrot_sets_how_far_along_the_route_the_target_lies(waypoints):
+    """`carrot`: the route's point that many metres on, at the start as the default's 1 m."""
+    resolved = opnav.resolve({"sensor": {"name": "sonar-16", "waypoints": waypoints, "carrot": 2.0}})
+    comp = build(resolved, get_registry())
+    pose = comp.world.reset()
+    percept = comp.sensor.sense(comp.world)
+    route = comp.sensor._oracle.route if waypoints == "route" else comp.sensor._route.route
+    tx, ty = route.point_at(2.0)
+    assert percept.target_distance == pytest.approx(math.hypot(tx - pose.x, ty - pose.y))
+    assert 1.5 < percept.target_distance <= 2.0
+
+
+def test_a_carrot_without_waypoints_is_one_line():
+    with pytest.raises(
+        ConfigError, match=r"^sensor: value error, carrot: 2.0 m along a route, and waypoints is 'goal' \(no route\)"
+    ):
+        opnav.resolve({"sensor": {"name": "sonar-16", "carrot": 2.0}})

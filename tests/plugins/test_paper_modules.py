@@ -289,6 +289,39 @@ def test_progress_evaluator():
     assert e.evaluate(percept(), percept(), BLOCKED) == -1.0
 
 
+def test_the_turn_the_percepts_imply_is_the_arenas_turn():
+    from opnav.plugins.arena import Arena, ArenaConfig
+    from opnav.plugins.evaluation import implied_turn
+
+    w = Arena.from_config(ArenaConfig())
+
+    def seen(pose):  # the target's distance and bearing, as the sonar reports them
+        gx, gy = w.goal
+        bearing = math.remainder(math.atan2(gy - pose.y, gx - pose.x) - pose.heading, 2 * math.pi)
+        return percept(dist=math.hypot(gx - pose.x, gy - pose.y), bearing=bearing)
+
+    pose = w.reset()
+    for action in [0, 1, 2, 3, 4, 4, 0, 1]:
+        result = w.step(action)
+        assert not result.collided
+        got = implied_turn(seen(pose), seen(result.pose), result.moved)
+        assert got == pytest.approx(w.actions[action], abs=1e-12)
+        pose = result.pose
+
+
+def test_progress_turn_cost_takes_its_share_per_radian_turned():
+    from opnav.plugins.evaluation import ProgressConfig, ProgressEvaluator
+
+    plain = ProgressEvaluator(ProgressConfig(k=1.0))
+    costly = ProgressEvaluator(ProgressConfig(k=1.0, turn_cost=0.05))
+    turn = math.radians(30)  # the robot turned 30 degrees left, then stepped 0.1 m towards the target
+    before, after = percept(dist=3.0, bearing=turn), percept(dist=2.9, bearing=0.0)
+    assert costly.evaluate(before, after, MOVED) == pytest.approx(plain.evaluate(before, after, MOVED) - 0.05 * turn)
+    straight = percept(dist=3.0), percept(dist=2.9)
+    assert costly.evaluate(*straight, MOVED) == pytest.approx(plain.evaluate(*straight, MOVED))
+    assert costly.evaluate(percept(), percept(), BLOCKED) == -1.0
+
+
 def test_route_evaluator_pays_progress_along_the_oracles_route_not_towards_the_goal():
     from opnav.plugins.evaluation import ProgressConfig, RouteEvaluator
     from opnav.plugins.generated import GeneratedConfig, GeneratedWorld
