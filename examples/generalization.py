@@ -27,7 +27,11 @@ rising from 0 to 0.15), actor-critic over the grid worlds of examples/generalize
   scanner as dwa's (`sensor.plan_beams = 360`), their networks made left-right symmetric at
   deployment (`learner.mirror = true`: each output the mean over the percept and its mirror
   image); `actor-critic-symmetric`: the config trained with `learner.mirror = true`, deployed
-  as actor-critic-mirrored; `actor-critic-route`:
+  as actor-critic-mirrored; `actor-critic-straight`: the config trained with
+  `learner.mirror = true` and `evaluator.turn_cost = 0.02` (a turn costs 0.02 a radian, so a
+  straight course earns more than a zigzag along it), deployed as actor-critic-symmetric with
+  the waypoint 2 m along the plan (`sensor.carrot = 2`) and the draws between escapes at T =
+  0.05 (`procedure.deploy_options.temperature`); `actor-critic-route`:
   the config trained with the `route` signal (progress along the oracle's route of each
   training layout) in place of `progress`, deployed by `sample-escape`;
 - `dwa`: the dynamic window approach on its own robot (examples/dwa.toml: the disc as a
@@ -169,6 +173,19 @@ METHODS = (
         deployed_with=(("sensor.waypoints", "sensed"), ("sensor.plan_beams", 360)),
     ),
     Method(
+        "actor-critic-straight",
+        "learned",
+        config=GRIDS,
+        options=(("learner.mirror", True), ("evaluator.turn_cost", 0.02)),
+        deploy="sample-escape-lookahead",
+        deployed_with=(
+            ("sensor.waypoints", "sensed"),
+            ("sensor.plan_beams", 360),
+            ("sensor.carrot", 2.0),
+            ("procedure.deploy_options.temperature", 0.05),
+        ),
+    ),
+    Method(
         "actor-critic-route", "learned", config=GRIDS, options=(("evaluator.name", "route"),), deploy="sample-escape"
     ),
     Method("ppo", "ppo"),
@@ -200,6 +217,7 @@ OPNAV_LEARNED = (
     "actor-critic-waypoints",
     "actor-critic-mirrored",
     "actor-critic-symmetric",
+    "actor-critic-straight",
     "actor-critic-route",
 )
 
