@@ -96,7 +96,7 @@ def test_misspelled_key_in_a_config_file(tmp_path):
     r = CliRunner().invoke(cli, ["run", "--config", str(conf), "--out", str(tmp_path)])
     assert r.exit_code == 2 and r.output.strip() == (  # the line names the file (found by tests/test_fuzz.py)
         f"error: config file {conf}: procedure.episodse: unknown key; did you mean 'episodes'? "
-        "(valid: deploy, episodes, epsilon, evaluate, "
+        "(valid: deploy, deploy_options, episodes, epsilon, evaluate, "
         "robots, stop_at_convergence, stuck_radius, stuck_window)"
     )
 
