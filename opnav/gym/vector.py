@@ -23,8 +23,8 @@ in `same-step` mode an ended robot's step info is under `final_info`.
 
 A continuous world (`world.continuous = true`, examples/continuous.toml) takes the single
 env's `Box` of (v, omega) for each robot, `actions` of shape (num_envs, 2), its robots one by
-one (the differential drive has no batched form); `world.continuous = false` keeps its
-discrete commands.
+one (a batched step takes action indices, not commands); `world.continuous = false` keeps
+its discrete commands.
 
 `max_episode_steps` (what `gymnasium.make_vec` passes from the spec) is the budget
 `TimeLimit` gives the single env: a robot is truncated after `min(world.max_steps,

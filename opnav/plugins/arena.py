@@ -399,20 +399,16 @@ class Arena(World, RayCasting, Commanded):
         return self._query((x, y), (nx, ny), self.robot_radius, _OBSTACLE) is not None
 
     @classmethod
-    def batched(cls, members: Sequence[Arena]) -> BatchedArena | None:
+    def batched(cls, members: Sequence[Arena]) -> BatchedArena | MemberArenas | None:
         """One arena for many robots; None unless every member is this class with the
-        same geometry (the members of one configuration are: an arena draws nothing)."""
-        geometries = {(m.obstacles, m.bounds, m.start, m.goal, *m.robot_options()) for m in members}
-        if cls is not Arena or len(geometries) != 1 or not paper_moves_only(members):
+        same geometry (the members of one configuration are: an arena draws nothing). With a
+        differential drive, movers or dynamics, each member steps itself (`MemberArenas`)."""
+        if cls is not Arena:
             return None
-        return BatchedArena(members)
-
-    @classmethod
-    def unbatched(cls, members: Sequence[Arena]) -> str | None:
-        """The moving obstacles' option, or the differential drive's, where a member has them."""
-        if any(m.movers is not None for m in members):
-            return f"world.{'movers' if any(m._given_movers for m in members) else 'mover_count'} (moving obstacles)"
-        return "world.drive = 'diff'" if any(m.drive is not None for m in members) else None
+        if not paper_moves_only(members):
+            return MemberArenas(members)
+        geometries = {(m.obstacles, m.bounds, m.start, m.goal, *m.robot_options()) for m in members}
+        return BatchedArena(members) if len(geometries) == 1 else None
 
     def robot_options(self) -> tuple:
         """The robot and its moves (`RobotConfig`), which the members of a batched form share;
@@ -617,10 +613,42 @@ class BatchedArena(BatchedWorld, BatchedRayCasting):
         return Ring(self.layouts, angles, groups, radius, lo, hi, self.which)
 
 
+class MemberArenas(BatchedWorld, BatchedRayCasting):
+    """`Arena.step` and `Arena.cast_rays` for many robots, each robot through its own member:
+    the batched form of arenas whose moves keep state `BatchedArena` does not model (a
+    differential drive's velocities, moving obstacles, a pymunk body). Each member keeps its
+    robot's pose, as one robot's arena does, so the numbers are the members' own; what the
+    form gives is lockstep for the other slots (one learner fed by many robots, seeds in
+    lockstep), not a faster world step."""
+
+    def reset(self, ids: np.ndarray) -> Poses:
+        starts = []
+        for k in ids.tolist():
+            member = self.members[k]
+            starts.append(member.reset())
+            self.goal_x[k], self.goal_y[k] = member.goal  # a generated world's round moves it
+        return Poses(*np.array(starts, dtype=float).reshape(-1, 3).T.copy())
+
+    def step(self, ids: np.ndarray, poses: Poses, actions: np.ndarray) -> Moves:
+        n = len(ids)
+        out, collided, reached = np.empty((4, n)), np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        for k, (robot, action) in enumerate(zip(ids.tolist(), actions.tolist(), strict=True)):
+            result = self.members[robot].step(action)
+            out[0, k], out[1, k], out[2, k] = result.pose
+            out[3, k], collided[k], reached[k] = result.moved, result.collided, result.reached
+        return Moves(out[0], out[1], out[2], collided, reached, out[3])
+
+    def cast_rays_many(
+        self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, angles: np.ndarray, max_range: float
+    ) -> np.ndarray:
+        rows = zip(ids.tolist(), x.tolist(), y.tolist(), angles, strict=True)
+        return np.array([self.members[k].cast_rays(a, b, rays, max_range) for k, a, b, rays in rows])
+
+
 def paper_moves_only(members: Sequence[Arena]) -> bool:
     """Whether every member moves the paper's way (`drive` None) among static obstacles only
-    (no movers): what the batched form runs (the differential drive and the movers have none)."""
-    return all(m.drive is None and m.movers is None for m in members)
+    (no movers, no dynamics): what `BatchedArena` runs (the others run as `MemberArenas`)."""
+    return all(m.drive is None and m.movers is None and m.dynamics is None for m in members)
 
 
 def _is_convex(poly: Polygon) -> bool:

@@ -33,7 +33,7 @@ from opnav.core.interfaces import BuildContext
 from opnav.core.specs import WorldSpec
 from opnav.maps.generate import GENERATORS, LayoutOptions
 from opnav.maps.scenario import Scenario
-from opnav.plugins.arena import Arena, BatchedArena, RobotConfig, paper_moves_only
+from opnav.plugins.arena import Arena, BatchedArena, MemberArenas, RobotConfig, paper_moves_only
 
 Scenarios = Literal["random", "maze", "rooms", "cells"]
 
@@ -125,13 +125,16 @@ class GeneratedWorld(Arena):
             self.lay_out(self.held_out, self.held_out_movers)
 
     @classmethod
-    def batched(cls, members: Sequence[Arena]) -> BatchedArena | None:
+    def batched(cls, members: Sequence[Arena]) -> BatchedArena | MemberArenas | None:
         """The arena's batched form, each robot on its member's own layout (taken up again
         when a member lays out a new one); None unless every member is this class with the
-        same robot, moving the paper's way among static obstacles."""
-        if cls is not GeneratedWorld or len({m.robot_options() for m in members}) != 1 or not paper_moves_only(members):
+        same robot. With a differential drive, movers or dynamics, each member steps itself
+        (`MemberArenas`)."""
+        if cls is not GeneratedWorld:
             return None
-        return BatchedArena(members)
+        if not paper_moves_only(members):
+            return MemberArenas(members)
+        return BatchedArena(members) if len({m.robot_options() for m in members}) == 1 else None
 
 
 def _same_layout(a: Scenario, b: Scenario) -> bool:

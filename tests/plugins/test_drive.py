@@ -7,7 +7,7 @@ import math
 import pytest
 
 from opnav.core.errors import ConfigError
-from opnav.plugins.arena import Arena, ArenaConfig, move
+from opnav.plugins.arena import Arena, ArenaConfig, MemberArenas, move
 from opnav.plugins.drive import reach, unicycle
 
 DIFF = {"drive": "diff", "max_speed": 0.5, "max_turn_rate_deg": 90.0}
@@ -45,7 +45,7 @@ def test_the_default_commands_are_the_paper_moves_as_velocities():
     want = [(1.0, math.radians(t) * 10) for t in (30, 10, 0, -10, -30)]
     assert [pytest.approx(c) for c in want] == list(a.drive.commands)
     assert a.actions == pytest.approx([math.radians(t) for t in (30, 10, 0, -10, -30)])
-    assert a.top_speed == pytest.approx(1.0) and a.batched([a]) is None
+    assert a.top_speed == pytest.approx(1.0) and isinstance(a.batched([a]), MemberArenas)
 
 
 def test_commands_are_clipped_by_the_accelerations_and_a_blocked_move_stops():

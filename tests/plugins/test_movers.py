@@ -5,17 +5,15 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import opnav
-from opnav.core.errors import ConfigError
-from opnav.core.lockstep import choose_mode
+from opnav.core.lockstep import choose_mode, train_lockstep
 from opnav.core.registry import get_registry
-from opnav.core.runner import build, deployed_episode
+from opnav.core.runner import build, deployed_episode, episodes_jsonl, train
 from opnav.experiments.evaluate import evaluation_config
 from opnav.geometry.discs import cast_discs
 from opnav.plugins.arena import Arena, ArenaConfig
@@ -198,13 +196,26 @@ def test_an_episode_with_movers_is_the_same_for_a_seed(tmp_path):
     assert records[0] == records[1] and records[0]["steps"] > 0
 
 
-def test_movers_run_their_seeds_one_by_one_and_refuse_lockstep_in_one_line():
-    resolved = opnav.resolve({"world": {"name": "generated", **SMALL, "mover_count": 2}})
-    why = "world 'generated' has no batched form with world.mover_count (moving obstacles)"
-    assert choose_mode(resolved, get_registry(), 8) == why
-    with pytest.raises(ConfigError, match=rf"^--batch lockstep: {re.escape(why)}; run these seeds one by one$"):
-        choose_mode(resolved, get_registry(), 8, "lockstep")
-    assert choose_mode(opnav.resolve({"world": {"name": "generated", **SMALL}}), get_registry(), 8) is None
+@pytest.mark.parametrize(
+    "world",
+    [
+        {"mover_count": 2},
+        {"drive": "diff"},
+        {"drive": "diff", "dynamics": "pymunk"},
+        {"drive": "diff", "mover_count": 2},
+    ],
+)
+def test_movers_and_the_differential_drive_give_the_same_episodes_in_lockstep(world):
+    """Each member steps itself (`MemberArenas`): seeds in lockstep are the seeds one by one."""
+    data = {"world": {"name": "generated", **SMALL, "max_steps": 60, **world}, "procedure": {"episodes": 2}}
+    resolved = opnav.resolve(data)
+    assert choose_mode(resolved, get_registry(), 3, "lockstep") is None
+    seeds = [0, 1, 2]
+    together = train_lockstep(resolved, get_registry(), seeds)
+    for seed, got in zip(seeds, together, strict=True):
+        want = train(opnav.resolve(data, seed=seed), get_registry())
+        assert episodes_jsonl(got.episodes) == episodes_jsonl(want.episodes), f"seed {seed}"
+        assert got.trajectories == want.trajectories, f"seed {seed}"
 
 
 def test_an_evaluation_keeps_the_random_movers_and_drops_the_given_ones(tmp_path):

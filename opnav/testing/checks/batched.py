@@ -81,22 +81,26 @@ def check_batched(subject: Subject) -> None:
 
 
 def _world(subject: Subject, rigs: list[Rig], form: BatchedWorld, exact: bool) -> None:
+    # The form steps members built afresh from the same seeds, so that one whose members
+    # step themselves (a world with state of its own per robot) is not stepped twice.
     rng = np.random.default_rng(KIT_SEED)
     ids = np.arange(len(rigs))
-    poses = form.reset(ids)
+    fresh = batched_form([subject.build(seed).subject for seed in range(len(rigs))])
+    assert isinstance(fresh, type(form)), "the same builds give the same batched form"
+    poses = fresh.reset(ids)
     want = [r.subject.reset() for r in rigs]
     _same("reset", np.stack([poses.x, poses.y, poses.heading], 1), np.array(want), exact)
     for step in range(STEPS):
         actions = rng.integers(rigs[0].world.n_actions, size=len(rigs))
-        moves = form.step(ids, poses, actions)
+        moves = fresh.step(ids, poses, actions)
         results = [r.subject.step(int(a)) for r, a in zip(rigs, actions, strict=True)]
         got = np.stack([moves.x, moves.y, moves.heading, moves.collided, moves.reached, moves.moved], 1)
         _same(f"step {step + 1}", got, [[*r.pose, r.collided, r.reached, r.moved] for r in results], exact)
         poses = moves.poses
         for k in np.flatnonzero(moves.reached).tolist():  # a robot at the goal starts again
             rigs[k].subject.reset()
-            start = rigs[k].subject.start
-            poses.x[k], poses.y[k], poses.heading[k] = start
+            start = fresh.reset(np.array([k]))
+            poses.x[k], poses.y[k], poses.heading[k] = start.x[0], start.y[0], start.heading[0]
 
 
 def _sensor(subject: Subject, rigs: list[Rig], form: BatchedSensor, exact: bool) -> None:
