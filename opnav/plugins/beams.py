@@ -249,10 +249,9 @@ class BeamRing(SensingModel):
 
     def _waypoint(self, world: World, pose: Pose, d: float, b: float, ranges: Sequence[float]) -> tuple[float, float]:
         """The distance and bearing of the sensed route's waypoint (`waypoints = "sensed"`)."""
-        r = world.robot_radius
+        r, c = world.robot_radius, self.config
         if self._route is None:
-            self._route = SensedRoute(RESOLUTION, r + MARGIN, r, REPLAN_STEPS, self.config.carrot)
-        c = self.config
+            self._route = SensedRoute(RESOLUTION, r + MARGIN, r, REPLAN_STEPS, c.carrot)
         if c.plan_beams:  # the map's own scanner, read where the ring reads
             angles, cos, sin = self._plan
             rim = world.cast_rays(pose.x, pose.y, pose.heading + angles, c.plan_range + r) - r

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, Literal, Self
+from typing import Any, ClassVar, Literal, Self
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -145,9 +145,11 @@ def progress_value(before, after, collided: bool, reached: bool, moved: float, o
 
 class _SameOptions(BatchedEvaluator):
     """An evaluator's batched form, for members of one class sharing their options `c`: its
-    loop `kernels.loops()[LOOP]` calls the members' formula robot by robot."""
+    loop `kernels.loops()[LOOP]` calls the members' formula robot by robot, given the
+    percepts' rows and the `COLUMNS` of the moves."""
 
     LOOP = 0
+    COLUMNS: ClassVar[tuple[str, ...]] = ("collided", "reached")
 
     def __init__(self, members: Sequence[Any]) -> None:
         super().__init__(members)
@@ -155,9 +157,8 @@ class _SameOptions(BatchedEvaluator):
 
     def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
         out = np.empty(len(ids))
-        _kernels.loops()[self.LOOP](
-            before.rows(), after.rows(), moves.collided, moves.reached, self.members[0].options, out
-        )
+        columns = [getattr(moves, name) for name in self.COLUMNS]
+        _kernels.loops()[self.LOOP](before.rows(), after.rows(), *columns, self.members[0].options, out)
         return out
 
     @classmethod
@@ -230,13 +231,7 @@ class BatchedProgressEvaluator(_SameOptions):
     """`ProgressEvaluator.evaluate` for many robots, robot by robot through `progress_value`."""
 
     LOOP = 1
-
-    def evaluate(self, ids: np.ndarray, before: Percepts, after: Percepts, moves: Moves) -> np.ndarray:
-        out = np.empty(len(ids))
-        _kernels.loops()[self.LOOP](
-            before.rows(), after.rows(), moves.collided, moves.reached, moves.moved, self.members[0].options, out
-        )
-        return out
+    COLUMNS = ("collided", "reached", "moved")
 
 
 def route_value(phi_before: float, phi_after: float, after, collided: bool, reached: bool, options) -> float:
